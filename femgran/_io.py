@@ -1,0 +1,94 @@
+"""Output helpers: atomic file writes and provenance records."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+__all__ = ["atomic_write_bytes", "atomic_write_text", "write_json", "write_csv", "provenance"]
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
+    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename.
+
+    A reader (or a crash) never sees a half-written file.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return path
+
+
+def atomic_write_text(path, text: str) -> Path:
+    """Text version of :func:`atomic_write_bytes` (UTF-8)."""
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def _json_default(o):
+    import numpy as np
+
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def to_json(obj, indent: int | None = None) -> str:
+    """JSON text of ``obj`` (numpy arrays and scalars allowed)."""
+    return json.dumps(obj, indent=indent, default=_json_default, allow_nan=False)
+
+
+def write_json(path, obj) -> Path:
+    """Atomically write ``obj`` as indented JSON."""
+    return atomic_write_text(path, to_json(obj, indent=2) + "\n")
+
+
+def write_csv(path, header: list[str], rows) -> Path:
+    """Atomically write a CSV table (``rows``: an iterable of sequences)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    for r in rows:
+        w.writerow([f"{x:.10g}" if isinstance(x, float) else x for x in r])
+    return atomic_write_text(path, buf.getvalue())
+
+
+def provenance(command: str, inputs: dict, timings_s: dict | None = None, **extra) -> dict:
+    """A provenance record: package and library versions, inputs, timings, time stamp."""
+    import numpy
+    import scipy
+
+    from . import __version__
+
+    rec = {
+        "femgran_version": __version__,
+        "command": command,
+        "argv": sys.argv,
+        "inputs": inputs,
+        "timings_s": timings_s or {},
+        "python": platform.python_version(),
+        "numpy": numpy.__version__,
+        "scipy": scipy.__version__,
+        "platform": platform.platform(),
+        "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+    rec.update(extra)
+    return rec

@@ -1,0 +1,272 @@
+"""The ``femgran`` command line: a thin layer over the library.
+
+Every subcommand takes ``--json`` (one JSON object on stdout, nothing else) and
+``--out DIR`` (tables, figures and ``provenance.json`` written there, each file
+atomically). Bad input: one line on stderr and exit code 2; a failed
+computation: exit code 1; a traceback only with ``--debug``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+__all__ = ["main", "build_parser"]
+
+EXIT_BAD_INPUT = 2
+EXIT_FAILED = 1
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error message and exit code 2."""
+
+    def error(self, message):  # noqa: D401 - argparse API
+        raise _UsageError(f"{self.prog}: {message}")
+
+
+class _UsageError(Exception):
+    pass
+
+
+# ----------------------------------------------------------------------------- options
+
+
+def _add_common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout, nothing else")
+    p.add_argument("--out", metavar="DIR", type=Path, help="write tables, figures and provenance.json here")
+    p.add_argument("--debug", action="store_true", help="show tracebacks")
+
+
+def _add_chain_options(p: argparse.ArgumentParser) -> None:
+    from .contact import PAPER_BEAD_DIAMETER_M, PAPER_F0_N, PAPER_F_N, PAPER_LAMBDA_M
+    from .materials import NDFEB, STEEL_440C
+
+    g = p.add_argument_group("chain (defaults: the paper's setup)")
+    g.add_argument("--F0-N", type=float, default=PAPER_F0_N, help="bead-bead static force [N] (%(default)s)")
+    g.add_argument("--F-N", type=float, default=PAPER_F_N, help="bead-magnet static force [N] (%(default)s)")
+    g.add_argument("--bead-diameter-mm", type=float, default=PAPER_BEAD_DIAMETER_M * 1e3,
+                   help="bead diameter [mm] (%(default)s)")
+    g.add_argument("--bead-E-GPa", type=float, default=STEEL_440C.E / 1e9, help="bead Young's modulus [GPa]")
+    g.add_argument("--bead-nu", type=float, default=STEEL_440C.nu, help="bead Poisson's ratio")
+    g.add_argument("--bead-rho-kg-m3", type=float, default=STEEL_440C.rho, help="bead density [kg/m^3]")
+    g.add_argument("--magnet-E-GPa", type=float, default=NDFEB.E / 1e9, help="magnet Young's modulus [GPa]")
+    g.add_argument("--magnet-nu", type=float, default=NDFEB.nu, help="magnet Poisson's ratio")
+    g.add_argument("--magnet-rho-kg-m3", type=float, default=NDFEB.rho, help="magnet density [kg/m^3]")
+    g.add_argument("--p", type=float, default=2.5, help="mass distribution p = m R^2 / I (%(default)s)")
+    g.add_argument("--shear-model", choices=("hertz", "rough"), default="hertz",
+                   help="bead-magnet shear stiffness: Mindlin, or rough contact F/lambda")
+    g.add_argument("--lambda-um", type=float, default=PAPER_LAMBDA_M * 1e6,
+                   help="elastic length lambda of the rough model [um] (%(default)s)")
+    g.add_argument("--Kt-S-N-per-m", type=float, default=None,
+                   help="bead-magnet shear stiffness [N/m] given directly")
+    g.add_argument("--eta2", type=float, default=None, help="bead-magnet shear stiffness as eta2 = Kt_S / K_S")
+
+
+def _materials(args):
+    from .materials import Material
+
+    bead = Material(E=args.bead_E_GPa * 1e9, nu=args.bead_nu, rho=args.bead_rho_kg_m3, name="bead")
+    magnet = Material(E=args.magnet_E_GPa * 1e9, nu=args.magnet_nu, rho=args.magnet_rho_kg_m3, name="magnet")
+    return bead, magnet
+
+
+def setup_from_args(args):
+    """The :class:`~femgran.contact.ChainSetup` described by the chain options."""
+    from .contact import paper_setup
+
+    if args.Kt_S_N_per_m is not None and args.eta2 is not None:
+        raise ValueError("give either --Kt-S-N-per-m or --eta2, not both")
+    bead, magnet = _materials(args)
+    setup = paper_setup(
+        F0=args.F0_N, F=args.F_N, bead_diameter=args.bead_diameter_mm * 1e-3, bead=bead, magnet=magnet,
+        p=args.p, shear_model=args.shear_model, elastic_length=args.lambda_um * 1e-6,
+        Kt_S=args.Kt_S_N_per_m,
+    )
+    if args.eta2 is not None:
+        setup = setup.with_eta2(args.eta2)
+    return setup
+
+
+def _chain_inputs(args) -> dict:
+    keys = ("F0_N", "F_N", "bead_diameter_mm", "bead_E_GPa", "bead_nu", "bead_rho_kg_m3", "magnet_E_GPa",
+            "magnet_nu", "magnet_rho_kg_m3", "p", "shear_model", "lambda_um", "Kt_S_N_per_m", "eta2")
+    return {k: getattr(args, k) for k in keys}
+
+
+# ----------------------------------------------------------------------------- commands
+
+
+def _cmd_stiffness(args) -> dict:
+    setup = setup_from_args(args)
+    result = setup.as_dict()
+    if args.out:
+        from ._io import provenance, write_csv, write_json
+
+        units = {"K_N": "N/m", "K_S": "N/m", "K_T": "N*m", "Kt_N": "N/m", "Kt_S": "N/m", "Kt_T": "N*m",
+                 "f0_Hz": "Hz", "mass_kg": "kg"}
+        write_csv(args.out / "stiffness.csv", ["quantity", "value", "unit"],
+                  [(k, float(v), units.get(k, "1")) for k, v in result.items()])
+        write_json(args.out / "provenance.json", provenance("stiffness", _chain_inputs(args), result=result))
+    if not args.json:
+        lines = [f"{'quantity':>8}  value"]
+        for k, v in result.items():
+            lines.append(f"{k:>8}  {v:.4g}")
+        print("\n".join(lines))
+    return result
+
+
+def _dispersion_json(disp, setup, planes) -> dict:
+    out = {"f0_Hz": setup.f0_Hz, "planes": {}}
+    for p in planes:
+        b = disp.bands.in_plane(p)
+        out["planes"][p] = {
+            "k_pi_over_a": b.k_pi_over_a.tolist(),
+            "f_Hz": b.frequencies.T.tolist(),
+            "gaps_Hz": [[float(lo), float(hi)] for lo, hi in disp.gaps[p]],
+            "zgv": [{"band": z.band, "k_pi_over_a": z.k_pi_over_a, "f_Hz": z.f_Hz} for z in disp.zgv[p]],
+        }
+    return out
+
+
+def _write_dispersion_outputs(out: Path, disp, planes, title, command, inputs, timings):
+    from ._io import provenance, write_csv, write_json
+    from .plots import dispersion_figure, save_figure
+
+    b = disp.bands
+    rows = []
+    for p in planes:
+        bp = b.in_plane(p)
+        dom = bp.dominant_dof()
+        for j in range(bp.frequencies.shape[1]):
+            for i in range(bp.k.size):
+                rows.append((p, j, float(bp.k_pi_over_a[i]), float(bp.k[i]), float(bp.frequencies[i, j]),
+                             float(bp.group_velocity[i, j]), bp.dof_labels[dom[i, j]].split(":")[-1]))
+    write_csv(out / "dispersion.csv",
+              ["plane", "band", "k_pi_over_a", "k_rad_per_m", "f_Hz", "group_velocity_m_per_s", "dominant_dof"],
+              rows)
+    t = time.perf_counter()
+    save_figure(dispersion_figure(disp, planes, title), out / "dispersion.png")
+    timings["plot"] = time.perf_counter() - t
+    write_json(out / "provenance.json", provenance(command, inputs, timings))
+
+
+def _cmd_dispersion(args) -> dict:
+    from .lattice import analyse_dispersion, bead_chain_cell
+
+    if args.nk < 3:
+        raise ValueError(f"--nk must be >= 3, got {args.nk}")
+    setup = setup_from_args(args)
+    planes = ["sagittal", "horizontal"] if args.plane == "both" else [args.plane]
+    t = time.perf_counter()
+    disp = analyse_dispersion(bead_chain_cell(setup), nk=args.nk, planes=planes)
+    timings = {"solve": time.perf_counter() - t}
+    result = _dispersion_json(disp, setup, planes)
+    if args.out:
+        inputs = dict(_chain_inputs(args), plane=args.plane, nk=args.nk)
+        title = f"rigid substrate, K̃_S = {setup.Kt_S:.3g} N/m (η2 = {setup.eta2:.3g})"
+        _write_dispersion_outputs(args.out, disp, planes, title, "dispersion", inputs, timings)
+    if not args.json:
+        print(f"f0 = {setup.f0_Hz:.1f} Hz, eta2 = {setup.eta2:.4g} (Kt_S = {setup.Kt_S:.4g} N/m)")
+        for p in planes:
+            gaps = ", ".join(f"[{lo:.0f}, {hi:.0f}]" for lo, hi in disp.gaps[p]) or "none"
+            print(f"{p}: gaps (Hz) {gaps}")
+            for z in disp.zgv[p]:
+                print(f"  ZGV band {z.band}: k = {z.k_pi_over_a:.4f} pi/a, f = {z.f_Hz:.1f} Hz")
+        if args.out:
+            print(f"wrote {args.out / 'dispersion.csv'} and {args.out / 'dispersion.png'}")
+    return result
+
+
+def _cmd_fit_shear(args) -> dict:
+    from .lattice import fit_substrate_shear, lower_gap_edge_Hz
+
+    setup = setup_from_args(args)
+    kts = fit_substrate_shear(args.gap_edge_Hz, setup)
+    fitted = setup.with_substrate(Kt_S=kts)
+    result = {"Kt_S": kts, "eta2": fitted.eta2, "gap_edge_Hz": lower_gap_edge_Hz(fitted)}
+    if args.out:
+        from ._io import provenance, write_json
+
+        write_json(args.out / "fit_shear.json", result)
+        write_json(args.out / "provenance.json",
+                   provenance("fit-shear", dict(_chain_inputs(args), gap_edge_Hz=args.gap_edge_Hz), result=result))
+    if not args.json:
+        print(f"Kt_S = {kts:.4g} N/m (eta2 = {fitted.eta2:.4g}) gives a lower sagittal gap edge of "
+              f"{result['gap_edge_Hz']:.2f} Hz (target {args.gap_edge_Hz:g} Hz)")
+    return result
+
+
+# ----------------------------------------------------------------------------- entry point
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``femgran`` command."""
+    from . import __version__
+
+    parser = _Parser(prog="femgran", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"femgran {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    p = sub.add_parser("stiffness", help="Hertz-Mindlin contact stiffnesses and the dimensionless etas")
+    _add_chain_options(p)
+    _add_common(p)
+    p.set_defaults(func=_cmd_stiffness)
+
+    p = sub.add_parser("dispersion", help="rigid-substrate dispersion: bands, gaps, ZGV points")
+    _add_chain_options(p)
+    p.add_argument("--plane", choices=("sagittal", "horizontal", "both"), default="both")
+    p.add_argument("--nk", type=int, default=201, help="k-points over [0, pi/a] (%(default)s)")
+    _add_common(p)
+    p.set_defaults(func=_cmd_dispersion)
+
+    p = sub.add_parser("fit-shear", help="the substrate shear stiffness giving a measured lower gap edge")
+    _add_chain_options(p)
+    p.add_argument("--gap-edge-Hz", type=float, default=1870.0,
+                   help="measured upper edge of the gap starting at 0 Hz [Hz] (%(default)s)")
+    _add_common(p)
+    p.set_defaults(func=_cmd_fit_shear)
+    return parser
+
+
+def _finite_floats(args) -> None:
+    for k, v in vars(args).items():
+        if isinstance(v, float) and not math.isfinite(v):
+            raise ValueError(f"--{k.replace('_', '-')} must be finite, got {v}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit code (0 ok, 1 failed computation, 2 bad input)."""
+    debug = "--debug" in (sys.argv[1:] if argv is None else argv)
+    try:
+        args = build_parser().parse_args(argv)
+        _finite_floats(args)
+        result = args.func(args)
+        if args.json:
+            from ._io import to_json
+
+            print(to_json(result))
+        return 0
+    except _UsageError as exc:
+        print(str(exc), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except ValueError as exc:
+        if debug:
+            raise
+        print(f"femgran: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("femgran: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a failed computation
+        if debug:
+            raise
+        print(f"femgran: failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,102 @@
+"""Figures. Computation lives elsewhere: these functions take results and return Axes.
+
+matplotlib is imported here only, and through its object-oriented API (no pyplot
+state, no GUI backend needed).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["POLARISATION_COLOURS", "plot_dispersion", "dispersion_figure", "save_figure"]
+
+#: Colour of a branch by its dominant motion (the paper's Pos. 1/2/3 colours for u_x/u_y/u_z).
+POLARISATION_COLOURS = {"u_x": "black", "u_y": "tab:red", "u_z": "tab:green", "phi": "tab:blue"}
+
+
+def _category(label: str) -> str:
+    dof = label.split(":")[-1]
+    return "phi" if dof.startswith("phi") else dof
+
+
+def plot_dispersion(dispersion, plane: str, ax=None, *, gaps: bool = True, zgv: bool = True):
+    """Draw one plane's bands (f in kHz against k in pi/a) on ``ax``.
+
+    Branches are followed by eigenvector overlap and coloured segment by segment
+    by the dominant kinetic-energy share (u_x, u_y, u_z or a rotation); gaps are
+    shaded grey and ZGV points marked.
+
+    Parameters
+    ----------
+    dispersion : femgran.lattice.Dispersion
+    plane : str
+        ``"sagittal"`` or ``"horizontal"`` (or another block name).
+    ax : matplotlib.axes.Axes, optional
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    from matplotlib.collections import LineCollection
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+
+    if ax is None:
+        ax = Figure(figsize=(4, 5)).add_subplot()
+    b = dispersion.bands.in_plane(plane)
+    x = b.k_pi_over_a
+    fk = b.connected_frequencies() / 1e3
+    cats = [_category(lbl) for lbl in b.dof_labels]
+    pol = np.take_along_axis(b.polarisation, b.connection[:, None, :], axis=2)
+    for j in range(fk.shape[1]):
+        share = {c: pol[:, [i for i, ci in enumerate(cats) if ci == c], j].sum(axis=1)
+                 for c in POLARISATION_COLOURS}
+        names = list(share)
+        dom = np.array(names)[np.argmax(np.stack([share[c] for c in names]), axis=0)]
+        pts = np.column_stack([x, fk[:, j]])
+        segs = np.stack([pts[:-1], pts[1:]], axis=1)
+        colours = [POLARISATION_COLOURS[d] for d in dom[:-1]]
+        ax.add_collection(LineCollection(segs, colors=colours, linewidths=1.8))
+    top = 1.05 * fk.max() if fk.size else 1.0
+    if gaps:
+        for lo, hi in dispersion.gaps.get(plane, []):
+            ax.axhspan(lo / 1e3, min(hi / 1e3, top), color="0.85", zorder=0)
+    if zgv:
+        for z in dispersion.zgv.get(plane, []):
+            ax.plot(z.k_pi_over_a, z.f_Hz / 1e3, "o", mfc="none", mec="tab:orange", ms=8, mew=2)
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, top)
+    ax.set_xlabel("k (π/a)")
+    ax.set_ylabel("f (kHz)")
+    ax.set_title(plane)
+    handles = [Line2D([], [], color=c, lw=2, label=("φ" if n == "phi" else n))
+               for n, c in POLARISATION_COLOURS.items()]
+    if dispersion.zgv.get(plane):
+        handles.append(Line2D([], [], ls="none", marker="o", mfc="none", mec="tab:orange", label="ZGV"))
+    ax.legend(handles=handles, loc="lower right", fontsize=7, framealpha=0.9)
+    return ax
+
+
+def dispersion_figure(dispersion, planes=None, title: str | None = None):
+    """A figure with the planes' dispersion side by side; returns the Figure."""
+    from matplotlib.figure import Figure
+
+    planes = list(planes or dispersion.gaps.keys())
+    fig = Figure(figsize=(4.2 * len(planes), 5), layout="constrained")
+    axes = fig.subplots(1, len(planes), squeeze=False)[0]
+    for ax, p in zip(axes, planes):
+        plot_dispersion(dispersion, p, ax)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def save_figure(fig, path, dpi: int = 120):
+    """Save a Figure as PNG atomically (temporary file, then rename)."""
+    import io
+
+    from ._io import atomic_write_bytes
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    return atomic_write_bytes(path, buf.getvalue())
