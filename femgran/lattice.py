@@ -209,9 +209,15 @@ class BlochCell:
         return self.K0 + self.K1 * ph + self.K1.T * ph.conj()
 
     def blocks(self) -> list[tuple[str, np.ndarray]]:
-        """Decoupled DOF blocks as (name, dof indices), named ``sagittal`` / ``horizontal`` when they are."""
+        """Decoupled DOF blocks as (name, dof indices).
+
+        Connected components of ``pattern``; components made only of in-plane DOFs
+        (u_x, u_y, phi_z) are merged into the ``sagittal`` block and those of
+        out-of-plane DOFs (u_z, phi_x, phi_y) into ``horizontal``: the two planes of
+        a chain with a mirror plane z = 0. Other components are ``block<i>``.
+        """
         ncomp, label = connected_components(self.pattern, directed=False)
-        out = []
+        groups: dict[str, list[int]] = {}
         for c in range(ncomp):
             idx = np.flatnonzero(label == c)
             kinds = {self.dof_labels[i].split(":")[-1] for i in idx}
@@ -221,15 +227,10 @@ class BlochCell:
                 name = "horizontal"
             else:
                 name = f"block{c}"
-            out.append((name, idx))
-        names = [n for n, _ in out]
-        # several components of one plane (e.g. several bodies not in contact): number them
-        for i, (n, idx) in enumerate(out):
-            if names.count(n) > 1:
-                out[i] = (f"{n}{names[:i].count(n)}", idx)
+            groups.setdefault(name, []).extend(idx.tolist())
         order = {"sagittal": 0, "horizontal": 1}
-        out.sort(key=lambda t: (order.get(t[0], 2), t[0]))
-        return out
+        names = sorted(groups, key=lambda n: (order.get(n, 2), n))
+        return [(n, np.array(sorted(groups[n]))) for n in names]
 
 
 def assemble_cell(
@@ -376,28 +377,30 @@ def _real_gauge(a0: np.ndarray, a1: np.ndarray) -> np.ndarray | None:
     return parity
 
 
-def _block_matrices(b: _Block, k: np.ndarray):
-    """A(k) and dA/dk (per unit k*a) of one block, real in its gauge when it has one."""
-    ka = k[:, None, None] * 1.0
+def _block_matrices(b: _Block, ka: np.ndarray):
+    """A(ka) and dA/d(ka) of one block, real in its gauge when it has one.
+
+    A = A0 + S cos(ka) + i D sin(ka) with S = A1 + A1^T, D = A1 - A1^T, written as
+    (A0 + S) - 2 S sin^2(ka/2) + i D sin(ka): A0 + S is the k = 0 matrix, whose
+    acoustic entries cancel exactly, so small-k frequencies carry no cancellation.
+    """
+    ka = ka[:, None, None]
     S = b.A1 + b.A1.T
     D = b.A1 - b.A1.T
+    h = np.sin(0.5 * ka) ** 2
+    sn = np.sin(ka)
+    c = np.cos(ka)
     if b.parity is not None:
         s = b.parity
-        # cross-parity entries pick up -(s_l - s_j) * Anti
+        # cross-parity entries of the gauged matrix are -(s_l - s_j) D sin(ka)
         sign = -(s[None, :] - s[:, None]).astype(float)
         same = sign == 0
-        S_same = np.where(same, S, 0.0)
-        D_cross = sign * D
-        a0 = np.where(same, b.A0, 0.0)
-        c = np.cos(ka)
-        sn = np.sin(ka)
-        A = a0 + S_same * c + D_cross * sn
-        dA = -S_same * sn + D_cross * c
-        return A, dA
-    ph = np.exp(1j * ka)
-    A = b.A0 + b.A1 * ph + b.A1.T * ph.conj()
-    dA = 1j * (b.A1 * ph - b.A1.T * ph.conj())
-    return A, dA
+        S = np.where(same, S, 0.0)
+        Dx = sign * D
+        A = np.where(same, b.A0, 0.0) + S - 2.0 * S * h + Dx * sn
+        return A, -S * sn + Dx * c
+    A = (b.A0 + S) - 2.0 * S * h + 1j * D * sn
+    return A, -S * sn + 1j * D * c
 
 
 def _solve_block(b: _Block, k: np.ndarray, vectors: bool = True):

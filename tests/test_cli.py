@@ -1,0 +1,123 @@
+"""The command line, in-process (main(argv)) and once as a real console script."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from femgran.cli import main
+
+
+def run_json(capsys, argv):
+    code = main(argv + ["--json"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    return json.loads(out)
+
+
+def test_stiffness_json_keys(capsys):
+    r = run_json(capsys, ["stiffness"])
+    assert set(r) == {"K_N", "K_S", "K_T", "Kt_N", "Kt_S", "Kt_T", "eta1", "eta2", "eta3", "eta4",
+                      "eta5", "p", "f0_Hz", "mass_kg"}
+    assert f"{r['Kt_S']:.3g}" == "1.38e+07"
+
+
+def test_stiffness_options_override(capsys):
+    r = run_json(capsys, ["stiffness", "--shear-model", "rough", "--lambda-um", "3"])
+    assert r["Kt_S"] == pytest.approx(10 / 3e-6)
+    r = run_json(capsys, ["stiffness", "--eta2", "0.72"])
+    assert r["eta2"] == pytest.approx(0.72)
+    r = run_json(capsys, ["stiffness", "--F0-N", "8", "--bead-E-GPa", "210", "--p", "2"])
+    base = run_json(capsys, ["stiffness"])
+    assert r["K_N"] == pytest.approx(base["K_N"] * 2 ** (1 / 3) * (210 / 200) ** (2 / 3))
+    assert r["p"] == 2.0
+
+
+def test_dispersion_json_layout(capsys):
+    r = run_json(capsys, ["dispersion", "--Kt-S-N-per-m", "2.36e6", "--nk", "51"])
+    assert set(r) == {"f0_Hz", "planes"}
+    assert set(r["planes"]) == {"sagittal", "horizontal"}
+    sag = r["planes"]["sagittal"]
+    assert set(sag) == {"k_pi_over_a", "f_Hz", "gaps_Hz", "zgv"}
+    assert len(sag["k_pi_over_a"]) == 51 and len(sag["f_Hz"]) == 3 and len(sag["f_Hz"][0]) == 51
+    assert sag["gaps_Hz"][0][1] == pytest.approx(1870, abs=15)
+    assert any(0.37 <= z["k_pi_over_a"] <= 0.41 for z in sag["zgv"])
+    assert set(sag["zgv"][0]) == {"band", "k_pi_over_a", "f_Hz"}
+
+
+def test_dispersion_one_plane(capsys):
+    r = run_json(capsys, ["dispersion", "--plane", "horizontal", "--nk", "11"])
+    assert list(r["planes"]) == ["horizontal"]
+
+
+def test_fit_shear_json(capsys):
+    r = run_json(capsys, ["fit-shear", "--gap-edge-Hz", "1870"])
+    assert set(r) == {"Kt_S", "eta2", "gap_edge_Hz"}
+    assert r["Kt_S"] == pytest.approx(2.36e6, rel=0.01)
+    assert r["gap_edge_Hz"] == pytest.approx(1870, rel=1e-9)
+
+
+def test_dispersion_out_writes_csv_png_provenance(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["dispersion", "--nk", "41", "--out", str(out)]) == 0
+    capsys.readouterr()
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["dispersion.csv", "dispersion.png", "provenance.json"]
+    lines = (out / "dispersion.csv").read_text().splitlines()
+    assert lines[0].startswith("plane,band,k_pi_over_a")
+    assert len(lines) == 1 + 2 * 3 * 41
+    png = (out / "dispersion.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20000
+    prov = json.loads((out / "provenance.json").read_text())
+    assert prov["command"] == "dispersion" and prov["inputs"]["nk"] == 41
+
+
+@pytest.mark.parametrize("argv, word", [
+    (["stiffness", "--F0-N", "-4"], "F0"),
+    (["stiffness", "--bead-nu", "0.5"], "nu"),
+    (["stiffness", "--F-N", "nan"], "F-N"),
+    (["dispersion", "--nk", "2"], "nk"),
+    (["fit-shear", "--gap-edge-Hz", "9000"], "cannot be reached"),
+    (["stiffness", "--eta2", "1", "--Kt-S-N-per-m", "1e6"], "not both"),
+    (["stiffness", "--shear-model", "smooth"], "shear-model"),
+    (["dispersion", "--nk", "ten"], "nk"),
+])
+def test_bad_input_exit_2_one_line(tmp_path, capsys, argv, word):
+    out = tmp_path / "o"
+    assert main(argv + ["--out", str(out)]) == 2
+    o, e = capsys.readouterr()
+    assert o == ""
+    assert len(e.strip().splitlines()) == 1 and word in e and "Traceback" not in e
+    assert not out.exists()  # nothing half-written
+
+
+def _console_script():
+    exe = Path(sys.executable).parent / "femgran"
+    return str(exe) if exe.exists() else shutil.which("femgran")
+
+
+@pytest.mark.skipif(_console_script() is None, reason="console script not installed (pip install .)")
+def test_console_script_runs():
+    exe = _console_script()
+    p = subprocess.run([exe, "fit-shear", "--json"], capture_output=True, text=True, check=True)
+    assert json.loads(p.stdout)["Kt_S"] == pytest.approx(2.36e6, rel=0.01)
+    p = subprocess.run([exe, "stiffness", "--F0-N", "-1"], capture_output=True, text=True)
+    assert p.returncode == 2 and "Traceback" not in p.stderr and len(p.stderr.splitlines()) == 1
+
+
+def test_module_entry_point():
+    p = subprocess.run([sys.executable, "-m", "femgran", "--version"], capture_output=True, text=True, check=True)
+    assert p.stdout.startswith("femgran ")
+
+
+def test_import_is_light():
+    code = ("import sys, femgran, femgran.cli, femgran.lattice; "
+            "heavy = [m for m in ('gmsh', 'pyvista', 'matplotlib', 'skfem', 'meshio', 'vtk') if m in sys.modules]; "
+            "print(','.join(heavy))")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                       env=dict(os.environ))
+    assert p.stdout.strip() == ""
