@@ -1,0 +1,299 @@
+"""Linear elasticity with scikit-fem: vector P1/P2 tetrahedra, stiffness, consistent mass.
+
+P2 on a second-order (curved) mesh is isoparametric: the elements follow the
+true cylinder, which removes the ~0.5 % low bias of straight-sided P2 on a
+faceted cylinder (DESIGN §8).
+
+Quadrature orders (exact where the integrand is a polynomial):
+
+=========  ===============  ===========  ==================================
+element    mesh             stiffness    mass
+=========  ===============  ===========  ==================================
+P1         straight         1 (exact)    2 (exact)
+P2         straight         2 (exact)    4 (exact)
+P2         curved (P2 map)  4            7 (exact: phi phi det J is degree 7)
+=========  ===============  ===========  ==================================
+
+On a curved element the stiffness integrand is rational (it holds J^-1), so
+no rule is exact; order 4 is what the convergence study shows to be enough
+(the quadrature error is below the discretisation error at every mesh size).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..materials import Material, lame_parameters
+from .geometry import TetMesh
+
+__all__ = ["ElasticModel", "to_skfem", "assemble_elasticity", "QUADRATURE_ORDER"]
+
+logger = logging.getLogger(__name__)
+
+#: (element order, mesh order) -> (stiffness, mass) quadrature orders.
+QUADRATURE_ORDER = {(1, 1): (1, 2), (1, 2): (1, 2), (2, 1): (2, 4), (2, 2): (4, 7)}
+
+
+def to_skfem(mesh: TetMesh, element_order: int | None = None):
+    """A scikit-fem mesh for ``mesh``.
+
+    Returns
+    -------
+    skfem.MeshTet1 or skfem.MeshTet2
+        MeshTet2 (curved) when ``mesh`` is second order and P2 is asked for;
+        vertices are numbered in the order of their mesh node numbers.
+    """
+    from skfem import MeshTet1, MeshTet2
+
+    order = element_order or mesh.order
+    if mesh.order == 2 and order == 2:
+        skm = MeshTet2(mesh.points.T.copy(), mesh.tets.T.copy())
+    else:
+        verts = mesh.tets[:, :4]
+        uniq, inv = np.unique(verts, return_inverse=True)
+        skm = MeshTet1(mesh.points[uniq].T.copy(), inv.reshape(verts.shape).T.astype(np.int32))
+    return skm
+
+
+@dataclass(frozen=True, eq=False)
+class ElasticModel:
+    """Assembled stiffness and mass of an elastic body (SI), with its scikit-fem basis.
+
+    Vector DOFs are interleaved: DOF ``3 s + c`` is component c (x, y, z) at
+    scalar node s of ``basis`` (scikit-fem's scalar P1/P2 numbering).
+
+    Attributes
+    ----------
+    mesh : TetMesh
+    basis : skfem.CellBasis
+        Scalar P1/P2 basis on the (curved, for P2 on a second-order mesh) mesh.
+    K, M : scipy.sparse.csr_matrix
+        Full stiffness [N/m] and consistent mass [kg] (no constraints applied).
+    fixed : ndarray of int
+        Constrained (Dirichlet, zero) DOFs.
+    free : ndarray of int
+        The other DOFs.
+    element_order : int
+    materials : dict of str to Material
+        Material of each volume group.
+    timings_s : dict
+        Assembly wall time.
+    """
+
+    mesh: TetMesh
+    basis: object
+    K: sp.csr_matrix
+    M: sp.csr_matrix
+    fixed: np.ndarray
+    free: np.ndarray
+    element_order: int
+    materials: dict
+    timings_s: dict
+
+    @property
+    def ndof(self) -> int:
+        """Number of unconstrained DOFs."""
+        return int(self.free.size)
+
+    @property
+    def node_coordinates(self) -> np.ndarray:
+        """Coordinates (nscalar, 3) of the scalar nodes (vertices, then P2 edge nodes)."""
+        return self.basis.doflocs.T
+
+    def reduced(self) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+        """K and M restricted to the free DOFs."""
+        f = self.free
+        return self.K[f][:, f].tocsr(), self.M[f][:, f].tocsr()
+
+    def expand(self, x: np.ndarray) -> np.ndarray:
+        """Free-DOF vectors (nfree,) or (nfree, m) -> full vectors with zeros on fixed DOFs."""
+        full = np.zeros((self.K.shape[0],) + x.shape[1:], dtype=x.dtype)
+        full[self.free] = x
+        return full
+
+    def facets(self, group: str) -> np.ndarray:
+        """scikit-fem facet indices of a named surface group."""
+        return group_facets(self.basis.mesh, self.mesh, group)
+
+    def facet_dofs(self, group: str) -> np.ndarray:
+        """All vector DOFs on the named surface group."""
+        s = np.unique(self.basis.get_dofs(self.facets(group)).flatten())
+        return (3 * s[:, None] + np.arange(3)[None, :]).ravel()
+
+    def nodal_displacement(self, u: np.ndarray) -> np.ndarray:
+        """Displacement (npoints, 3, ...) at the mesh nodes, from a full DOF vector (or columns)."""
+        return _nodal_values(self, u)
+
+
+def _facets_index(skm, tri: np.ndarray) -> np.ndarray:
+    """scikit-fem facet indices of triangles given by their corner vertex numbers."""
+    key_mesh = np.sort(skm.facets, axis=0).T
+    key = np.sort(tri, axis=1)
+    nv = skm.p.shape[1]
+    code_mesh = (key_mesh[:, 0].astype(np.int64) * nv + key_mesh[:, 1]) * nv + key_mesh[:, 2]
+    code = (key[:, 0].astype(np.int64) * nv + key[:, 1]) * nv + key[:, 2]
+    order = np.argsort(code_mesh)
+    pos = np.minimum(np.searchsorted(code_mesh[order], code), code_mesh.size - 1)
+    if np.any(code_mesh[order][pos] != code):
+        raise ValueError("a group's triangles are not faces of the tetrahedral mesh")
+    return order[pos]
+
+
+def _vertex_renumbering(mesh: TetMesh) -> np.ndarray:
+    """Mesh node -> scikit-fem vertex index (-1 for mid-edge nodes)."""
+    uniq = np.unique(mesh.tets[:, :4])
+    ren = np.full(mesh.points.shape[0], -1, dtype=np.int64)
+    ren[uniq] = np.arange(uniq.size)
+    return ren
+
+
+def group_facets(skm, mesh: TetMesh, group: str) -> np.ndarray:
+    """scikit-fem facet indices of a named surface group."""
+    if group not in mesh.facets:
+        raise ValueError(f"the mesh has no surface group {group!r}; it has {sorted(mesh.facets)}")
+    ren = _vertex_renumbering(mesh)
+    return _facets_index(skm, ren[mesh.facets[group][:, :3]])
+
+
+def _scalar_node_of_mesh_node(model: ElasticModel) -> np.ndarray:
+    """Scalar DOF of each mesh node (-1 where none: mid-edge nodes under P1)."""
+    mesh, basis = model.mesh, model.basis
+    ren = _vertex_renumbering(mesh)
+    node = np.where(ren >= 0, ren, -1)
+    if model.element_order == 2 and mesh.order == 2:
+        t2e = basis.mesh.t2e  # local edges 01, 12, 02, 03, 13, 23 = local mid nodes 4..9
+        node[mesh.tets[:, 4:].T.ravel()] = basis.edge_dofs[0, t2e.ravel()]
+    return node
+
+
+def _nodal_values(model: ElasticModel, u: np.ndarray) -> np.ndarray:
+    node = _scalar_node_of_mesh_node(model)
+    U = u.reshape((-1, 3) + u.shape[1:])
+    out = np.zeros((node.size, 3) + u.shape[1:], dtype=u.dtype)
+    ok = node >= 0
+    out[ok] = U[node[ok]]
+    if np.any(~ok):  # P1 on a curved mesh: mid-edge nodes take the mean of their edge's ends
+        pairs = ((0, 1), (1, 2), (0, 2), (0, 3), (1, 3), (2, 3))
+        for j, (a, b) in enumerate(pairs):
+            out[model.mesh.tets[:, 4 + j]] = 0.5 * (out[model.mesh.tets[:, a]] + out[model.mesh.tets[:, b]])
+    return out
+
+
+def assemble_elasticity(
+    mesh: TetMesh,
+    materials: Material | dict,
+    *,
+    element_order: int = 2,
+    clamp: tuple[str, ...] = ("base",),
+) -> ElasticModel:
+    """Assemble stiffness and consistent mass of a linear-elastic body.
+
+    scikit-fem supplies the (isoparametric) mapping, quadrature and scalar basis
+    gradients; the element matrices are formed for all elements at once with
+    ``einsum`` (a tested equivalent of scikit-fem's vector elasticity forms,
+    several times faster, see tests/test_fem.py).
+
+    Parameters
+    ----------
+    mesh : TetMesh
+        Any tetrahedral mesh with named groups.
+    materials : Material or dict of str to Material
+        One material for the whole body, or one per volume group.
+    element_order : {1, 2}
+        P1 or P2 (default; P1 locks in bending and near nu = 0.5 and warns).
+    clamp : tuple of str
+        Surface groups held at zero displacement; ``()`` for a free body.
+
+    Returns
+    -------
+    ElasticModel
+    """
+    from skfem import Basis, ElementTetP1, ElementTetP2
+
+    if element_order not in (1, 2):
+        raise ValueError(f"element order must be 1 or 2, got {element_order!r}")
+    if isinstance(materials, Material):
+        materials = {name: materials for name in mesh.volumes} or {"volume": materials}
+    missing = set(mesh.volumes) - set(materials)
+    if missing:
+        raise ValueError(f"no material for volume group(s) {sorted(missing)}")
+    if element_order == 1:
+        worst = max(m.nu for m in materials.values())
+        if worst > 0.45:
+            warnings.warn(f"P1 tetrahedra lock for nu = {worst}: use element order 2", stacklevel=2)
+    t0 = time.perf_counter()
+    skm = to_skfem(mesh, element_order)
+    elem = ElementTetP2() if element_order == 2 else ElementTetP1()
+    curved = mesh.order == 2 and element_order == 2
+    qk, qm = QUADRATURE_ORDER[(element_order, 2 if curved else 1)]
+    nel = mesh.tets.shape[0]
+    lam_e, mu_e, rho_e = np.zeros(nel), np.zeros(nel), np.zeros(nel)
+    groups = mesh.volumes or {"volume": np.arange(nel)}
+    for name, idx in groups.items():
+        lam, mu = lame_parameters(materials[name].E, materials[name].nu)
+        lam_e[idx], mu_e[idx], rho_e[idx] = lam, mu, materials[name].rho
+
+    bk = Basis(skm, elem, intorder=qk)
+    nb = len(bk.basis)
+    G = np.stack([bk.basis[i][0].grad for i in range(nb)])  # (nb, 3, nel, nqp)
+    D = np.einsum("eq,iaeq,jbeq->eijab", bk.dx, G, G, optimize=True)  # int d_a phi_i d_b phi_j
+    tr = np.einsum("eijcc->eij", D)
+    # 3x3 blocks of the element stiffness: lam D_ab + mu (D_ba + delta_ab tr D)
+    Ke = lam_e[:, None, None, None, None] * D + mu_e[:, None, None, None, None] * D.transpose(0, 1, 2, 4, 3)
+    Ke[..., [0, 1, 2], [0, 1, 2]] += (mu_e[:, None, None] * tr)[..., None]
+    bm = Basis(skm, elem, intorder=qm) if qm != qk else bk
+    Phi = np.stack([bm.basis[i][0].value for i in range(nb)])  # (nb, nel, nqp)
+    Ms = np.einsum("eq,ieq,jeq->eij", bm.dx, Phi, Phi, optimize=True) * rho_e[:, None, None]
+    pattern = _ScalarPattern(bk.element_dofs, bk.N)
+    K = pattern.block_matrix(Ke)
+    M = sp.kron(pattern.matrix(Ms), sp.identity(3), format="csr")  # DOF 3 s + c: kron ordering
+    n = K.shape[0]
+    model = ElasticModel(mesh=mesh, basis=bk, K=K, M=M, fixed=np.zeros(0, int), free=np.arange(n),
+                         element_order=element_order, materials=dict(materials), timings_s={})
+    fixed = (np.unique(np.concatenate([model.facet_dofs(g) for g in clamp])) if clamp
+             else np.zeros(0, dtype=int))
+    free = np.setdiff1d(np.arange(n), fixed)
+    dt = time.perf_counter() - t0
+    logger.info("assembled %d DOFs (P%d, %s) in %.2f s", n, element_order, "curved" if curved else "straight", dt)
+    return ElasticModel(mesh=mesh, basis=bk, K=K, M=M, fixed=fixed, free=free, element_order=element_order,
+                        materials=dict(materials), timings_s={"assemble": dt})
+
+
+class _ScalarPattern:
+    """Sparsity of the scalar element DOFs, shared by every matrix assembled on it.
+
+    Vector matrices are assembled as 3x3 blocks on the scalar pattern (BSR), which
+    sorts 9x fewer index pairs than a plain COO assembly of the vector DOFs.
+    """
+
+    def __init__(self, element_dofs: np.ndarray, n: int):
+        nb, nel = element_dofs.shape
+        rows = np.repeat(element_dofs.T, nb, axis=1).ravel()  # (nel * nb * nb,) in (e, i, j) order
+        cols = np.tile(element_dofs.T, (1, nb)).ravel()
+        keys = rows.astype(np.int64) * n + cols
+        uniq, self.pos = np.unique(keys, return_inverse=True)
+        self.indices = (uniq % n).astype(np.int32)
+        self.indptr = np.searchsorted(uniq // n, np.arange(n + 1)).astype(np.int32)
+        self.n = n
+        self.nnz = uniq.size
+
+    def matrix(self, Ae: np.ndarray) -> sp.csr_matrix:
+        """Scalar matrix from element matrices (nel, nb, nb)."""
+        data = np.bincount(self.pos, weights=Ae.ravel(), minlength=self.nnz)
+        return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
+
+    def block_matrix(self, Ae: np.ndarray) -> sp.csr_matrix:
+        """Vector matrix (DOF 3 s + c) from element blocks (nel, nb, nb, 3, 3)."""
+        blocks = np.empty((self.nnz, 3, 3))
+        flat = Ae.reshape(-1, 3, 3)
+        for a in range(3):
+            for b in range(3):
+                blocks[:, a, b] = np.bincount(self.pos, weights=flat[:, a, b], minlength=self.nnz)
+        bsr = sp.bsr_matrix((blocks, self.indices, self.indptr), shape=(3 * self.n, 3 * self.n))
+        return bsr.tocsr()
