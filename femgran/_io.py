@@ -9,10 +9,12 @@ import os
 import platform
 import sys
 import tempfile
+import shutil
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
-__all__ = ["atomic_write_bytes", "atomic_write_text", "write_json", "write_csv", "provenance"]
+__all__ = ["atomic_write_bytes", "atomic_write_text", "write_json", "write_csv", "provenance", "staged_output"]
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
@@ -92,3 +94,25 @@ def provenance(command: str, inputs: dict, timings_s: dict | None = None, **extr
     }
     rec.update(extra)
     return rec
+
+
+@contextmanager
+def staged_output(out: str | os.PathLike):
+    """Yield a staging folder; on success move its files into ``out``, on error delete it.
+
+    A command that fails half-way (bad input found late, a solver error, Ctrl-C)
+    leaves ``out`` as it was: no half-written set of outputs.
+    """
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.stage-", dir=out.parent))
+    try:
+        yield stage
+        out.mkdir(parents=True, exist_ok=True)
+        for f in sorted(stage.rglob("*")):
+            if f.is_file():
+                dest = out / f.relative_to(stage)
+                dest.parent.mkdir(parents=True, exist_ok=True)
+                os.replace(f, dest)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)

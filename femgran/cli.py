@@ -176,7 +176,7 @@ def _cmd_dispersion(args) -> dict:
             for z in disp.zgv[p]:
                 print(f"  ZGV band {z.band}: k = {z.k_pi_over_a:.4f} pi/a, f = {z.f_Hz:.1f} Hz")
         if args.out:
-            print(f"wrote {args.out / 'dispersion.csv'} and {args.out / 'dispersion.png'}")
+            print("wrote dispersion.csv, dispersion.png and provenance.json")
     return result
 
 
@@ -196,6 +196,191 @@ def _cmd_fit_shear(args) -> dict:
     if not args.json:
         print(f"Kt_S = {kts:.4g} N/m (eta2 = {fitted.eta2:.4g}) gives a lower sagittal gap edge of "
               f"{result['gap_edge_Hz']:.2f} Hz (target {args.gap_edge_Hz:g} Hz)")
+    return result
+
+
+def _add_magnet_options(p: argparse.ArgumentParser, geometry: bool = True) -> None:
+    from .fem.magnet import DEFAULT_DIAMETER_M, TALL_HEIGHT_M
+    from .materials import NDFEB
+
+    g = p.add_argument_group("magnet (default: the tall preset, D = 10 mm assumed)")
+    if geometry:
+        g.add_argument("--diameter-mm", type=float, default=DEFAULT_DIAMETER_M * 1e3,
+                       help="magnet diameter [mm] (%(default)s; the paper gives none)")
+        g.add_argument("--height-mm", type=float, default=TALL_HEIGHT_M * 1e3,
+                       help="magnet height [mm] (%(default)s: first flexural mode at 3.4 kHz)")
+    g.add_argument("--order", type=int, choices=(1, 2), default=2, help="element order (P2 default)")
+    g.add_argument("--mesh-size-mm", type=float, default=None, help="element size [mm] (default from D, H)")
+    g.add_argument("--resolution", choices=("default", "fine"), default="default",
+                   help="default mesh settings: f1 to ~1e-3 ('default') or ~1e-4 ('fine')")
+    g.add_argument("--E-GPa", type=float, default=NDFEB.E / 1e9, help="magnet Young's modulus [GPa]")
+    g.add_argument("--nu", type=float, default=NDFEB.nu, help="magnet Poisson's ratio")
+    g.add_argument("--rho-kg-m3", type=float, default=NDFEB.rho, help="magnet density [kg/m^3]")
+    g.add_argument("--support", choices=("clamped", "glue"), default="clamped",
+                   help="clamped base, or a glue layer clamped at its bottom")
+    g.add_argument("--glue-thickness-um", type=float, default=100.0, help="glue thickness [um] (%(default)s)")
+    g.add_argument("--glue-E-GPa", type=float, default=3.0, help="glue Young's modulus [GPa] (%(default)s)")
+    g.add_argument("--glue-nu", type=float, default=0.35, help="glue Poisson's ratio (%(default)s)")
+    g.add_argument("--glue-rho-kg-m3", type=float, default=1200.0, help="glue density [kg/m^3] (%(default)s)")
+    g.add_argument("--backend", default="auto", help="sparse factorisation: auto, pardiso, cholmod, superlu")
+
+
+def magnet_from_args(args, height=None):
+    """The :class:`~femgran.fem.magnet.MagnetSpec` described by the magnet options."""
+    from .fem.magnet import MagnetSpec
+    from .materials import Material
+
+    mat = Material(E=args.E_GPa * 1e9, nu=args.nu, rho=args.rho_kg_m3, name="magnet")
+    glue = Material(E=args.glue_E_GPa * 1e9, nu=args.glue_nu, rho=args.glue_rho_kg_m3, name="glue")
+    if args.glue_thickness_um <= 0:
+        raise ValueError(f"--glue-thickness-um must be > 0, got {args.glue_thickness_um}")
+    if args.mesh_size_mm is not None and args.mesh_size_mm <= 0:
+        raise ValueError(f"--mesh-size-mm must be > 0, got {args.mesh_size_mm}")
+    H = height if height is not None else args.height_mm * 1e-3
+    return MagnetSpec(diameter=args.diameter_mm * 1e-3, height=H, material=mat, support=args.support,
+                      glue_thickness=args.glue_thickness_um * 1e-6, glue=glue,
+                      mesh_size=None if args.mesh_size_mm is None else args.mesh_size_mm * 1e-3,
+                      element_order=args.order, resolution=args.resolution)
+
+
+def _magnet_inputs(args) -> dict:
+    keys = ("diameter_mm", "height_mm", "order", "mesh_size_mm", "resolution", "E_GPa", "nu", "rho_kg_m3",
+            "support", "glue_thickness_um", "glue_E_GPa", "glue_nu", "glue_rho_kg_m3", "backend")
+    return {k: getattr(args, k) for k in keys if hasattr(args, k)}
+
+
+def _assumption_note(spec) -> str | None:
+    from .fem.magnet import DEFAULT_DIAMETER_M
+
+    if abs(spec.diameter - DEFAULT_DIAMETER_M) < 1e-12:
+        return "magnet diameter D = 10 mm is an assumption: the paper does not give it"
+    return None
+
+
+def _cmd_modes(args) -> dict:
+    from dataclasses import replace
+
+    from .fem.magnet import PAPER_SHORT_FLEX1_HZ, PAPER_TALL_FLEX1_HZ, build_magnet
+    from .fem.modes import solve_modes
+
+    if args.n < 1:
+        raise ValueError(f"--n must be >= 1, got {args.n}")
+    spec = magnet_from_args(args)
+    model, timings = build_magnet(spec)
+    t = time.perf_counter()
+    modes = solve_modes(model, args.n, backend=args.backend)
+    timings["solve"] = time.perf_counter() - t
+    h = spec.cylinder().mesh_size
+    result = {
+        "modes": [{"f_Hz": r["f_Hz"], "kind": r["kind"], "polarisation": r["polarisation"],
+                   "residual": r["residual"]} for r in modes.records()],
+        "ndof": model.ndof,
+        "mesh": dict(model.mesh.summary(), size_mm=h * 1e3),
+        "timings_s": timings,
+        "backend": modes.backend,
+        "orthogonality_error": modes.orthogonality_error,
+    }
+    try:
+        i1 = modes.first("flexural")
+        f1 = float(modes.frequencies[i1])
+        result["f_flex1_Hz"] = f1
+    except ValueError:
+        f1 = None
+    if f1 is not None and args.error_estimate:
+        # a coarser solve (h * 1.5) and the observed P2 rate p ~ 2 of the study in docs/validation.md
+        coarse = replace(spec, mesh_size=1.5 * h)
+        cm, _ = build_magnet(coarse)
+        cmodes = solve_modes(cm, min(args.n, 4), backend=args.backend)
+        fc = float(cmodes.frequencies[cmodes.first("flexural")])
+        result["f_flex1_error_estimate_rel"] = abs(f1 - fc) / (1.5**2 - 1) / f1
+    note = _assumption_note(spec)
+    if note:
+        result["note"] = note
+    result["paper_f_flex1_Hz"] = {"tall": PAPER_TALL_FLEX1_HZ, "short_4mm": PAPER_SHORT_FLEX1_HZ}
+    if args.out:
+        from ._io import provenance, write_csv, write_json
+        from .fem.render import render_mode_png, write_mode_vtu
+
+        rows = [(i, r["f_Hz"], r["kind"], r["polarisation"] or "", r["residual"]) for i, r in enumerate(result["modes"])]
+        write_csv(args.out / "modes.csv", ["mode", "f_Hz", "kind", "polarisation", "residual"], rows)
+        for i, r in enumerate(result["modes"]):
+            write_mode_vtu(model, modes.shapes[:, i], args.out / f"mode_{i:02d}.vtu")
+            render_mode_png(model, modes.shapes[:, i], args.out / f"mode_{i:02d}.png",
+                            title=f"mode {i}: {r['f_Hz']:.1f} Hz, {r['kind']} {r['polarisation'] or ''}")
+        write_json(args.out / "provenance.json", provenance("modes", _magnet_inputs(args), timings, result=result))
+    if not args.json:
+        print(f"magnet D = {spec.diameter * 1e3:g} mm, H = {spec.height * 1e3:g} mm, {spec.support}; "
+              f"P{spec.element_order}, {model.ndof} DOF, h = {h * 1e3:.3g} mm")
+        for i, r in enumerate(result["modes"]):
+            print(f"  {i:2d}  {r['f_Hz']:12.2f} Hz  {r['kind']:<10} {r['polarisation'] or '':<6} "
+                  f"residual {r['residual']:.1e}")
+        if "f_flex1_error_estimate_rel" in result:
+            print(f"first flexural {f1:.2f} Hz, estimated discretisation error "
+                  f"{result['f_flex1_error_estimate_rel']:.1e} (paper: 3.4 kHz tall, 22.7 kHz for 4 mm)")
+        if note:
+            print(f"note: {note}")
+    return result
+
+
+def _cmd_calibrate(args) -> dict:
+    from .fem.magnet import calibrate_height
+
+    spec = magnet_from_args(args, height=1.0)
+    fields = {k: getattr(spec, k) for k in ("material", "support", "glue_thickness", "glue", "element_order",
+                                            "resolution")}
+    H, f = calibrate_height(args.target_f_Hz, spec.diameter, **fields)
+    result = {"height_mm": H * 1e3, "f_Hz": f}
+    note = _assumption_note(spec)
+    if note:
+        result["note"] = note
+    if args.out:
+        from ._io import provenance, write_json
+
+        write_json(args.out / "provenance.json",
+                   provenance("calibrate", dict(_magnet_inputs(args), target_f_Hz=args.target_f_Hz), result=result))
+    if not args.json:
+        print(f"H = {H * 1e3:.4f} mm gives a first flexural mode at {f:.2f} Hz (target {args.target_f_Hz:g} Hz)")
+    return result
+
+
+def _cmd_convergence(args) -> dict:
+    from .fem.convergence import convergence_study, plot_convergence
+
+    spec = magnet_from_args(args)
+    orders = tuple(sorted(set(args.orders)))
+    study = convergence_study(spec, orders=orders, factors=tuple(args.factors), progress=not args.json)
+    result = study.as_dict()
+    if args.out:
+        from matplotlib.figure import Figure
+
+        from ._io import provenance, write_csv, write_json
+        from .plots import save_figure
+
+        rows = []
+        for lv in study.levels:
+            for kind, f in lv.f_Hz.items():
+                err = study.error(lv, kind) if kind in study.reference_Hz else ""
+                ex = study.error(lv, kind, "exact") if kind in study.exact_Hz else ""
+                rows.append((lv.element_order, lv.mesh_size * 1e3, lv.ndof, lv.wall_s["total"], kind, f, err, ex))
+        write_csv(args.out / "convergence.csv", ["order", "size_mm", "ndof", "wall_s", "kind", "f_Hz",
+                                                "error_rel_richardson", "error_rel_exact"], rows)
+        fig = Figure(figsize=(6.5, 4.8), layout="constrained")
+        plot_convergence(study, fig.add_subplot())
+        fig.suptitle(f"D = {spec.diameter * 1e3:g} mm, H = {spec.height * 1e3:g} mm")
+        save_figure(fig, args.out / "convergence.png")
+        write_json(args.out / "provenance.json", provenance("convergence", _magnet_inputs(args), result=result))
+    if not args.json:
+        print(f"{'order':>5} {'h_mm':>7} {'ndof':>8} {'wall_s':>7}  " + "  ".join(f"{k:>22}" for k in study.reference_Hz))
+        for lv in study.levels:
+            cells = []
+            for k in study.reference_Hz:
+                cells.append(f"{lv.f_Hz[k]:12.3f} ({study.error(lv, k):.1e})" if k in lv.f_Hz else " " * 22)
+            print(f"{lv.element_order:>5} {lv.mesh_size * 1e3:7.3f} {lv.ndof:8d} {lv.wall_s['total']:7.2f}  "
+                  + "  ".join(cells))
+        print("reference (Richardson, P2): " + ", ".join(f"{k} {v:.3f} Hz (rate {study.rate[k]:.2f})"
+                                                        for k, v in study.reference_Hz.items()))
+        if study.exact_Hz:
+            print(f"exact torsional: {study.exact_Hz['torsional']:.3f} Hz")
     return result
 
 
@@ -229,6 +414,29 @@ def build_parser() -> argparse.ArgumentParser:
                    help="measured upper edge of the gap starting at 0 Hz [Hz] (%(default)s)")
     _add_common(p)
     p.set_defaults(func=_cmd_fit_shear)
+
+    p = sub.add_parser("modes", help="elastic eigenmodes of a magnet (gmsh + scikit-fem)")
+    _add_magnet_options(p)
+    p.add_argument("--n", type=int, default=10, help="number of modes (%(default)s)")
+    p.add_argument("--no-error-estimate", dest="error_estimate", action="store_false",
+                   help="skip the coarser second solve that estimates f1's discretisation error")
+    _add_common(p)
+    p.set_defaults(func=_cmd_modes)
+
+    p = sub.add_parser("calibrate", help="the magnet height giving a target first flexural frequency")
+    p.add_argument("--target-f-Hz", type=float, default=3400.0, help="target frequency [Hz] (%(default)s)")
+    p.add_argument("--diameter-mm", type=float, default=10.0, help="magnet diameter [mm] (%(default)s)")
+    _add_magnet_options(p, geometry=False)
+    _add_common(p)
+    p.set_defaults(func=_cmd_calibrate)
+
+    p = sub.add_parser("convergence", help="error against run time over element orders and mesh sizes")
+    _add_magnet_options(p)
+    p.add_argument("--orders", type=int, nargs="+", choices=(1, 2), default=[1, 2])
+    p.add_argument("--factors", type=float, nargs="+", default=[2.0, 1.5, 1.0, 0.75, 0.56],
+                   help="mesh sizes as multiples of the default, coarse to fine")
+    _add_common(p)
+    p.set_defaults(func=_cmd_convergence)
     return parser
 
 
@@ -244,7 +452,15 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         _finite_floats(args)
-        result = args.func(args)
+        if args.out is not None:
+            from ._io import staged_output
+
+            final = args.out
+            with staged_output(final) as stage:
+                args.out = stage
+                result = args.func(args)
+        else:
+            result = args.func(args)
         if args.json:
             from ._io import to_json
 

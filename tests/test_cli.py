@@ -121,3 +121,46 @@ def test_import_is_light():
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                        env=dict(os.environ))
     assert p.stdout.strip() == ""
+
+
+@pytest.mark.gmsh
+def test_modes_json_contract(capsys, tmp_path, monkeypatch):
+    pytest.importorskip("gmsh")
+    monkeypatch.setenv("FEMGRAN_CACHE_DIR", str(tmp_path / "cache"))
+    r = run_json(capsys, ["modes", "--height-mm", "20", "--mesh-size-mm", "4", "--n", "4"])
+    assert {"modes", "ndof", "mesh", "timings_s"} <= set(r)
+    assert set(r["mesh"]) >= {"nodes", "elements", "order", "size_mm"}
+    assert set(r["timings_s"]) == {"mesh", "assemble", "solve"}
+    f = [m["f_Hz"] for m in r["modes"]]
+    assert f == sorted(f) and all({"f_Hz", "kind", "residual"} <= set(m) for m in r["modes"])
+    assert r["modes"][0]["kind"] == "flexural" and "assumption" in r["note"]
+    assert 0 < r["f_flex1_error_estimate_rel"] < 1e-2
+
+
+@pytest.mark.gmsh
+def test_modes_out_writes_vtu_png_csv(tmp_path, monkeypatch, capsys):
+    pytest.importorskip("pyvista")
+    monkeypatch.setenv("FEMGRAN_CACHE_DIR", str(tmp_path / "cache"))
+    out = tmp_path / "modes"
+    assert main(["modes", "--height-mm", "20", "--mesh-size-mm", "4", "--n", "2", "--no-error-estimate",
+                 "--out", str(out)]) == 0
+    capsys.readouterr()
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["mode_00.png", "mode_00.vtu", "mode_01.png", "mode_01.vtu", "modes.csv", "provenance.json"]
+
+
+@pytest.mark.parametrize("argv, word", [
+    (["modes", "--height-mm", "-4"], "height"),
+    (["modes", "--height-mm", "0"], "height"),
+    (["modes", "--mesh-size-mm", "100"], "larger than the body"),
+    (["modes", "--support", "glue", "--glue-thickness-um", "50000"], "glue"),
+    (["modes", "--nu", "0.5"], "nu"),
+    (["modes", "--n", "0"], "--n"),
+    (["calibrate", "--target-f-Hz", "-1"], "target"),
+])
+def test_magnet_bad_input_exit_2(tmp_path, capsys, argv, word):
+    out = tmp_path / "o"
+    assert main(argv + ["--out", str(out)]) == 2
+    o, e = capsys.readouterr()
+    assert len(e.strip().splitlines()) == 1 and word in e and "Traceback" not in e
+    assert not out.exists() and not list(tmp_path.glob(".o.stage-*"))

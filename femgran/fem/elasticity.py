@@ -53,11 +53,12 @@ def to_skfem(mesh: TetMesh, element_order: int | None = None):
 
     order = element_order or mesh.order
     if mesh.order == 2 and order == 2:
-        skm = MeshTet2(mesh.points.T.copy(), mesh.tets.T.copy())
+        skm = MeshTet2(np.ascontiguousarray(mesh.points.T), np.ascontiguousarray(mesh.tets.T))
     else:
         verts = mesh.tets[:, :4]
         uniq, inv = np.unique(verts, return_inverse=True)
-        skm = MeshTet1(mesh.points[uniq].T.copy(), inv.reshape(verts.shape).T.astype(np.int32))
+        skm = MeshTet1(np.ascontiguousarray(mesh.points[uniq].T),
+                       np.ascontiguousarray(inv.reshape(verts.shape).T, dtype=np.int32))
     return skm
 
 
@@ -248,7 +249,7 @@ def assemble_elasticity(
     Ke = lam_e[:, None, None, None, None] * D + mu_e[:, None, None, None, None] * D.transpose(0, 1, 2, 4, 3)
     Ke[..., [0, 1, 2], [0, 1, 2]] += (mu_e[:, None, None] * tr)[..., None]
     bm = Basis(skm, elem, intorder=qm) if qm != qk else bk
-    Phi = np.stack([bm.basis[i][0].value for i in range(nb)])  # (nb, nel, nqp)
+    Phi = np.stack([np.asarray(bm.basis[i][0]) for i in range(nb)])  # (nb, nel, nqp)
     Ms = np.einsum("eq,ieq,jeq->eij", bm.dx, Phi, Phi, optimize=True) * rho_e[:, None, None]
     pattern = _ScalarPattern(bk.element_dofs, bk.N)
     K = pattern.block_matrix(Ke)

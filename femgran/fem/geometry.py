@@ -39,14 +39,30 @@ _GMSH_TO_VTK = {11: [0, 1, 2, 3, 4, 5, 6, 7, 9, 8], 4: [0, 1, 2, 3], 9: [0, 1, 2
 _MESH_FORMAT = 1  # bump when the cached file layout changes
 
 
-def default_mesh_size(diameter: float, height: float) -> float:
-    """The package's default element size [m] for a cylinder (chosen from ``femgran convergence``).
+def default_mesh_size(diameter: float, height: float, fine: bool = False) -> float:
+    """The package's default element size [m] for a cylinder, chosen from ``femgran convergence``.
 
-    ``min(D, H) / 3``, capped at D / 4 so that the curved side has at least
-    ~12 second-order edges around it: with curved P2 elements this gives the
-    first flexural frequency of the tall preset to ~1e-4 (see docs/validation.md).
+    ``min(D/5, H/7)`` (``min(D/6.5, H/9)`` when ``fine``), but for flat discs
+    not below ``min(H/1.5, D/20)`` (``D/30`` when ``fine``): with curved P2
+    this puts the exact torsional frequency within 1e-4 for H/D in [0.5, 20]
+    and 1e-3 for H/D = 0.1 (see docs/validation.md).
     """
-    return min(diameter / 4.0, min(diameter, height) / 3.0)
+    D, H = diameter, height
+    h = min(D / (6.5 if fine else 5), H / (9 if fine else 7))
+    return min(D / 5, max(h, min(H / 1.5, D / (30 if fine else 20))))
+
+
+def default_edge_grading(diameter: float, height: float, mesh_size: float,
+                         fine: bool = False) -> tuple[float, float]:
+    """Default (edge_size, edge_distance) [m] of the grading towards the clamped edge.
+
+    The clamped circle carries a stress singularity that limits P2 to about
+    O(h^1.2) in frequency; grading the elements linearly from ``edge_size`` at
+    the edge to ``mesh_size`` at ``edge_distance`` restores most of the accuracy.
+    """
+    D, H = diameter, height
+    ratio = (20 if fine else 8) if H >= D else 3
+    return mesh_size / ratio, min(D, H) / 3
 
 
 @dataclass(frozen=True)

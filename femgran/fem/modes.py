@@ -152,6 +152,9 @@ def solve_modes(
         sigma = -(0.5 * w_est) ** 2
     if not (math.isfinite(sigma) and sigma < 0):
         raise ValueError(f"the shift must be negative (K - sigma M positive definite), got {sigma!r}")
+    # two extra modes, so that a degenerate pair is not cut in half at the end
+    n_want = n
+    n = min(n + 2, nd - 2) if classify else n
     t0 = time.perf_counter()
     F = factorize((K - sigma * M).tocsr(), backend)
     t1 = time.perf_counter()
@@ -176,6 +179,8 @@ def solve_modes(
     if classify:
         full, lam, kinds, pol, frac = _classify_and_clean(model, full, lam, degenerate_rtol)
         X = full[model.free]
+    X, lam, kinds, pol, frac = X[:, :n_want], lam[:n_want], kinds[:n_want], pol[:n_want], frac[:n_want]
+    full, n = full[:, :n_want], n_want
     # reported residuals are those of the returned vectors: a rotated degenerate pair
     # carries its (tiny) frequency splitting in them
     res = _residuals(K, M, X, lam)

@@ -1,0 +1,198 @@
+"""The magnet as users describe it: cylinder, material, support, resolution -> model and modes.
+
+Defaults: D = 10 mm is an assumption (the paper gives no magnet size); the tall
+preset's height is calibrated so that the bare clamped magnet's first flexural
+mode is at the paper's 3.4 kHz; the short preset is 4 mm tall. A bare clamped
+10 x 4 mm magnet has its first flexural mode far above the paper's 22.7 kHz
+(about 156 kHz): the glue-layer support is offered to explore that, nothing
+is tuned to match it.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+
+from ..materials import NDFEB, Material
+from .elasticity import ElasticModel, assemble_elasticity
+from .geometry import CylinderSpec, default_edge_grading, default_mesh_size, mesh_cylinder
+from .modes import Modes, solve_modes
+
+__all__ = [
+    "MagnetSpec",
+    "EPOXY",
+    "DEFAULT_DIAMETER_M",
+    "TALL_HEIGHT_M",
+    "SHORT_HEIGHT_M",
+    "PAPER_TALL_FLEX1_HZ",
+    "PAPER_SHORT_FLEX1_HZ",
+    "tall_magnet",
+    "short_magnet",
+    "build_magnet",
+    "magnet_modes",
+    "first_flexural_frequency",
+    "calibrate_height",
+]
+
+#: A generic structural epoxy for the glue layer (assumed: E 3 GPa, nu 0.35, rho 1200 kg/m^3).
+EPOXY = Material(E=3e9, nu=0.35, rho=1200.0, name="epoxy")
+#: Magnet diameter assumed throughout (the paper does not give it) [m].
+DEFAULT_DIAMETER_M = 10e-3
+#: Height [m] of the tall preset: first flexural mode of the bare clamped magnet = 3.4 kHz,
+#: from ``calibrate_height(3400, 10e-3)`` at default resolution (tests recompute it).
+TALL_HEIGHT_M = 42.94e-3
+#: Height of the short preset [m].
+SHORT_HEIGHT_M = 4e-3
+#: The paper's FEM values for the two magnets [Hz].
+PAPER_TALL_FLEX1_HZ = 3400.0
+PAPER_SHORT_FLEX1_HZ = 22700.0
+
+
+@dataclass(frozen=True)
+class MagnetSpec:
+    """A cylindrical magnet on the table.
+
+    Attributes
+    ----------
+    diameter, height : float
+        D and H [m].
+    material : Material
+    support : {"clamped", "glue"}
+        Base clamped, or a glue layer (thickness ``glue_thickness``, material
+        ``glue``) clamped at its bottom.
+    glue_thickness : float
+        [m].
+    glue : Material
+    mesh_size : float or None
+        Element size [m]; None = the default for this geometry.
+    element_order : {1, 2}
+    resolution : {"default", "fine"}
+        Which default mesh settings (ignored for values given explicitly).
+    edge_size : float or None
+        Element size at the clamped edge [m]; None = default grading, 0 = none.
+    """
+
+    diameter: float = DEFAULT_DIAMETER_M
+    height: float = TALL_HEIGHT_M
+    material: Material = NDFEB
+    support: str = "clamped"
+    glue_thickness: float = 100e-6
+    glue: Material = EPOXY
+    mesh_size: float | None = None
+    element_order: int = 2
+    resolution: str = "default"
+    edge_size: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.support not in ("clamped", "glue"):
+            raise ValueError(f"support must be 'clamped' or 'glue', got {self.support!r}")
+        if self.resolution not in ("default", "fine"):
+            raise ValueError(f"resolution must be 'default' or 'fine', got {self.resolution!r}")
+        if self.element_order not in (1, 2):
+            raise ValueError(f"element order must be 1 or 2, got {self.element_order!r}")
+        self.cylinder()  # validates the geometry
+
+    def cylinder(self) -> CylinderSpec:
+        """The mesh specification (geometry + resolution)."""
+        D, H = self.diameter, self.height
+        if not (isinstance(D, (int, float)) and math.isfinite(D) and D > 0):
+            raise ValueError(f"magnet diameter must be > 0 m, got {D!r}")
+        if not (isinstance(H, (int, float)) and math.isfinite(H) and H > 0):
+            raise ValueError(f"magnet height must be > 0 m, got {H!r}")
+        fine = self.resolution == "fine"
+        h = self.mesh_size if self.mesh_size is not None else default_mesh_size(D, H, fine)
+        if not (math.isfinite(h) and h > 0):
+            raise ValueError(f"mesh size must be > 0 m, got {h!r}")
+        if self.edge_size == 0:
+            edge, dist = None, None
+        else:
+            edge, dist = default_edge_grading(D, H, min(h, max(D, H)), fine)
+            if self.edge_size is not None:
+                edge = self.edge_size
+            edge = min(edge, h)
+        tg = self.glue_thickness if self.support == "glue" else 0.0
+        return CylinderSpec(diameter=D, height=H, mesh_size=h, order=2 if self.element_order == 2 else 1,
+                            glue_thickness=tg, edge_size=edge, edge_distance=dist)
+
+    def materials(self) -> dict:
+        """Material per volume group."""
+        out = {"magnet": self.material}
+        if self.support == "glue":
+            out["glue"] = self.glue
+        return out
+
+    def with_height(self, height: float) -> "MagnetSpec":
+        """Copy with another height."""
+        return replace(self, height=height)
+
+
+def tall_magnet(**changes) -> MagnetSpec:
+    """The tall preset (D = 10 mm assumed, H calibrated to f_flex1 = 3.4 kHz)."""
+    return replace(MagnetSpec(), **changes)
+
+
+def short_magnet(**changes) -> MagnetSpec:
+    """The short preset (D = 10 mm assumed, H = 4 mm)."""
+    return replace(MagnetSpec(height=SHORT_HEIGHT_M), **changes)
+
+
+def build_magnet(spec: MagnetSpec, *, cache: bool = True) -> tuple[ElasticModel, dict]:
+    """Mesh (from the cache when possible) and assemble a magnet; returns (model, timings_s)."""
+    t0 = time.perf_counter()
+    mesh = mesh_cylinder(spec.cylinder(), cache=cache)
+    t1 = time.perf_counter()
+    model = assemble_elasticity(mesh, spec.materials(), element_order=spec.element_order, clamp=("base",))
+    return model, {"mesh": t1 - t0, "assemble": model.timings_s["assemble"]}
+
+
+def magnet_modes(spec: MagnetSpec, n: int = 10, *, cache: bool = True, backend: str = "auto"):
+    """Model and modes of a magnet; returns (model, modes, timings_s)."""
+    model, timings = build_magnet(spec, cache=cache)
+    t = time.perf_counter()
+    modes = solve_modes(model, n, backend=backend)
+    timings["solve"] = time.perf_counter() - t
+    return model, modes, timings
+
+
+def first_flexural_frequency(spec: MagnetSpec, *, cache: bool = True) -> float:
+    """Lowest flexural frequency [Hz] of a magnet."""
+    _, modes, _ = magnet_modes(spec, 4, cache=cache)
+    return float(modes.frequencies[modes.first("flexural")])
+
+
+def calibrate_height(target_f_Hz: float, diameter: float = DEFAULT_DIAMETER_M, *, rtol: float = 1e-5,
+                     max_iter: int = 12, **spec_fields) -> tuple[float, float]:
+    """The height [m] whose first flexural frequency is ``target_f_Hz``, and that frequency.
+
+    Secant iterations on log f against log H (f ~ H^-2 for slender magnets),
+    started from the Euler–Bernoulli cantilever height; each step is a full
+    mesh + FEM solve.
+
+    Raises
+    ------
+    ValueError
+        For a non-positive target.
+    RuntimeError
+        If it has not converged to ``rtol`` in ``max_iter`` solves.
+    """
+    target = float(target_f_Hz)
+    if not (math.isfinite(target) and target > 0):
+        raise ValueError(f"target frequency must be > 0 Hz, got {target_f_Hz!r}")
+    base = MagnetSpec(diameter=diameter, **spec_fields)
+    mat = base.material
+    c = math.sqrt(mat.E / mat.rho) * diameter / 4  # sqrt(EI / rho A) for a circle
+    H = math.sqrt(1.8751**2 / (2 * math.pi) * c / target)
+    slope = -2.0
+    f = first_flexural_frequency(base.with_height(H))
+    for _ in range(max_iter):
+        if abs(f / target - 1) <= rtol:
+            return H, f
+        H_new = H * math.exp(math.log(target / f) / slope)
+        f_new = first_flexural_frequency(base.with_height(H_new))
+        if f_new != f and H_new != H:
+            slope = (math.log(f_new) - math.log(f)) / (math.log(H_new) - math.log(H))
+        H, f = H_new, f_new
+    if abs(f / target - 1) <= rtol:
+        return H, f
+    raise RuntimeError(f"height calibration did not converge: f = {f:.6g} Hz at H = {H * 1e3:.6g} mm")
