@@ -1,0 +1,283 @@
+"""Compliance of the magnet at the bead's contact point: static, and dynamic by mode acceleration.
+
+Interface DOFs (the lattice frame): q = (u_x, u_y, u_z, theta_y), the contact
+point's three translations and the twist about the magnet's axis.
+
+``face`` coupling (default, RBE3-like distributing coupling): q = G u with
+G the top-face averages -- u_c averaged over the face, and theta_y the
+area-weighted least-squares rotation about y, theta = int u.(z, 0, -x) dA / int r^2 dA.
+A unit interface load is spread with the same weights (uniform traction 1/A;
+tangential traction (z, 0, -x) / int r^2 dA for a unit torque), so the load
+vectors are G^T and the compliance C = G K^-1 G^T is symmetric by
+construction. The same G is the interface of the reduced (Craig–Bampton)
+magnet of the coupled lattice model.
+
+``patch``: the same construction over a circle of radius a_p around (0, H, 0)
+(translations only), minus the half-space compliance of that patch load, which
+the Hertz–Mindlin contact already contains: the mean surface displacement of a
+uniform pressure / shear traction on a circle of a half-space (Boussinesq and
+Cerruti averaged over the disc, Johnson, *Contact Mechanics*, ch. 3):
+
+    w_mean / P = 8 (1 - nu) / (3 pi^2 G a),   u_mean / Q = 4 (2 - nu) / (3 pi^2 G a).
+
+Dynamic compliance (mode acceleration with a second-order static correction):
+with mass-normalised modes phi_j, g_j = G phi_j, X = K^-1 G^T,
+
+    C(omega) = C0 + omega^2 C1 + sum_j g_j g_j^T omega^4 / (omega_j^4 (omega_j^2 - omega^2)),
+    C0 = G K^-1 G^T,  C1 = X^T M X  (= sum over all modes of g g^T / omega_j^4),
+
+exact when all modes are kept. Truncated, its error is about
+omega^4 sum_{j>m} g g^T / omega_j^6: a factor (omega / omega_{m+1})^2 below the
+classical (first-order) mode-acceleration error, which matters for stubby
+magnets whose top face couples to many high modes. C0 and C1 come from the
+same four solves. Checked against direct harmonic solves in the tests.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from .elasticity import ElasticModel
+from .solvers import factorize
+
+__all__ = [
+    "INTERFACE_DOFS",
+    "InterfaceCompliance",
+    "face_coupling",
+    "patch_coupling",
+    "halfspace_patch_compliance",
+    "static_compliance",
+    "interface_compliance",
+    "harmonic_compliance",
+]
+
+INTERFACE_DOFS = ("u_x", "u_y", "u_z", "theta_y")
+
+
+def face_coupling(model: ElasticModel, group: str = "top") -> sp.csr_matrix:
+    """The 4 x ndof averaging operator G of the face coupling on a (flat, y = const) face group."""
+    return _coupling(model, group, None)
+
+
+def patch_coupling(model: ElasticModel, radius: float, centre=None, group: str = "top") -> sp.csr_matrix:
+    """The averaging operator over a circle of ``radius`` [m] around ``centre`` (default the face centre).
+
+    Translations only: the twist row is zero.
+    """
+    return _coupling(model, group, (radius, centre))
+
+
+def _coupling(model, group, patch):
+    from skfem import FacetBasis, LinearForm
+
+    basis = model.basis
+    facets = model.facets(group)
+    fb = FacetBasis(basis.mesh, basis.elem, facets=facets, intorder=4)
+    pts = model.mesh.points[model.mesh.facets[group][:, :3].ravel()]
+    cx, cz = (0.0, 0.0) if patch is None or patch[1] is None else (patch[1][0], patch[1][2])
+    if patch is None:
+        mask = None
+    else:
+        a = patch[0]
+        rmax = np.hypot(pts[:, 0] - cx, pts[:, 2] - cz).max()
+        if not (math.isfinite(a) and 0 < a < rmax):
+            raise ValueError(f"patch radius must be in (0, {rmax * 1e3:.4g} mm) (inside the top face), got {a!r}")
+        mask = a
+
+    def weight(x, z):
+        if mask is None:
+            return 1.0 + 0.0 * x
+        return (np.hypot(x - cx, z - cz) <= mask).astype(float)
+
+    @LinearForm
+    def area(v, w):
+        return weight(w.x[0], w.x[2]) * v
+
+    @LinearForm
+    def first_x(v, w):
+        return weight(w.x[0], w.x[2]) * (w.x[0] - cx) * v
+
+    @LinearForm
+    def first_z(v, w):
+        return weight(w.x[0], w.x[2]) * (w.x[2] - cz) * v
+
+    wa = area.assemble(fb)
+    wx = first_x.assemble(fb)
+    wz = first_z.assemble(fb)
+    A = wa.sum()
+    J = _second_moment(fb, weight, cx, cz)
+    n = model.K.shape[0]
+    s = np.flatnonzero(wa != 0)
+    rows, cols, vals = [], [], []
+    for c in range(3):
+        rows.append(np.full(s.size, c))
+        cols.append(3 * s + c)
+        vals.append(wa[s] / A)
+    if patch is None:
+        # theta_y = int u.(z, 0, -x) dA / J
+        rows += [np.full(s.size, 3), np.full(s.size, 3)]
+        cols += [3 * s + 0, 3 * s + 2]
+        vals += [wz[s] / J, -wx[s] / J]
+    G = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(4, n))
+    return G
+
+
+def _second_moment(fb, weight, cx, cz):
+    from skfem import Functional
+
+    @Functional
+    def r2(w):
+        return weight(w.x[0], w.x[2]) * ((w.x[0] - cx) ** 2 + (w.x[2] - cz) ** 2)
+
+    return float(r2.assemble(fb))
+
+
+def halfspace_patch_compliance(radius: float, G: float, nu: float) -> np.ndarray:
+    """Mean-displacement compliance [m/N] of a uniformly loaded circle on an elastic half-space.
+
+    Returns diag(lateral, normal, lateral, 0) in the interface order (u_x, u_y, u_z, theta_y):
+    normal 8 (1 - nu) / (3 pi^2 G a), tangential 4 (2 - nu) / (3 pi^2 G a).
+    """
+    a = radius
+    normal = 8 * (1 - nu) / (3 * math.pi**2 * G * a)
+    tangential = 4 * (2 - nu) / (3 * math.pi**2 * G * a)
+    return np.diag([tangential, normal, tangential, 0.0])
+
+
+def static_compliance(model: ElasticModel, Gc: sp.spmatrix, backend: str = "auto",
+                      second_order: bool = False):
+    """C0 = G K^-1 G^T on the free DOFs (one factorisation, four solves); with
+    ``second_order`` also C1 = X^T M X, X = K^-1 G^T."""
+    K, M = model.reduced()
+    Gf = Gc[:, model.free]
+    F = factorize(K, backend)
+    try:
+        X = F.solve(np.asarray(Gf.T.todense()))
+    finally:
+        F.free()
+    C = np.asarray(Gf @ X)
+    C = 0.5 * (C + C.T)
+    if not second_order:
+        return C
+    C1 = X.T @ (M @ X)
+    return C, 0.5 * (C1 + C1.T)
+
+
+@dataclass(frozen=True, eq=False)
+class InterfaceCompliance:
+    """Static compliance and modal data of a magnet at its interface point.
+
+    Attributes
+    ----------
+    definition : str
+        ``face`` or ``patch``.
+    static : ndarray, shape (4, 4)
+        Static compliance C0 in (u_x, u_y, u_z, theta_y): m/N, rad/(N m) for the twist.
+    static2 : ndarray, shape (4, 4)
+        Second-order static term C1 = X^T M X [s^2 m/N ...].
+    omega : ndarray, shape (m,)
+        Retained natural angular frequencies [rad/s].
+    gains : ndarray, shape (m, 4)
+        g_j = G phi_j of the mass-normalised modes.
+    patch_radius : float or None
+    halfspace : ndarray, shape (4, 4)
+        Subtracted half-space compliance (zero for ``face``).
+    """
+
+    definition: str
+    static: np.ndarray
+    static2: np.ndarray
+    omega: np.ndarray
+    gains: np.ndarray
+    patch_radius: float | None
+    halfspace: np.ndarray
+
+    @property
+    def valid_below_Hz(self) -> float:
+        """Half the highest retained mode [Hz]: the stated range of the mode-acceleration C(omega)."""
+        return 0.5 * self.omega.max() / (2 * math.pi) if self.omega.size else 0.0
+
+    def dynamic(self, f_Hz) -> np.ndarray:
+        """C(omega) [shape (nf, 4, 4)] at frequencies f_Hz, by mode acceleration."""
+        w = 2 * math.pi * np.atleast_1d(np.asarray(f_Hz, dtype=float))
+        w2 = w[:, None] ** 2
+        wj2 = self.omega[None, :] ** 2
+        coef = w2**2 / (wj2**2 * (wj2 - w2))  # (nf, m)
+        corr = np.einsum("fm,ma,mb->fab", coef, self.gains, self.gains)
+        return self.static[None] + w2[:, :, None] * self.static2[None] + corr - self.halfspace[None]
+
+    def diagonal(self, C: np.ndarray) -> dict:
+        """lateral (mean of x and z), axial and twist entries of a 4x4 compliance."""
+        return {"lateral_m_per_N": 0.5 * (C[0, 0] + C[2, 2]), "axial_m_per_N": C[1, 1],
+                "twist_rad_per_Nm": C[3, 3]}
+
+    def offdiagonal_rel(self) -> float:
+        """Largest off-diagonal entry relative to the diagonal (0 for an exactly axisymmetric mesh)."""
+        C = self.static - self.halfspace
+        d = np.sqrt(np.abs(np.diag(C)))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            R = np.abs(C) / np.outer(d, d)
+        R = np.where(np.outer(d, d) > 0, R, 0.0)
+        np.fill_diagonal(R, 0.0)
+        return float(R.max())
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """Static structural compliance (half-space part removed for ``patch``)."""
+        return self.static - self.halfspace
+
+
+def interface_compliance(model: ElasticModel, modes=None, *, definition: str = "face",
+                         patch_radius: float | None = None, backend: str = "auto") -> InterfaceCompliance:
+    """Static compliance and the modal data for C(omega) of a magnet.
+
+    Parameters
+    ----------
+    model : ElasticModel
+    modes : Modes, optional
+        Retained modes for the dynamic compliance (none: static only). Use the
+        exact eigenpairs (``solve_modes(..., classify=False)``): rotated
+        degenerate pairs carry their tiny frequency splitting as error.
+    definition : {"face", "patch"}
+    patch_radius : float
+        a_p [m] for ``patch``.
+    """
+    if definition == "face":
+        Gc = face_coupling(model)
+        half = np.zeros((4, 4))
+    elif definition == "patch":
+        if patch_radius is None:
+            raise ValueError("the patch definition needs a patch radius")
+        Gc = patch_coupling(model, patch_radius)
+        mat = model.materials.get("magnet") or next(iter(model.materials.values()))
+        half = halfspace_patch_compliance(patch_radius, mat.shear_modulus, mat.nu)
+    else:
+        raise ValueError(f"definition must be 'face' or 'patch', got {definition!r}")
+    C, C1 = static_compliance(model, Gc, backend, second_order=True)
+    if modes is not None:
+        keep = np.array([k != "rigid" for k in modes.kinds])
+        omega = 2 * math.pi * modes.frequencies[keep]
+        gains = (Gc @ modes.shapes[:, keep]).T
+    else:
+        omega, gains = np.zeros(0), np.zeros((0, 4))
+    return InterfaceCompliance(definition, C, C1, omega, np.asarray(gains), patch_radius, half)
+
+
+def harmonic_compliance(model: ElasticModel, f_Hz, Gc: sp.spmatrix | None = None) -> np.ndarray:
+    """Direct harmonic solves (K - omega^2 M) u = G^T: C(omega) = G u, shape (nf, 4, 4) (no damping)."""
+    import scipy.sparse.linalg as sla
+
+    Gc = face_coupling(model) if Gc is None else Gc
+    K, M = model.reduced()
+    Gf = Gc[:, model.free]
+    B = np.asarray(Gf.T.todense())
+    out = []
+    for f in np.atleast_1d(f_Hz):
+        w2 = (2 * math.pi * f) ** 2
+        lu = sla.splu((K - w2 * M).tocsc(), permc_spec="COLAMD")
+        out.append(np.asarray(Gf @ lu.solve(B)))
+    return np.array(out)
