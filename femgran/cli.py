@@ -14,6 +14,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 __all__ = ["main", "build_parser"]
 
 EXIT_BAD_INPUT = 2
@@ -93,7 +95,10 @@ def setup_from_args(args):
 def _chain_inputs(args) -> dict:
     keys = ("F0_N", "F_N", "bead_diameter_mm", "bead_E_GPa", "bead_nu", "bead_rho_kg_m3", "magnet_E_GPa",
             "magnet_nu", "magnet_rho_kg_m3", "p", "shear_model", "lambda_um", "Kt_S_N_per_m", "eta2")
-    return {k: getattr(args, k) for k in keys}
+    out = {k: getattr(args, k) for k in keys if hasattr(args, k)}
+    if hasattr(args, "substrate_shear_model"):
+        out["shear_model"] = args.substrate_shear_model
+    return out
 
 
 # ----------------------------------------------------------------------------- commands
@@ -225,7 +230,7 @@ def _add_magnet_options(p: argparse.ArgumentParser, geometry: bool = True) -> No
     g.add_argument("--backend", default="auto", help="sparse factorisation: auto, pardiso, cholmod, superlu")
 
 
-def magnet_from_args(args, height=None):
+def magnet_from_args(args, height=None, diameter=None):
     """The :class:`~femgran.fem.magnet.MagnetSpec` described by the magnet options."""
     from .fem.magnet import MagnetSpec
     from .materials import Material
@@ -237,7 +242,8 @@ def magnet_from_args(args, height=None):
     if args.mesh_size_mm is not None and args.mesh_size_mm <= 0:
         raise ValueError(f"--mesh-size-mm must be > 0, got {args.mesh_size_mm}")
     H = height if height is not None else args.height_mm * 1e-3
-    return MagnetSpec(diameter=args.diameter_mm * 1e-3, height=H, material=mat, support=args.support,
+    D = diameter if diameter is not None else args.diameter_mm * 1e-3
+    return MagnetSpec(diameter=D, height=H, material=mat, support=args.support,
                       glue_thickness=args.glue_thickness_um * 1e-6, glue=glue,
                       mesh_size=None if args.mesh_size_mm is None else args.mesh_size_mm * 1e-3,
                       element_order=args.order, resolution=args.resolution)
@@ -384,6 +390,181 @@ def _cmd_convergence(args) -> dict:
     return result
 
 
+def _compliance_for(args, spec, f_max):
+    """Model, modes up to 2.5 f_max (exact pairs) and the interface compliance."""
+    from .fem.compliance import interface_compliance
+    from .fem.magnet import build_magnet
+    from .fem.modes import solve_modes
+
+    definition = getattr(args, "definition", "face")
+    a_p = getattr(args, "patch_radius_mm", None)
+    if definition == "patch":
+        from dataclasses import replace
+
+        # the patch load must be resolved: elements of a_p / 5 within 2 a_p (tests/test_compliance.py)
+        spec = replace(spec, refine_radius=2e-3 * a_p, refine_size=a_p * 1e-3 / 5)
+    model, timings = build_magnet(spec)
+    t = time.perf_counter()
+    modes = None
+    if f_max > 0:
+        k = 8
+        while True:
+            modes = solve_modes(model, k, classify=False, backend=args.backend)
+            if modes.frequencies[-1] >= 2.5 * f_max or k >= 240:
+                break
+            k = min(2 * k, 240)
+    ic = interface_compliance(model, modes, definition=definition,
+                              patch_radius=None if a_p is None else a_p * 1e-3, backend=args.backend)
+    timings["solve"] = time.perf_counter() - t
+    return model, modes, ic, timings
+
+
+def _cmd_compliance(args) -> dict:
+    spec = magnet_from_args(args)
+    freqs = list(args.f_Hz or [])
+    if any(not (f >= 0) for f in freqs):
+        raise ValueError("--f-Hz values must be >= 0")
+    if args.definition == "patch" and args.patch_radius_mm is None:
+        raise ValueError("--definition patch needs --patch-radius-mm")
+    model, modes, ic, timings = _compliance_for(args, spec, max(freqs, default=0.0))
+    C = ic.matrix
+    result = {"definition": args.definition, **{k: float(v) for k, v in ic.diagonal(C).items()},
+              "matrix": C.tolist(), "offdiagonal_rel": ic.offdiagonal_rel(),
+              "interface_dofs": ["u_x", "u_y", "u_z", "theta_y"], "ndof": model.ndof, "timings_s": timings}
+    if args.definition == "patch":
+        result["patch_radius_mm"] = args.patch_radius_mm
+    if freqs:
+        Cd = ic.dynamic(freqs)
+        result["dynamic"] = [dict(f_Hz=f, **{k: float(v) for k, v in ic.diagonal(c).items()})
+                             for f, c in zip(freqs, Cd)]
+        result["dynamic_valid_below_Hz"] = ic.valid_below_Hz
+        result["n_modes"] = int(ic.omega.size)
+    if args.out:
+        from ._io import provenance, write_json
+
+        write_json(args.out / "compliance.json", result)
+        write_json(args.out / "provenance.json", provenance("compliance", _magnet_inputs(args), timings))
+    if not args.json:
+        print(f"{args.definition} compliance of D = {spec.diameter * 1e3:g} mm, H = {spec.height * 1e3:g} mm:")
+        print(f"  lateral {result['lateral_m_per_N']:.4e} m/N, axial {result['axial_m_per_N']:.4e} m/N, "
+              f"twist {result['twist_rad_per_Nm']:.4e} rad/(N m); off-diagonal {result['offdiagonal_rel']:.1e}")
+        for d in result.get("dynamic", []):
+            print(f"  {d['f_Hz']:10.1f} Hz: lateral {d['lateral_m_per_N']:.4e}, axial {d['axial_m_per_N']:.4e}, "
+                  f"twist {d['twist_rad_per_Nm']:.4e}")
+    return result
+
+
+def _contact_for(args, setup, F=None):
+    """Contact stiffnesses (Kt_S by the chosen model) at bead-magnet force F."""
+    from .contact import hertz_sphere_on_flat, rough_shear_stiffness
+
+    bead, magnet = _materials(args)
+    F = args.F_N if F is None else F
+    c = hertz_sphere_on_flat(F, setup.radius, bead, magnet)
+    model = args.substrate_shear_model
+    if model == "hertz":
+        kts = c.shear
+    elif model == "rough":
+        kts = rough_shear_stiffness(F, args.lambda_um * 1e-6)
+    else:
+        if args.Kt_S_N_per_m is None:
+            raise ValueError("--shear-model value needs --Kt-S-N-per-m")
+        kts = args.Kt_S_N_per_m
+    return kts, c.normal, c.torsion
+
+
+def _cmd_substrate(args) -> dict:
+    from .lattice import lower_gap_edge_Hz
+    from .substrate import effective_setup, effective_substrate_stiffness
+
+    setup = setup_from_args(_without_value_model(args))
+    spec = magnet_from_args(args)
+    kts, ktn, ktt = _contact_for(args, setup)
+    model, _, ic, timings = _compliance_for(args, spec, 0.0)
+    d = ic.diagonal(ic.matrix)
+    eff = effective_substrate_stiffness(kts, ktn, ktt, d["lateral_m_per_N"], d["axial_m_per_N"],
+                                        d["twist_rad_per_Nm"])
+    chain = effective_setup(setup, eff)
+    result = {"Kt_S_contact": eff.Kt_S_contact, "Kt_S_eff": eff.Kt_S_eff, "Kt_N_contact": eff.Kt_N_contact,
+              "Kt_N_eff": eff.Kt_N_eff, "Kt_T_contact": eff.Kt_T_contact, "Kt_T_eff": eff.Kt_T_eff,
+              "eta2_eff": chain.eta2, "gap_edge_Hz": lower_gap_edge_Hz(chain),
+              "gap_edge_contact_only_Hz": lower_gap_edge_Hz(setup.with_substrate(Kt_S=kts, Kt_N=ktn, Kt_T=ktt)),
+              "measured_gap_edge_Hz": 1870.0, "compliance": d, "ndof": model.ndof}
+    note = _assumption_note(spec)
+    if note:
+        result["note"] = note
+    if args.out:
+        from ._io import provenance, write_json
+
+        write_json(args.out / "substrate.json", result)
+        write_json(args.out / "provenance.json",
+                   provenance("substrate", dict(_magnet_inputs(args), **_chain_inputs(args)), timings))
+    if not args.json:
+        print(f"magnet D = {spec.diameter * 1e3:g} mm, H = {spec.height * 1e3:g} mm, shear model "
+              f"{args.substrate_shear_model}:")
+        print(f"  Kt_S {eff.Kt_S_contact:.4g} -> {eff.Kt_S_eff:.4g} N/m, Kt_N {eff.Kt_N_contact:.4g} -> "
+              f"{eff.Kt_N_eff:.4g} N/m, Kt_T {eff.Kt_T_contact:.4g} -> {eff.Kt_T_eff:.4g} N m")
+        print(f"  lower sagittal gap edge {result['gap_edge_contact_only_Hz']:.0f} Hz (rigid magnet) -> "
+              f"{result['gap_edge_Hz']:.0f} Hz (FEM magnet); measured 1870 Hz")
+        if note:
+            print(f"note: {note}")
+    return result
+
+
+def _without_value_model(args):
+    """The chain options with the substrate shear model mapped onto setup_from_args' choices."""
+    ns = argparse.Namespace(**vars(args))
+    ns.shear_model = "hertz" if args.substrate_shear_model == "value" else args.substrate_shear_model
+    return ns
+
+
+def _cmd_table(args) -> dict:
+    from .fem.sweep import TABLE_COLUMNS, SweepSpec, substrate_table
+
+    if args.out is None:
+        raise ValueError("femgran table needs --out DIR")
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    bead, magnet = _materials(args)
+    setup = setup_from_args(_without_value_model(args))
+    if args.f_range_Hz:
+        lo, hi, n = args.f_range_Hz
+        if not (0 <= lo < hi) or int(n) < 2:
+            raise ValueError("--f-range-Hz needs 0 <= LO < HI and N >= 2")
+        freqs = tuple(np.linspace(lo, hi, int(n)).tolist())
+    else:
+        freqs = tuple(args.f_Hz)
+    spec = magnet_from_args(args, height=1.0, diameter=1.0)  # validates the magnet options
+    fields = {k: getattr(spec, k) for k in ("material", "support", "glue_thickness", "glue", "element_order",
+                                            "resolution")}
+    sweep = SweepSpec(diameters=tuple(d * 1e-3 for d in args.diameters_mm),
+                      heights=tuple(h * 1e-3 for h in args.heights_mm), forces=tuple(args.forces_N),
+                      shear_models=tuple(args.shear_models), frequencies=freqs, setup=setup, magnet=magnet,
+                      elastic_length=args.lambda_um * 1e-6, Kt_S_value=args.Kt_S_N_per_m, magnet_fields=fields)
+    t = time.perf_counter()
+    rows, geoms = substrate_table(sweep, workers=args.workers, scheduler=args.scheduler, progress=not args.json)
+    wall = time.perf_counter() - t
+    from ._io import provenance, write_csv, write_json
+
+    write_csv(args.out / "substrate_table.csv", TABLE_COLUMNS, rows)
+    units = {c: c.rsplit("_", 1)[-1] if "_" in c else "" for c in TABLE_COLUMNS}
+    side = provenance("table", dict(_magnet_inputs(args), **_chain_inputs(args), diameters_mm=args.diameters_mm,
+                                    heights_mm=args.heights_mm, forces_N=args.forces_N,
+                                    shear_models=args.shear_models, f_Hz=list(freqs)),
+                      {"total": wall, "geometries": [g.wall_s for g in geoms]},
+                      columns=TABLE_COLUMNS, units=units,
+                      mesh_and_solver={"resolution": spec.resolution, "element_order": spec.element_order,
+                                       "coupling": "face", "modes_cutoff": "2.5 x max frequency",
+                                       "per_geometry": [{"D_mm": g.diameter * 1e3, "H_mm": g.height * 1e3,
+                                                         "ndof": g.ndof, "n_modes": g.n_modes,
+                                                         "f_flex1_Hz": g.f_flex1_Hz} for g in geoms]})
+    write_json(args.out / "substrate_table.json", side)
+    result = {"rows": len(rows), "geometries": len(geoms), "wall_s": wall, "csv": "substrate_table.csv"}
+    if not args.json:
+        print(f"{len(rows)} rows for {len(geoms)} geometries in {wall:.1f} s: substrate_table.csv + .json")
+    return result
+
+
 # ----------------------------------------------------------------------------- entry point
 
 
@@ -437,6 +618,39 @@ def build_parser() -> argparse.ArgumentParser:
                    help="mesh sizes as multiples of the default, coarse to fine")
     _add_common(p)
     p.set_defaults(func=_cmd_convergence)
+
+    p = sub.add_parser("compliance", help="magnet compliance at the contact point (static and C(f))")
+    _add_magnet_options(p)
+    p.add_argument("--definition", choices=("face", "patch"), default="face")
+    p.add_argument("--patch-radius-mm", type=float, default=None, help="patch radius a_p [mm] for 'patch'")
+    p.add_argument("--f-Hz", type=float, nargs="+", default=None, help="frequencies for C(f) [Hz]")
+    _add_common(p)
+    p.set_defaults(func=_cmd_compliance)
+
+    for name, helptext, func in (
+        ("substrate", "effective substrate stiffness of a bead on an FEM magnet, and the gap edge", _cmd_substrate),
+        ("table", "substrate-stiffness tables over geometry, force, shear model and frequency", _cmd_table),
+    ):
+        p = sub.add_parser(name, help=helptext)
+        _add_magnet_options(p, geometry=(name == "substrate"))
+        _add_chain_options(p)
+        # the substrate commands know a third shear model: a given value
+        for a in p._actions:
+            if a.dest == "shear_model":
+                a.choices = ("hertz", "rough", "value")
+                a.dest = "substrate_shear_model"
+        if name == "table":
+            p.add_argument("--diameters-mm", type=float, nargs="+", default=[10.0])
+            p.add_argument("--heights-mm", type=float, nargs="+", default=[4.0, 42.94])
+            p.add_argument("--forces-N", type=float, nargs="+", default=[10.0])
+            p.add_argument("--shear-models", nargs="+", choices=("hertz", "rough", "value"),
+                           default=["hertz", "rough"])
+            p.add_argument("--f-Hz", type=float, nargs="+", default=[0.0])
+            p.add_argument("--f-range-Hz", type=float, nargs=3, metavar=("LO", "HI", "N"), default=None)
+            p.add_argument("--workers", type=int, default=None, help="local processes (default: CPU count)")
+            p.add_argument("--scheduler", default=None, help="Dask scheduler address, e.g. tcp://host:8786")
+        _add_common(p)
+        p.set_defaults(func=func)
     return parser
 
 

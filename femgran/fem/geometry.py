@@ -292,7 +292,7 @@ def build_cylinder_mesh(spec: CylinderSpec, *, verbose: bool = False) -> TetMesh
 
         if spec.refine_radius > 0:
             threshold("PointsList", [centre], spec.refine_size or h / 4, spec.refine_radius,
-                      spec.refine_radius + 4 * h)
+                      spec.refine_radius + 1.5 * h)
         if spec.edge_size is not None:
             # analytic distance to the clamped circle(s): much cheaper than a sampled Distance field
             circles = [-tg] + ([0.0] if tg > 0 else [])

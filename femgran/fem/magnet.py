@@ -71,6 +71,8 @@ class MagnetSpec:
         Which default mesh settings (ignored for values given explicitly).
     edge_size : float or None
         Element size at the clamped edge [m]; None = default grading, 0 = none.
+    refine_radius, refine_size : float
+        Refined zone around the contact point (0, H, 0) [m] (for the ``patch`` compliance).
     """
 
     diameter: float = DEFAULT_DIAMETER_M
@@ -83,6 +85,8 @@ class MagnetSpec:
     element_order: int = 2
     resolution: str = "default"
     edge_size: float | None = None
+    refine_radius: float = 0.0
+    refine_size: float | None = None
 
     def __post_init__(self) -> None:
         if self.support not in ("clamped", "glue"):
@@ -113,7 +117,9 @@ class MagnetSpec:
             edge = min(edge, h)
         tg = self.glue_thickness if self.support == "glue" else 0.0
         return CylinderSpec(diameter=D, height=H, mesh_size=h, order=2 if self.element_order == 2 else 1,
-                            glue_thickness=tg, edge_size=edge, edge_distance=dist)
+                            glue_thickness=tg, edge_size=edge, edge_distance=dist,
+                            refine_radius=self.refine_radius,
+                            refine_size=None if self.refine_size is None else min(self.refine_size, h))
 
     def materials(self) -> dict:
         """Material per volume group."""

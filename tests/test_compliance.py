@@ -1,0 +1,168 @@
+"""Magnet compliance, effective substrate stiffness and tables."""
+
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("gmsh")
+
+from femgran.contact import paper_setup
+from femgran.fem.analytic import axial_compliance, timoshenko_tip_compliance
+from femgran.fem.compliance import halfspace_patch_compliance, harmonic_compliance, interface_compliance
+from femgran.fem.magnet import MagnetSpec, build_magnet
+from femgran.fem.modes import solve_modes
+from femgran.lattice import lower_gap_edge_Hz
+from femgran.materials import NDFEB
+from femgran.substrate import effective_setup, effective_substrate_stiffness, series_stiffness
+
+pytestmark = pytest.mark.gmsh
+D = 10e-3
+
+
+@pytest.fixture(autouse=True)
+def _cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("FEMGRAN_CACHE_DIR", str(tmp_path / "cache"))
+
+
+@pytest.fixture(scope="module")
+def tall():
+    model, _ = build_magnet(MagnetSpec(height=42.94e-3), cache=False)
+    return model
+
+
+def rel(a, b):
+    return float(np.abs(a - b).max() / np.abs(b).max())
+
+
+def test_slender_static_compliance_matches_beam_theory():
+    H = 6 * D
+    model, _ = build_magnet(MagnetSpec(height=H), cache=False)
+    ic = interface_compliance(model)
+    d = ic.diagonal(ic.matrix)
+    assert d["lateral_m_per_N"] == pytest.approx(timoshenko_tip_compliance(D, H, NDFEB), rel=0.02)
+    assert d["axial_m_per_N"] == pytest.approx(axial_compliance(D, H, NDFEB), rel=0.01)
+    # torsion of a circular shaft: theta / T = H / (G J), J = pi R^4 / 2
+    J = math.pi * (D / 2) ** 4 / 2
+    assert d["twist_rad_per_Nm"] == pytest.approx(H / (NDFEB.shear_modulus * J), rel=0.01)
+
+
+def test_compliance_symmetric_and_diagonal(tall):
+    ic = interface_compliance(tall)
+    C = ic.matrix
+    assert np.allclose(C, C.T, rtol=0, atol=1e-14 * np.abs(C).max())
+    assert ic.offdiagonal_rel() < 1e-4
+    assert C[0, 0] == pytest.approx(C[2, 2], rel=1e-4)  # lateral x = lateral z
+
+
+def test_mode_acceleration_against_direct_solves(tall):
+    modes = solve_modes(tall, 20, classify=False)
+    ic = interface_compliance(tall, modes)
+    f1 = modes.frequencies[0]
+    away = [10.0, 0.5 * f1, 2.5 * f1, 0.4 * ic.valid_below_Hz]
+    near = [0.98 * f1, 1.02 * f1]
+    Ch = harmonic_compliance(tall, away + near)
+    Cd = ic.dynamic(away + near)
+    for i in range(len(away)):
+        assert rel(Cd[i], Ch[i]) < 1e-4
+    for i in range(len(away), len(away) + len(near)):
+        assert rel(Cd[i], Ch[i]) < 1e-3
+
+
+def test_mode_acceleration_error_falls_with_modes():
+    model, _ = build_magnet(MagnetSpec(height=4e-3), cache=False)
+    f = [0.3 * 155.9e3]
+    Ch = harmonic_compliance(model, f)
+    errs = []
+    for m in (5, 40):
+        ic = interface_compliance(model, solve_modes(model, m, classify=False))
+        errs.append(rel(ic.dynamic(f)[0], Ch[0]))
+    assert errs[1] < 0.2 * errs[0] and errs[1] < 1e-6
+
+
+def test_halfspace_patch_formula_limits():
+    # nu = 0: Boussinesq and Cerruti mean displacements coincide
+    C = halfspace_patch_compliance(1e-3, 80e9, 0.0)
+    assert C[0, 0] == pytest.approx(C[1, 1], rel=1e-14)
+    # against a numerical double average of the point-load kernels over the disc
+    rng = np.random.default_rng(1)
+    a, G, nu = 1.0, 1.0, 0.3
+    n = 400_000
+    r1, r2 = a * np.sqrt(rng.random((2, n)))
+    t1, t2 = 2 * np.pi * rng.random((2, n))
+    dx = r1 * np.cos(t1) - r2 * np.cos(t2)
+    dy = r1 * np.sin(t1) - r2 * np.sin(t2)
+    r = np.hypot(dx, dy)
+    # mean over the disc of the displacement under a uniform load of unit resultant
+    w = np.mean((1 - nu) / (2 * math.pi * G * r))  # Boussinesq kernel
+    u = np.mean(((1 - nu) + nu * dx**2 / r**2) / (2 * math.pi * G * r))  # Cerruti kernel
+    Cref = halfspace_patch_compliance(a, G, nu)
+    assert w == pytest.approx(Cref[1, 1], rel=0.02) and u == pytest.approx(Cref[0, 0], rel=0.02)
+
+
+@pytest.mark.slow
+def test_patch_independent_of_patch_radius():
+    # tall magnet; a factor 2 in a_p (smaller patches hit scikit-fem's inverse-mapping
+    # Newton tolerance on the curved mesh, see the closing note of issue 4)
+    H = 42.94e-3
+    out = []
+    for ap in (1.6e-3, 0.8e-3):
+        model, _ = build_magnet(MagnetSpec(height=H, refine_radius=2 * ap, refine_size=ap / 5), cache=False)
+        ic = interface_compliance(model, definition="patch", patch_radius=ap)
+        out.append(ic.diagonal(ic.matrix))
+    for k in ("lateral_m_per_N", "axial_m_per_N"):
+        assert out[0][k] == pytest.approx(out[1][k], rel=0.01)
+
+
+def test_series_stiffness_limits():
+    assert series_stiffness(1e7, 0.0) == pytest.approx(1e7)
+    assert series_stiffness(0.0, 1e-7) == 0.0
+    assert series_stiffness(1e7, 1e-7) == pytest.approx(1 / (1e-7 + 1e-7))
+    assert series_stiffness(1e7, -2e-7) < 0  # above a resonance: reported, not clipped
+    with pytest.raises(ValueError):
+        series_stiffness(-1.0, 1e-7)
+
+
+def test_effective_substrate_of_the_paper_magnets():
+    """The paper's numbers through this path (D = 10 mm assumed): stated, not tuned."""
+    s = paper_setup()
+    res = {}
+    for name, H in (("tall", 42.94e-3), ("short", 4e-3)):
+        model, _ = build_magnet(MagnetSpec(height=H), cache=False)
+        d = interface_compliance(model).diagonal(interface_compliance(model).matrix)
+        eff = effective_substrate_stiffness(s.Kt_S, s.Kt_N, s.Kt_T, d["lateral_m_per_N"], d["axial_m_per_N"],
+                                            d["twist_rad_per_Nm"])
+        res[name] = (eff, lower_gap_edge_Hz(effective_setup(s, eff)))
+    short_eff, short_edge = res["short"]
+    assert short_eff.Kt_S_eff == pytest.approx(s.Kt_S, rel=0.05)  # 4 mm magnet: within a few percent
+    tall_eff, tall_edge = res["tall"]
+    assert tall_eff.Kt_S_eff < 0.3 * s.Kt_S  # the tall magnet's compliance dominates the contact's
+    assert 1500 < tall_edge < 2300  # what it gives (about 1885 Hz), next to the measured 1870 Hz
+
+
+def test_table_with_local_processes_and_dask(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    from femgran.fem.sweep import TABLE_COLUMNS, SweepSpec, substrate_table
+
+    s = paper_setup()
+    sweep = SweepSpec(diameters=(D,), heights=(4e-3, 8e-3), forces=(5.0, 10.0), shear_models=("hertz", "rough"),
+                      frequencies=(0.0, 1000.0, 2000.0), setup=s, magnet=NDFEB,
+                      magnet_fields={"mesh_size": 2.5e-3})
+    rows, geoms = substrate_table(sweep, workers=1, progress=False)
+    assert len(rows) == 2 * 2 * 2 * 3 and len(rows[0]) == len(TABLE_COLUMNS)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        rows_d, _ = substrate_table(sweep, scheduler=cluster.scheduler_address, progress=False)
+    assert np.allclose(np.array([r[5:] for r in rows], float), np.array([r[5:] for r in rows_d], float),
+                       rtol=1e-10)
+
+
+def test_table_cli_bad_inputs(tmp_path, capsys):
+    from femgran.cli import main
+
+    out = tmp_path / "t"
+    for argv in (["table", "--forces-N", "-1"], ["table", "--heights-mm"],
+                 ["table", "--heights-mm", "4", "--scheduler", "tcp://127.0.0.1:9"]):
+        assert main(argv + ["--out", str(out)]) == 2
+        assert not out.exists()
+    capsys.readouterr()
