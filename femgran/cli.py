@@ -542,7 +542,8 @@ def _cmd_table(args) -> dict:
                       shear_models=tuple(args.shear_models), frequencies=freqs, setup=setup, magnet=magnet,
                       elastic_length=args.lambda_um * 1e-6, Kt_S_value=args.Kt_S_N_per_m, magnet_fields=fields)
     t = time.perf_counter()
-    rows, geoms = substrate_table(sweep, workers=args.workers, scheduler=args.scheduler, progress=not args.json)
+    rows, geoms = substrate_table(sweep, workers=args.workers, scheduler=args.scheduler, progress=not args.json,
+                                  scheduler_timeout_s=args.scheduler_timeout_s)
     wall = time.perf_counter() - t
     from ._io import provenance, write_csv, write_json
 
@@ -649,6 +650,8 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--f-range-Hz", type=float, nargs=3, metavar=("LO", "HI", "N"), default=None)
             p.add_argument("--workers", type=int, default=None, help="local processes (default: CPU count)")
             p.add_argument("--scheduler", default=None, help="Dask scheduler address, e.g. tcp://host:8786")
+            p.add_argument("--scheduler-timeout-s", type=float, default=10.0,
+                           help="give up connecting to the scheduler after this long (%(default)s)")
         _add_common(p)
         p.set_defaults(func=func)
     return parser

@@ -70,7 +70,7 @@ def test_mode_acceleration_against_direct_solves(tall):
 
 
 def test_mode_acceleration_error_falls_with_modes():
-    model, _ = build_magnet(MagnetSpec(height=4e-3), cache=False)
+    model, _ = build_magnet(MagnetSpec(height=4e-3, mesh_size=1.2e-3), cache=False)
     f = [0.3 * 155.9e3]
     Ch = harmonic_compliance(model, f)
     errs = []
@@ -162,7 +162,7 @@ def test_table_cli_bad_inputs(tmp_path, capsys):
 
     out = tmp_path / "t"
     for argv in (["table", "--forces-N", "-1"], ["table", "--heights-mm"],
-                 ["table", "--heights-mm", "4", "--scheduler", "tcp://127.0.0.1:9"]):
+                 ["table", "--heights-mm", "4", "--scheduler", "tcp://127.0.0.1:9", "--scheduler-timeout-s", "1"]):
         assert main(argv + ["--out", str(out)]) == 2
         assert not out.exists()
     capsys.readouterr()

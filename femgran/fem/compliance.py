@@ -267,10 +267,9 @@ def interface_compliance(model: ElasticModel, modes=None, *, definition: str = "
     return InterfaceCompliance(definition, C, C1, omega, np.asarray(gains), patch_radius, half)
 
 
-def harmonic_compliance(model: ElasticModel, f_Hz, Gc: sp.spmatrix | None = None) -> np.ndarray:
+def harmonic_compliance(model: ElasticModel, f_Hz, Gc: sp.spmatrix | None = None,
+                        backend: str = "auto") -> np.ndarray:
     """Direct harmonic solves (K - omega^2 M) u = G^T: C(omega) = G u, shape (nf, 4, 4) (no damping)."""
-    import scipy.sparse.linalg as sla
-
     Gc = face_coupling(model) if Gc is None else Gc
     K, M = model.reduced()
     Gf = Gc[:, model.free]
@@ -278,6 +277,9 @@ def harmonic_compliance(model: ElasticModel, f_Hz, Gc: sp.spmatrix | None = None
     out = []
     for f in np.atleast_1d(f_Hz):
         w2 = (2 * math.pi * f) ** 2
-        lu = sla.splu((K - w2 * M).tocsc(), permc_spec="COLAMD")
-        out.append(np.asarray(Gf @ lu.solve(B)))
+        F = factorize((K - w2 * M).tocsr(), backend, indefinite=w2 > 0)
+        try:
+            out.append(np.asarray(Gf @ F.solve(B)))
+        finally:
+            F.free()
     return np.array(out)

@@ -44,15 +44,18 @@ class Factorization:
     n : int
     """
 
-    def __init__(self, A: sp.spmatrix, backend: str):
+    def __init__(self, A: sp.spmatrix, backend: str, indefinite: bool = False):
         self.backend = backend
         self.n = A.shape[0]
+        if indefinite and backend == "cholmod":
+            backend = self.backend = "superlu"  # CHOLMOD's Cholesky needs a definite matrix
         if backend == "pardiso":
             import pypardiso
 
             self._A = sp.triu(A, format="csr")
             self._A.sort_indices()
-            self._ps = pypardiso.PyPardisoSolver(mtype=2)  # real symmetric positive definite
+            # real symmetric: positive definite (2) or indefinite (-2, Bunch-Kaufman pivoting)
+            self._ps = pypardiso.PyPardisoSolver(mtype=-2 if indefinite else 2)
             self._ps.set_iparm(1, 1)  # user-set parameters
             self._ps.factorize(self._A)
         elif backend == "cholmod":
@@ -87,17 +90,18 @@ class Factorization:
             self._ps.free_memory(everything=True)
 
 
-def factorize(A: sp.spmatrix, backend: str = "auto") -> Factorization:
-    """Factorise an SPD sparse matrix with ``backend`` (``"auto"``: the fastest installed).
+def factorize(A: sp.spmatrix, backend: str = "auto", indefinite: bool = False) -> Factorization:
+    """Factorise a symmetric sparse matrix (positive definite unless ``indefinite``) with ``backend``.
 
-    A backend that fails to load falls back to the next one, with a log message.
+    ``"auto"`` takes the fastest installed backend; one that fails to load falls
+    back to the next, with a log message.
     """
     if backend != "auto":
-        return Factorization(A, backend)
+        return Factorization(A, backend, indefinite)
     last = None
     for name in available_backends():
         try:
-            return Factorization(A, name)
+            return Factorization(A, name, indefinite)
         except (ImportError, OSError) as exc:  # a wheel present but unusable here
             logger.warning("factorisation backend %s unavailable (%s); falling back", name, exc)
             last = exc

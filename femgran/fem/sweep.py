@@ -156,7 +156,7 @@ def _rows_for(res: GeometryResult, sweep: SweepSpec) -> list:
 
 
 def substrate_table(sweep: SweepSpec, *, workers: int | None = None, scheduler: str | None = None,
-                    progress: bool = True) -> tuple[list, list]:
+                    progress: bool = True, scheduler_timeout_s: float = 10.0) -> tuple[list, list]:
     """Compute the table: returns (rows in ``TABLE_COLUMNS`` order, per-geometry results).
 
     Geometries run on local processes (``workers``, default: the CPU count,
@@ -176,7 +176,7 @@ def substrate_table(sweep: SweepSpec, *, workers: int | None = None, scheduler: 
     bar = tqdm(total=len(geoms), desc="geometries", disable=not progress, leave=False)
     try:
         if scheduler:
-            results = _run_dask(scheduler, args, bar)
+            results = _run_dask(scheduler, args, bar, scheduler_timeout_s)
         elif (workers or 0) == 1 or len(geoms) == 1:
             for a in args:
                 results[a[:2]] = geometry_compliance(*a)
@@ -202,13 +202,13 @@ def substrate_table(sweep: SweepSpec, *, workers: int | None = None, scheduler: 
     return rows, ordered
 
 
-def _run_dask(address: str, args: list, bar) -> dict:
+def _run_dask(address: str, args: list, bar, timeout: float) -> dict:
     try:
         from distributed import Client, as_completed
     except ImportError as exc:  # pragma: no cover
         raise ValueError("--scheduler needs dask.distributed: pip install 'femgran[dask]'") from exc
     try:
-        client = Client(address, timeout=10)
+        client = Client(address, timeout=timeout)
     except (OSError, TimeoutError) as exc:
         raise ValueError(f"cannot reach the Dask scheduler at {address!r}: {exc}") from exc
     try:
