@@ -294,11 +294,15 @@ def _cmd_modes(args) -> dict:
         f1 = None
     if f1 is not None and args.error_estimate:
         # a coarser solve (h * 1.5) and the observed P2 rate p ~ 2 of the study in docs/validation.md
-        coarse = replace(spec, mesh_size=1.5 * h)
-        cm, _ = build_magnet(coarse)
-        cmodes = solve_modes(cm, min(args.n, 4), backend=args.backend)
-        fc = float(cmodes.frequencies[cmodes.first("flexural")])
-        result["f_flex1_error_estimate_rel"] = abs(f1 - fc) / (1.5**2 - 1) / f1
+        try:
+            coarse = replace(spec, mesh_size=1.5 * h)
+        except ValueError:  # 1.5 h no longer fits in the body: no estimate
+            coarse = None
+        if coarse is not None:
+            cm, _ = build_magnet(coarse)
+            cmodes = solve_modes(cm, min(args.n, 4), backend=args.backend)
+            fc = float(cmodes.frequencies[cmodes.first("flexural")])
+            result["f_flex1_error_estimate_rel"] = abs(f1 - fc) / (1.5**2 - 1) / f1
     note = _assumption_note(spec)
     if note:
         result["note"] = note

@@ -46,6 +46,7 @@ __all__ = [
     "assemble_cell",
     "bead_chain_cell",
     "solve_bands",
+    "solve_frequencies",
     "band_gaps",
     "find_zgv",
     "analyse_dispersion",

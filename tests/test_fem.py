@@ -249,3 +249,22 @@ def test_mode_png_is_not_blank(tmp_path):
 
     back = meshio.read(tmp_path / "m.vtu")
     assert back.point_data["displacement"].shape == (model.mesh.points.shape[0], 3)
+
+
+def test_gmsh_from_worker_threads_and_processes():
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    spec = CylinderSpec(D, 10e-3, mesh_size=4e-3)
+    ref = build_cylinder_mesh(spec).points.shape
+    with cf.ThreadPoolExecutor(2) as ex:
+        shapes = [f.result().points.shape for f in [ex.submit(build_cylinder_mesh, spec) for _ in range(2)]]
+    with cf.ProcessPoolExecutor(1, mp_context=mp.get_context("spawn")) as ex:
+        shapes.append(ex.submit(build_cylinder_mesh, spec).result().points.shape)
+    assert shapes == [ref] * 3
+
+
+def test_gmsh_prints_nothing(capfd):
+    build_cylinder_mesh(CylinderSpec(D, 10e-3, mesh_size=4e-3))
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
