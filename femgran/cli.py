@@ -570,6 +570,104 @@ def _cmd_table(args) -> dict:
     return result
 
 
+def _frequencies(args, default):
+    if getattr(args, "f_range_Hz", None):
+        lo, hi, n = args.f_range_Hz
+        if not (0 < lo < hi) or int(n) < 1:
+            raise ValueError("--f-range-Hz needs 0 < LO < HI and N >= 1")
+        return np.linspace(lo, hi, int(n))
+    if getattr(args, "f_Hz", None):
+        return np.asarray(args.f_Hz, dtype=float)
+    return np.asarray(default, dtype=float)
+
+
+def _substrate_function(args, setup, f_max):
+    """None for the rigid magnet, else f -> (Kt_S, Kt_N, Kt_T) of the contact on the FEM magnet."""
+    if args.substrate == "rigid":
+        return None, {}
+    from .substrate import series_stiffness
+
+    spec = magnet_from_args(args)
+    model, _, ic, timings = _compliance_for(args, spec, f_max)
+
+    def stiffness(f):
+        C = ic.dynamic([f])[0]
+        return (series_stiffness(setup.Kt_S, 0.5 * (C[0, 0] + C[2, 2])), series_stiffness(setup.Kt_N, C[1, 1]),
+                series_stiffness(setup.Kt_T, C[3, 3]))
+
+    return stiffness, {"magnet_ndof": model.ndof, "magnet_modes": int(ic.omega.size),
+                       "valid_below_Hz": ic.valid_below_Hz}
+
+
+def _cmd_complex_bands(args) -> dict:
+    from .lattice import complex_bands
+
+    setup = setup_from_args(args)
+    f = _frequencies(args, np.linspace(100.0, 15000.0, 150))
+    sub, info = _substrate_function(args, setup, float(f.max()))
+    cb = complex_bands(setup, f, substrate=sub)
+    result = {"f_Hz": f.tolist(), "k_pi_over_a": [[[float(z.real), float(z.imag)] for z in kk]
+                                                  for kk in cb.k_pi_over_a()], **info}
+    if args.out:
+        from ._io import provenance, write_csv, write_json
+
+        rows = [(fi, float(z.real), float(z.imag)) for fi, kk in zip(f, cb.k_pi_over_a()) for z in kk]
+        write_csv(args.out / "complex_bands.csv", ["f_Hz", "re_k_pi_over_a", "im_k_pi_over_a"], rows)
+        write_json(args.out / "provenance.json", provenance("complex-bands", _chain_inputs(args)))
+    if not args.json:
+        for fi, kk in list(zip(f, cb.k_pi_over_a()))[:: max(1, len(f) // 20)]:
+            prop = sorted(float(z.real) for z in kk if abs(z.imag) < 1e-6)
+            att = min(float(z.imag) for z in kk) * math.pi
+            print(f"{fi:9.1f} Hz: propagating k/(pi/a) {prop or '-'}; least attenuation {att:.3g} Np/cell")
+    return result
+
+
+def _cmd_chain(args) -> dict:
+    from .chain import finite_chain_spectrum
+    from .lattice import analyse_dispersion, bead_chain_cell
+
+    if args.beads < 1:
+        raise ValueError(f"--beads must be >= 1, got {args.beads}")
+    if args.loss_factor < 0:
+        raise ValueError(f"--loss-factor must be >= 0, got {args.loss_factor}")
+    setup = setup_from_args(args)
+    f = _frequencies(args, np.linspace(100.0, 15000.0, 1500))
+    sub, info = _substrate_function(args, setup, float(f.max()))
+    sp = finite_chain_spectrum(setup, args.beads, f, drive=args.drive, loss_factor=args.loss_factor, substrate=sub)
+    plane = "horizontal" if args.drive == "z" else "sagittal"
+    gaps = analyse_dispersion(bead_chain_cell(setup), planes=[plane]).gaps[plane]
+    result = {"f_Hz": f.tolist(), "velocity": {a: v.tolist() for a, v in sp.velocity.items()},
+              "gaps_Hz": [[float(lo), float(hi)] for lo, hi in gaps], "plane": plane, **info}
+    if args.out:
+        from matplotlib.figure import Figure
+
+        from ._io import provenance, write_csv, write_json
+        from .plots import save_figure
+
+        write_csv(args.out / "chain_spectrum.csv", ["f_Hz", "v_x", "v_y", "v_z"],
+                  [(float(fi), *(float(sp.velocity[a][i]) for a in "xyz")) for i, fi in enumerate(f)])
+        fig = Figure(figsize=(6, 4), layout="constrained")
+        ax = fig.add_subplot()
+        for lo, hi in gaps:
+            ax.axvspan(lo / 1e3, hi / 1e3, color="0.85")
+        for a, c in zip("xyz", ("black", "tab:red", "tab:green")):
+            ax.semilogy(f / 1e3, sp.velocity[a], color=c, lw=1, label=f"v_{a}")
+        ax.set_xlabel("f (kHz)")
+        ax.set_ylabel("|v| of the last bead (m/s per N)")
+        ax.set_title(f"{args.beads} beads, drive {args.drive}, loss factor {args.loss_factor:g}")
+        ax.legend(fontsize=8)
+        save_figure(fig, args.out / "chain_spectrum.png")
+        write_json(args.out / "provenance.json", provenance("chain", dict(_chain_inputs(args), beads=args.beads,
+                                                                          drive=args.drive)))
+    if not args.json:
+        print(f"{args.beads} beads, drive {args.drive}: predicted {plane} gaps "
+              + ", ".join(f"[{lo:.0f}, {hi:.0f}]" for lo, hi in gaps) + " Hz")
+        for a in "xyz":
+            v = sp.velocity[a]
+            print(f"  v_{a}: max {v.max():.3e} at {f[v.argmax()]:.0f} Hz, min {v.min():.3e} at {f[v.argmin()]:.0f} Hz")
+    return result
+
+
 # ----------------------------------------------------------------------------- entry point
 
 
@@ -631,6 +729,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--f-Hz", type=float, nargs="+", default=None, help="frequencies for C(f) [Hz]")
     _add_common(p)
     p.set_defaults(func=_cmd_compliance)
+
+    for name, helptext, func in (
+        ("complex-bands", "complex wavenumbers k(f) of the chain: propagating and evanescent waves",
+         _cmd_complex_bands),
+        ("chain", "finite-chain spectrum: velocity of the last bead, driven at the first", _cmd_chain),
+    ):
+        p = sub.add_parser(name, help=helptext)
+        _add_chain_options(p)
+        _add_magnet_options(p)
+        p.add_argument("--substrate", choices=("rigid", "fem"), default="rigid",
+                       help="rigid magnet (contact springs only) or the FEM magnet's dynamic compliance")
+        p.add_argument("--f-Hz", type=float, nargs="+", default=None)
+        p.add_argument("--f-range-Hz", type=float, nargs=3, metavar=("LO", "HI", "N"), default=None)
+        if name == "chain":
+            p.add_argument("--beads", type=int, default=15, help="number of beads (%(default)s)")
+            p.add_argument("--drive", choices=("x", "y", "z"), default="x", help="force direction on bead 1")
+            p.add_argument("--loss-factor", type=float, default=0.01, help="hysteretic loss factor (%(default)s)")
+        _add_common(p)
+        p.set_defaults(func=func)
 
     for name, helptext, func in (
         ("substrate", "effective substrate stiffness of a bead on an FEM magnet, and the gap edge", _cmd_substrate),

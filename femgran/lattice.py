@@ -28,6 +28,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.linalg as sla
 from scipy import optimize
 from scipy.sparse.csgraph import connected_components
 
@@ -52,6 +53,9 @@ __all__ = [
     "analyse_dispersion",
     "lower_gap_edge_Hz",
     "fit_substrate_shear",
+    "ComplexBands",
+    "complex_bands",
+    "substrate_stiffness_matrix",
 ]
 
 DOF_NAMES = ("u_x", "u_y", "u_z", "phi_x", "phi_y", "phi_z")
@@ -852,3 +856,116 @@ def fit_substrate_shear(gap_edge_Hz: float, setup: ChainSetup | None = None) -> 
         raise ValueError(f"gap edge {target:.6g} Hz is below what any K̃_S >= 1e-8 K_S gives")
     x = optimize.brentq(g, lo, hi, xtol=1e-14, rtol=1e-13)
     return math.exp(x) * setup.K_S
+
+
+# ----------------------------------------------------------------------------- complex bands k(omega)
+
+
+@dataclass(frozen=True, eq=False)
+class ComplexBands:
+    """Complex Bloch wavenumbers of a chain at real frequencies.
+
+    Attributes
+    ----------
+    f_Hz : ndarray, shape (nf,)
+    k : list of ndarray (complex)
+        Per frequency, the finite roots k [rad/m], one per +/- pair: Re k folded into
+        [0, pi/a], Im k >= 0 (the wave decaying along +x for exp(i(kx - omega t))).
+        Propagating waves have Im k = 0 (to round-off); the attenuation per cell of an
+        evanescent one is Im(k) a (nepers).
+    lattice_constant : float
+
+    Notes
+    -----
+    z = exp(i k a) solves det(K1^T + (K0 - omega^2 M) z + K1 z^2) = 0, a quadratic
+    eigenvalue problem linearised as a 2n x 2n generalised problem. Roots come in
+    pairs (z, 1/z); a singular K1 (no rolling stiffness between beads) adds roots at
+    z = 0 and z = infinity, which are deflated (left out).
+    """
+
+    f_Hz: np.ndarray
+    k: list
+    lattice_constant: float
+
+    def k_pi_over_a(self) -> list:
+        """k in units of pi/a, per frequency."""
+        return [kk * self.lattice_constant / math.pi for kk in self.k]
+
+    def propagating(self, tol: float = 1e-7) -> list:
+        """Real k (|Im k| a < tol) per frequency."""
+        a = self.lattice_constant
+        return [kk[np.abs(kk.imag) * a < tol].real for kk in self.k]
+
+
+def substrate_stiffness_matrix(setup: ChainSetup, Kt_S=None, Kt_N=None, Kt_T=None) -> np.ndarray:
+    """6x6 stiffness of the bead–substrate contact at -R y (any sign: dynamic K_eff may be negative)."""
+    R = setup.radius
+    return contact_stiffness_matrix(
+        (0.0, -R, 0.0), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0),
+        setup.Kt_N if Kt_N is None else Kt_N, setup.Kt_S if Kt_S is None else Kt_S,
+        setup.Kt_T if Kt_T is None else Kt_T)[:6, :6]
+
+
+def complex_bands(setup: ChainSetup, f_Hz, substrate=None) -> ComplexBands:
+    """All complex wavenumbers of the bead chain at each real frequency (route 2, k(omega)).
+
+    Parameters
+    ----------
+    setup : ChainSetup
+        Bead chain; its substrate stiffnesses are used unless ``substrate`` is given.
+    f_Hz : array_like
+        Frequencies [Hz] (> 0).
+    substrate : callable, optional
+        ``substrate(f_Hz) -> (Kt_S, Kt_N, Kt_T)``: frequency-dependent substrate
+        stiffnesses (e.g. a contact in series with the magnet's dynamic compliance).
+    """
+    f = np.atleast_1d(np.asarray(f_Hz, dtype=float))
+    if f.size == 0 or not np.all(np.isfinite(f)) or np.any(f <= 0):
+        raise ValueError("frequencies must be a non-empty list of positive numbers [Hz]")
+    cell = bead_chain_cell(setup.with_substrate(Kt_S=0.0, Kt_N=0.0, Kt_T=0.0))
+    K0b, K1, M = cell.K0, cell.K1, np.diag(cell.mass)
+    n = K1.shape[0]
+    a = cell.lattice_constant
+    # nondimensionalise: DOF scaling by sqrt(M) and omega0
+    s = 1.0 / np.sqrt(cell.mass)
+    scale = s[:, None] * s[None, :] / setup.omega0**2
+    K1s = K1 * scale
+    out = []
+    for fi in f:
+        sub = substrate_stiffness_matrix(setup) if substrate is None else \
+            substrate_stiffness_matrix(setup, *substrate(fi))
+        D = (K0b + sub) * scale - (2 * math.pi * fi / setup.omega0) ** 2 * np.eye(n)
+        # [0 I; -K1^T -D] x = z [I 0; 0 K1] x,  x = [v; z v]
+        A = np.block([[np.zeros((n, n)), np.eye(n)], [-K1s.T, -D]])
+        B = np.block([[np.eye(n), np.zeros((n, n))], [np.zeros((n, n)), K1s]])
+        z = sla.eig(A, B, right=False)
+        finite = np.isfinite(z) & (np.abs(z) > 1e-10) & (np.abs(z) < 1e10)
+        z = z[finite]
+        k = -1j * np.log(z) / a
+        # one of each (z, 1/z) pair: the decaying one (Im k > 0), or Re k >= 0 when propagating
+        k = np.where(k.imag < 0, -k, k)
+        re = np.mod(k.real, 2 * math.pi / a)
+        re = np.where(re > math.pi / a, 2 * math.pi / a - re, re)
+        k = re + 1j * np.abs(k.imag)
+        out.append(_unique_pairs(k, a))
+    return ComplexBands(f, out, a)
+
+
+def _unique_pairs(k: np.ndarray, a: float) -> np.ndarray:
+    """Drop the partner of each +/- pair (after folding both map to the same k)."""
+    order = np.lexsort((k.imag, k.real))
+    k = k[order]
+    keep = []
+    used = np.zeros(k.size, bool)
+    for i in range(k.size):
+        if used[i]:
+            continue
+        keep.append(k[i])
+        d = np.abs(k - k[i]) * a
+        d[used] = np.inf
+        d[i] = np.inf
+        j = int(np.argmin(d)) if k.size > 1 else i
+        if j != i and d[j] < 1e-6:
+            used[j] = True
+        used[i] = True
+    return np.array(keep)

@@ -1,0 +1,97 @@
+"""Complex bands k(omega) (route 2) and finite-chain spectra."""
+
+import math
+
+import numpy as np
+import pytest
+
+from femgran.chain import finite_chain_spectrum
+from femgran.cli import main
+from femgran.contact import paper_setup
+from femgran.lattice import analyse_dispersion, bead_chain_cell, complex_bands, solve_bands
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    return paper_setup(Kt_S=2.36e6)
+
+
+def test_route2_returns_the_real_k_of_every_band(fitted):
+    a = fitted.lattice_constant
+    k0 = np.array([0.13, 0.3, 0.77]) * math.pi / a
+    b = solve_bands(bead_chain_cell(fitted), k0)
+    for i, k in enumerate(k0):
+        for f in b.frequencies[i]:
+            cb = complex_bands(fitted, [f])
+            assert np.min(np.abs(cb.k[0] - k)) * a < 1e-6
+
+
+def test_route2_purely_evanescent_inside_gaps(fitted):
+    d = analyse_dispersion(bead_chain_cell(fitted))
+    for lo, hi in d.gaps_overall:
+        f = 0.5 * (lo + hi) if lo > 0 else 0.5 * hi
+        cb = complex_bands(fitted, [f])
+        assert np.all(cb.k[0].imag * fitted.lattice_constant > 1e-3)
+
+
+def test_route2_roots_pair_and_deflate(fitted):
+    # 12 eigenvalues of the companion problem; the bead-bead K1 has rank 4, so 4 are
+    # at 0 / infinity and the remaining 8 form 4 (z, 1/z) pairs
+    cb = complex_bands(fitted, [1000.0, 5000.0, 12000.0])
+    assert all(kk.size == 4 for kk in cb.k)
+    assert all(np.all(kk.imag >= 0) and np.all((kk.real >= 0) & (kk.real <= math.pi / fitted.lattice_constant + 1e-9))
+               for kk in cb.k)
+
+
+def test_finite_chain_transmission_decays_like_route2(fitted):
+    f = 1000.0  # inside the [0, 1870 Hz] gap
+    kk = complex_bands(fitted, [f]).k[0]
+    att = kk.imag.min() * fitted.lattice_constant
+    v = [finite_chain_spectrum(fitted, n, [f], loss_factor=0.0).velocity["x"][0] for n in (6, 16)]
+    assert math.log(v[0] / v[1]) / 10 == pytest.approx(att, rel=0.03)
+
+
+def test_fifteen_bead_dips_inside_predicted_gaps(fitted):
+    f = np.linspace(100, 15000, 3000)
+    sp = finite_chain_spectrum(fitted, 15, f, drive="x")
+    d = analyse_dispersion(bead_chain_cell(fitted))
+    gaps = d.gaps["sagittal"]
+    top = d.bands.in_plane("sagittal").frequencies.max()  # nothing propagates above the top band either
+    v = sp.velocity["x"]
+    inside = f > top
+    for lo, hi in gaps:
+        inside |= (f > lo) & (f < hi)
+    # every deep dip (40 dB below the median) lies in a predicted gap
+    deep = v < 1e-2 * np.median(v)
+    assert deep.any() and np.all(inside[deep])
+
+
+def test_single_bead_resonance(fitted):
+    # N = 1, x drive: the bead on its substrate; its resonance is the k = 0 sagittal frequency
+    # of the (u_x, phi_z) pair with no neighbours: solve the 2x2 directly
+    s = fitted
+    m, I, R = s.mass, s.inertia, s.radius
+    K = np.array([[s.Kt_S, s.Kt_S * R], [s.Kt_S * R, s.Kt_S * R**2]])
+    w2 = np.linalg.eigvals(np.linalg.solve(np.diag([m, I]), K)).real.max()
+    f_res = math.sqrt(w2) / (2 * math.pi)
+    f = np.linspace(0.9 * f_res, 1.1 * f_res, 401)
+    v = finite_chain_spectrum(s, 1, f, drive="x", loss_factor=1e-3).velocity["x"]
+    assert f[v.argmax()] == pytest.approx(f_res, rel=1e-3)
+
+
+@pytest.mark.parametrize("argv", [["chain", "--beads", "0"], ["chain", "--drive", "w"],
+                                  ["chain", "--loss-factor", "-1"], ["complex-bands", "--f-range-Hz", "10", "5", "3"]])
+def test_chain_bad_input(argv, capsys):
+    assert main(argv) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_chain_and_complex_bands_json(capsys):
+    import json
+
+    assert main(["chain", "--beads", "5", "--drive", "y", "--f-range-Hz", "100", "15000", "50", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert set(r) >= {"f_Hz", "velocity", "gaps_Hz"} and set(r["velocity"]) == {"x", "y", "z"}
+    assert main(["complex-bands", "--f-Hz", "1000", "4000", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert len(r["k_pi_over_a"]) == 2 and all(len(z) == 2 for z in r["k_pi_over_a"][0])
