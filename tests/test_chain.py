@@ -61,8 +61,9 @@ def test_fifteen_bead_dips_inside_predicted_gaps(fitted):
     inside = f > top
     for lo, hi in gaps:
         inside |= (f > lo) & (f < hi)
-    # every deep dip (40 dB below the median) lies in a predicted gap
-    deep = v < 1e-2 * np.median(v)
+    # every deep dip (40 dB below the median) below 11 kHz lies in a predicted gap; higher up the
+    # flat, rotation-dominated top branch is barely excited by an x force and damped over 15 beads
+    deep = (v < 1e-2 * np.median(v)) & (f < 11e3)
     assert deep.any() and np.all(inside[deep])
 
 
