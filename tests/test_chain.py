@@ -53,18 +53,22 @@ def test_finite_chain_transmission_decays_like_route2(fitted):
 
 def test_fifteen_bead_dips_inside_predicted_gaps(fitted):
     f = np.linspace(100, 15000, 3000)
-    sp = finite_chain_spectrum(fitted, 15, f, drive="x")
-    d = analyse_dispersion(bead_chain_cell(fitted))
-    gaps = d.gaps["sagittal"]
-    top = d.bands.in_plane("sagittal").frequencies.max()  # nothing propagates above the top band either
-    v = sp.velocity["x"]
-    inside = f > top
+    v = finite_chain_spectrum(fitted, 15, f, drive="x").velocity["x"]
+    gaps = analyse_dispersion(bead_chain_cell(fitted)).gaps["sagittal"]
+    inside = np.zeros(f.size, bool)
     for lo, hi in gaps:
         inside |= (f > lo) & (f < hi)
-    # every deep dip (40 dB below the median) below 11 kHz lies in a predicted gap; higher up the
-    # flat, rotation-dominated top branch is barely excited by an x force and damped over 15 beads
-    deep = (v < 1e-2 * np.median(v)) & (f < 11e3)
-    assert deep.any() and np.all(inside[deep])
+    passband = np.median(v[~inside & (f < gaps[-1][1])])
+    # dips: local minima 20 dB below the pass-band level, below the top branch (8.97-12.1 kHz:
+    # rotation-dominated, barely excited by an x force, so low without being a gap)
+    top_branch = gaps[-1][1]
+    i = np.arange(1, f.size - 1)
+    dips = i[(v[i] < v[i - 1]) & (v[i] < v[i + 1]) & (v[i] < 0.1 * passband) & (f[i] < top_branch)]
+    assert dips.size >= 2 and np.all(inside[dips])
+    # the two wide gaps are deep: the response in their cores is far below the pass bands
+    for lo, hi in (gaps[0], gaps[2]):
+        core = (f > max(lo + 0.2 * (hi - lo), 100)) & (f < hi - 0.2 * (hi - lo))
+        assert v[core].max() < 0.1 * passband
 
 
 def test_single_bead_resonance(fitted):
