@@ -599,6 +599,84 @@ def _substrate_function(args, setup, f_max):
                        "valid_below_Hz": ic.valid_below_Hz}
 
 
+def _reduced_magnet_from_args(args, f_top_Hz):
+    """Mesh, solve and reduce the magnet of the options (modes up to ``--cutoff-factor`` x f_top)."""
+    from .coupled import reduce_magnet
+    from .fem.compliance import interface_compliance
+    from .fem.magnet import build_magnet
+    from .fem.modes import solve_modes
+
+    spec = magnet_from_args(args)
+    model, timings = build_magnet(spec)
+    cutoff = args.cutoff_factor * f_top_Hz
+    k = 8
+    while True:
+        modes = solve_modes(model, k, backend=args.backend)
+        if modes.frequencies[-1] >= cutoff or k >= 240:
+            break
+        k = min(2 * k, 240)
+    ic = interface_compliance(model, backend=args.backend)
+    red = reduce_magnet(ic, modes, n_modes=args.n_modes, f_cutoff_Hz=None if args.n_modes else cutoff)
+    return spec, model, modes, red
+
+
+def _cmd_coupled(args) -> dict:
+    from .coupled import coupled_cell, magnet_participation
+    from .lattice import analyse_dispersion
+
+    if args.nk < 3:
+        raise ValueError(f"--nk must be >= 3, got {args.nk}")
+    if args.cutoff_factor <= 1:
+        raise ValueError(f"--cutoff-factor must be > 1, got {args.cutoff_factor}")
+    setup = setup_from_args(args)
+    rigid = analyse_dispersion(coupled_cell(setup, None), nk=args.nk)
+    f_top = float(rigid.bands.frequencies.max())
+    spec, model, modes, red = _reduced_magnet_from_args(args, f_top)
+    planes = ["sagittal", "horizontal"] if args.plane == "both" else [args.plane]
+    disp = analyse_dispersion(coupled_cell(setup, red), nk=args.nk, planes=planes)
+    result = _dispersion_json(disp, setup, planes)
+    part = magnet_participation(disp.bands)
+    for p in planes:
+        cols = disp.bands.plane_columns(p)
+        result["planes"][p]["magnet_participation"] = part[:, cols].T.tolist()
+    result["magnet"] = {"D_mm": spec.diameter * 1e3, "H_mm": spec.height * 1e3, "n_modes": red.n_modes,
+                        "modes_Hz": (red.omega / (2 * math.pi)).tolist(), "planes": list(red.planes),
+                        "f_flex1_Hz": float(modes.frequencies[modes.first("flexural")])}
+    note = _assumption_note(spec)
+    if note:
+        result["note"] = note
+    if args.out:
+        from matplotlib.figure import Figure
+
+        from ._io import provenance, write_csv, write_json
+        from .plots import plot_participation, save_figure
+
+        rows = []
+        for p in planes:
+            bp = disp.bands.in_plane(p)
+            pp = part[:, disp.bands.plane_columns(p)]
+            for j in range(bp.frequencies.shape[1]):
+                for i in range(bp.k.size):
+                    rows.append((p, j, float(bp.k_pi_over_a[i]), float(bp.frequencies[i, j]), float(pp[i, j])))
+        write_csv(args.out / "coupled_dispersion.csv",
+                  ["plane", "band", "k_pi_over_a", "f_Hz", "magnet_participation"], rows)
+        fig = Figure(figsize=(4.4 * len(planes), 5), layout="constrained")
+        for ax, p in zip(fig.subplots(1, len(planes), squeeze=False)[0], planes):
+            plot_participation(disp, p, part, ax, f_magnet_Hz=result["magnet"]["f_flex1_Hz"])
+        save_figure(fig, args.out / "coupled_dispersion.png")
+        write_json(args.out / "provenance.json",
+                   provenance("coupled", dict(_chain_inputs(args), **_magnet_inputs(args)), result=result["magnet"]))
+    if not args.json:
+        print(f"bead chain on the FEM magnet D = {spec.diameter * 1e3:g} mm, H = {spec.height * 1e3:g} mm "
+              f"({red.n_modes} modes, first flexural {result['magnet']['f_flex1_Hz']:.0f} Hz)")
+        for p in planes:
+            gaps = ", ".join(f"[{lo:.0f}, {hi:.0f}]" for lo, hi in disp.gaps[p]) or "none"
+            print(f"{p}: gaps (Hz) {gaps}")
+        if note:
+            print(f"note: {note}")
+    return result
+
+
 def _cmd_complex_bands(args) -> dict:
     from .lattice import complex_bands
 
@@ -729,6 +807,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--f-Hz", type=float, nargs="+", default=None, help="frequencies for C(f) [Hz]")
     _add_common(p)
     p.set_defaults(func=_cmd_compliance)
+
+    p = sub.add_parser("coupled", help="dispersion of the chain on FEM magnets (bead + reduced magnet cell)")
+    _add_chain_options(p)
+    _add_magnet_options(p)
+    p.add_argument("--plane", choices=("sagittal", "horizontal", "both"), default="both")
+    p.add_argument("--nk", type=int, default=201)
+    p.add_argument("--n-modes", type=int, default=None, help="retained magnet modes (default: by cut-off)")
+    p.add_argument("--cutoff-factor", type=float, default=2.5,
+                   help="retain magnet modes up to this multiple of the top band frequency (%(default)s)")
+    _add_common(p)
+    p.set_defaults(func=_cmd_coupled)
 
     for name, helptext, func in (
         ("complex-bands", "complex wavenumbers k(f) of the chain: propagating and evanescent waves",

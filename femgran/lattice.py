@@ -59,8 +59,9 @@ __all__ = [
 ]
 
 DOF_NAMES = ("u_x", "u_y", "u_z", "phi_x", "phi_y", "phi_z")
-_SAGITTAL = frozenset({"u_x", "u_y", "phi_z"})
-_HORIZONTAL = frozenset({"u_z", "phi_x", "phi_y"})
+# bead DOFs, and modal DOFs of a reduced magnet assigned to a plane (femgran.coupled)
+_SAGITTAL = frozenset({"u_x", "u_y", "phi_z", "sagittal_mode"})
+_HORIZONTAL = frozenset({"u_z", "phi_x", "phi_y", "horizontal_mode"})
 _TWO_PI = 2.0 * math.pi
 
 
@@ -727,7 +728,7 @@ def _band_ranges(cell: BlochCell, plane: str, nk: int, zgv: list[ZGVPoint]) -> l
 def _gaps_from_ranges(ranges: list[tuple[float, float]]) -> list[tuple[float, float]]:
     merged = _merge_intervals(ranges)
     gaps = []
-    if merged[0][0] > 0:
+    if merged[0][0] > 1e-9 * merged[-1][1]:  # a band starting at round-off above 0 is no gap
         gaps.append((0.0, merged[0][0]))
     for (_, hi), (lo, _) in zip(merged[:-1], merged[1:]):
         gaps.append((hi, lo))
@@ -897,13 +898,29 @@ class ComplexBands:
         return [kk[np.abs(kk.imag) * a < tol].real for kk in self.k]
 
 
-def substrate_stiffness_matrix(setup: ChainSetup, Kt_S=None, Kt_N=None, Kt_T=None) -> np.ndarray:
-    """6x6 stiffness of the bead–substrate contact at -R y (any sign: dynamic K_eff may be negative)."""
+def substrate_stiffness_matrix(setup: ChainSetup, *stiffness) -> np.ndarray:
+    """6x6 stiffness of the bead–substrate contact at -R y (any sign: dynamic K_eff may be negative).
+
+    ``stiffness``: none (the setup's), ``(Kt_S, Kt_N, Kt_T)``, or ``(Kt_Sx, Kt_N, Kt_Sz, Kt_T)``
+    with different shear stiffnesses along x and z.
+    """
+    if not stiffness:
+        stiffness = (setup.Kt_S, setup.Kt_N, setup.Kt_T)
+    if len(stiffness) == 3:
+        kx, kn, kt = stiffness
+        kz = kx
+    elif len(stiffness) == 4:
+        kx, kn, kz, kt = stiffness
+    else:
+        raise ValueError("substrate stiffness: give (Kt_S, Kt_N, Kt_T) or (Kt_Sx, Kt_N, Kt_Sz, Kt_T)")
     R = setup.radius
-    return contact_stiffness_matrix(
-        (0.0, -R, 0.0), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0),
-        setup.Kt_N if Kt_N is None else Kt_N, setup.Kt_S if Kt_S is None else Kt_S,
-        setup.Kt_T if Kt_T is None else Kt_T)[:6, :6]
+    # contact-point motion (u_x + R phi_z, u_y, u_z - R phi_x, phi_y): the -R y contact of DESIGN §2
+    T = np.zeros((4, 6))
+    T[0, 0], T[0, 5] = 1.0, R
+    T[1, 1] = 1.0
+    T[2, 2], T[2, 3] = 1.0, -R
+    T[3, 4] = 1.0
+    return T.T @ np.diag([kx, kn, kz, kt]) @ T
 
 
 def complex_bands(setup: ChainSetup, f_Hz, substrate=None) -> ComplexBands:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["POLARISATION_COLOURS", "plot_dispersion", "dispersion_figure", "save_figure"]
+__all__ = ["POLARISATION_COLOURS", "plot_dispersion", "plot_participation", "dispersion_figure", "save_figure"]
 
 #: Colour of a branch by its dominant motion (the paper's Pos. 1/2/3 colours for u_x/u_y/u_z).
 POLARISATION_COLOURS = {"u_x": "black", "u_y": "tab:red", "u_z": "tab:green", "phi": "tab:blue"}
@@ -74,6 +74,45 @@ def plot_dispersion(dispersion, plane: str, ax=None, *, gaps: bool = True, zgv: 
     if dispersion.zgv.get(plane):
         handles.append(Line2D([], [], ls="none", marker="o", mfc="none", mec="tab:orange", label="ZGV"))
     ax.legend(handles=handles, loc="lower right", fontsize=7, framealpha=0.9)
+    return ax
+
+
+def plot_participation(dispersion, plane: str, participation, ax=None, *, f_magnet_Hz: float | None = None):
+    """Bands of one plane coloured by the magnet's share of the kinetic energy (0 bead .. 1 magnet).
+
+    ``participation``: (nk, nb) array over all bands (femgran.coupled.magnet_participation);
+    the magnet's own first flexural frequency is drawn dashed.
+    """
+    from matplotlib.collections import LineCollection
+    from matplotlib.figure import Figure
+
+    if ax is None:
+        ax = Figure(figsize=(4, 5)).add_subplot()
+    cols = dispersion.bands.plane_columns(plane)
+    b = dispersion.bands.in_plane(plane)
+    x = b.k_pi_over_a
+    fk = b.connected_frequencies() / 1e3
+    pp = np.take_along_axis(participation[:, cols], b.connection, axis=1)
+    lc = None
+    for j in range(fk.shape[1]):
+        pts = np.column_stack([x, fk[:, j]])
+        segs = np.stack([pts[:-1], pts[1:]], axis=1)
+        lc = LineCollection(segs, cmap="plasma", norm=None, linewidths=1.8)
+        lc.set_array(0.5 * (pp[:-1, j] + pp[1:, j]))
+        lc.set_clim(0, 1)
+        ax.add_collection(lc)
+    for lo, hi in dispersion.gaps.get(plane, []):
+        ax.axhspan(lo / 1e3, hi / 1e3, color="0.88", zorder=0)
+    if f_magnet_Hz:
+        ax.axhline(f_magnet_Hz / 1e3, color="tab:cyan", ls="--", lw=1, label="magnet f_flex1")
+        ax.legend(loc="lower right", fontsize=7)
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1.05 * fk.max())
+    ax.set_xlabel("k (π/a)")
+    ax.set_ylabel("f (kHz)")
+    ax.set_title(f"{plane}: coupled to the magnet")
+    if lc is not None:
+        ax.figure.colorbar(lc, ax=ax, label="magnet participation")
     return ax
 
 

@@ -186,6 +186,8 @@ class InterfaceCompliance:
     patch_radius : float or None
     halfspace : ndarray, shape (4, 4)
         Subtracted half-space compliance (zero for ``face``).
+    operator : scipy.sparse matrix or None
+        The coupling operator G (4 x ndof), for the reduction of the magnet.
     """
 
     definition: str
@@ -195,6 +197,7 @@ class InterfaceCompliance:
     gains: np.ndarray
     patch_radius: float | None
     halfspace: np.ndarray
+    operator: object = None
 
     @property
     def valid_below_Hz(self) -> float:
@@ -264,7 +267,7 @@ def interface_compliance(model: ElasticModel, modes=None, *, definition: str = "
         gains = (Gc @ modes.shapes[:, keep]).T
     else:
         omega, gains = np.zeros(0), np.zeros((0, 4))
-    return InterfaceCompliance(definition, C, C1, omega, np.asarray(gains), patch_radius, half)
+    return InterfaceCompliance(definition, C, C1, omega, np.asarray(gains), patch_radius, half, Gc)
 
 
 def harmonic_compliance(model: ElasticModel, f_Hz, Gc: sp.spmatrix | None = None,
