@@ -99,3 +99,18 @@ def test_coupled_cli_json(capsys, tmp_path, monkeypatch):
     sag = r["planes"]["sagittal"]
     assert {"k_pi_over_a", "f_Hz", "gaps_Hz", "zgv", "magnet_participation"} <= set(sag)
     assert len(sag["magnet_participation"]) == len(sag["f_Hz"])
+
+
+def test_short_magnet_barely_changes_the_bands():
+    # the 4 mm magnet (first flexural mode ~156 kHz) changes every band below 15 kHz by < 1.5 %
+    # (measured: 0.8 % with the Hertzian contact, 0.25 % with the fitted K̃_S = 2.36e6 N/m)
+    from femgran.fem.magnet import short_magnet
+
+    s = paper_setup()
+    model, _ = build_magnet(short_magnet(mesh_size=1e-3), cache=False)
+    red = reduce_magnet(interface_compliance(model), solve_modes(model, 6), f_cutoff_Hz=400e3)
+    k = np.linspace(0, math.pi / s.lattice_constant, 41)
+    fb = np.sort(solve_bands(coupled_cell(s, red), k).frequencies, axis=1)[:, :6]
+    fr = np.sort(solve_bands(bead_chain_cell(s), k).frequencies, axis=1)
+    low = fr < 15e3
+    assert np.max(np.abs(fb[low] - fr[low]) / np.maximum(fr[low], 1.0)) < 0.015
