@@ -689,8 +689,15 @@ def _cmd_complex_bands(args) -> dict:
     if args.out:
         from ._io import provenance, write_csv, write_json
 
+        from .lattice import analyse_dispersion, bead_chain_cell
+        from .plots import plot_complex_bands, save_figure
+
         rows = [(fi, float(z.real), float(z.imag)) for fi, kk in zip(f, cb.k_pi_over_a()) for z in kk]
         write_csv(args.out / "complex_bands.csv", ["f_Hz", "re_k_pi_over_a", "im_k_pi_over_a"], rows)
+        axes = plot_complex_bands(cb, gaps=analyse_dispersion(bead_chain_cell(setup)).gaps_overall
+                                  if sub is None else ())
+        axes[0].figure.suptitle("complex bands (both planes)")
+        save_figure(axes[0].figure, args.out / "complex_bands.png")
         write_json(args.out / "provenance.json", provenance("complex-bands", _chain_inputs(args)))
     if not args.json:
         for fi, kk in list(zip(f, cb.k_pi_over_a()))[:: max(1, len(f) // 20)]:
@@ -720,8 +727,13 @@ def _cmd_chain(args) -> dict:
         from matplotlib.figure import Figure
 
         from ._io import provenance, write_csv, write_json
-        from .plots import save_figure
+        from .plots import paper_layout_figure, save_figure
 
+        # the paper's layout: dispersion of the drive's plane beside the 5- and 15-bead spectra
+        spectra = [finite_chain_spectrum(setup, nb, f, drive=args.drive, loss_factor=args.loss_factor,
+                                         substrate=sub) for nb in (5, 15)]
+        disp = analyse_dispersion(bead_chain_cell(setup), planes=[plane])
+        save_figure(paper_layout_figure(disp, {plane: spectra}), args.out / "paper_layout.png")
         write_csv(args.out / "chain_spectrum.csv", ["f_Hz", "v_x", "v_y", "v_z"],
                   [(float(fi), *(float(sp.velocity[a][i]) for a in "xyz")) for i, fi in enumerate(f)])
         fig = Figure(figsize=(6, 4), layout="constrained")

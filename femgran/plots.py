@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["POLARISATION_COLOURS", "plot_dispersion", "plot_participation", "dispersion_figure", "save_figure"]
+__all__ = ["POLARISATION_COLOURS", "plot_dispersion", "plot_participation", "plot_complex_bands",
+           "plot_chain_spectrum", "paper_layout_figure", "dispersion_figure", "save_figure"]
 
 #: Colour of a branch by its dominant motion (the paper's Pos. 1/2/3 colours for u_x/u_y/u_z).
 POLARISATION_COLOURS = {"u_x": "black", "u_y": "tab:red", "u_z": "tab:green", "phi": "tab:blue"}
@@ -114,6 +115,69 @@ def plot_participation(dispersion, plane: str, participation, ax=None, *, f_magn
     if lc is not None:
         ax.figure.colorbar(lc, ax=ax, label="magnet participation")
     return ax
+
+
+def plot_complex_bands(cb, axes=None, gaps=()):
+    """Re k and Im k (units of pi/a) against frequency on two Axes; returns them.
+
+    ``cb``: femgran.lattice.ComplexBands. Propagating roots (Im k = 0) are drawn in black on
+    the Re k panel; evanescent ones in grey there and by Im k on the other panel.
+    """
+    from matplotlib.figure import Figure
+
+    if axes is None:
+        axes = Figure(figsize=(7, 4.5), layout="constrained").subplots(1, 2, sharey=True)
+    ax_re, ax_im = axes
+    for f, kk in zip(cb.f_Hz, cb.k_pi_over_a()):
+        prop = np.abs(kk.imag) < 1e-7
+        ax_re.plot(kk.real[prop], np.full(prop.sum(), f / 1e3), ".", color="black", ms=2)
+        ax_re.plot(kk.real[~prop], np.full((~prop).sum(), f / 1e3), ".", color="0.7", ms=1.5)
+        ax_im.plot(kk.imag[~prop], np.full((~prop).sum(), f / 1e3), ".", color="tab:red", ms=1.5)
+    for ax in axes:
+        for lo, hi in gaps:
+            ax.axhspan(lo / 1e3, hi / 1e3, color="0.9", zorder=0)
+    ax_re.set_xlim(0, 1)
+    ax_re.set_xlabel("Re k (π/a)")
+    ax_im.set_xlabel("Im k (π/a)")
+    ax_im.set_xlim(0, 2)
+    ax_re.set_ylabel("f (kHz)")
+    return axes
+
+
+def plot_chain_spectrum(spectrum, ax=None, gaps=(), axes_shown=None):
+    """Velocity of the last bead against frequency (semilog), gaps shaded; returns the Axes."""
+    from matplotlib.figure import Figure
+
+    if ax is None:
+        ax = Figure(figsize=(4, 5)).add_subplot()
+    for lo, hi in gaps:
+        ax.axhspan(lo / 1e3, hi / 1e3, color="0.85", zorder=0)
+    colours = {"x": "black", "y": "tab:red", "z": "tab:green"}
+    for a in axes_shown or [spectrum.drive]:
+        ax.semilogx(spectrum.velocity[a], spectrum.f_Hz / 1e3, color=colours[a], lw=1, label=f"v_{a}")
+    ax.set_xlabel("|v| last bead (m/s/N)")
+    ax.set_title(f"{spectrum.n_beads} beads, drive {spectrum.drive}")
+    ax.legend(fontsize=7, loc="lower right")
+    return ax
+
+
+def paper_layout_figure(dispersion, spectra_by_plane: dict, title: str | None = None):
+    """The paper's layout: per plane, the dispersion beside the 5- and 15-bead spectra.
+
+    ``spectra_by_plane``: {"sagittal": [ChainSpectrum (5 beads), ChainSpectrum (15 beads)], ...}.
+    """
+    from matplotlib.figure import Figure
+
+    planes = list(spectra_by_plane)
+    fig = Figure(figsize=(11, 4.6 * len(planes)), layout="constrained")
+    grid = fig.subplots(len(planes), 3, squeeze=False, sharey="row")
+    for row, p in zip(grid, planes):
+        plot_dispersion(dispersion, p, row[0])
+        for ax, sp in zip(row[1:], spectra_by_plane[p]):
+            plot_chain_spectrum(sp, ax, gaps=dispersion.gaps.get(p, []))
+    if title:
+        fig.suptitle(title)
+    return fig
 
 
 def dispersion_figure(dispersion, planes=None, title: str | None = None):
