@@ -398,7 +398,7 @@ def _compliance_for(args, spec, f_max):
     """Model, modes up to 2.5 f_max (exact pairs) and the interface compliance."""
     from .fem.compliance import interface_compliance
     from .fem.magnet import build_magnet
-    from .fem.modes import solve_modes
+    from .fem.modes import solve_modes_up_to
 
     definition = getattr(args, "definition", "face")
     a_p = getattr(args, "patch_radius_mm", None)
@@ -411,12 +411,7 @@ def _compliance_for(args, spec, f_max):
     t = time.perf_counter()
     modes = None
     if f_max > 0:
-        k = 8
-        while True:
-            modes = solve_modes(model, k, classify=False, backend=args.backend)
-            if modes.frequencies[-1] >= 2.5 * f_max or k >= 240:
-                break
-            k = min(2 * k, 240)
+        modes = solve_modes_up_to(model, 2.5 * f_max, classify=False, backend=args.backend)
     ic = interface_compliance(model, modes, definition=definition,
                               patch_radius=None if a_p is None else a_p * 1e-3, backend=args.backend)
     timings["solve"] = time.perf_counter() - t
@@ -604,17 +599,12 @@ def _reduced_magnet_from_args(args, f_top_Hz):
     from .coupled import reduce_magnet
     from .fem.compliance import interface_compliance
     from .fem.magnet import build_magnet
-    from .fem.modes import solve_modes
+    from .fem.modes import solve_modes_up_to
 
     spec = magnet_from_args(args)
     model, timings = build_magnet(spec)
     cutoff = args.cutoff_factor * f_top_Hz
-    k = 8
-    while True:
-        modes = solve_modes(model, k, backend=args.backend)
-        if modes.frequencies[-1] >= cutoff or k >= 240:
-            break
-        k = min(2 * k, 240)
+    modes = solve_modes_up_to(model, cutoff, backend=args.backend)
     ic = interface_compliance(model, backend=args.backend)
     red = reduce_magnet(ic, modes, n_modes=args.n_modes, f_cutoff_Hz=None if args.n_modes else cutoff)
     return spec, model, modes, red

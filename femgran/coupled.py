@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .contact import ChainSetup
-from .lattice import DOF_NAMES, BlochCell, bead_chain_cell
+from .lattice import DOF_NAMES, BlochCell, bead_chain_cell, contact_point_map
 
 __all__ = ["ReducedMagnet", "reduce_magnet", "coupled_cell", "magnet_participation", "reduced_substrate"]
 
@@ -126,16 +126,6 @@ def compliance_operator(compliance):
     return G
 
 
-def _contact_point_map(R: float) -> np.ndarray:
-    """T (4 x 6): bead DOFs -> contact point motion at -R y: (u_x + R phi_z, u_y, u_z - R phi_x, phi_y)."""
-    T = np.zeros((4, 6))
-    T[0, 0], T[0, 5] = 1.0, R
-    T[1, 1] = 1.0
-    T[2, 2], T[2, 3] = 1.0, -R
-    T[3, 4] = 1.0
-    return T  # the same map as femgran.lattice.substrate_stiffness_matrix uses
-
-
 def coupled_cell(setup: ChainSetup, magnet: ReducedMagnet | None) -> BlochCell:
     """Bloch cell of a bead on a reduced magnet (``magnet=None``: the rigid-substrate cell)."""
     base = bead_chain_cell(setup)
@@ -145,7 +135,7 @@ def coupled_cell(setup: ChainSetup, magnet: ReducedMagnet | None) -> BlochCell:
     with np.errstate(divide="ignore"):
         ks = np.where(kt > 0, 1.0 / (1.0 / np.where(kt > 0, kt, 1.0) + magnet.residual), 0.0)
     m = magnet.n_modes
-    T = _contact_point_map(setup.radius)
+    T = contact_point_map(setup.radius)
     n = 6 + m
     K0 = np.zeros((n, n))
     K1 = np.zeros((n, n))

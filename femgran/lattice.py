@@ -913,14 +913,22 @@ def substrate_stiffness_matrix(setup: ChainSetup, *stiffness) -> np.ndarray:
         kx, kn, kz, kt = stiffness
     else:
         raise ValueError("substrate stiffness: give (Kt_S, Kt_N, Kt_T) or (Kt_Sx, Kt_N, Kt_Sz, Kt_T)")
-    R = setup.radius
-    # contact-point motion (u_x + R phi_z, u_y, u_z - R phi_x, phi_y): the -R y contact of DESIGN §2
+    T = contact_point_map(setup.radius)
+    return T.T @ np.diag([kx, kn, kz, kt]) @ T
+
+
+def contact_point_map(R: float) -> np.ndarray:
+    """T (4 x 6): bead DOFs -> motion of its contact point at -R y, (u_x + R phi_z, u_y, u_z - R phi_x, phi_y).
+
+    The substrate contact of DESIGN §2 is T^T diag(Kt_S, Kt_N, Kt_S, Kt_T) T (tested against
+    the general contact assembly).
+    """
     T = np.zeros((4, 6))
     T[0, 0], T[0, 5] = 1.0, R
     T[1, 1] = 1.0
     T[2, 2], T[2, 3] = 1.0, -R
     T[3, 4] = 1.0
-    return T.T @ np.diag([kx, kn, kz, kt]) @ T
+    return T
 
 
 def complex_bands(setup: ChainSetup, f_Hz, substrate=None) -> ComplexBands:

@@ -337,3 +337,11 @@ def test_property_hermitian_real_nonnegative_closed_forms(params, q):
     assert np.all(np.isfinite(b.frequencies)) and np.all(b.frequencies >= 0)
     assert np.all(np.isfinite(b.group_velocity))
     assert_closed_forms(s, 1e-9)
+
+
+def test_substrate_matrix_equals_general_contact(paper):
+    from femgran.lattice import contact_stiffness_matrix, substrate_stiffness_matrix
+
+    R = paper.radius
+    general = contact_stiffness_matrix((0, -R, 0), (0, 0, 0), (0, 1, 0), paper.Kt_N, paper.Kt_S, paper.Kt_T)[:6, :6]
+    np.testing.assert_allclose(substrate_stiffness_matrix(paper), general, rtol=1e-14, atol=1e-14 * np.abs(general).max())

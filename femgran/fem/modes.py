@@ -18,7 +18,7 @@ import scipy.sparse.linalg as sla
 from .elasticity import ElasticModel
 from .solvers import factorize
 
-__all__ = ["Modes", "solve_modes", "estimate_lowest_frequency", "classify_modes", "KINDS"]
+__all__ = ["Modes", "solve_modes", "solve_modes_up_to", "estimate_lowest_frequency", "classify_modes", "KINDS"]
 
 #: Mode kinds returned by the classifier.
 KINDS = ("flexural", "torsional", "axial", "other", "rigid")
@@ -201,6 +201,18 @@ def _residuals(K, M, X, lam):
     floor = np.linalg.norm(MX, axis=0) * max(abs(lam).max(), 1e-300)
     scale = np.maximum(scale, 1e-6 * floor)
     return np.linalg.norm(KX - MX * lam[None, :], axis=0) / scale
+
+
+def solve_modes_up_to(model: ElasticModel, f_cutoff_Hz: float, *, start: int = 8, max_modes: int = 240,
+                      **kwargs) -> Modes:
+    """Modes until the highest computed one reaches ``f_cutoff_Hz`` (doubling the count; at most
+    ``max_modes`` or a quarter of the DOFs). Other keywords go to :func:`solve_modes`."""
+    k = start
+    while True:
+        modes = solve_modes(model, k, **kwargs)
+        if modes.frequencies[-1] >= f_cutoff_Hz or k >= max_modes or k >= model.ndof // 4:
+            return modes
+        k = min(2 * k, max_modes)
 
 
 # ----------------------------------------------------------------------------- classification

@@ -57,23 +57,18 @@ def geometry_compliance(diameter: float, height: float, f_max_Hz: float, magnet_
     """
     from .compliance import interface_compliance
     from .magnet import MagnetSpec, build_magnet
-    from .modes import classify_modes, solve_modes
+    from .modes import classify_modes, solve_modes_up_to
 
     t0 = time.perf_counter()
     spec = MagnetSpec(diameter=diameter, height=height, **(magnet_fields or {}))
     model, _ = build_magnet(spec)
     cutoff = cutoff_factor * f_max_Hz
-    k = 8
-    while True:
-        modes = solve_modes(model, k, classify=False)
-        if modes.frequencies[-1] >= cutoff or k >= 240 or k >= model.ndof // 4:
-            break
-        k = min(2 * k, 240)
+    modes = solve_modes_up_to(model, cutoff, classify=False)
     fr, _ = classify_modes(model, modes.shapes)
     bend = np.flatnonzero(fr[:, 0] + fr[:, 1] >= 0.5)
     f1 = float(modes.frequencies[bend[0]]) if bend.size else float("nan")
     if not math.isfinite(f1):
-        raise RuntimeError(f"no flexural mode among the first {k} of D = {diameter}, H = {height}")
+        raise RuntimeError(f"no flexural mode among the first {modes.frequencies.size} of D = {diameter}, H = {height}")
     ic = interface_compliance(model, modes)
     return GeometryResult(diameter, height, ic.static, ic.static2, ic.omega, ic.gains, f1, model.ndof,
                           int(ic.omega.size), time.perf_counter() - t0)
