@@ -102,16 +102,21 @@ def test_halfspace_patch_formula_limits():
 
 @pytest.mark.slow
 def test_patch_independent_of_patch_radius():
-    # tall magnet; a factor 2 in a_p (smaller patches hit scikit-fem's inverse-mapping
-    # Newton tolerance on the curved mesh, see the closing note of issue 4)
+    # tall magnet, a_p = 2, 1, 0.5 mm (elements of a_p / 8 within 1.25 a_p). Measured: lateral
+    # within 0.015 % over the factor 4; axial 2.644, 2.624, 2.612e-9 m/N: 1.2 % over the factor 4,
+    # with the step shrinking as a_p does (0.75 %, then 0.47 %)
     H = 42.94e-3
     out = []
-    for ap in (1.6e-3, 0.8e-3):
-        model, _ = build_magnet(MagnetSpec(height=H, refine_radius=2 * ap, refine_size=ap / 5), cache=False)
+    for ap in (2e-3, 1e-3, 0.5e-3):
+        model, _ = build_magnet(MagnetSpec(height=H, refine_radius=1.25 * ap, refine_size=ap / 8), cache=False)
         ic = interface_compliance(model, definition="patch", patch_radius=ap)
         out.append(ic.diagonal(ic.matrix))
-    for k in ("lateral_m_per_N", "axial_m_per_N"):
-        assert out[0][k] == pytest.approx(out[1][k], rel=0.01)
+    lat = np.array([o["lateral_m_per_N"] for o in out])
+    ax = np.array([o["axial_m_per_N"] for o in out])
+    assert np.ptp(lat) / lat[-1] < 1e-3
+    assert np.ptp(ax) / ax[-1] < 0.015
+    steps = np.abs(np.diff(ax))
+    assert steps[1] < steps[0]  # it stops depending on a_p as a_p shrinks
 
 
 def test_series_stiffness_limits():

@@ -72,21 +72,46 @@ def patch_coupling(model: ElasticModel, radius: float, centre=None, group: str =
 
 
 def _coupling(model, group, patch):
-    from skfem import FacetBasis, LinearForm
+    """Averaging operator over a flat face y = const (all of it, or a circular patch).
 
-    basis = model.basis
-    facets = model.facets(group)
-    fb = FacetBasis(basis.mesh, basis.elem, facets=facets, intorder=4)
-    pts = model.mesh.points[model.mesh.facets[group][:, :3].ravel()]
-    cx, cz = (0.0, 0.0) if patch is None or patch[1] is None else (patch[1][0], patch[1][2])
-    if patch is None:
-        mask = None
-    else:
-        a = patch[0]
-        rmax = np.hypot(pts[:, 0] - cx, pts[:, 2] - cz).max()
-        if not (math.isfinite(a) and 0 < a < rmax):
-            raise ValueError(f"patch radius must be in (0, {rmax * 1e3:.4g} mm) (inside the top face), got {a!r}")
-        mask = a
+    The face's triangles (triangle6 on a curved mesh) are integrated as a 2D
+    scikit-fem mesh in the x-z plane: the face is planar, so this is exact for
+    its (possibly curved-edged) geometry and avoids the inverse isoparametric map
+    of a 3D facet basis, whose Newton iteration fails on small curved elements.
+    Integration runs in millimetres; the weights are rescaled to SI.
+    """
+    from skfem import Basis, ElementTriP1, ElementTriP2, Functional, LinearForm, MeshTri1, MeshTri2
+
+    from .elasticity import _scalar_node_of_mesh_node
+
+    tri = model.mesh.facets.get(group)
+    if tri is None:
+        raise ValueError(f"the mesh has no surface group {group!r}")
+    pts = model.mesh.points
+    if np.ptp(pts[tri.ravel(), 1]) > 1e-9 * np.ptp(pts[:, 1]):
+        raise ValueError(f"surface group {group!r} is not a flat face y = const")
+    L = 1e3
+    node_of = _scalar_node_of_mesh_node(model)
+    order2 = tri.shape[1] == 6 and model.element_order == 2
+    conn = tri if order2 else tri[:, :3]
+    used, inv = np.unique(conn, return_inverse=True)
+    xz = np.ascontiguousarray(pts[used][:, [0, 2]].T * L)
+    t = np.ascontiguousarray(inv.reshape(conn.shape).T)
+    m2 = MeshTri2(xz, t) if order2 else MeshTri1(xz, t)
+    b2 = Basis(m2, ElementTriP2() if order2 else ElementTriP1(), intorder=4)
+    # 2D scalar DOF -> 3D scalar DOF, through the mesh node each 2D DOF sits on
+    dof3 = np.full(b2.N, -1, dtype=np.int64)
+    dof3[b2.element_dofs.ravel()] = node_of[conn.T.ravel()]
+    if np.any(dof3 < 0):
+        raise ValueError("face nodes without a DOF of the volume basis")
+    cx, cz = (0.0, 0.0) if patch is None or patch[1] is None else (patch[1][0] * L, patch[1][2] * L)
+    mask = None
+    if patch is not None:
+        mask = patch[0] * L
+        rmax = np.hypot(xz[0] - cx, xz[1] - cz).max()
+        if not (math.isfinite(mask) and 0 < mask < rmax):
+            raise ValueError(f"patch radius must be in (0, {rmax:.4g} mm) (inside the top face), "
+                             f"got {patch[0]!r} m")
 
     def weight(x, z):
         if mask is None:
@@ -95,45 +120,37 @@ def _coupling(model, group, patch):
 
     @LinearForm
     def area(v, w):
-        return weight(w.x[0], w.x[2]) * v
+        return weight(w.x[0], w.x[1]) * v
 
     @LinearForm
     def first_x(v, w):
-        return weight(w.x[0], w.x[2]) * (w.x[0] - cx) * v
+        return weight(w.x[0], w.x[1]) * (w.x[0] - cx) * v
 
     @LinearForm
     def first_z(v, w):
-        return weight(w.x[0], w.x[2]) * (w.x[2] - cz) * v
-
-    wa = area.assemble(fb)
-    wx = first_x.assemble(fb)
-    wz = first_z.assemble(fb)
-    A = wa.sum()
-    J = _second_moment(fb, weight, cx, cz)
-    n = model.K.shape[0]
-    s = np.flatnonzero(wa != 0)
-    rows, cols, vals = [], [], []
-    for c in range(3):
-        rows.append(np.full(s.size, c))
-        cols.append(3 * s + c)
-        vals.append(wa[s] / A)
-    if patch is None:
-        # theta_y = int u.(z, 0, -x) dA / J
-        rows += [np.full(s.size, 3), np.full(s.size, 3)]
-        cols += [3 * s + 0, 3 * s + 2]
-        vals += [wz[s] / J, -wx[s] / J]
-    G = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(4, n))
-    return G
-
-
-def _second_moment(fb, weight, cx, cz):
-    from skfem import Functional
+        return weight(w.x[0], w.x[1]) * (w.x[1] - cz) * v
 
     @Functional
-    def r2(w):
-        return weight(w.x[0], w.x[2]) * ((w.x[0] - cx) ** 2 + (w.x[2] - cz) ** 2)
+    def second(w):
+        return weight(w.x[0], w.x[1]) * ((w.x[0] - cx) ** 2 + (w.x[1] - cz) ** 2)
 
-    return float(r2.assemble(fb))
+    wa, wx, wz = area.assemble(b2), first_x.assemble(b2), first_z.assemble(b2)
+    A = wa.sum()
+    J = float(second.assemble(b2))
+    nz = np.flatnonzero(wa != 0)
+    sd = dof3[nz]
+    rows, cols, vals = [], [], []
+    for c in range(3):
+        rows.append(np.full(nz.size, c))
+        cols.append(3 * sd + c)
+        vals.append(wa[nz] / A)
+    if patch is None:
+        # theta_y = int u.(z, 0, -x) dA / J  (first / second moment: 1/length, rescaled to SI)
+        rows += [np.full(nz.size, 3), np.full(nz.size, 3)]
+        cols += [3 * sd + 0, 3 * sd + 2]
+        vals += [L * wz[nz] / J, -L * wx[nz] / J]
+    n = model.K.shape[0]
+    return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(4, n))
 
 
 def halfspace_patch_compliance(radius: float, G: float, nu: float) -> np.ndarray:
