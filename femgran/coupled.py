@@ -82,8 +82,6 @@ def reduce_magnet(compliance, modes, n_modes: int | None = None, f_cutoff_Hz: fl
     f_cutoff_Hz : float, optional
         ... or those below this frequency (default: all given).
     """
-    from .fem.compliance import face_coupling  # noqa: F401 - documents where G comes from
-
     keep = [i for i, k in enumerate(modes.kinds) if k != "rigid"]
     if f_cutoff_Hz is not None:
         keep = [i for i in keep if modes.frequencies[i] <= f_cutoff_Hz]
