@@ -383,7 +383,7 @@ def _real_gauge(a0: np.ndarray, a1: np.ndarray) -> np.ndarray | None:
     return parity
 
 
-def _block_matrices(b: _Block, ka: np.ndarray):
+def _block_matrices(b: _Block, ka: np.ndarray, derivative: bool = True):
     """A(ka) and dA/d(ka) of one block, real in its gauge when it has one.
 
     A = A0 + S cos(ka) + i D sin(ka) with S = A1 + A1^T, D = A1 - A1^T, written as
@@ -395,7 +395,7 @@ def _block_matrices(b: _Block, ka: np.ndarray):
     D = b.A1 - b.A1.T
     h = np.sin(0.5 * ka) ** 2
     sn = np.sin(ka)
-    c = np.cos(ka)
+    c = np.cos(ka) if derivative else None
     if b.parity is not None:
         s = b.parity
         # cross-parity entries of the gauged matrix are -(s_l - s_j) D sin(ka)
@@ -404,14 +404,14 @@ def _block_matrices(b: _Block, ka: np.ndarray):
         S = np.where(same, S, 0.0)
         Dx = sign * D
         A = np.where(same, b.A0, 0.0) + S - 2.0 * S * h + Dx * sn
-        return A, -S * sn + Dx * c
+        return A, (-S * sn + Dx * c if derivative else None)
     A = (b.A0 + S) - 2.0 * S * h + 1j * D * sn
-    return A, -S * sn + 1j * D * c
+    return A, (-S * sn + 1j * D * c if derivative else None)
 
 
 def _solve_block(b: _Block, k: np.ndarray, vectors: bool = True):
     """Eigenvalues lam (nk, n) of one block (units omega_ref^2), vectors and d lam / d(ka)."""
-    A, dA = _block_matrices(b, k)
+    A, dA = _block_matrices(b, k, derivative=vectors)
     if b.parity is not None:
         lam, W = jacobi_eigh(A, vectors=vectors)
     elif vectors:
