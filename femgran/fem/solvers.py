@@ -53,6 +53,14 @@ class Factorization:
             import pypardiso
 
             self._A = sp.triu(A, format="csr")
+            if indefinite:
+                # PARDISO wants every diagonal entry stored, zeros included (saddle-point blocks)
+                T = self._A.tocoo()
+                d = np.arange(self.n)
+                self._A = sp.coo_matrix((np.concatenate([T.data, np.zeros(self.n)]),
+                                         (np.concatenate([T.row, d]), np.concatenate([T.col, d]))),
+                                        shape=T.shape).tocsr()
+                self._A.sum_duplicates()
             self._A.sort_indices()
             # real symmetric: positive definite (2) or indefinite (-2, Bunch-Kaufman pivoting)
             self._ps = pypardiso.PyPardisoSolver(mtype=-2 if indefinite else 2)

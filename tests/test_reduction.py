@@ -1,0 +1,45 @@
+"""Craig–Bampton against the free-interface reduction: both converge to the same coupled bands."""
+
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("gmsh")
+
+from femgran.contact import paper_setup
+from femgran.coupled import coupled_cell, reduce_magnet
+from femgran.fem.compliance import interface_compliance
+from femgran.fem.magnet import build_magnet, tall_magnet
+from femgran.fem.modes import solve_modes
+from femgran.fem.reduction import craig_bampton, craig_bampton_cell
+from femgran.lattice import solve_bands
+
+pytestmark = pytest.mark.gmsh
+
+
+def test_static_condensation_is_the_face_compliance():
+    model, _ = build_magnet(tall_magnet(), cache=False)
+    cb = craig_bampton(model, 0)
+    C0 = interface_compliance(model).matrix
+    np.testing.assert_allclose(np.linalg.inv(cb.K), C0, rtol=1e-8, atol=1e-12 * np.abs(C0).max())
+
+
+def test_craig_bampton_and_free_interface_agree():
+    # both reductions converge to the same coupled bands (tall magnet, Hertzian contact).
+    # Measured, bands above 100 Hz against the free-interface form with 24 modes:
+    # Craig-Bampton 1.8e-3 (2 modes), 3.3e-4 (6), 6.8e-5 (14), 1.8e-5 (24); below 100 Hz the
+    # difference is round-off of a cell spanning 1 Hz to 190 kHz (7e-4 Hz)
+    s = paper_setup()
+    model, _ = build_magnet(tall_magnet(), cache=False)
+    modes = solve_modes(model, 30)
+    ic = interface_compliance(model)
+    k = np.linspace(0, math.pi / s.lattice_constant, 9)
+    ref = np.sort(solve_bands(coupled_cell(s, reduce_magnet(ic, modes, n_modes=24)), k).frequencies, axis=1)[:, :8]
+    sel = ref > 100.0
+    errs = []
+    for m in (2, 6, 24):
+        f = np.sort(solve_bands(craig_bampton_cell(s, craig_bampton(model, m)), k).frequencies, axis=1)[:, :8]
+        errs.append(np.max(np.abs(f - ref)[sel] / ref[sel]))
+        assert np.max(np.abs(f - ref)[~sel]) < 1e-2
+    assert errs[0] > errs[1] > errs[2] and errs[2] < 1e-4
