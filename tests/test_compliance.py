@@ -134,7 +134,8 @@ def test_effective_substrate_of_the_paper_magnets():
     res = {}
     for name, H in (("tall", 42.94e-3), ("short", 4e-3)):
         model, _ = build_magnet(MagnetSpec(height=H), cache=False)
-        d = interface_compliance(model).diagonal(interface_compliance(model).matrix)
+        ic = interface_compliance(model)
+        d = ic.diagonal(ic.matrix)
         eff = effective_substrate_stiffness(s.Kt_S, s.Kt_N, s.Kt_T, d["lateral_m_per_N"], d["axial_m_per_N"],
                                             d["twist_rad_per_Nm"])
         res[name] = (eff, lower_gap_edge_Hz(effective_setup(s, eff)))
