@@ -580,17 +580,16 @@ def _substrate_function(args, setup, f_max):
     """None for the rigid magnet, else f -> (Kt_S, Kt_N, Kt_T) of the contact on the FEM magnet."""
     if args.substrate == "rigid":
         return None, {}
-    from .substrate import series_stiffness
+    from .substrate import dynamic_substrate
 
     spec = magnet_from_args(args)
     model, _, ic, timings = _compliance_for(args, spec, f_max)
 
-    def stiffness(f):
-        C = ic.dynamic([f])[0]
-        return (series_stiffness(setup.Kt_S, 0.5 * (C[0, 0] + C[2, 2])), series_stiffness(setup.Kt_N, C[1, 1]),
-                series_stiffness(setup.Kt_T, C[3, 3]))
+    def flexibility(f):
+        d = ic.diagonal(ic.dynamic([f])[0])  # axisymmetric: one lateral value for x and z
+        return d["lateral_m_per_N"], d["axial_m_per_N"], d["lateral_m_per_N"], d["twist_rad_per_Nm"]
 
-    return stiffness, {"magnet_ndof": model.ndof, "magnet_modes": int(ic.omega.size),
+    return dynamic_substrate(setup, flexibility), {"magnet_ndof": model.ndof, "magnet_modes": int(ic.omega.size),
                        "valid_below_Hz": ic.valid_below_Hz}
 
 
@@ -612,15 +611,15 @@ def _reduced_magnet_from_args(args, f_top_Hz):
 
 def _cmd_coupled(args) -> dict:
     from .coupled import coupled_cell, magnet_participation
-    from .lattice import analyse_dispersion
+    from .lattice import analyse_dispersion, solve_frequencies
 
     if args.nk < 3:
         raise ValueError(f"--nk must be >= 3, got {args.nk}")
     if args.cutoff_factor <= 1:
         raise ValueError(f"--cutoff-factor must be > 1, got {args.cutoff_factor}")
     setup = setup_from_args(args)
-    rigid = analyse_dispersion(coupled_cell(setup, None), nk=args.nk)
-    f_top = float(rigid.bands.frequencies.max())
+    k = np.linspace(0.0, math.pi / setup.lattice_constant, args.nk)
+    f_top = max(float(f.max()) for f in solve_frequencies(coupled_cell(setup, None), k).values())
     spec, model, modes, red = _reduced_magnet_from_args(args, f_top)
     planes = ["sagittal", "horizontal"] if args.plane == "both" else [args.plane]
     disp = analyse_dispersion(coupled_cell(setup, red), nk=args.nk, planes=planes)
@@ -710,7 +709,8 @@ def _cmd_chain(args) -> dict:
     sub, info = _substrate_function(args, setup, float(f.max()))
     sp = finite_chain_spectrum(setup, args.beads, f, drive=args.drive, loss_factor=args.loss_factor, substrate=sub)
     plane = "horizontal" if args.drive == "z" else "sagittal"
-    gaps = analyse_dispersion(bead_chain_cell(setup), planes=[plane]).gaps[plane]
+    disp = analyse_dispersion(bead_chain_cell(setup), planes=[plane])
+    gaps = disp.gaps[plane]
     result = {"f_Hz": f.tolist(), "velocity": {a: v.tolist() for a, v in sp.velocity.items()},
               "gaps_Hz": [[float(lo), float(hi)] for lo, hi in gaps], "plane": plane, **info}
     if args.out:
@@ -720,9 +720,9 @@ def _cmd_chain(args) -> dict:
         from .plots import paper_layout_figure, save_figure
 
         # the paper's layout: dispersion of the drive's plane beside the 5- and 15-bead spectra
-        spectra = [finite_chain_spectrum(setup, nb, f, drive=args.drive, loss_factor=args.loss_factor,
+        spectra = [sp if nb == args.beads else
+                   finite_chain_spectrum(setup, nb, f, drive=args.drive, loss_factor=args.loss_factor,
                                          substrate=sub) for nb in (5, 15)]
-        disp = analyse_dispersion(bead_chain_cell(setup), planes=[plane])
         save_figure(paper_layout_figure(disp, {plane: spectra}), args.out / "paper_layout.png")
         write_csv(args.out / "chain_spectrum.csv", ["f_Hz", "v_x", "v_y", "v_z"],
                   [(float(fi), *(float(sp.velocity[a][i]) for a in "xyz")) for i, fi in enumerate(f)])

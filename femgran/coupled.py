@@ -165,11 +165,6 @@ def magnet_participation(bands, n_bead_dofs: int = 6) -> np.ndarray:
 
 def reduced_substrate(setup: ChainSetup, magnet: ReducedMagnet):
     """f -> (Kt_Sx, Kt_N, Kt_Sz, Kt_T) of the contact in series with the reduced magnet (for route 2)."""
-    from .substrate import series_stiffness
+    from .substrate import dynamic_substrate
 
-    def stiffness(f):
-        c = magnet.flexibility(f)
-        return (series_stiffness(setup.Kt_S, c[0]), series_stiffness(setup.Kt_N, c[1]),
-                series_stiffness(setup.Kt_S, c[2]), series_stiffness(setup.Kt_T, c[3]))
-
-    return stiffness
+    return dynamic_substrate(setup, magnet.flexibility)

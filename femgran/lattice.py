@@ -713,11 +713,8 @@ def _merge_intervals(iv: list[tuple[float, float]]) -> list[tuple[float, float]]
     return [tuple(x) for x in out]
 
 
-def _band_ranges(cell: BlochCell, plane: str, nk: int, zgv: list[ZGVPoint]) -> list[tuple[float, float]]:
-    b = _block_by_name(cell, plane)
-    ka = np.linspace(0.0, math.pi, nk)
-    lam, _, _ = _solve_block(b, ka, vectors=False)
-    f = cell.omega_ref * np.sqrt(lam) / _TWO_PI
+def _band_ranges(f: np.ndarray, zgv: list[ZGVPoint]) -> list[tuple[float, float]]:
+    """(min, max) of each band from its grid frequencies f (nk, nb) and its refined ZGV extrema."""
     ranges = []
     for band in range(f.shape[1]):
         vals = list(f[:, band]) + [z.f_Hz for z in zgv if z.band == band]
@@ -745,7 +742,9 @@ def band_gaps(cell: BlochCell, plane: str | None = None, nk: int = 201) -> list[
     planes = [plane] if plane is not None else [n for n, _ in cell.blocks()]
     ranges = []
     for p in planes:
-        ranges += _band_ranges(cell, p, nk, find_zgv(cell, p, nk))
+        zgv = find_zgv(cell, p, nk)  # also rejects an unknown plane
+        f = solve_frequencies(cell, np.linspace(0.0, math.pi / cell.lattice_constant, nk))[p]
+        ranges += _band_ranges(f, zgv)
     return _gaps_from_ranges(ranges)
 
 
@@ -788,7 +787,7 @@ def analyse_dispersion(cell: BlochCell, nk: int = 201, planes: list[str] | None 
     zgv, gaps, ranges = {}, {}, []
     for p in names:
         zgv[p] = find_zgv(cell, p, nk)
-        r = _band_ranges(cell, p, nk, zgv[p])
+        r = _band_ranges(bands.in_plane(p).frequencies, zgv[p])  # the grid already solved
         gaps[p] = _gaps_from_ranges(r)
         ranges += r
     return Dispersion(bands=bands, gaps=gaps, gaps_overall=_gaps_from_ranges(ranges), zgv=zgv)

@@ -14,7 +14,8 @@ import numpy as np
 
 from .contact import ChainSetup
 
-__all__ = ["series_stiffness", "EffectiveSubstrate", "effective_substrate_stiffness", "effective_setup"]
+__all__ = ["series_stiffness", "EffectiveSubstrate", "effective_substrate_stiffness", "effective_setup",
+           "dynamic_substrate"]
 
 
 def series_stiffness(K_contact, compliance):
@@ -103,3 +104,19 @@ def effective_setup(setup: ChainSetup, eff: EffectiveSubstrate) -> ChainSetup:
             f"K_T {eff.Kt_T_eff:.3g}): above a magnet resonance"
         )
     return replace(setup, Kt_S=eff.Kt_S_eff, Kt_N=eff.Kt_N_eff, Kt_T=eff.Kt_T_eff)
+
+
+def dynamic_substrate(setup: ChainSetup, flexibility):
+    """f -> (Kt_Sx, Kt_N, Kt_Sz, Kt_T): the setup's contact springs in series with a magnet.
+
+    ``flexibility(f_Hz)`` returns the magnet's interface compliances (x, y, z, twist) at f;
+    the result is what :func:`femgran.lattice.complex_bands` and
+    :func:`femgran.chain.finite_chain_spectrum` take as ``substrate``.
+    """
+
+    def stiffness(f):
+        cx, cy, cz, ct = flexibility(f)
+        return (series_stiffness(setup.Kt_S, cx), series_stiffness(setup.Kt_N, cy),
+                series_stiffness(setup.Kt_S, cz), series_stiffness(setup.Kt_T, ct))
+
+    return stiffness
