@@ -13,10 +13,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import solve_banded
 
 from .contact import ChainSetup
-from .lattice import contact_stiffness_matrix, substrate_stiffness_matrix
+from .lattice import contact_stiffness_matrix, plane_dofs, substrate_stiffness_matrix
 
 __all__ = ["ChainSpectrum", "finite_chain_spectrum", "AXES"]
 
@@ -56,7 +55,7 @@ def _chain_matrices(setup: ChainSetup, n: int):
 
 
 def finite_chain_spectrum(setup: ChainSetup, n_beads: int, f_Hz, *, drive: str = "x",
-                          loss_factor: float = 0.01, substrate=None) -> ChainSpectrum:
+                          loss_factor: float = 0.01, substrate=None, planes=None) -> ChainSpectrum:
     """Velocity of the last bead of an N-bead chain driven by a unit harmonic force on the first.
 
     Parameters
@@ -72,6 +71,9 @@ def finite_chain_spectrum(setup: ChainSetup, n_beads: int, f_Hz, *, drive: str =
         Hysteretic loss factor eta >= 0 of every spring.
     substrate : callable, optional
         ``substrate(f_Hz) -> (Kt_S, Kt_N, Kt_T)`` frequency-dependent substrate stiffnesses.
+    planes : list of str, optional
+        Solve only these planes (they decouple); ``velocity`` then has only their axes
+        (x, y for sagittal, z for horizontal). The drive must lie in them.
     """
     if not isinstance(n_beads, (int, np.integer)) or n_beads < 1:
         raise ValueError(f"number of beads must be an integer >= 1, got {n_beads!r}")
@@ -83,31 +85,42 @@ def finite_chain_spectrum(setup: ChainSetup, n_beads: int, f_Hz, *, drive: str =
     if f.size == 0 or not np.all(np.isfinite(f)) or np.any(f <= 0):
         raise ValueError("frequencies must be a non-empty list of positive numbers [Hz]")
     n = int(n_beads)
+    dofs = plane_dofs(planes)
+    d = dofs.size
+    if AXES.index(drive) not in dofs:
+        raise ValueError(f"drive axis {drive!r} is not in the solved planes {list(planes)}")
+    axes = [a for a in AXES if AXES.index(a) in dofs]
+    keep = (6 * np.arange(n)[:, None] + dofs[None, :]).ravel()
     Kbb, m = _chain_matrices(setup, n)
-    ax = AXES.index(drive)
-    F = np.zeros(6 * n, dtype=complex)
-    F[ax] = 1.0
-    last = 6 * (n - 1)
-    vel = {a: np.empty(f.size) for a in AXES}
-    fixed_sub = substrate_stiffness_matrix(setup) if substrate is None else None
+    Kbb, m = Kbb[np.ix_(keep, keep)], m[keep]
+    F = np.zeros(d * n, dtype=complex)
+    F[int(np.flatnonzero(dofs == AXES.index(drive))[0])] = 1.0
+    last = d * (n - 1)
+    vel = {a: np.empty(f.size) for a in axes}
+    sel = np.ix_(dofs, dofs)
     # nondimensional solve: rows/cols scaled by sqrt(M)
     s = 1.0 / np.sqrt(m)
-    # the chain matrix is banded (half-bandwidth 11: neighbours only): LAPACK's banded solver
-    bw = 11
-    N6 = 6 * n
-    ii, jj = np.nonzero(np.abs(np.arange(N6)[:, None] - np.arange(N6)[None, :]) <= bw)
+    N = d * n
+    base = (s[:, None] * Kbb * s[None, :]) * (1 + 1j * loss_factor)
+    if substrate is None:
+        subs = np.broadcast_to(substrate_stiffness_matrix(setup)[sel], (f.size, d, d))
+    else:
+        subs = np.array([substrate_stiffness_matrix(setup, *substrate(fi))[sel] for fi in f])
     rhs = s * F
-    for i, fi in enumerate(f):
-        sub = fixed_sub if substrate is None else substrate_stiffness_matrix(setup, *substrate(fi))
-        K = Kbb.copy()
+    out_idx = {a: last + int(np.flatnonzero(dofs == AXES.index(a))[0]) for a in axes}
+    # batched dense solves over frequency chunks (LAPACK gesv on a stack): a 15-bead
+    # plane is 45 x 45, so a stack of 256 costs a few ms; chunks bound the memory
+    chunk = max(1, int(2**22 // (N * N)))
+    for c0 in range(0, f.size, chunk):
+        fc = f[c0:c0 + chunk]
+        w = 2 * math.pi * fc
+        A = np.broadcast_to(base, (fc.size, N, N)).copy()
+        sub = subs[c0:c0 + chunk] * (1 + 1j * loss_factor)
         for b in range(n):
-            K[6 * b:6 * b + 6, 6 * b:6 * b + 6] += sub
-        w = 2 * math.pi * fi
-        A = (s[:, None] * K * s[None, :]) * (1 + 1j * loss_factor)
-        A[np.diag_indices(N6)] -= w**2
-        ab = np.zeros((2 * bw + 1, N6), dtype=complex)
-        ab[bw + ii - jj, jj] = A[ii, jj]
-        u = s * solve_banded((bw, bw), ab, rhs, check_finite=False)
-        for j, a in enumerate(AXES):
-            vel[a][i] = abs(w * u[last + j])
+            sb = s[d * b:d * b + d]
+            A[:, d * b:d * b + d, d * b:d * b + d] += sb[None, :, None] * sub * sb[None, None, :]
+        A[:, np.arange(N), np.arange(N)] -= (w**2)[:, None]
+        u = s[None, :] * np.linalg.solve(A, np.broadcast_to(rhs, (fc.size, N))[..., None])[..., 0]
+        for a, i in out_idx.items():
+            vel[a][c0:c0 + chunk] = np.abs(w * u[:, i])
     return ChainSpectrum(f, vel, n, drive, float(loss_factor))

@@ -930,7 +930,21 @@ def contact_point_map(R: float) -> np.ndarray:
     return T
 
 
-def complex_bands(setup: ChainSetup, f_Hz, substrate=None) -> ComplexBands:
+#: Bead DOF indices (u_x, u_y, u_z, phi_x, phi_y, phi_z) of each plane.
+PLANE_DOFS = {"sagittal": (0, 1, 5), "horizontal": (2, 3, 4)}
+
+
+def plane_dofs(planes=None) -> np.ndarray:
+    """Sorted bead DOF indices of ``planes`` (all six for None)."""
+    if planes is None:
+        return np.arange(6)
+    bad = [p for p in planes if p not in PLANE_DOFS]
+    if bad or not planes:
+        raise ValueError(f"planes must be a non-empty list of 'sagittal'/'horizontal', got {planes!r}")
+    return np.array(sorted({i for p in planes for i in PLANE_DOFS[p]}))
+
+
+def complex_bands(setup: ChainSetup, f_Hz, substrate=None, planes=None) -> ComplexBands:
     """All complex wavenumbers of the bead chain at each real frequency (route 2, k(omega)).
 
     Parameters
@@ -942,22 +956,26 @@ def complex_bands(setup: ChainSetup, f_Hz, substrate=None) -> ComplexBands:
     substrate : callable, optional
         ``substrate(f_Hz) -> (Kt_S, Kt_N, Kt_T)``: frequency-dependent substrate
         stiffnesses (e.g. a contact in series with the magnet's dynamic compliance).
+    planes : list of str, optional
+        Solve only these planes (the planes decouple): 3 roots per plane instead of 6.
     """
     f = np.atleast_1d(np.asarray(f_Hz, dtype=float))
     if f.size == 0 or not np.all(np.isfinite(f)) or np.any(f <= 0):
         raise ValueError("frequencies must be a non-empty list of positive numbers [Hz]")
+    dofs = plane_dofs(planes)
+    sel = np.ix_(dofs, dofs)
     cell = bead_chain_cell(setup.with_substrate(Kt_S=0.0, Kt_N=0.0, Kt_T=0.0))
-    K0b, K1, M = cell.K0, cell.K1, np.diag(cell.mass)
+    K0b, K1, mass = cell.K0[sel], cell.K1[sel], cell.mass[dofs]
     n = K1.shape[0]
     a = cell.lattice_constant
     # nondimensionalise: DOF scaling by sqrt(M) and omega0
-    s = 1.0 / np.sqrt(cell.mass)
+    s = 1.0 / np.sqrt(mass)
     scale = s[:, None] * s[None, :] / setup.omega0**2
     K1s = K1 * scale
     out = []
     for fi in f:
-        sub = substrate_stiffness_matrix(setup) if substrate is None else \
-            substrate_stiffness_matrix(setup, *substrate(fi))
+        sub = (substrate_stiffness_matrix(setup) if substrate is None else
+               substrate_stiffness_matrix(setup, *substrate(fi)))[sel]
         D = (K0b + sub) * scale - (2 * math.pi * fi / setup.omega0) ** 2 * np.eye(n)
         # [0 I; -K1^T -D] x = z [I 0; 0 K1] x,  x = [v; z v]
         A = np.block([[np.zeros((n, n)), np.eye(n)], [-K1s.T, -D]])

@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .._cache import cache_dir
+
 __all__ = [
     "CylinderSpec",
     "TetMesh",
@@ -355,13 +357,6 @@ def _extract(gmsh) -> TetMesh:
 
 
 # ----------------------------------------------------------------------------- files and cache
-
-
-def cache_dir() -> Path:
-    """The user cache folder: ``$FEMGRAN_CACHE_DIR`` or ``~/.cache/femgran``."""
-    env = os.environ.get("FEMGRAN_CACHE_DIR")
-    base = Path(env) if env else Path.home() / ".cache" / "femgran"
-    return base
 
 
 def save_mesh(mesh: TetMesh, path: str | os.PathLike) -> Path:

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..contact import ChainSetup, hertz_sphere_on_flat, rough_shear_stiffness
 from ..materials import Material
-from ..substrate import effective_substrate_stiffness
+from ..substrate import series_stiffness
 
 __all__ = ["GeometryResult", "geometry_compliance", "SweepSpec", "substrate_table", "TABLE_COLUMNS"]
 
@@ -135,6 +135,7 @@ def _rows_for(res: GeometryResult, sweep: SweepSpec) -> list:
     ic = res.compliance()
     f = np.asarray(sweep.frequencies, dtype=float)
     C = ic.dynamic(f)
+    c_lat, c_ax, c_tw = 0.5 * (C[:, 0, 0] + C[:, 2, 2]), C[:, 1, 1], C[:, 3, 3]
     rows = []
     R = sweep.setup.radius
     for F in sweep.forces:
@@ -142,13 +143,13 @@ def _rows_for(res: GeometryResult, sweep: SweepSpec) -> list:
         for model in sweep.shear_models:
             kts = {"hertz": contact.shear, "rough": rough_shear_stiffness(F, sweep.elastic_length),
                    "value": sweep.Kt_S_value}[model]
-            for i, fi in enumerate(f):
-                c_lat = 0.5 * (C[i, 0, 0] + C[i, 2, 2])
-                eff = effective_substrate_stiffness(kts, contact.normal, contact.torsion, c_lat, C[i, 1, 1],
-                                                    C[i, 3, 3])
-                rows.append([res.diameter * 1e3, res.height * 1e3, F, model, fi, c_lat, C[i, 1, 1], C[i, 3, 3],
-                             eff.Kt_S_eff, eff.Kt_N_eff, eff.Kt_T_eff, eff.Kt_S_eff / sweep.setup.K_S,
-                             res.f_flex1_Hz])
+            # vectorised over frequency (series_stiffness takes arrays)
+            ks, kn, kt = (series_stiffness(kts, c_lat), series_stiffness(contact.normal, c_ax),
+                          series_stiffness(contact.torsion, c_tw))
+            for i, fi in enumerate(f.tolist()):
+                rows.append([res.diameter * 1e3, res.height * 1e3, F, model, fi, float(c_lat[i]), float(c_ax[i]),
+                             float(c_tw[i]), float(ks[i]), float(kn[i]), float(kt[i]),
+                             float(ks[i]) / sweep.setup.K_S, res.f_flex1_Hz])
     return rows
 
 

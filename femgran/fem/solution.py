@@ -1,0 +1,122 @@
+"""A solved magnet, small enough to cache: modes table, interface compliance, reduction.
+
+The study (``femgran run``) needs, per magnet, its first flexural frequency, the
+static and dynamic compliance at the contact point and the reduced magnet of the
+coupled cell; none of these needs the mode shapes once computed, so a
+:class:`MagnetSolution` keeps arrays of size (modes x 4) only and pickles in
+kilobytes. :func:`solve_magnet` runs anywhere (a worker process included).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, replace
+
+import numpy as np
+
+from .magnet import MagnetSpec
+
+__all__ = ["MagnetSolution", "solve_magnet", "magnet_inputs", "coarse_spec", "two_level_error"]
+
+
+@dataclass(frozen=True, eq=False)
+class MagnetSolution:
+    """What the study keeps of a solved magnet (SI units).
+
+    Attributes
+    ----------
+    spec : MagnetSpec
+    mesh_size : float
+        Element size h [m] of the solve.
+    ndof : int
+    frequencies : ndarray, shape (m,)
+        Computed natural frequencies [Hz], ascending (all modes solved, up to the cut-off).
+    kinds, polarisation : tuple of str
+        Classification of each mode (``flexural``/``torsional``/``axial``/...; ``x``/``z``/``""``).
+    f_flex1_Hz : float
+        Lowest flexural frequency.
+    compliance : femgran.fem.compliance.InterfaceCompliance
+        Face compliance (static, second-order static term, modal gains), without its operator.
+    reduced : femgran.coupled.ReducedMagnet or None
+        The magnet reduced to its interface with every computed mode (None if not asked).
+    f_cutoff_Hz : float
+        Modes were computed at least up to this frequency.
+    wall_s : float
+    """
+
+    spec: MagnetSpec
+    mesh_size: float
+    ndof: int
+    frequencies: np.ndarray
+    kinds: tuple
+    polarisation: tuple
+    f_flex1_Hz: float
+    compliance: object
+    reduced: object
+    f_cutoff_Hz: float
+    wall_s: float
+
+    @property
+    def lateral_compliance(self) -> float:
+        """Static lateral compliance at the contact point [m/N]."""
+        return float(self.compliance.diagonal(self.compliance.matrix)["lateral_m_per_N"])
+
+
+def magnet_inputs(spec: MagnetSpec, f_cutoff_Hz: float, min_modes: int, reduce: bool) -> dict:
+    """The inputs that define a solution (its cache key): mesh key, materials, order, cut-off."""
+    return {"mesh": spec.cylinder().key(), "spec": asdict(spec), "f_cutoff_Hz": float(f_cutoff_Hz),
+            "min_modes": int(min_modes), "reduce": bool(reduce)}
+
+
+def coarse_spec(spec: MagnetSpec, factor: float = 1.5) -> MagnetSpec:
+    """The same magnet meshed ``factor`` times coarser (for two-level error estimates)."""
+    return replace(spec, mesh_size=factor * spec.cylinder().mesh_size)
+
+
+def solve_magnet(spec: MagnetSpec, f_cutoff_Hz: float = 0.0, *, min_modes: int = 4, reduce: bool = True,
+                 backend: str = "auto") -> MagnetSolution:
+    """Mesh, assemble and solve a magnet: modes up to ``f_cutoff_Hz`` (at least ``min_modes``).
+
+    Modes are classified (degenerate pairs rotated to clean x/z polarisations) and
+    the face compliance and, with ``reduce``, the reduced magnet are built from them.
+
+    Raises
+    ------
+    RuntimeError
+        If no flexural mode is among the computed ones.
+    """
+    from ..coupled import reduce_magnet
+    from .compliance import interface_compliance
+    from .magnet import build_magnet
+    from .modes import solve_modes, solve_modes_up_to
+
+    t0 = time.perf_counter()
+    model, _ = build_magnet(spec)
+    if f_cutoff_Hz > 0:
+        modes = solve_modes_up_to(model, f_cutoff_Hz, start=max(min_modes, 8), backend=backend)
+    else:
+        modes = solve_modes(model, min_modes, backend=backend)
+    try:
+        f1 = float(modes.frequencies[modes.first("flexural")])
+    except ValueError:
+        raise RuntimeError(f"no flexural mode among the first {modes.frequencies.size} of the magnet "
+                           f"D = {spec.diameter * 1e3:g} mm, H = {spec.height * 1e3:g} mm") from None
+    ic = interface_compliance(model, modes, backend=backend)
+    red = reduce_magnet(ic, modes) if reduce else None
+    return MagnetSolution(spec=spec, mesh_size=spec.cylinder().mesh_size, ndof=model.ndof,
+                          frequencies=np.asarray(modes.frequencies), kinds=tuple(modes.kinds),
+                          polarisation=tuple(p or "" for p in modes.polarisation), f_flex1_Hz=f1,
+                          compliance=replace(ic, operator=None), reduced=red, f_cutoff_Hz=float(f_cutoff_Hz),
+                          wall_s=time.perf_counter() - t0)
+
+
+def two_level_error(fine: float, coarse: float, ratio: float, rate: float = 2.0) -> float:
+    """Relative discretisation error of ``fine`` from a solve ``ratio`` times coarser.
+
+    Richardson with the observed convergence rate (P2, first flexural mode: 2.2,
+    docs/validation.md; 2 is the conservative value): e = |fine - coarse| / (ratio^rate - 1) / |fine|.
+    """
+    if not (ratio > 1 and rate > 0):
+        raise ValueError("two_level_error needs ratio > 1 and rate > 0")
+    return abs(fine - coarse) / (ratio**rate - 1) / abs(fine) if fine != 0 else math.inf
