@@ -748,6 +748,42 @@ def _cmd_chain(args) -> dict:
     return result
 
 
+def _cmd_run(args) -> dict:
+    """The study of a scene (default: the paper's): plan, compute what the cache lacks, report."""
+    from ._cache import ResultCache
+    from .scene import default_scene_path, load_scene
+    from .study import hypothesis_json, plan_scene, run_study
+
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    t0 = time.perf_counter()
+    scene = load_scene(args.scene if args.scene is not None else default_scene_path())
+    if args.dry_run:
+        plan = plan_scene(scene, ResultCache(enabled=not args.no_cache))
+        if not args.json:
+            print(plan.describe())
+        return plan.as_dict()
+    from .report import FigureRenderer, write_report
+
+    # the figure helper process starts first: it imports matplotlib while the study runs
+    with FigureRenderer(workers=min(2, args.workers or 2)) as renderer:
+        cache = ResultCache(enabled=not args.no_cache)
+        plan = plan_scene(scene, cache)
+        progress = not args.json
+        if progress:
+            print(plan.describe(), file=sys.stderr, flush=True)
+        result = run_study(plan, cache=cache, workers=args.workers, progress=progress)
+        if progress:
+            print("femgran: writing the report", file=sys.stderr, flush=True)
+        write_report(result, args.out, total_s=time.perf_counter() - t0, renderer=renderer)
+    out = hypothesis_json(result)
+    if not args.json:
+        for m in out["magnets"]:
+            print(m["verdict"])
+        args.epilogue = f"report: {args.final_out / 'report.md'}"
+    return out
+
+
 # ----------------------------------------------------------------------------- entry point
 
 
@@ -840,6 +876,18 @@ def build_parser() -> argparse.ArgumentParser:
         _add_common(p)
         p.set_defaults(func=func)
 
+    p = sub.add_parser("run", help="run a study (scene TOML; default: the paper's) and write its report")
+    p.add_argument("scene", nargs="?", type=Path, default=None,
+                   help="scene file (default: the paper's study, scenes/paper.toml)")
+    p.add_argument("--json", action="store_true", help="print the hypothesis numbers as one JSON object")
+    p.add_argument("--out", metavar="DIR", type=Path, default=Path("femgran-out"),
+                   help="output folder (%(default)s)")
+    p.add_argument("--dry-run", action="store_true", help="print the plan (what is reused, what computed) and stop")
+    p.add_argument("--no-cache", action="store_true", help="neither read nor write the result cache")
+    p.add_argument("--workers", type=int, default=None, help="local processes for the FEM solves (default: CPU count)")
+    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    p.set_defaults(func=_cmd_run)
+
     for name, helptext, func in (
         ("substrate", "effective substrate stiffness of a bead on an FEM magnet, and the gap edge", _cmd_substrate),
         ("table", "substrate-stiffness tables over geometry, force, shear model and frequency", _cmd_table),
@@ -875,25 +923,46 @@ def _finite_floats(args) -> None:
             raise ValueError(f"--{k.replace('_', '-')} must be finite, got {v}")
 
 
+def _terminate_as_interrupt() -> None:
+    """SIGTERM (a killed run) unwinds like Ctrl-C, so staged outputs are removed."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        signal.signal(signal.SIGTERM, handler)
+    except (ValueError, OSError):  # pragma: no cover - not the main interpreter thread
+        pass
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code (0 ok, 1 failed computation, 2 bad input)."""
     debug = "--debug" in (sys.argv[1:] if argv is None else argv)
     try:
         args = build_parser().parse_args(argv)
         _finite_floats(args)
-        if args.out is not None:
+        _terminate_as_interrupt()
+        if args.out is not None and not getattr(args, "dry_run", False):
             from ._io import staged_output
 
-            final = args.out
-            with staged_output(final) as stage:
+            args.final_out = args.out
+            with staged_output(args.final_out) as stage:
                 args.out = stage
                 result = args.func(args)
         else:
+            args.out = None
             result = args.func(args)
         if args.json:
             from ._io import to_json
 
             print(to_json(result))
+        elif getattr(args, "epilogue", None):
+            print(args.epilogue)
         return 0
     except _UsageError as exc:
         print(str(exc), file=sys.stderr)

@@ -9,7 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["POLARISATION_COLOURS", "plot_dispersion", "plot_participation", "plot_complex_bands",
-           "plot_chain_spectrum", "paper_layout_figure", "dispersion_figure", "save_figure"]
+           "plot_chain_spectrum", "paper_layout_figure", "dispersion_figure", "plot_hypothesis_map",
+           "plot_gap_edges", "save_figure"]
 
 #: Colour of a branch by its dominant motion (the paper's Pos. 1/2/3 colours for u_x/u_y/u_z).
 POLARISATION_COLOURS = {"u_x": "black", "u_y": "tab:red", "u_z": "tab:green", "phi": "tab:blue"}
@@ -78,11 +79,13 @@ def plot_dispersion(dispersion, plane: str, ax=None, *, gaps: bool = True, zgv: 
     return ax
 
 
-def plot_participation(dispersion, plane: str, participation, ax=None, *, f_magnet_Hz: float | None = None):
+def plot_participation(dispersion, plane: str, participation, ax=None, *, f_magnet_Hz: float | None = None,
+                       f_max_Hz: float | None = None):
     """Bands of one plane coloured by the magnet's share of the kinetic energy (0 bead .. 1 magnet).
 
     ``participation``: (nk, nb) array over all bands (femgran.coupled.magnet_participation);
-    the magnet's own first flexural frequency is drawn dashed.
+    the magnet's own first flexural frequency is drawn dashed. ``f_max_Hz``: top of the
+    frequency axis (default: above the highest band).
     """
     from matplotlib.collections import LineCollection
     from matplotlib.figure import Figure
@@ -108,7 +111,7 @@ def plot_participation(dispersion, plane: str, participation, ax=None, *, f_magn
         ax.axhline(f_magnet_Hz / 1e3, color="tab:cyan", ls="--", lw=1, label="magnet f_flex1")
         ax.legend(loc="lower right", fontsize=7)
     ax.set_xlim(0, 1)
-    ax.set_ylim(0, 1.05 * fk.max())
+    ax.set_ylim(0, f_max_Hz / 1e3 if f_max_Hz else 1.05 * fk.max())
     ax.set_xlabel("k (π/a)")
     ax.set_ylabel("f (kHz)")
     ax.set_title(f"{plane}: coupled to the magnet")
@@ -128,11 +131,13 @@ def plot_complex_bands(cb, axes=None, gaps=()):
     if axes is None:
         axes = Figure(figsize=(7, 4.5), layout="constrained").subplots(1, 2, sharey=True)
     ax_re, ax_im = axes
-    for f, kk in zip(cb.f_Hz, cb.k_pi_over_a()):
-        prop = np.abs(kk.imag) < 1e-7
-        ax_re.plot(kk.real[prop], np.full(prop.sum(), f / 1e3), ".", color="black", ms=2)
-        ax_re.plot(kk.real[~prop], np.full((~prop).sum(), f / 1e3), ".", color="0.7", ms=1.5)
-        ax_im.plot(kk.imag[~prop], np.full((~prop).sum(), f / 1e3), ".", color="tab:red", ms=1.5)
+    # one scatter per kind over all frequencies (a plot call per frequency is slow)
+    f = np.concatenate([np.full(kk.size, fi / 1e3) for fi, kk in zip(cb.f_Hz, cb.k_pi_over_a())])
+    k = np.concatenate(cb.k_pi_over_a()) if len(cb.k) else np.zeros(0, complex)
+    prop = np.abs(k.imag) < 1e-7
+    ax_re.plot(k.real[prop], f[prop], ".", color="black", ms=2)
+    ax_re.plot(k.real[~prop], f[~prop], ".", color="0.7", ms=1.5)
+    ax_im.plot(k.imag[~prop], f[~prop], ".", color="tab:red", ms=1.5)
     for ax in axes:
         for lo, hi in gaps:
             ax.axhspan(lo / 1e3, hi / 1e3, color="0.9", zorder=0)
@@ -161,10 +166,12 @@ def plot_chain_spectrum(spectrum, ax=None, gaps=(), axes_shown=None):
     return ax
 
 
-def paper_layout_figure(dispersion, spectra_by_plane: dict, title: str | None = None):
+def paper_layout_figure(dispersion, spectra_by_plane: dict, title: str | None = None,
+                        f_max_Hz: float | None = None):
     """The paper's layout: per plane, the dispersion beside the 5- and 15-bead spectra.
 
-    ``spectra_by_plane``: {"sagittal": [ChainSpectrum (5 beads), ChainSpectrum (15 beads)], ...}.
+    ``spectra_by_plane``: {"sagittal": [ChainSpectrum (5 beads), ChainSpectrum (15 beads)], ...};
+    ``f_max_Hz``: top of the shared frequency axis (default: the dispersion's).
     """
     from matplotlib.figure import Figure
 
@@ -175,6 +182,8 @@ def paper_layout_figure(dispersion, spectra_by_plane: dict, title: str | None = 
         plot_dispersion(dispersion, p, row[0])
         for ax, sp in zip(row[1:], spectra_by_plane[p]):
             plot_chain_spectrum(sp, ax, gaps=dispersion.gaps.get(p, []))
+        if f_max_Hz:
+            row[0].set_ylim(0, f_max_Hz / 1e3)
     if title:
         fig.suptitle(title)
     return fig
@@ -192,6 +201,68 @@ def dispersion_figure(dispersion, planes=None, title: str | None = None):
     if title:
         fig.suptitle(title)
     return fig
+
+
+def plot_hypothesis_map(D_mm, H_mm, gap_edge_Hz, f_flex1_Hz, ax=None, *, measured_Hz: float = 1870.0,
+                        f_contour_Hz: float = 3400.0, magnets=()):
+    """Predicted gap edge over (D, H) with the contours f_flex1 = ``f_contour_Hz`` and edge = ``measured_Hz``.
+
+    ``gap_edge_Hz``, ``f_flex1_Hz``: arrays of shape (len(D_mm), len(H_mm)); H on a log
+    axis. ``magnets``: (name, D_mm, H_mm) to mark. Returns the Axes.
+    """
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+
+    if ax is None:
+        ax = Figure(figsize=(6.4, 5), layout="constrained").add_subplot()
+    D, H = np.asarray(D_mm, float), np.asarray(H_mm, float)
+    E = np.asarray(gap_edge_Hz, float).T / 1e3  # rows: H, columns: D
+    F1 = np.asarray(f_flex1_Hz, float).T
+    cs = ax.contourf(D, H, E, levels=14, cmap="viridis")
+    ax.figure.colorbar(cs, ax=ax, label="predicted lower gap edge (kHz), Hertz contact on the FEM magnet")
+    handles = []
+    if F1.min() < f_contour_Hz < F1.max():
+        ax.contour(D, H, np.log(F1), levels=[np.log(f_contour_Hz)], colors="white", linestyles="--", linewidths=2)
+        handles.append(Line2D([], [], color="white", ls="--", lw=2, label=f"f_flex1 = {f_contour_Hz / 1e3:g} kHz"))
+    if E.min() < measured_Hz / 1e3 < E.max():
+        ax.contour(D, H, E, levels=[measured_Hz / 1e3], colors="red", linewidths=2)
+        handles.append(Line2D([], [], color="red", lw=2, label=f"gap edge = {measured_Hz:g} Hz (measured)"))
+    for name, d, h in magnets:
+        ax.plot(d, h, "o", mfc="white", mec="black", ms=7, clip_on=False, zorder=5)
+        ax.annotate(name, (d, h), textcoords="offset points", xytext=(6, 4), color="white", fontsize=9,
+                    fontweight="bold")
+    from matplotlib.ticker import FixedLocator, NullLocator, ScalarFormatter
+
+    ax.set_yscale("log")
+    ax.yaxis.set_major_locator(FixedLocator(H))
+    ax.yaxis.set_minor_locator(NullLocator())
+    ax.yaxis.set_major_formatter(ScalarFormatter())
+    ax.set_xticks(D)
+    ax.set_xlabel("magnet diameter D (mm)")
+    ax.set_ylabel("magnet height H (mm)")
+    if handles:
+        leg = ax.legend(handles=handles, loc="lower right", fontsize=8, facecolor="0.3", framealpha=0.8)
+        for t in leg.get_texts():
+            t.set_color("white")
+    return ax
+
+
+def plot_gap_edges(names, edges: dict, ax=None, *, measured_Hz: float = 1870.0):
+    """Grouped bars of predicted gap edges per magnet; ``edges[label] = [edge per magnet]`` [Hz]."""
+    from matplotlib.figure import Figure
+
+    if ax is None:
+        ax = Figure(figsize=(6.4, 4), layout="constrained").add_subplot()
+    x = np.arange(len(names))
+    width = 0.8 / max(len(edges), 1)
+    for i, (label, vals) in enumerate(edges.items()):
+        bars = ax.bar(x + (i - (len(edges) - 1) / 2) * width, np.asarray(vals, float), width, label=label)
+        ax.bar_label(bars, fmt="%.0f", fontsize=7)
+    ax.axhline(measured_Hz, color="red", lw=1.5, ls="--", label=f"measured {measured_Hz:g} Hz")
+    ax.set_xticks(x, names)
+    ax.set_ylabel("lower sagittal gap edge (Hz)")
+    ax.legend(fontsize=7, ncols=2)
+    return ax
 
 
 def save_figure(fig, path, dpi: int = 120):

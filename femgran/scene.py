@@ -136,7 +136,7 @@ class MapSettings:
     """``[map]``: the (D, H) grid of the hypothesis map and its mesh (``mesh_factor`` x default size)."""
 
     diameters_mm: tuple = (6.0, 8.0, 10.0, 12.0, 14.0)
-    heights_mm: tuple = (4.0, 8.0, 15.0, 25.0, 40.0, 60.0)
+    heights_mm: tuple = (4.0, 8.0, 15.0, 25.0, 35.0, 45.0, 60.0)
     mesh_factor: float = 2.0
 
 
@@ -234,6 +234,9 @@ class _Reader:
     def _get(self, key, default, required):
         self.used.add(key)
         if key not in self.data:
+            stem = key.split("_")[0]
+            if stem != key and stem in self.data and stem not in self.used:
+                self.fail(stem, f"has no unit: write {key!r}")
             if required:
                 self.fail(None, f"missing required key '{key}'")
             return default, False
@@ -334,7 +337,8 @@ class _Reader:
 
 
 def _known(cls, extra=()) -> tuple:
-    return tuple(f.name for f in fields(cls)) + tuple(extra)
+    names = [f.name for f in fields(cls)] + list(extra)
+    return tuple(dict.fromkeys(names))
 
 
 # ----------------------------------------------------------------------------- parsing
