@@ -562,7 +562,7 @@ def _as_k(k) -> np.ndarray:
     return k
 
 
-def solve_bands(cell: BlochCell, k, *, connect: bool = True) -> Bands:
+def solve_bands(cell: BlochCell, k, *, connect: bool = True, planes=None) -> Bands:
     """Solve K(k) v = omega^2 M v for all k at once.
 
     Parameters
@@ -573,6 +573,8 @@ def solve_bands(cell: BlochCell, k, *, connect: bool = True) -> Bands:
     connect : bool
         Track bands by eigenvector overlap (``Bands.connection``); k should then be
         ordered along a path. Without it ``connection`` is the sorted order.
+    planes : list of str, optional
+        Solve only these blocks (e.g. ``["sagittal"]``); the others are never solved.
 
     Returns
     -------
@@ -596,6 +598,12 @@ def solve_bands(cell: BlochCell, k, *, connect: bool = True) -> Bands:
     ka = k * cell.lattice_constant
     n = cell.ndof
     blocks = _prepare_blocks(cell)
+    if planes is not None:
+        names = [b.name for b in blocks]
+        unknown = [p for p in planes if p not in names]
+        if unknown or not planes:
+            raise ValueError(f"unknown plane(s) {unknown or planes!r}; this cell has {names}")
+        blocks = [b for b in blocks if b.name in planes]
     nbt = sum(b.idx.size for b in blocks)
     F = np.empty((nk, nbt))
     vg = np.empty((nk, nbt))
@@ -777,13 +785,13 @@ def analyse_dispersion(cell: BlochCell, nk: int = 201, planes: list[str] | None 
     nk : int
         Number of k-points (>= 3).
     planes : list of str, optional
-        Restrict gaps/ZGV to these planes (all by default).
+        Solve only these planes (all by default); the others are never solved.
     """
     if nk < 3:
         raise ValueError(f"nk must be >= 3, got {nk}")
     k = np.linspace(0.0, math.pi / cell.lattice_constant, nk)
-    bands = solve_bands(cell, k)
-    names = list(bands.plane_names) if planes is None else list(planes)
+    bands = solve_bands(cell, k, planes=planes)
+    names = list(bands.plane_names)
     zgv, gaps, ranges = {}, {}, []
     for p in names:
         zgv[p] = find_zgv(cell, p, nk)

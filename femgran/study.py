@@ -130,6 +130,8 @@ def _items(scene: Scene) -> tuple:
     items = set(scene.study.compute)
     if "hypothesis" in items:  # DESIGN §6: the hypothesis study shows all of these
         items |= {"magnet-modes", "compliance", "dispersion", "coupled-dispersion", "chain-spectrum"}
+    if items & {"chain-spectrum", "complex-bands"}:  # their figures shade the predicted gaps
+        items.add("dispersion")
     from .scene import COMPUTE_ITEMS
 
     return tuple(i for i in COMPUTE_ITEMS if i in items)

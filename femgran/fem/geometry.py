@@ -207,13 +207,23 @@ class TetMesh:
 def _gmsh_session(verbose: bool = False):
     """An initialised gmsh that prints nothing unless asked, finalised whatever happens.
 
-    ``interruptible=False`` keeps gmsh from installing a signal handler, which
-    fails outside the main thread.
+    ``interruptible=False`` keeps gmsh from installing a SIGINT handler, which
+    fails outside the main thread. gmsh still installs C-level handlers for other
+    signals (SIGTERM kills the process outright); Python's own handlers are put back
+    so a terminated run unwinds and removes its staged output.
     """
+    import signal
+    import threading
+
     import gmsh
 
+    main = threading.current_thread() is threading.main_thread()
+    saved = {s: signal.getsignal(s) for s in (signal.SIGTERM,)} if main else {}
     with _GMSH_LOCK:
         gmsh.initialize(readConfigFiles=False, interruptible=False)
+        for sig, handler in saved.items():
+            if handler is not None:
+                signal.signal(sig, handler)
         try:
             gmsh.option.setNumber("General.Terminal", 1 if verbose else 0)
             gmsh.option.setNumber("General.Verbosity", 5 if verbose else 0)

@@ -1,0 +1,188 @@
+"""`femgran run` with finite elements: the report, cache reuse, interruption, the paper's study."""
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from femgran.cli import main
+from femgran.scene import scenes_dir
+
+pytestmark = pytest.mark.gmsh
+
+SMALL = """\
+[study]
+name = "small"
+compute = ["magnet-modes", "compliance", "coupled-dispersion", "chain-spectrum"]
+planes = ["sagittal"]
+f_range_Hz = [100.0, 5000.0]
+n_frequencies = 200
+nk = 41
+
+[beads]
+diameter_mm = 15.875
+
+[contacts]
+F0_N = 4.0
+F_N = 10.0
+
+[[magnets]]
+name = "tall"
+diameter_mm = 10.0
+height_mm = 42.94
+paper_f_flex1_Hz = 3400.0
+
+[chain]
+beads = [5]
+"""
+
+
+def _png_ok(path: Path) -> bool:
+    from PIL import Image
+
+    im = Image.open(path).convert("L")
+    lo, hi = im.getextrema()
+    return im.size[0] > 300 and hi - lo > 100  # not blank
+
+
+@pytest.fixture()
+def cache(tmp_path, monkeypatch):
+    d = tmp_path / "cache"
+    monkeypatch.setenv("FEMGRAN_CACHE_DIR", str(d))
+    return d
+
+
+def _run(argv, capsys):
+    t = time.perf_counter()
+    code = main(argv)
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    return out, err, time.perf_counter() - t
+
+
+def test_small_fem_scene_then_cache_reuse(tmp_path, cache, capsys):
+    scene = tmp_path / "small.toml"
+    scene.write_text(SMALL)
+    out = tmp_path / "out"
+    text, err, cold = _run(["run", str(scene), "--out", str(out), "--workers", "1"], capsys)
+    assert text.strip().splitlines()[-1] == f"report: {out / 'report.md'}"
+    assert "2 to compute" in err  # the magnet and its coarser twin for the error estimate
+    files = {p.name for p in out.iterdir()}
+    assert {"report.md", "provenance.json", "magnet_modes.csv", "coupled_tall.csv", "coupled_tall.png",
+            "chain_spectra.csv", "chain_tall.png", "chain_rigid.png", "stiffness.csv"} <= files
+    assert _png_ok(out / "coupled_tall.png") and _png_ok(out / "chain_tall.png")
+    report = (out / "report.md").read_text()
+    assert "| tall | 10 | 42.94 |" in report and "![coupled tall](coupled_tall.png)" in report
+    # modes only up to the cut-off the range needs: 2.5 x max(5 kHz, the rigid chain's top band)
+    prov = json.loads((out / "provenance.json").read_text())
+    cutoff = prov["plan"]["f_cutoff_Hz"]
+    assert 2.5 * 5000 <= cutoff < 2.5 * 16000
+    # the second run: the plan says everything is reused, and it is much faster
+    text, _, _ = _run(["run", str(scene), "--dry-run"], capsys)
+    assert "2 reused from the cache, 0 to compute" in text and text.count("reuse ") == 2
+    _, err, warm = _run(["run", str(scene), "--out", str(tmp_path / "out2"), "--workers", "1"], capsys)
+    assert "0 of 2 solves to compute" in err
+    assert warm < 0.6 * cold
+    # the cache lives in the user cache folder, not the output folder
+    assert list((cache / "results" / "magnet-solution").glob("*.pkl")) and not list(out.glob("*.pkl"))
+    # --no-cache neither reads nor writes
+    text, _, _ = _run(["run", str(scene), "--dry-run", "--no-cache"], capsys)
+    assert "0 reused from the cache, 2 to compute" in text
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
+def test_killed_run_leaves_no_output_and_recovers(tmp_path, sig):
+    scene = tmp_path / "small.toml"
+    scene.write_text(SMALL)
+    out = tmp_path / "out"
+    env = dict(os.environ, FEMGRAN_CACHE_DIR=str(tmp_path / "cache"))
+    cmd = [sys.executable, "-m", "femgran", "run", str(scene), "--out", str(out), "--workers", "1"]
+    p = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         start_new_session=True)
+    time.sleep(3.0)  # inside the finite-element solves
+    os.killpg(p.pid, sig)
+    p.communicate(timeout=60)
+    assert p.returncode != 0
+    assert not out.exists()  # nothing half-written in the output folder
+    if sig == signal.SIGTERM:  # an orderly stop also removes its staging folder
+        assert not list(tmp_path.glob(".out.stage-*"))
+    # no partial cache entries (written by rename or not at all)
+    assert not list((tmp_path / "cache").rglob("*.tmp"))
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert (out / "report.md").exists()
+
+
+@pytest.mark.slow
+def test_paper_study(tmp_path, cache, capsys):
+    """The default study end to end, against the library's independent paths; then warm."""
+    from femgran.contact import paper_setup
+    from femgran.lattice import fit_substrate_shear, lower_gap_edge_Hz
+
+    out = tmp_path / "report"
+    t = time.perf_counter()
+    code = main(["run", "--out", str(out), "--json"])
+    cold = time.perf_counter() - t
+    res_text, err = capsys.readouterr()
+    assert code == 0, err
+    res = json.loads(res_text)
+    assert set(res) >= {"magnets", "measured_gap_edge_Hz", "fitted_Kt_S"}
+    assert res["measured_gap_edge_Hz"] == 1870
+    keys = {"name", "D_mm", "H_mm", "f_flex1_Hz", "f_flex1_error_rel", "Kt_S_eff", "gap_edge_Hz", "verdict"}
+    tall, short = res["magnets"]
+    for m in (tall, short):
+        assert keys <= set(m)
+        assert set(m["gap_edge_Hz"]) == {"hertz_rigid", "hertz_fem", "rough_rigid", "rough_fem"}
+        assert all(math.isfinite(v) for v in m["gap_edge_Hz"].values())
+        assert 0 < m["f_flex1_error_rel"] < 2e-3
+    assert tall["name"] == "tall" and short["name"] == "short"
+    # rigid-magnet edges and the fit equal the rigid-substrate solver's
+    hertz = paper_setup()
+    assert tall["gap_edge_Hz"]["hertz_rigid"] == pytest.approx(lower_gap_edge_Hz(hertz), rel=1e-9)
+    assert tall["gap_edge_Hz"]["rough_rigid"] == pytest.approx(lower_gap_edge_Hz(paper_setup(shear_model="rough")),
+                                                               rel=1e-9)
+    assert res["fitted_Kt_S"] == pytest.approx(fit_substrate_shear(1870.0, hertz), rel=1e-9)
+    # the tall magnet is calibrated to the paper's 3.4 kHz; its compliance brings the edge near 1870 Hz
+    assert tall["f_flex1_Hz"] == pytest.approx(3400, rel=2e-3)
+    assert tall["gap_edge_Hz"]["hertz_fem"] < 0.6 * tall["gap_edge_Hz"]["hertz_rigid"]
+    assert tall["gap_edge_Hz"]["rough_fem"] < tall["gap_edge_Hz"]["rough_rigid"]
+    # the 4 mm magnet: K_eff within a few percent of the contact value
+    assert short["Kt_S_eff"] == pytest.approx(short["Kt_S_contact"]["hertz"], rel=0.03)
+    assert short["gap_edge_Hz"]["hertz_fem"] == pytest.approx(short["gap_edge_Hz"]["hertz_rigid"], rel=0.01)
+    assert f"{tall['gap_edge_Hz']['hertz_fem']:.0f} Hz" in tall["verdict"]
+    assert tall["explains"] == (abs(tall["gap_edge_Hz"]["hertz_fem"] / 1870 - 1) <= 0.05)
+    assert short["explains"] is False
+    # the map: a taller magnet is more compliant (lower edge, lower f_flex1); every point finite
+    import csv
+
+    with open(out / "hypothesis_map.csv") as fh:
+        rows = [{k: float(v) for k, v in r.items()} for r in csv.DictReader(fh)]
+    for D in {r["D_mm"] for r in rows}:
+        col = sorted((r for r in rows if r["D_mm"] == D), key=lambda r: r["H_mm"])
+        assert all(a["gap_edge_Hz"] > b["gap_edge_Hz"] for a, b in zip(col, col[1:]))
+        assert all(a["f_flex1_Hz"] > b["f_flex1_Hz"] for a, b in zip(col, col[1:]))
+    figures = ["hypothesis_map.png", "gap_edges.png", "dispersion.png", "coupled_tall.png", "coupled_short.png",
+               "complex_bands.png", "chain_rigid.png", "chain_tall.png", "chain_short.png"]
+    for f in figures:
+        assert _png_ok(out / f), f
+    report = (out / "report.md").read_text()
+    for f in figures:
+        assert f"]({f})" in report
+    for csv_name in ("stiffness.csv", "magnet_modes.csv", "hypothesis.csv", "hypothesis_map.csv",
+                     "substrate_table.csv", "dispersion.csv", "coupled_tall.csv", "complex_bands.csv",
+                     "chain_spectra.csv", "provenance.json"):
+        assert (out / csv_name).exists(), csv_name
+    # warm: the plan reuses every solve and the run is much faster
+    t = time.perf_counter()
+    assert main(["run", "--out", str(tmp_path / "warm"), "--json"]) == 0
+    warm = time.perf_counter() - t
+    assert json.loads(capsys.readouterr()[0]) == res
+    prov = json.loads((tmp_path / "warm" / "provenance.json").read_text())
+    assert all(j["cached"] for j in prov["plan"]["fem_jobs"]) and prov["reused_fem_solves"] == len(prov["plan"]["fem_jobs"])
+    assert warm < cold / 3

@@ -1,0 +1,186 @@
+"""Scenes: parsing, validation messages (file, line, key), the planner; rigid scenes end to end."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from femgran.cli import main
+from femgran.scene import COMPUTE_ITEMS, SceneError, load_scene, parse_scene, scenes_dir
+
+MINIMAL = """\
+[study]
+compute = ["dispersion"]
+planes = ["sagittal"]
+
+[beads]
+diameter_mm = 15.875
+
+[contacts]
+F0_N = 4.0
+F_N = 10.0
+"""
+
+WITH_MAGNET = MINIMAL.replace('compute = ["dispersion"]', 'compute = ["magnet-modes"]') + """
+[[magnets]]
+name = "tall"
+diameter_mm = 10.0
+height_mm = 42.94
+"""
+
+
+def test_shipped_scenes_parse():
+    names = sorted(p.stem for p in scenes_dir().glob("*.toml"))
+    assert {"paper", "rigid", "magnet-modes", "sweep"} <= set(names)
+    paper = load_scene(scenes_dir() / "paper.toml")
+    assert set(paper.study.compute) == set(COMPUTE_ITEMS)
+    assert [m.name for m in paper.magnets] == ["tall", "short"]
+    assert paper.magnets[0].height_mm == 42.94 and paper.study.measured_gap_edge_Hz == 1870.0
+    assert not load_scene(scenes_dir() / "rigid.toml").uses_fem
+    repo_scenes = Path(__file__).resolve().parents[1] / "scenes"
+    if repo_scenes.exists():  # the repository's scenes/ is the package's folder
+        assert sorted(p.name for p in repo_scenes.glob("*.toml")) == sorted(p.name for p in scenes_dir().glob("*.toml"))
+
+
+def test_minimal_scene_defaults():
+    s = parse_scene(MINIMAL)
+    assert s.study.planes == ("sagittal",)
+    assert s.study.f_range_Hz == (100.0, 15000.0)
+    assert s.contacts.shear_model == "hertz" and s.magnets == ()
+    assert s.beads.material.E == 200e9
+
+
+@pytest.mark.parametrize("old, new, line, words", [
+    # an unknown key
+    ("F_N = 10.0", "F_N = 10.0\nfoo = 1", 11, ["contacts.foo", "unknown key"]),
+    # an impossible value
+    ("height_mm = 42.94", "height_mm = -4", 15, ["magnets[0].height_mm", "must be > 0", "-4"]),
+    # a string where a number belongs
+    ("diameter_mm = 15.875", 'diameter_mm = "ten"', 6, ["beads.diameter_mm", "must be a number", "str"]),
+    # a key without its unit
+    ("height_mm = 42.94", "height = 42.94", 15, ["magnets[0].height", "no unit", "height_mm"]),
+    # a wrong type (list wanted)
+    ('planes = ["sagittal"]', 'planes = "sagittal"', 3, ["study.planes", "list of strings"]),
+    # an unknown compute item
+    ('compute = ["magnet-modes"]', 'compute = ["modes"]', 2, ["study.compute", "unknown value 'modes'"]),
+    # an integer wanted
+    ("F_N = 10.0", "F_N = 10.0\n[chain]\nbeads = [5.5]", 12, ["chain.beads", "integers"]),
+    # a mis-cased key is pointed at its right spelling
+    ("F_N = 10.0", "F_N = 10.0\nlambda_UM = 3", 11, ["contacts.lambda_UM", "did you mean 'lambda_um'"]),
+])
+def test_scene_errors_name_key_and_line(old, new, line, words):
+    text = WITH_MAGNET.replace(old, new, 1)
+    assert text != WITH_MAGNET
+    with pytest.raises(SceneError) as exc:
+        parse_scene(text, source="s.toml")
+    msg = str(exc.value)
+    assert msg.startswith(f"s.toml:{line}:"), msg
+    for w in words:
+        assert w in msg, msg
+
+
+def test_missing_tables():
+    with pytest.raises(SceneError, match=r"missing table \[beads\]"):
+        parse_scene(MINIMAL.replace("[beads]\ndiameter_mm = 15.875\n", ""))
+    with pytest.raises(SceneError, match=r"missing table \[study\]"):
+        parse_scene(MINIMAL.replace("[study]\n", "[mesh]\n").replace('compute = ["dispersion"]\n', "")
+                    .replace('planes = ["sagittal"]\n', ""))
+    with pytest.raises(SceneError, match=r"missing table \[\[magnets\]\].*magnet-modes"):
+        parse_scene(MINIMAL.replace('["dispersion"]', '["magnet-modes"]'))
+    with pytest.raises(SceneError, match=r"unknown table \[magnet\]"):
+        parse_scene(MINIMAL + "\n[magnet]\nname = 'x'\n")
+    with pytest.raises(SceneError, match="not valid TOML"):
+        parse_scene("[study\n")
+    with pytest.raises(SceneError, match="missing required key 'compute'"):
+        parse_scene(MINIMAL.replace('compute = ["dispersion"]\n', ""))
+
+
+def test_cross_checks():
+    with pytest.raises(SceneError, match="drive 'z'.*horizontal"):
+        parse_scene(MINIMAL.replace('["dispersion"]', '["chain-spectrum"]') + "[chain]\ndrive = 'z'\n")
+    with pytest.raises(SceneError, match="Kt_S_N_per_m"):
+        parse_scene(MINIMAL.replace("F_N = 10.0", "F_N = 10.0\nshear_model = 'value'"))
+    with pytest.raises(SceneError, match="f_range_Hz.*LO < HI"):
+        parse_scene(MINIMAL.replace('planes = ["sagittal"]', "f_range_Hz = [5000.0, 100.0]"))
+    two = WITH_MAGNET + '\n[[magnets]]\nname = "tall"\ndiameter_mm = 10.0\nheight_mm = 4.0\n'
+    with pytest.raises(SceneError, match="two magnets are called 'tall'"):
+        parse_scene(two)
+
+
+@pytest.mark.parametrize("edit", [
+    ("height_mm = 42.94", "height_mm = -4"), ("F_N = 10.0", "F_N = 10.0\nfoo = 1"),
+    ("[beads]\ndiameter_mm = 15.875\n", ""), ("diameter_mm = 15.875", 'diameter_mm = "x"'),
+])
+def test_bad_scene_exits_2_and_writes_nothing(tmp_path, capsys, edit):
+    scene = tmp_path / "bad.toml"
+    scene.write_text(WITH_MAGNET.replace(*edit))
+    out = tmp_path / "out"
+    assert main(["run", str(scene), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "bad.toml" in err
+    assert not out.exists()
+    assert not list(tmp_path.glob(".out.stage-*"))
+
+
+def test_rigid_scene_runs_without_fem_imports(tmp_path):
+    """A rigid-substrate, one-plane scene: no gmsh/scikit-fem/pyvista, only the sagittal plane solved."""
+    code = f"""
+import json, sys
+import femgran.lattice as L
+solved = []
+orig = L._solve_block
+def spy(b, *a, **k):
+    solved.append(b.name)
+    return orig(b, *a, **k)
+L._solve_block = spy
+from femgran.cli import main
+rc = main(["run", {str(scenes_dir() / 'rigid.toml')!r}, "--out", {str(tmp_path / 'out')!r}, "--json"])
+heavy = sorted(m for m in sys.modules if m.split(".")[0] in ("gmsh", "skfem", "pyvista", "meshio", "vtk"))
+print(json.dumps({{"rc": rc, "heavy": heavy, "solved": sorted(set(solved))}}))
+"""
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    last = json.loads(r.stdout.strip().splitlines()[-1])
+    assert last["rc"] == 0 and last["heavy"] == [] and last["solved"] == ["sagittal"]
+    files = {p.name for p in (tmp_path / "out").iterdir()}
+    assert {"report.md", "provenance.json", "stiffness.csv", "dispersion.csv", "dispersion.png",
+            "complex_bands.csv", "complex_bands.png", "chain_spectra.csv", "chain_rigid.png"} <= files
+    import csv
+
+    with open(tmp_path / "out" / "dispersion.csv") as fh:
+        planes = {row["plane"] for row in csv.DictReader(fh)}
+    assert planes == {"sagittal"}
+    with open(tmp_path / "out" / "chain_spectra.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert {r["beads"] for r in rows} == {"5", "15"} and all(r["v_z"] == "" for r in rows)
+    prov = json.loads((tmp_path / "out" / "provenance.json").read_text())
+    assert prov["plan"]["fem_jobs"] == [] and prov["command"] == "run"
+
+
+def test_dry_run_prints_plan_and_writes_nothing(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["run", str(scenes_dir() / "rigid.toml"), "--dry-run", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "finite elements: none" in text and "rigid-substrate dispersion, sagittal" in text
+    assert not out.exists()
+
+
+def test_plan_cutoff_and_items(tmp_path):
+    pytest.importorskip("skfem")
+    from femgran._cache import ResultCache
+    from femgran.study import plan_scene
+
+    s = parse_scene(WITH_MAGNET.replace('["magnet-modes"]', '["coupled-dispersion"]'))
+    plan = plan_scene(s, ResultCache(tmp_path))
+    # coupled dispersion: modes up to 2.5 x max(f range top, top of the rigid chain's bands)
+    assert plan.f_cutoff_Hz == pytest.approx(2.5 * 15000.0)
+    assert [j.role for j in plan.fem_jobs] == ["magnet"] and plan.fem_jobs[0].reduce
+    assert not plan.fem_jobs[0].cached
+    s2 = parse_scene(WITH_MAGNET.replace('planes = ["sagittal"]', 'f_range_Hz = [100.0, 2000.0]'))
+    plan2 = plan_scene(s2, ResultCache(tmp_path))
+    assert plan2.f_cutoff_Hz == pytest.approx(5000.0)
+    assert sorted(j.role for j in plan2.fem_jobs) == ["error", "magnet"]
+    # the key depends on what defines the solution: another cut-off, another entry
+    assert plan2.fem_jobs[0].key != plan.fem_jobs[0].key
