@@ -45,8 +45,8 @@ def write_report(result, out: Path, *, total_s: float | None = None, renderer=No
     if scene.study.title:
         md += [f"*{scene.study.title}*", ""]
     md += [f"Scene `{scene.source}`; computed: {', '.join(items)}. "
-           f"{len(plan.fem_jobs)} finite-element solves, {result.reused} reused from the cache"
-           + (f"; run time {total_s:.1f} s." if total_s is not None else "."), ""]
+           f"{plan.n_solves} finite-element solves, {result.reused} reused from the cache"
+           + (f"; study time before the report {total_s:.1f} s." if total_s is not None else "."), ""]
     figs = []  # (file, figure) written after the tables
 
     def csv(name, header, rows):

@@ -84,8 +84,18 @@ class Plan:
 
     @property
     def to_compute(self) -> list:
-        """FEM jobs not in the cache."""
-        return [j for j in self.fem_jobs if not j.cached]
+        """Distinct FEM solves not in the cache (a solve serving two roles counts once)."""
+        seen, out = set(), []
+        for j in self.fem_jobs:
+            if not j.cached and j.key not in seen:
+                seen.add(j.key)
+                out.append(j)
+        return out
+
+    @property
+    def n_solves(self) -> int:
+        """Distinct FEM solves of the plan."""
+        return len({j.key for j in self.fem_jobs})
 
     def describe(self) -> str:
         """Human-readable plan (what ``femgran run --dry-run`` prints)."""
@@ -93,8 +103,8 @@ class Plan:
         lines = [f"scene {s.study.name} ({s.source}): {', '.join(self.items)}",
                  f"planes: {', '.join(self.planes)}; f range {s.study.f_range_Hz[0]:g}-{s.study.f_range_Hz[1]:g} Hz"]
         if self.fem_jobs:
-            n_reuse = len(self.fem_jobs) - len(self.to_compute)
-            lines.append(f"finite elements: {len(self.fem_jobs)} solves, {n_reuse} reused from the cache, "
+            n_reuse = self.n_solves - len(self.to_compute)
+            lines.append(f"finite elements: {self.n_solves} solves, {n_reuse} reused from the cache, "
                          f"{len(self.to_compute)} to compute (modes up to {self.f_cutoff_Hz / 1e3:.1f} kHz)")
             lines += ["  " + j.describe() for j in self.fem_jobs]
         else:
@@ -257,6 +267,8 @@ def _run_fem_jobs(plan: Plan, cache, workers: int | None, progress: bool) -> dic
     out = {}
     todo = []
     for j in plan.fem_jobs:
+        if j.key in out or any(t.key == j.key for t in todo):  # the same solve under two roles
+            continue
         sol = cache.load("magnet-solution", j.key) if j.cached else None
         if sol is None:
             todo.append(j)
@@ -381,7 +393,7 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
     t0 = time.perf_counter()
     n_todo = len(plan.to_compute)
     if plan.fem_jobs:
-        _progress(f"finite elements: {n_todo} of {len(plan.fem_jobs)} solves to compute", progress)
+        _progress(f"finite elements: {n_todo} of {plan.n_solves} solves to compute", progress)
     sols = _run_fem_jobs(plan, cache, workers, progress)
     timings["fem"] = time.perf_counter() - t0
     by_role = {}
@@ -458,7 +470,7 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
     table = _table(scene, magnets, by_role.get("table", {})) if "substrate-table" in items else None
     timings["table"] = time.perf_counter() - t
     return StudyResult(plan, setup, magnets, dispersion, coupled, cbands, spectra, table, hyp, timings,
-                       reused=len(plan.fem_jobs) - n_todo)
+                       reused=plan.n_solves - n_todo)
 
 
 def _mr(magnets, name):

@@ -184,5 +184,5 @@ def test_paper_study(tmp_path, cache, capsys):
     warm = time.perf_counter() - t
     assert json.loads(capsys.readouterr()[0]) == res
     prov = json.loads((tmp_path / "warm" / "provenance.json").read_text())
-    assert all(j["cached"] for j in prov["plan"]["fem_jobs"]) and prov["reused_fem_solves"] == len(prov["plan"]["fem_jobs"])
+    assert all(j["cached"] for j in prov["plan"]["fem_jobs"]) and prov["reused_fem_solves"] == len({j["key"] for j in prov["plan"]["fem_jobs"]})
     assert warm < cold / 3
