@@ -65,11 +65,16 @@ def main():
     print("route 1 lowest sagittal f at k = 0.3 pi/a against the number of retained modes:")
     ref = None
     rows = []
+    t = time.perf_counter()
+    ic0 = interface_compliance(model)  # static compliance: one factorisation, needed at any m
+    t_static = time.perf_counter() - t
     for m in (0, 2, 4, 6, 10, 16, 24):
-        red_m = reduce_magnet(ic, modes, n_modes=m)
+        # run time of the whole route for m modes: eigen solve of m modes + reduction + Bloch solve
         t = time.perf_counter()
+        mm = solve_modes(model, m) if m else modes
+        red_m = reduce_magnet(ic0, mm, n_modes=m)
         b = solve_bands(coupled_cell(s, red_m), [kq]).in_plane("sagittal")
-        dt = time.perf_counter() - t
+        dt = time.perf_counter() - t + t_static
         rows.append((m, red_m.n_modes, float(b.frequencies[0, 0]), dt))
     # reference: route 2 with the full dynamic compliance, root-found in f near the route-1 value
     f_guess = rows[-1][2]
@@ -81,7 +86,7 @@ def main():
     ref = optimize.brentq(g, 0.98 * f_guess, 1.02 * f_guess, xtol=1e-9)
     for m, n, fr, dt in rows:
         print(f"  {n:3d} modes: f = {fr:10.3f} Hz, |f - f_route2|/f = {abs(fr / ref - 1):.1e}, "
-              f"solve {dt * 1e3:.2f} ms")
+              f"run time (static compliance + modes + reduction + Bloch) {dt:.2f} s")
     print(f"  route 2 with the full compliance: {ref:.3f} Hz")
 
 

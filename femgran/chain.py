@@ -30,10 +30,14 @@ class ChainSpectrum:
     ----------
     f_Hz : ndarray, shape (nf,)
     velocity : dict of str to ndarray
-        |v| of bead N along x, y, z [m/s per N of drive force].
+        |v| of bead N along x, y, z [m/s per N of drive force, or m/s per m of
+        prescribed displacement for ``drive_kind="displacement"``].
     n_beads : int
     drive : str
     loss_factor : float
+    drive_kind : str
+        ``force`` (a harmonic force on bead 1) or ``displacement`` (bead 1's motion along
+        the drive axis prescribed, as by a transducer; its other DOFs free).
     """
 
     f_Hz: np.ndarray
@@ -41,6 +45,7 @@ class ChainSpectrum:
     n_beads: int
     drive: str
     loss_factor: float
+    drive_kind: str = "force"
 
 
 def _chain_matrices(setup: ChainSetup, n: int):
@@ -55,8 +60,13 @@ def _chain_matrices(setup: ChainSetup, n: int):
 
 
 def finite_chain_spectrum(setup: ChainSetup, n_beads: int, f_Hz, *, drive: str = "x",
-                          loss_factor: float = 0.01, substrate=None, planes=None) -> ChainSpectrum:
-    """Velocity of the last bead of an N-bead chain driven by a unit harmonic force on the first.
+                          loss_factor: float = 0.01, substrate=None, planes=None,
+                          drive_kind: str = "force") -> ChainSpectrum:
+    """Velocity of the last bead of an N-bead chain driven at the first.
+
+    The drive is a unit harmonic force on bead 1 (``drive_kind="force"``) or a unit
+    prescribed displacement of bead 1 along the drive axis (``"displacement"``, the
+    transducer glued to the first bead; bead 1's other DOFs stay free).
 
     Parameters
     ----------
@@ -74,11 +84,14 @@ def finite_chain_spectrum(setup: ChainSetup, n_beads: int, f_Hz, *, drive: str =
     planes : list of str, optional
         Solve only these planes (they decouple); ``velocity`` then has only their axes
         (x, y for sagittal, z for horizontal). The drive must lie in them.
+    drive_kind : {"force", "displacement"}
     """
     if not isinstance(n_beads, (int, np.integer)) or n_beads < 1:
         raise ValueError(f"number of beads must be an integer >= 1, got {n_beads!r}")
     if drive not in AXES:
         raise ValueError(f"drive axis must be one of x, y, z, got {drive!r}")
+    if drive_kind not in ("force", "displacement"):
+        raise ValueError(f"drive kind must be 'force' or 'displacement', got {drive_kind!r}")
     if not (math.isfinite(loss_factor) and loss_factor >= 0):
         raise ValueError(f"loss factor must be >= 0, got {loss_factor!r}")
     f = np.atleast_1d(np.asarray(f_Hz, dtype=float))
@@ -94,7 +107,8 @@ def finite_chain_spectrum(setup: ChainSetup, n_beads: int, f_Hz, *, drive: str =
     Kbb, m = _chain_matrices(setup, n)
     Kbb, m = Kbb[np.ix_(keep, keep)], m[keep]
     F = np.zeros(d * n, dtype=complex)
-    F[int(np.flatnonzero(dofs == AXES.index(drive))[0])] = 1.0
+    p_drive = int(np.flatnonzero(dofs == AXES.index(drive))[0])
+    F[p_drive] = 1.0
     last = d * (n - 1)
     vel = {a: np.empty(f.size) for a in axes}
     sel = np.ix_(dofs, dofs)
@@ -120,7 +134,16 @@ def finite_chain_spectrum(setup: ChainSetup, n_beads: int, f_Hz, *, drive: str =
             sb = s[d * b:d * b + d]
             A[:, d * b:d * b + d, d * b:d * b + d] += sb[None, :, None] * sub * sb[None, None, :]
         A[:, np.arange(N), np.arange(N)] -= (w**2)[:, None]
-        u = s[None, :] * np.linalg.solve(A, np.broadcast_to(rhs, (fc.size, N))[..., None])[..., 0]
+        if drive_kind == "force":
+            x = np.linalg.solve(A, np.broadcast_to(rhs, (fc.size, N))[..., None])[..., 0]
+        else:  # u_p = 1 prescribed: A_ff x_f = -A_fp x_p, x_p = 1 / s_p in the scaled DOFs
+            free = np.flatnonzero(np.arange(N) != p_drive)
+            xp = 1.0 / s[p_drive]
+            x = np.empty((fc.size, N), dtype=complex)
+            x[:, p_drive] = xp
+            if free.size:
+                x[:, free] = np.linalg.solve(A[:, free][:, :, free], -(A[:, free, p_drive] * xp)[..., None])[..., 0]
+        u = s[None, :] * x
         for a, i in out_idx.items():
             vel[a][c0:c0 + chunk] = np.abs(w * u[:, i])
-    return ChainSpectrum(f, vel, n, drive, float(loss_factor))
+    return ChainSpectrum(f, vel, n, drive, float(loss_factor), drive_kind)

@@ -405,8 +405,10 @@ def _compliance_for(args, spec, f_max):
     if definition == "patch":
         from dataclasses import replace
 
-        # the patch load must be resolved: elements of a_p / 5 within 2 a_p (tests/test_compliance.py)
-        spec = replace(spec, refine_radius=2e-3 * a_p, refine_size=a_p * 1e-3 / 5)
+        # the patch load must be resolved: its circle imprinted in the mesh, elements of a_p / 8
+        # within 1.25 a_p growing at slope 0.3 (the settings of tests/test_compliance.py)
+        spec = replace(spec, refine_radius=1.25e-3 * a_p, refine_size=a_p * 1e-3 / 8, refine_growth=0.3,
+                       patch_radius=a_p * 1e-3)
     model, timings = build_magnet(spec)
     t = time.perf_counter()
     modes = None
@@ -707,12 +709,14 @@ def _cmd_chain(args) -> dict:
     setup = setup_from_args(args)
     f = _frequencies(args, np.linspace(100.0, 15000.0, 1500))
     sub, info = _substrate_function(args, setup, float(f.max()))
-    sp = finite_chain_spectrum(setup, args.beads, f, drive=args.drive, loss_factor=args.loss_factor, substrate=sub)
+    sp = finite_chain_spectrum(setup, args.beads, f, drive=args.drive, loss_factor=args.loss_factor, substrate=sub,
+                               drive_kind=args.drive_kind)
     plane = "horizontal" if args.drive == "z" else "sagittal"
     disp = analyse_dispersion(bead_chain_cell(setup), planes=[plane])
     gaps = disp.gaps[plane]
     result = {"f_Hz": f.tolist(), "velocity": {a: v.tolist() for a, v in sp.velocity.items()},
-              "gaps_Hz": [[float(lo), float(hi)] for lo, hi in gaps], "plane": plane, **info}
+              "gaps_Hz": [[float(lo), float(hi)] for lo, hi in gaps], "plane": plane, "drive_kind": args.drive_kind,
+              "velocity_unit": "m/s per N" if args.drive_kind == "force" else "m/s per m", **info}
     if args.out:
         from matplotlib.figure import Figure
 
@@ -722,7 +726,7 @@ def _cmd_chain(args) -> dict:
         # the paper's layout: dispersion of the drive's plane beside the 5- and 15-bead spectra
         spectra = [sp if nb == args.beads else
                    finite_chain_spectrum(setup, nb, f, drive=args.drive, loss_factor=args.loss_factor,
-                                         substrate=sub) for nb in (5, 15)]
+                                         substrate=sub, drive_kind=args.drive_kind) for nb in (5, 15)]
         save_figure(paper_layout_figure(disp, {plane: spectra}), args.out / "paper_layout.png")
         write_csv(args.out / "chain_spectrum.csv", ["f_Hz", "v_x", "v_y", "v_z"],
                   [(float(fi), *(float(sp.velocity[a][i]) for a in "xyz")) for i, fi in enumerate(f)])
@@ -733,7 +737,7 @@ def _cmd_chain(args) -> dict:
         for a, c in zip("xyz", ("black", "tab:red", "tab:green")):
             ax.semilogy(f / 1e3, sp.velocity[a], color=c, lw=1, label=f"v_{a}")
         ax.set_xlabel("f (kHz)")
-        ax.set_ylabel("|v| of the last bead (m/s per N)")
+        ax.set_ylabel("|v| of the last bead (" + ("m/s per N" if args.drive_kind == "force" else "m/s per m") + ")")
         ax.set_title(f"{args.beads} beads, drive {args.drive}, loss factor {args.loss_factor:g}")
         ax.legend(fontsize=8)
         save_figure(fig, args.out / "chain_spectrum.png")
@@ -871,7 +875,9 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--f-range-Hz", type=float, nargs=3, metavar=("LO", "HI", "N"), default=None)
         if name == "chain":
             p.add_argument("--beads", type=int, default=15, help="number of beads (%(default)s)")
-            p.add_argument("--drive", choices=("x", "y", "z"), default="x", help="force direction on bead 1")
+            p.add_argument("--drive", choices=("x", "y", "z"), default="x", help="drive direction at bead 1")
+            p.add_argument("--drive-kind", choices=("force", "displacement"), default="force",
+                           help="a unit force on bead 1, or its prescribed unit displacement (a transducer)")
             p.add_argument("--loss-factor", type=float, default=0.01, help="hysteretic loss factor (%(default)s)")
         _add_common(p)
         p.set_defaults(func=func)

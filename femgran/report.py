@@ -223,7 +223,8 @@ def write_report(result, out: Path, *, total_s: float | None = None, renderer=No
                                                                  for a in "xyz")))
         csv("chain_spectra.csv", ["substrate", "beads", "f_Hz", "v_x", "v_y", "v_z"], rows)
         md += ["## Finite chains", "",
-               f"{', '.join(map(str, ch.beads))} beads driven along {ch.drive} at bead 1 (loss factor "
+               f"{', '.join(map(str, ch.beads))} beads driven along {ch.drive} at bead 1 by a "
+               f"{'unit force' if ch.drive_kind == 'force' else 'prescribed unit displacement'} (loss factor "
                f"{ch.loss_factor:g}); velocity of the last bead. The paper's layout: dispersion beside the spectra, "
                "predicted gaps shaded.", ""]
         for name, sps in result.spectra.items():

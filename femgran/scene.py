@@ -129,6 +129,7 @@ class ChainSettings:
     beads: tuple = (5, 15)
     drive: str = "x"
     loss_factor: float = 0.01
+    drive_kind: str = "force"
 
 
 @dataclass(frozen=True)
@@ -439,7 +440,8 @@ def parse_scene(text: str, name: str = "scene", source: str = "<scene>") -> Scen
     r = table("chain")
     chain = ChainSettings(beads=r.numbers("beads", (5, 15), integer=True, lo=1, lo_open=False),
                           drive=r.string("drive", "x", choices=("x", "y", "z")),
-                          loss_factor=r.number("loss_factor", 0.01, lo=0, lo_open=False))
+                          loss_factor=r.number("loss_factor", 0.01, lo=0, lo_open=False),
+                          drive_kind=r.string("drive_kind", "force", choices=("force", "displacement")))
     drive_plane = "horizontal" if chain.drive == "z" else "sagittal"
     if "chain-spectrum" in compute and drive_plane not in study.planes:
         r.fail("drive", f"drive {chain.drive!r} excites the {drive_plane} plane, which [study] planes leaves out")

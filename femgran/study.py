@@ -463,7 +463,8 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
         for name, sub in subs.items():
             s = setup if name == "rigid" else _mr(magnets, name).setup
             spectra[name] = [finite_chain_spectrum(s, n, f_chain, drive=ch.drive, loss_factor=ch.loss_factor,
-                                                   substrate=sub, planes=[drive_plane]) for n in ch.beads]
+                                                   substrate=sub, planes=[drive_plane], drive_kind=ch.drive_kind)
+                             for n in ch.beads]
     timings["chain"] = time.perf_counter() - t
 
     t = time.perf_counter()

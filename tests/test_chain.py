@@ -100,3 +100,41 @@ def test_chain_and_complex_bands_json(capsys):
     assert main(["complex-bands", "--f-Hz", "1000", "4000", "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
     assert len(r["k_pi_over_a"]) == 2 and all(len(z) == 2 for z in r["k_pi_over_a"][0])
+
+
+def test_prescribed_displacement_drive(paper):
+    """Prescribing u_1 = 1 equals the unit-force response divided by bead 1's own u_1 (superposition)."""
+    f = np.linspace(200.0, 14000.0, 120)
+    for drive in ("x", "y", "z"):
+        force = finite_chain_spectrum(paper, 5, f, drive=drive, loss_factor=0.02)
+        disp = finite_chain_spectrum(paper, 5, f, drive=drive, loss_factor=0.02, drive_kind="displacement")
+        assert disp.drive_kind == "displacement"
+        u1 = _driven_dof_response(paper, 5, f, drive)  # independent dense solve, unscaled matrices
+        for a in "xyz":
+            np.testing.assert_allclose(disp.velocity[a], force.velocity[a] / u1, rtol=1e-9, atol=1e-300)
+    # one bead: its own prescribed motion, v = omega * 1 along the drive
+    one = finite_chain_spectrum(paper, 1, f, drive="y", drive_kind="displacement")
+    np.testing.assert_allclose(one.velocity["y"], 2 * np.pi * f, rtol=1e-12)
+    with pytest.raises(ValueError, match="drive kind"):
+        finite_chain_spectrum(paper, 3, f, drive_kind="velocity")
+
+
+def _driven_dof_response(setup, n, f, drive):
+    """|u| of bead 1's driven DOF under a unit force there, by a direct dense solve."""
+    import math
+
+    from femgran.chain import AXES, _chain_matrices
+    from femgran.lattice import substrate_stiffness_matrix
+
+    K, m = _chain_matrices(setup, n)
+    sub = substrate_stiffness_matrix(setup)
+    for b in range(n):
+        K[6 * b:6 * b + 6, 6 * b:6 * b + 6] += sub
+    i = AXES.index(drive)
+    out = []
+    for fi in f:
+        A = K * (1 + 0.02j) - (2 * math.pi * fi) ** 2 * np.diag(m)
+        e = np.zeros(6 * n)
+        e[i] = 1.0
+        out.append(abs(np.linalg.solve(A, e)[i]))
+    return np.array(out)

@@ -100,21 +100,50 @@ def test_halfspace_patch_formula_limits():
     assert w == pytest.approx(Cref[1, 1], rel=0.02) and u == pytest.approx(Cref[0, 0], rel=0.02)
 
 
+def test_patch_circle_imprinted_and_integrated_exactly():
+    """The patch's circle is in the mesh: averages over the disc are exact up to the curved edges.
+
+    Measured (x^2 over a disc of 1.5 mm): imprinted 6.6e-5 (elements a/4), 4.6e-6 (a/8);
+    sampled indicator on a mesh without the circle -4.0e-4 and -2.3e-3 (erratic).
+    """
+    from femgran.fem.compliance import patch_coupling
+    from femgran.fem.elasticity import _scalar_node_of_mesh_node
+
+    a = 1.5e-3
+    model, _ = build_magnet(MagnetSpec(height=10e-3, patch_radius=a, refine_radius=1.25 * a, refine_size=a / 4),
+                            cache=False)
+    assert "patch" in model.mesh.facets
+    pts = model.mesh.points
+    on_disc = np.unique(model.mesh.facets["patch"].ravel())
+    assert np.hypot(pts[on_disc, 0], pts[on_disc, 2]).max() == pytest.approx(a, rel=1e-9)
+    node_of = _scalar_node_of_mesh_node(model)
+    u = np.zeros(model.K.shape[0])
+    u[3 * node_of + 0] = pts[:, 0] ** 2  # u_x = x^2, u_y = 1, u_z = x z: P2 holds them exactly
+    u[3 * node_of + 1] = 1.0
+    u[3 * node_of + 2] = pts[:, 0] * pts[:, 2]
+    q = patch_coupling(model, a) @ u
+    assert q[0] == pytest.approx(a**2 / 4, rel=1e-4)  # mean of x^2 over the disc
+    assert q[1] == pytest.approx(1.0, rel=1e-12)
+    assert abs(q[2]) < 1e-6 * a**2
+
+
 @pytest.mark.slow
 def test_patch_independent_of_patch_radius():
-    # tall magnet, a_p = 2, 1, 0.5 mm (elements of a_p / 8 within 1.25 a_p). Measured: lateral
-    # within 0.015 % over the factor 4; axial 2.644, 2.624, 2.612e-9 m/N: 1.2 % over the factor 4,
-    # with the step shrinking as a_p does (0.75 %, then 0.47 %)
+    # tall magnet, a_p = 2, 1, 0.5 mm: the circle imprinted, elements of a_p / 8 within 1.25 a_p,
+    # growing at slope 0.3. Measured: lateral within 0.015 % over the factor 4; axial 2.6445,
+    # 2.6315, 2.6240e-9 m/N: 0.78 % over the factor 4, the step shrinking as a_p does (0.50 %,
+    # then 0.29 %). (Before the circle and the gentler grading: 1.2 %.)
     H = 42.94e-3
     out = []
     for ap in (2e-3, 1e-3, 0.5e-3):
-        model, _ = build_magnet(MagnetSpec(height=H, refine_radius=1.25 * ap, refine_size=ap / 8), cache=False)
+        model, _ = build_magnet(MagnetSpec(height=H, refine_radius=1.25 * ap, refine_size=ap / 8, refine_growth=0.3,
+                                           patch_radius=ap), cache=False)
         ic = interface_compliance(model, definition="patch", patch_radius=ap)
         out.append(ic.diagonal(ic.matrix))
     lat = np.array([o["lateral_m_per_N"] for o in out])
     ax = np.array([o["axial_m_per_N"] for o in out])
     assert np.ptp(lat) / lat[-1] < 1e-3
-    assert np.ptp(ax) / ax[-1] < 0.015
+    assert np.ptp(ax) / ax[-1] < 0.01
     steps = np.abs(np.diff(ax))
     assert steps[1] < steps[0]  # it stops depending on a_p as a_p shrinks
 

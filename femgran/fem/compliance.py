@@ -66,7 +66,9 @@ def face_coupling(model: ElasticModel, group: str = "top") -> sp.csr_matrix:
 def patch_coupling(model: ElasticModel, radius: float, centre=None, group: str = "top") -> sp.csr_matrix:
     """The averaging operator over a circle of ``radius`` [m] around ``centre`` (default the face centre).
 
-    Translations only: the twist row is zero.
+    Translations only: the twist row is zero. Mesh the magnet with
+    ``MagnetSpec(patch_radius=radius)`` so that element edges follow the circle: the
+    uniform load is then integrated exactly.
     """
     return _coupling(model, group, (radius, centre))
 
@@ -78,7 +80,10 @@ def _coupling(model, group, patch):
     scikit-fem mesh in the x-z plane: the face is planar, so this is exact for
     its (possibly curved-edged) geometry and avoids the inverse isoparametric map
     of a 3D facet basis, whose Newton iteration fails on small curved elements.
-    Integration runs in millimetres; the weights are rescaled to SI.
+    Integration runs in millimetres; the weights are rescaled to SI. A patch whose
+    circle is imprinted in the mesh (surface group ``patch`` of that radius) is
+    integrated exactly over its triangles; otherwise the disc's indicator is sampled
+    at the quadrature points (straddling triangles: an approximate load).
     """
     from skfem import Basis, ElementTriP1, ElementTriP2, Functional, LinearForm, MeshTri1, MeshTri2
 
@@ -113,8 +118,19 @@ def _coupling(model, group, patch):
             raise ValueError(f"patch radius must be in (0, {rmax:.4g} mm) (inside the top face), "
                              f"got {patch[0]!r} m")
 
+    conforming = None
+    if patch is not None and "patch" in model.mesh.facets and patch[1] is None:
+        ptri = model.mesh.facets["patch"]
+        r_edge = np.hypot(pts[ptri.ravel(), 0], pts[ptri.ravel(), 2]).max() * L
+        if abs(r_edge / mask - 1) < 1e-6:
+            inside = {tuple(sorted(t)) for t in ptri[:, :3].tolist()}
+            conforming = np.array([tuple(sorted(t)) in inside for t in conn[:, :3].tolist()])
+    if conforming is not None:
+        # only the patch's triangles: an exact integral of the uniform load over the disc
+        b2 = Basis(m2, b2.elem, intorder=4, elements=np.flatnonzero(conforming))
+
     def weight(x, z):
-        if mask is None:
+        if mask is None or conforming is not None:
             return 1.0 + 0.0 * x
         return (np.hypot(x - cx, z - cz) <= mask).astype(float)
 

@@ -85,6 +85,12 @@ class CylinderSpec:
         Radius [m] of the refined zone around the contact point (0 = none).
     refine_size : float or None
         Element size [m] inside the refined zone (default mesh_size / 4).
+    refine_growth : float or None
+        Beyond the refined zone the element size grows linearly with the distance at this
+        slope (size / distance) back to ``mesh_size``; None = over 1.5 mesh sizes.
+    patch_radius : float
+        Radius [m] of a circle around (0, H, 0) imprinted on the top face (0 = none): element
+        edges follow it, so a load on that disc is integrated exactly (surface group ``patch``).
     edge_size : float or None
         Element size [m] at the clamped edge (the circle y = -t_g, and y = 0 with a
         glue layer), where the stress is singular and limits the convergence rate;
@@ -102,6 +108,8 @@ class CylinderSpec:
     refine_size: float | None = None
     edge_size: float | None = None
     edge_distance: float | None = None
+    refine_growth: float | None = None
+    patch_radius: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("diameter", "height"):
@@ -129,6 +137,10 @@ class CylinderSpec:
             )
         if not (math.isfinite(self.refine_radius) and 0 <= self.refine_radius < self.diameter / 2):
             raise ValueError(f"refine radius must be in [0, D/2), got {self.refine_radius!r}")
+        if not (math.isfinite(self.patch_radius) and 0 <= self.patch_radius < 0.999 * self.diameter / 2):
+            raise ValueError(f"patch radius must be in [0, D/2) (inside the top face), got {self.patch_radius!r}")
+        if self.refine_growth is not None and not (math.isfinite(self.refine_growth) and self.refine_growth > 0):
+            raise ValueError(f"refine growth must be > 0, got {self.refine_growth!r}")
         if self.refine_size is not None and not (math.isfinite(self.refine_size) and 0 < self.refine_size <= h):
             raise ValueError(f"refine size must be in (0, mesh_size], got {self.refine_size!r}")
         if self.edge_size is not None and not (math.isfinite(self.edge_size) and 0 < self.edge_size <= h):
@@ -237,8 +249,9 @@ def build_cylinder_mesh(spec: CylinderSpec, *, verbose: bool = False) -> TetMesh
 
     Physical groups: volumes ``magnet`` (and ``glue``); surfaces ``base`` (the
     clamped face: bottom of the glue if any), ``top``, ``side`` (the magnet's),
-    and ``interface`` (magnet–glue) with a glue layer. The contact point
-    (0, H, 0) is a mesh node; a refined zone around it when ``refine_radius > 0``.
+    and ``interface`` (magnet–glue) with a glue layer; ``patch`` (the disc of
+    ``patch_radius``, part of ``top``) when asked. The contact point (0, H, 0) is a
+    mesh node; a refined zone around it when ``refine_radius > 0``.
     """
     R, H, h, tg = spec.diameter / 2, spec.height, spec.mesh_size, spec.glue_thickness
     with _gmsh_session(verbose) as gmsh:
@@ -250,6 +263,11 @@ def build_cylinder_mesh(spec: CylinderSpec, *, verbose: bool = False) -> TetMesh
             glue = occ.addCylinder(0, -tg, 0, 0, tg, 0, R)
             out, _ = occ.fragment([(3, mag)], [(3, glue)])
             vols = out
+        if spec.patch_radius > 0:
+            # a disc on the top face, fragmented with the solid: the face splits along the circle
+            disk = occ.addDisk(0, H, 0, spec.patch_radius, spec.patch_radius, zAxis=[0, 1, 0], xAxis=[1, 0, 0])
+            out, _ = occ.fragment(vols, [(2, disk)])
+            vols = [e for e in out if e[0] == 3]
         occ.synchronize()
         centre = gmsh.model.occ.addPoint(0, H, 0, h)
         occ.synchronize()
@@ -271,11 +289,18 @@ def build_cylinder_mesh(spec: CylinderSpec, *, verbose: bool = False) -> TetMesh
                 interface.append(s)
             elif c[1] > 0:
                 side.append(s)
-        gmsh.model.mesh.embed(0, [centre], 2, top[0])
+        patch = []
+        if spec.patch_radius > 0:
+            area = math.pi * spec.patch_radius**2
+            patch = [s for s in top if abs(occ.getMass(2, s) / area - 1) < 1e-6]
+            if len(patch) != 1:
+                raise RuntimeError("gmsh did not split the top face along the patch circle")
+        gmsh.model.mesh.embed(0, [centre], 2, (patch or top)[0])
         gmsh.model.addPhysicalGroup(3, vol_mag, name="magnet")
         if vol_glue:
             gmsh.model.addPhysicalGroup(3, vol_glue, name="glue")
-        for name, tags in (("base", base), ("top", top), ("side", side), ("interface", interface)):
+        for name, tags in (("base", base), ("top", top), ("side", side), ("interface", interface),
+                           ("patch", patch)):
             if tags:
                 gmsh.model.addPhysicalGroup(2, tags, name=name)
 
@@ -303,8 +328,9 @@ def build_cylinder_mesh(spec: CylinderSpec, *, verbose: bool = False) -> TetMesh
             fields.append(f_thr)
 
         if spec.refine_radius > 0:
-            threshold("PointsList", [centre], spec.refine_size or h / 4, spec.refine_radius,
-                      spec.refine_radius + 1.5 * h)
+            size = spec.refine_size or h / 4
+            reach = 1.5 * h if spec.refine_growth is None else (h - size) / spec.refine_growth
+            threshold("PointsList", [centre], size, spec.refine_radius, spec.refine_radius + reach)
         if spec.edge_size is not None:
             # analytic distance to the clamped circle(s): much cheaper than a sampled Distance field
             circles = [-tg] + ([0.0] if tg > 0 else [])

@@ -73,6 +73,10 @@ class MagnetSpec:
         Element size at the clamped edge [m]; None = default grading, 0 = none.
     refine_radius, refine_size : float
         Refined zone around the contact point (0, H, 0) [m] (for the ``patch`` compliance).
+    refine_growth : float or None
+        Slope of the size growth beyond the refined zone (see CylinderSpec).
+    patch_radius : float
+        A circle of this radius [m] imprinted on the top face, for the ``patch`` load.
     """
 
     diameter: float = DEFAULT_DIAMETER_M
@@ -87,6 +91,8 @@ class MagnetSpec:
     edge_size: float | None = None
     refine_radius: float = 0.0
     refine_size: float | None = None
+    refine_growth: float | None = None
+    patch_radius: float = 0.0
 
     def __post_init__(self) -> None:
         if self.support not in ("clamped", "glue"):
@@ -119,7 +125,8 @@ class MagnetSpec:
         return CylinderSpec(diameter=D, height=H, mesh_size=h, order=2 if self.element_order == 2 else 1,
                             glue_thickness=tg, edge_size=edge, edge_distance=dist,
                             refine_radius=self.refine_radius,
-                            refine_size=None if self.refine_size is None else min(self.refine_size, h))
+                            refine_size=None if self.refine_size is None else min(self.refine_size, h),
+                            refine_growth=self.refine_growth, patch_radius=self.patch_radius)
 
     def materials(self) -> dict:
         """Material per volume group."""
