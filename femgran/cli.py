@@ -641,16 +641,9 @@ def _cmd_coupled(args) -> dict:
 
         from ._io import provenance, write_csv, write_json
         from .plots import plot_participation, save_figure
+        from .report import COUPLED_COLUMNS, coupled_rows
 
-        rows = []
-        for p in planes:
-            bp = disp.bands.in_plane(p)
-            pp = part[:, disp.bands.plane_columns(p)]
-            for j in range(bp.frequencies.shape[1]):
-                for i in range(bp.k.size):
-                    rows.append((p, j, float(bp.k_pi_over_a[i]), float(bp.frequencies[i, j]), float(pp[i, j])))
-        write_csv(args.out / "coupled_dispersion.csv",
-                  ["plane", "band", "k_pi_over_a", "f_Hz", "magnet_participation"], rows)
+        write_csv(args.out / "coupled_dispersion.csv", COUPLED_COLUMNS, coupled_rows(disp, part, planes))
         fig = Figure(figsize=(4.4 * len(planes), 5), layout="constrained")
         for ax, p in zip(fig.subplots(1, len(planes), squeeze=False)[0], planes):
             plot_participation(disp, p, part, ax, f_magnet_Hz=result["magnet"]["f_flex1_Hz"])

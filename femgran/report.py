@@ -15,7 +15,22 @@ import numpy as np
 
 from ._io import provenance, write_csv, write_json
 
-__all__ = ["write_report"]
+__all__ = ["write_report", "coupled_rows", "COUPLED_COLUMNS"]
+
+#: Columns of a coupled-dispersion table.
+COUPLED_COLUMNS = ["plane", "band", "k_pi_over_a", "f_Hz", "magnet_participation"]
+
+
+def coupled_rows(disp, participation, planes) -> list:
+    """Rows (plane, band, k in pi/a, f [Hz], magnet participation) of a coupled dispersion."""
+    rows = []
+    for p in planes:
+        bp = disp.bands.in_plane(p)
+        pp = participation[:, disp.bands.plane_columns(p)]
+        for j in range(bp.frequencies.shape[1]):
+            for i in range(bp.k.size):
+                rows.append((p, j, float(bp.k_pi_over_a[i]), float(bp.frequencies[i, j]), float(pp[i, j])))
+    return rows
 
 
 def _pct(x) -> str:
@@ -177,14 +192,7 @@ def write_report(result, out: Path, *, total_s: float | None = None, renderer=No
                "flexural frequency.", ""]
         for mr in result.magnets:
             disp, part = result.coupled[mr.name]
-            rows = []
-            for p in planes:
-                bp = disp.bands.in_plane(p)
-                pp = part[:, disp.bands.plane_columns(p)]
-                for j in range(bp.frequencies.shape[1]):
-                    for i in range(bp.k.size):
-                        rows.append((p, j, float(bp.k_pi_over_a[i]), float(bp.frequencies[i, j]), float(pp[i, j])))
-            csv(f"coupled_{mr.name}.csv", ["plane", "band", "k_pi_over_a", "f_Hz", "magnet_participation"], rows)
+            csv(f"coupled_{mr.name}.csv", COUPLED_COLUMNS, coupled_rows(disp, part, planes))
             title = (f"magnet {mr.name}: D {mr.entry.diameter_mm:g} mm, H {mr.entry.height_mm:g} mm, "
                      f"f_flex1 {mr.solution.f_flex1_Hz:.0f} Hz (± {_pct(mr.f_flex1_error_rel)}), "
                      f"{mr.solution.reduced.n_modes} modes")

@@ -257,9 +257,6 @@ def _solve_job(spec, f_cutoff_Hz, min_modes, reduce, backend):
     return solve_magnet(spec, f_cutoff_Hz, min_modes=min_modes, reduce=reduce, backend=backend)
 
 
-_THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
-
-
 def _run_fem_jobs(plan: Plan, cache, workers: int | None, progress: bool) -> dict:
     """Solutions by job key: from the cache, or solved (in parallel) and stored as each finishes."""
     import os
@@ -289,27 +286,15 @@ def _run_fem_jobs(plan: Plan, cache, workers: int | None, progress: bool) -> dic
                 cache.store("magnet-solution", j.key, out[j.key])
                 bar.update()
         else:
-            import concurrent.futures as cf
-            import multiprocessing as mp
+            from ._parallel import run_on_processes
 
-            # spawn (gmsh and MKL are not fork-safe); one BLAS/PARDISO thread per worker
-            saved = {k: os.environ.get(k) for k in _THREAD_VARS}
-            os.environ.update({k: "1" for k in _THREAD_VARS})
-            try:
-                with cf.ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn")) as ex:
-                    futs = {ex.submit(_solve_job, j.spec, j.f_cutoff_Hz, j.min_modes, j.reduce, backend): j
-                            for j in todo}
-                    for fu in cf.as_completed(futs):
-                        j = futs[fu]
-                        out[j.key] = fu.result()
-                        cache.store("magnet-solution", j.key, out[j.key])
-                        bar.update()
-            finally:
-                for k, v in saved.items():
-                    if v is None:
-                        os.environ.pop(k, None)
-                    else:
-                        os.environ[k] = v
+            def done(i, sol):
+                out[todo[i].key] = sol
+                cache.store("magnet-solution", todo[i].key, sol)
+                bar.update()
+
+            run_on_processes(_solve_job, [(j.spec, j.f_cutoff_Hz, j.min_modes, j.reduce, backend) for j in todo],
+                             n, done)
     finally:
         bar.close()
     return out

@@ -19,7 +19,6 @@ from ..substrate import series_stiffness
 
 __all__ = ["GeometryResult", "geometry_compliance", "SweepSpec", "substrate_table", "TABLE_COLUMNS"]
 
-_THREAD_VARS = ("MKL_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 
 TABLE_COLUMNS = ["D_mm", "H_mm", "F_N", "shear_model", "f_Hz", "C_lat_m_per_N", "C_ax_m_per_N",
                  "C_tw_rad_per_Nm", "Kt_S_eff_N_per_m", "Kt_N_eff_N_per_m", "Kt_T_eff_Nm", "eta2_eff",
@@ -180,27 +179,15 @@ def substrate_table(sweep: SweepSpec, *, workers: int | None = None, scheduler: 
                 results[a[:2]] = geometry_compliance(*a)
                 bar.update()
         else:
-            import concurrent.futures as cf
-            import multiprocessing as mp
             import os
 
-            n = min(workers or os.cpu_count() or 1, len(geoms))
-            # spawn: gmsh and MKL are not fork-safe once initialised in the parent; one BLAS /
-            # PARDISO thread per worker, or n workers each running cpu_count threads oversubscribe
-            saved = {k: os.environ.get(k) for k in _THREAD_VARS}
-            os.environ.update({k: "1" for k in _THREAD_VARS})
-            try:
-                with cf.ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn")) as ex:
-                    futs = {ex.submit(geometry_compliance, *a): a[:2] for a in args}
-                    for fu in cf.as_completed(futs):
-                        results[futs[fu]] = fu.result()
-                        bar.update()
-            finally:
-                for k, v in saved.items():
-                    if v is None:
-                        os.environ.pop(k, None)
-                    else:
-                        os.environ[k] = v
+            from .._parallel import run_on_processes
+
+            def done(i, res):
+                results[args[i][:2]] = res
+                bar.update()
+
+            run_on_processes(geometry_compliance, args, min(workers or os.cpu_count() or 1, len(geoms)), done)
     finally:
         bar.close()
     rows = []
