@@ -106,6 +106,23 @@ def write_report(result, out: Path, *, total_s: float | None = None, renderer=No
             md.append(f"- **{mr.name}**: {first}")
         md.append("")
         csv("magnet_modes.csv", ["magnet", "mode", "f_Hz", "kind", "polarisation"], mrows)
+        if "compliance" in items:
+            # C(f) by mode acceleration over the scene's range (valid below half the top retained mode)
+            lo, hi = scene.study.f_range_Hz
+            f = np.concatenate([[0.0], np.linspace(lo, hi, 301)])
+            crows = []
+            for mr in result.magnets:
+                ic = mr.solution.compliance
+                for fi, C in zip(f, ic.dynamic(f)):
+                    d = ic.diagonal(C)
+                    crows.append((mr.name, float(fi), d["lateral_m_per_N"], d["axial_m_per_N"], d["twist_rad_per_Nm"],
+                                  ic.valid_below_Hz))
+            csv("compliance.csv", ["magnet", "f_Hz", "C_lat_m_per_N", "C_ax_m_per_N", "C_tw_rad_per_Nm",
+                                   "valid_below_Hz"], crows)
+            md += ["Dynamic compliance C(f) at the contact point (mode acceleration, "
+                   + ", ".join(f"{mr.name}: {mr.solution.compliance.omega.size} modes, valid below "
+                               f"{mr.solution.compliance.valid_below_Hz / 1e3:.1f} kHz" for mr in result.magnets)
+                   + "): `compliance.csv`.", ""]
         if any(mr.entry.diameter_mm == 10.0 for mr in result.magnets):
             md += ["The magnet diameter D = 10 mm is an assumption: the paper does not give it.", ""]
 

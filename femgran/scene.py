@@ -393,6 +393,8 @@ def parse_scene(text: str, name: str = "scene", source: str = "<scene>") -> Scen
         measured_gap_edge_Hz=r.number("measured_gap_edge_Hz", 1870.0, lo=0),
         verdict_tolerance=r.number("verdict_tolerance", 0.05, lo=0, hi=1),
     )
+    if "hypothesis" in compute and "sagittal" not in study.planes:
+        r.fail("planes", "the hypothesis tests the sagittal gap edge: include 'sagittal'")
     r.finish(_known(StudySpec))
 
     r = table("beads", True, ": the bead diameter and material")

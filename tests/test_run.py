@@ -96,6 +96,32 @@ def test_small_fem_scene_then_cache_reuse(tmp_path, cache, capsys):
     assert "0 reused from the cache, 2 to compute" in text
 
 
+@pytest.mark.parametrize("name, files", [
+    ("magnet-modes", {"magnet_modes.csv", "compliance.csv", "report.md"}),
+    ("sweep", {"substrate_table.csv", "report.md"}),
+])
+def test_example_scenes_run(tmp_path, cache, capsys, name, files):
+    out = tmp_path / name
+    _run(["run", str(scenes_dir() / f"{name}.toml"), "--out", str(out)], capsys)
+    assert files <= {p.name for p in out.iterdir()}
+    if name == "sweep":
+        import csv
+
+        with open(out / "substrate_table.csv") as fh:
+            rows = list(csv.DictReader(fh))
+        # 3 heights x 2 forces x 2 shear models x 51 frequencies; taller magnets are more compliant
+        assert len(rows) == 3 * 2 * 2 * 51
+        static = {float(r["H_mm"]): float(r["C_lat_m_per_N"]) for r in rows if float(r["f_Hz"]) == 0.0}
+        assert static[10.0] < static[20.0] < static[30.0]
+    else:
+        import csv
+
+        with open(out / "compliance.csv") as fh:
+            rows = list(csv.DictReader(fh))
+        c0 = float(rows[0]["C_lat_m_per_N"])
+        assert float(rows[0]["f_Hz"]) == 0.0 and 3.3e-7 < c0 < 3.5e-7  # the tall magnet's face compliance
+
+
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
 def test_killed_run_leaves_no_output_and_recovers(tmp_path, sig):
     scene = tmp_path / "small.toml"

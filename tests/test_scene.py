@@ -104,6 +104,8 @@ def test_cross_checks():
         parse_scene(MINIMAL.replace("F_N = 10.0", "F_N = 10.0\nshear_model = 'value'"))
     with pytest.raises(SceneError, match="f_range_Hz.*LO < HI"):
         parse_scene(MINIMAL.replace('planes = ["sagittal"]', "f_range_Hz = [5000.0, 100.0]"))
+    with pytest.raises(SceneError, match="hypothesis tests the sagittal"):
+        parse_scene(WITH_MAGNET.replace('["magnet-modes"]', '["hypothesis"]').replace('["sagittal"]', '["horizontal"]'))
     two = WITH_MAGNET + '\n[[magnets]]\nname = "tall"\ndiameter_mm = 10.0\nheight_mm = 4.0\n'
     with pytest.raises(SceneError, match="two magnets are called 'tall'"):
         parse_scene(two)
