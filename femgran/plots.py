@@ -261,7 +261,9 @@ def plot_gap_edges(names, edges: dict, ax=None, *, measured_Hz: float = 1870.0):
     ax.axhline(measured_Hz, color="red", lw=1.5, ls="--", label=f"measured {measured_Hz:g} Hz")
     ax.set_xticks(x, names)
     ax.set_ylabel("lower sagittal gap edge (Hz)")
-    ax.legend(fontsize=7, ncols=2)
+    top = max([measured_Hz] + [float(np.max(v)) for v in edges.values()])
+    ax.set_ylim(0, 1.3 * top)  # room for the legend above the bars
+    ax.legend(fontsize=7, ncols=3, loc="upper center")
     return ax
 
 

@@ -379,9 +379,9 @@ def _render(path: Path, builder: str, args) -> None:
 
 #: Figure margins per builder (fractions of the figure), checked by eye on the paper's study.
 _MARGINS = {
-    "paper_layout_figure": dict(left=0.065, right=0.985, bottom=0.11, top=0.9, wspace=0.22),
-    "dispersion_figure": dict(left=0.08, right=0.98, bottom=0.1, top=0.9, wspace=0.25),
-    "_coupled_figure": dict(left=0.065, right=0.96, bottom=0.1, top=0.9, wspace=0.45),
+    "paper_layout_figure": dict(left=0.065, right=0.985, bottom=0.11, top=0.86, wspace=0.22),
+    "dispersion_figure": dict(left=0.08, right=0.98, bottom=0.1, top=0.87, wspace=0.25),
+    "_coupled_figure": dict(left=0.065, right=0.96, bottom=0.1, top=0.87, wspace=0.45),
     "_complex_figure": dict(left=0.09, right=0.98, bottom=0.05, top=0.97, wspace=0.08, hspace=0.4),
     "_map_figure": dict(left=0.1, right=0.97, bottom=0.1, top=0.93),
     "_gap_edge_figure": dict(left=0.12, right=0.98, bottom=0.08, top=0.91),
