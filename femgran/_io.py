@@ -96,16 +96,34 @@ def provenance(command: str, inputs: dict, timings_s: dict | None = None, **extr
     return rec
 
 
+def _remove_stale_stages(out: Path) -> None:
+    """Delete staging folders of ``out`` whose process no longer runs."""
+    for d in out.parent.glob(f".{out.name}.stage-*"):
+        try:
+            pid = int(d.name[len(f".{out.name}.stage-"):].split("-", 1)[0])
+        except ValueError:
+            continue
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            shutil.rmtree(d, ignore_errors=True)
+        except (PermissionError, OSError):
+            pass  # alive (another user's) or unknowable: leave it
+
+
 @contextmanager
 def staged_output(out: str | os.PathLike):
     """Yield a staging folder; on success move its files into ``out``, on error delete it.
 
-    A command that fails half-way (bad input found late, a solver error, Ctrl-C)
-    leaves ``out`` as it was: no half-written set of outputs.
+    A command that fails half-way (bad input found late, a solver error, Ctrl-C,
+    SIGTERM) leaves ``out`` as it was: no half-written set of outputs. The staging
+    folder's name carries the process id; one left by a killed process (SIGKILL) is
+    removed by the next run.
     """
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.stage-", dir=out.parent))
+    _remove_stale_stages(out)
+    stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.stage-{os.getpid()}-", dir=out.parent))
     try:
         yield stage
         out.mkdir(parents=True, exist_ok=True)

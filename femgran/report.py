@@ -259,7 +259,12 @@ def write_report(result, out: Path, *, total_s: float | None = None, renderer=No
                 disp = result.coupled.get(name, (None,))[0]
             if disp is None or plane not in disp.gaps:
                 continue
-            title = "rigid magnets" if name == "rigid" else f"on FEM magnet {name}"
+            if name == "rigid":
+                title = "rigid magnets"
+            else:
+                mr = next(m for m in result.magnets if m.name == name)
+                title = (f"on FEM magnet {name} (f_flex1 {mr.solution.f_flex1_Hz:.0f} Hz "
+                         f"± {_pct(mr.f_flex1_error_rel)})")
             figs.append((f"chain_{name}.png", "paper_layout_figure",
                          (disp, {plane: sps}, title, 1.02 * scene.study.f_range_Hz[1]), 3))
             md += [f"![chain {name}](chain_{name}.png)", ""]

@@ -143,6 +143,7 @@ def test_killed_run_leaves_no_output_and_recovers(tmp_path, sig):
     r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     assert (out / "report.md").exists()
+    assert not list(tmp_path.glob(".out.stage-*"))  # a killed run's staging folder is cleaned up
 
 
 @pytest.mark.slow
