@@ -98,6 +98,13 @@ def write_report(result, out: Path, *, total_s: float | None = None, renderer=No
                 mrows.append((mr.name, i, float(f), k, p))
         md += _md_table(["magnet", "D (mm)", "H (mm)", "support", "DOF", "h (mm)", "f_flex1 FEM (Hz)",
                          "error", "paper (Hz)", "C_lat (m/N)", "C_ax (m/N)", "C_tw (rad/(N m))"], rows)
+        for mr in result.magnets:
+            paper = mr.entry.paper_f_flex1_Hz
+            if paper and abs(mr.solution.f_flex1_Hz / paper - 1) > 0.1:
+                md += [f"**{mr.name}**: the FEM f_flex1 is {mr.solution.f_flex1_Hz / paper:.2f} × the paper's "
+                       f"{paper:g} Hz, far beyond the discretisation error: the magnet modelled (D = "
+                       f"{mr.entry.diameter_mm:g} mm, {mr.entry.support} base) is not the one behind the paper's "
+                       "value; its size and support are not given there (a glue layer: `support = \"glue\"`).", ""]
         md += ["Modes up to the cut-off (first listed per magnet in `magnet_modes.csv`):", ""]
         for mr in result.magnets:
             sol = mr.solution
