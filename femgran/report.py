@@ -170,7 +170,8 @@ def write_report(result, out: Path, *, total_s: float | None = None, renderer=No
         g = {mr.name: hyp["magnets"][mr.name]["gap_edge_Hz"] for mr in result.magnets}
         bars = {"Hertz, rigid": [g[n]["hertz_rigid"] for n in names], "Hertz, FEM": [g[n]["hertz_fem"] for n in names],
                 "rough, rigid": [g[n]["rough_rigid"] for n in names], "rough, FEM": [g[n]["rough_fem"] for n in names]}
-        figs.append(("gap_edges.png", "_gap_edge_figure", (names, bars, meas), 1))
+        errs = [e for mr in result.magnets for e in hyp["magnets"][mr.name]["gap_edge_error_rel"].values()]
+        figs.append(("gap_edges.png", "_gap_edge_figure", (names, bars, meas, max(errs, default=None)), 1))
         md += ["![predicted gap edges](gap_edges.png)", ""]
         mp = hyp["map"]
         mrows = [(float(D), float(H), float(mp["f_flex1_Hz"][i, j]), float(mp["gap_edge_Hz"][i, j]))
@@ -240,7 +241,8 @@ def write_report(result, out: Path, *, total_s: float | None = None, renderer=No
                "roots, per substrate: rigid magnet and each FEM magnet's dynamic compliance.", "",
                "![complex bands](complex_bands.png)", ""]
         gaps = result.dispersion.gaps_overall if result.dispersion is not None else ()
-        figs.append(("complex_bands.png", "_complex_figure", (result.complex_bands, gaps),
+        errors = {mr.name: mr.f_flex1_error_rel for mr in result.magnets}
+        figs.append(("complex_bands.png", "_complex_figure", (result.complex_bands, gaps, errors),
                      2 * len(result.complex_bands)))
 
     # -- chains
@@ -400,14 +402,15 @@ _MARGINS = {
 }
 
 
-def _gap_edge_figure(names, bars, measured):
+def _gap_edge_figure(names, bars, measured, fem_error=None):
     from matplotlib.figure import Figure
 
     from .plots import plot_gap_edges
 
     fig = Figure(figsize=(6.4, 4), layout="constrained")
     ax = plot_gap_edges(names, bars, fig.add_subplot(), measured_Hz=measured)
-    ax.set_title("predicted lower sagittal gap edge (static)")
+    ax.set_title("predicted lower sagittal gap edge (static)"
+                 + (f"; FEM discretisation error ≤ {_pct(fem_error)}" if fem_error is not None else ""), fontsize=10)
     return fig
 
 
@@ -437,7 +440,7 @@ def _coupled_figure(disp, part, planes, f_flex1_Hz, title, f_max_Hz=None):
     return fig
 
 
-def _complex_figure(cbs, rigid_gaps):
+def _complex_figure(cbs, rigid_gaps, f_flex1_errors=None):
     from matplotlib.figure import Figure
 
     from .plots import plot_complex_bands
@@ -446,6 +449,9 @@ def _complex_figure(cbs, rigid_gaps):
     grid = fig.subplots(len(cbs), 2, squeeze=False, sharey=True)
     for row, (name, cb) in zip(grid, cbs.items()):
         plot_complex_bands(cb, row, gaps=rigid_gaps if name == "rigid" else ())
-        row[0].set_title(f"{'rigid magnet' if name == 'rigid' else 'FEM magnet ' + name}: Re k", fontsize=9)
+        err = (f_flex1_errors or {}).get(name)
+        label = "rigid magnet" if name == "rigid" else f"FEM magnet {name}" + (
+            f" (f_flex1 ± {_pct(err)})" if err is not None else "")
+        row[0].set_title(f"{label}: Re k", fontsize=9)
         row[1].set_title("Im k", fontsize=9)
     return fig
