@@ -634,11 +634,16 @@ def solve_bands(cell: BlochCell, k, *, connect: bool = True, planes=None) -> Ban
     )
 
 
-def solve_frequencies(cell: BlochCell, k) -> dict[str, np.ndarray]:
-    """Frequencies only [Hz], per block: ``{name: (nk, n_block)}`` sorted per k (fast path)."""
+def solve_frequencies(cell: BlochCell, k, planes=None) -> dict[str, np.ndarray]:
+    """Frequencies only [Hz], per block: ``{name: (nk, n_block)}`` sorted per k (fast path).
+
+    ``planes``: solve only these blocks.
+    """
     k = _as_k(k)
     out = {}
     for b in _prepare_blocks(cell):
+        if planes is not None and b.name not in planes:
+            continue
         lam, _, _ = _solve_block(b, k * cell.lattice_constant, vectors=False)
         out[b.name] = cell.omega_ref * np.sqrt(lam) / _TWO_PI
     return out

@@ -164,7 +164,8 @@ def _top_band_Hz(scene: Scene) -> float:
 
     setup = setup_for(scene)
     k = np.linspace(0.0, math.pi / setup.lattice_constant, 65)
-    return max(float(f.max()) for f in solve_frequencies(coupled_cell(setup, None), k).values())
+    freqs = solve_frequencies(coupled_cell(setup, None), k, planes=scene.study.planes)
+    return max(float(f.max()) for f in freqs.values())
 
 
 def plan_scene(scene: Scene, cache=None) -> Plan:
