@@ -738,7 +738,8 @@ def _band_ranges(f: np.ndarray, zgv: list[ZGVPoint]) -> list[tuple[float, float]
 def _gaps_from_ranges(ranges: list[tuple[float, float]]) -> list[tuple[float, float]]:
     merged = _merge_intervals(ranges)
     gaps = []
-    if merged[0][0] > 1e-9 * merged[-1][1]:  # a band starting at round-off above 0 is no gap
+    # a band starting at the square root of round-off in omega^2 (~1e-8 of the top) is no gap
+    if merged[0][0] > 1e-6 * merged[-1][1]:
         gaps.append((0.0, merged[0][0]))
     for (_, hi), (lo, _) in zip(merged[:-1], merged[1:]):
         gaps.append((hi, lo))

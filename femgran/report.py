@@ -224,10 +224,14 @@ def write_report(result, out: Path, *, total_s: float | None = None, renderer=No
             figs.append((f"coupled_{mr.name}.png", "_coupled_figure",
                          (disp, part, planes, mr.solution.f_flex1_Hz, title, 1.05 * scene.study.f_range_Hz[1]),
                          2 * len(planes)))
-            gaps = "; ".join(f"{p} " + (", ".join(f"[{lo:.0f}, {hi:.0f}]" for lo, hi in disp.gaps[p]) or "none")
+            f_hi = scene.study.f_range_Hz[1]
+            gaps = "; ".join(f"{p} " + (", ".join(f"[{lo:.0f}, {min(hi, f_hi):.0f}{'+' if hi > f_hi else ''}]"
+                                                  for lo, hi in disp.gaps[p] if lo < f_hi) or "none")
                              for p in planes)
-            md += [f"**{mr.name}** ({mr.solution.reduced.n_modes} retained modes up to "
-                   f"{plan.f_cutoff_Hz / 1e3:.1f} kHz): gaps (Hz) {gaps}", "", f"![coupled {mr.name}](coupled_{mr.name}.png)", ""]
+            w = mr.solution.reduced.omega / (2 * math.pi * 1e3)
+            kept = f"{w.size} retained modes, {w.min():.1f}–{w.max():.1f} kHz" if w.size else "no modes"
+            md += [f"**{mr.name}** ({kept}; cut-off {plan.f_cutoff_Hz / 1e3:.1f} kHz): gaps below {f_hi / 1e3:g} kHz (Hz; all in "
+                   f"`coupled_{mr.name}.csv`'s bands) {gaps}", "", f"![coupled {mr.name}](coupled_{mr.name}.png)", ""]
 
     # -- complex bands
     if result.complex_bands:
