@@ -258,8 +258,9 @@ def _solve_job(spec, f_cutoff_Hz, min_modes, reduce, backend):
     return solve_magnet(spec, f_cutoff_Hz, min_modes=min_modes, reduce=reduce, backend=backend)
 
 
-def _run_fem_jobs(plan: Plan, cache, workers: int | None, progress: bool) -> dict:
-    """Solutions by job key: from the cache, or solved (in parallel) and stored as each finishes."""
+def _run_fem_jobs(plan: Plan, cache, workers: int | None, progress: bool) -> tuple[dict, int]:
+    """Solutions by job key (from the cache, or solved in parallel and stored as each finishes),
+    and how many were solved (an unreadable cache entry is solved again)."""
     import os
 
     out = {}
@@ -273,7 +274,9 @@ def _run_fem_jobs(plan: Plan, cache, workers: int | None, progress: bool) -> dic
         else:
             out[j.key] = sol
     if not todo:
-        return out
+        return out, 0
+    if len(todo) > len(plan.to_compute):
+        _progress(f"{len(todo) - len(plan.to_compute)} cache entries unreadable: solving them again", progress)
     from tqdm import tqdm
 
     backend = plan.scene.mesh.backend
@@ -298,7 +301,7 @@ def _run_fem_jobs(plan: Plan, cache, workers: int | None, progress: bool) -> dic
                              n, done)
     finally:
         bar.close()
-    return out
+    return out, len(todo)
 
 
 @dataclass(frozen=True, eq=False)
@@ -380,7 +383,7 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
     n_todo = len(plan.to_compute)
     if plan.fem_jobs:
         _progress(f"finite elements: {n_todo} of {plan.n_solves} solves to compute", progress)
-    sols = _run_fem_jobs(plan, cache, workers, progress)
+    sols, n_todo = _run_fem_jobs(plan, cache, workers, progress)
     timings["fem"] = time.perf_counter() - t0
     by_role = {}
     for j in plan.fem_jobs:

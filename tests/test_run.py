@@ -91,6 +91,12 @@ def test_small_fem_scene_then_cache_reuse(tmp_path, cache, capsys):
     assert warm < 0.6 * cold
     # the cache lives in the user cache folder, not the output folder
     assert list((cache / "results" / "magnet-solution").glob("*.pkl")) and not list(out.glob("*.pkl"))
+    # a corrupted entry: the plan still sees it, the run finds it unreadable and solves it again
+    entry = sorted((cache / "results" / "magnet-solution").glob("*.pkl"))[0]
+    entry.write_bytes(b"not a pickle")
+    _, err, _ = _run(["run", str(scene), "--out", str(tmp_path / "out3"), "--workers", "1"], capsys)
+    assert "1 cache entries unreadable" in err
+    assert (tmp_path / "out3" / "report.md").read_text().count("1 reused from the cache") == 1
     # --no-cache neither reads nor writes
     text, _, _ = _run(["run", str(scene), "--dry-run", "--no-cache"], capsys)
     assert "0 reused from the cache, 2 to compute" in text
@@ -213,3 +219,13 @@ def test_paper_study(tmp_path, cache, capsys):
     prov = json.loads((tmp_path / "warm" / "provenance.json").read_text())
     assert all(j["cached"] for j in prov["plan"]["fem_jobs"]) and prov["reused_fem_solves"] == len({j["key"] for j in prov["plan"]["fem_jobs"]})
     assert warm < cold / 3
+
+
+def test_two_level_error_closed_form():
+    from femgran.fem.solution import two_level_error
+
+    # f_h = 100, f_1.5h = 102.5, rate 2: error = 2.5 / (1.5^2 - 1) / 100 = 0.02
+    assert two_level_error(100.0, 102.5, 1.5) == pytest.approx(0.02)
+    assert two_level_error(100.0, 102.5, 2.0, rate=1.0) == pytest.approx(0.025)
+    with pytest.raises(ValueError):
+        two_level_error(100.0, 101.0, 1.0)
