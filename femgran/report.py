@@ -62,7 +62,13 @@ def write_report(result, out: Path, *, total_s: float | None = None, renderer=No
     md += [f"Scene `{scene.source}`; computed: {', '.join(items)}. "
            f"{plan.n_solves} finite-element solves, {result.reused} reused from the cache"
            + (f"; study time before the report {total_s:.1f} s." if total_s is not None else "."), ""]
-    figs = []  # (file, figure) written after the tables
+    renderer = renderer or FigureRenderer(workers=1)
+    figs = []  # (file, builder, args, cost)
+
+    def figure(job):
+        """A figure for the report: handed to the renderer now (its helper starts drawing)."""
+        figs.append(job)
+        renderer.add(out, job)
 
     def csv(name, header, rows):
         write_csv(out / name, header, rows)
@@ -171,7 +177,7 @@ def write_report(result, out: Path, *, total_s: float | None = None, renderer=No
         bars = {"Hertz, rigid": [g[n]["hertz_rigid"] for n in names], "Hertz, FEM": [g[n]["hertz_fem"] for n in names],
                 "rough, rigid": [g[n]["rough_rigid"] for n in names], "rough, FEM": [g[n]["rough_fem"] for n in names]}
         errs = [e for mr in result.magnets for e in hyp["magnets"][mr.name]["gap_edge_error_rel"].values()]
-        figs.append(("gap_edges.png", "_gap_edge_figure", (names, bars, meas, max(errs, default=None)), 1))
+        figure(("gap_edges.png", "_gap_edge_figure", (names, bars, meas, max(errs, default=None)), 1))
         md += ["![predicted gap edges](gap_edges.png)", ""]
         mp = hyp["map"]
         mrows = [(float(D), float(H), float(mp["f_flex1_Hz"][i, j]), float(mp["gap_edge_Hz"][i, j]))
@@ -184,7 +190,7 @@ def write_report(result, out: Path, *, total_s: float | None = None, renderer=No
                f"grid, meshed {scene.map.mesh_factor:g}× coarser than the default: {chk or 'no check'}. "
                f"White dashed: f_flex1 = {mp['contour_f_flex1_Hz']:g} Hz; red: gap edge = {meas:g} Hz.", "",
                "![map](hypothesis_map.png)", ""]
-        figs.append(("hypothesis_map.png", "_map_figure",
+        figure(("hypothesis_map.png", "_map_figure",
                      (mp, meas, [(m.name, m.entry.diameter_mm, m.entry.height_mm) for m in result.magnets]), 2))
 
     # -- dispersion
@@ -207,7 +213,7 @@ def write_report(result, out: Path, *, total_s: float | None = None, renderer=No
             zgv = ", ".join(f"{z.k_pi_over_a:.3f} π/a at {z.f_Hz:.0f} Hz" for z in disp.zgv[p]) or "none"
             md.append(f"- {p}: gaps (Hz) {gaps}; ZGV {zgv}")
         md += ["", "![dispersion](dispersion.png)", ""]
-        figs.append(("dispersion.png", "dispersion_figure", (disp, planes, f"rigid substrate, K̃_S = {s.Kt_S:.3g} N/m"),
+        figure(("dispersion.png", "dispersion_figure", (disp, planes, f"rigid substrate, K̃_S = {s.Kt_S:.3g} N/m"),
                      len(planes)))
 
     # -- coupled
@@ -221,7 +227,7 @@ def write_report(result, out: Path, *, total_s: float | None = None, renderer=No
             title = (f"magnet {mr.name}: D {mr.entry.diameter_mm:g} mm, H {mr.entry.height_mm:g} mm, "
                      f"f_flex1 {mr.solution.f_flex1_Hz:.0f} Hz (± {_pct(mr.f_flex1_error_rel)}), "
                      f"{mr.solution.reduced.n_modes} modes")
-            figs.append((f"coupled_{mr.name}.png", "_coupled_figure",
+            figure((f"coupled_{mr.name}.png", "_coupled_figure",
                          (disp, part, planes, mr.solution.f_flex1_Hz, title, 1.05 * scene.study.f_range_Hz[1]),
                          2 * len(planes)))
             f_hi = scene.study.f_range_Hz[1]
@@ -246,7 +252,7 @@ def write_report(result, out: Path, *, total_s: float | None = None, renderer=No
                "![complex bands](complex_bands.png)", ""]
         gaps = result.dispersion.gaps_overall if result.dispersion is not None else ()
         errors = {mr.name: mr.f_flex1_error_rel for mr in result.magnets}
-        figs.append(("complex_bands.png", "_complex_figure", (result.complex_bands, gaps, errors),
+        figure(("complex_bands.png", "_complex_figure", (result.complex_bands, gaps, errors),
                      2 * len(result.complex_bands)))
 
     # -- chains
@@ -278,7 +284,7 @@ def write_report(result, out: Path, *, total_s: float | None = None, renderer=No
                 mr = next(m for m in result.magnets if m.name == name)
                 title = (f"on FEM magnet {name} (f_flex1 {mr.solution.f_flex1_Hz:.0f} Hz "
                          f"± {_pct(mr.f_flex1_error_rel)})")
-            figs.append((f"chain_{name}.png", "paper_layout_figure",
+            figure((f"chain_{name}.png", "paper_layout_figure",
                          (disp, {plane: sps}, title, 1.02 * scene.study.f_range_Hz[1]), 3))
             md += [f"![chain {name}](chain_{name}.png)", ""]
 
@@ -291,7 +297,7 @@ def write_report(result, out: Path, *, total_s: float | None = None, renderer=No
 
     # -- figures last, then the report and provenance
     t = time.perf_counter()
-    (renderer or FigureRenderer(workers=1)).render(figs, out)
+    renderer.finish()
     written += [f[0] for f in figs]
     t_fig = time.perf_counter() - t
     md += ["## Provenance", "", f"femgran, inputs, timings and cache keys: `provenance.json`. "
@@ -325,6 +331,7 @@ class FigureRenderer:
     def __init__(self, workers: int = 2):
         self.workers = max(1, int(workers))
         self._pool = None
+        self._mine, self._futures, self._load = [], [], [0.0, 0.0]  # load: (this process, helper)
 
     def start(self) -> "FigureRenderer":
         if self.workers > 1 and self._pool is None:
@@ -335,31 +342,35 @@ class FigureRenderer:
             self._warm = self._pool.submit(_warm_up)
         return self
 
-    def render(self, jobs, out: Path) -> None:
-        """Render ``jobs`` [(file, builder name, args, cost)] into ``out``; a failure raises."""
+    def add(self, out: Path, job) -> None:
+        """Queue one figure job (file, builder name, args, cost) for ``out``.
+
+        Jobs go, as they come, to whichever process has the lighter load so far: the
+        helper starts drawing while this process still writes the tables.
+        """
         self.start()
-        if self._pool is None or len(jobs) < 2:
-            for name, builder, args, _ in jobs:
-                _render(out / name, builder, args)
-            return
-        # static split by cost: the helper takes about half, this process the rest
-        order = sorted(jobs, key=lambda j: -j[3])
-        mine, theirs, cm, ct = [], [], 0.0, 0.0
-        for j in order:
-            if ct <= cm:
-                theirs.append(j)
-                ct += j[3]
-            else:
-                mine.append(j)
-                cm += j[3]
-        t0 = time.perf_counter()
-        futs = [self._pool.submit(_render, out / n, b, a) for n, b, a, _ in theirs]
-        for n, b, a, _ in mine:
-            _render(out / n, b, a)
-        t1 = time.perf_counter()
+        if self._pool is not None and self._load[1] <= self._load[0]:
+            name, builder, args, cost = job
+            self._futures.append(self._pool.submit(_render, out / name, builder, args))
+            self._load[1] += cost
+        else:
+            self._mine.append((out, job))
+            self._load[0] += job[3]
+
+    def finish(self) -> None:
+        """Render this process's share, then wait for the helper's; a failure raises."""
+        mine, futs = self._mine, self._futures
+        self._mine, self._futures, self._load = [], [], [0.0, 0.0]
+        for out, (name, builder, args, _) in mine:
+            _render(out / name, builder, args)
         for f in futs:
             f.result()
-        self.timings = {"this_process": t1 - t0, "helper_waited": time.perf_counter() - t1}
+
+    def render(self, jobs, out: Path) -> None:
+        """Render ``jobs`` [(file, builder name, args, cost)] into ``out``; a failure raises."""
+        for j in jobs:
+            self.add(out, j)
+        self.finish()
 
     def close(self) -> None:
         if self._pool is not None:
