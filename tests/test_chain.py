@@ -138,3 +138,15 @@ def _driven_dof_response(setup, n, f, drive):
         e[i] = 1.0
         out.append(abs(np.linalg.solve(A, e)[i]))
     return np.array(out)
+
+
+def test_one_plane_chain_equals_full(paper):
+    f = np.linspace(100.0, 15000.0, 80)
+    for drive, plane in (("x", "sagittal"), ("y", "sagittal"), ("z", "horizontal")):
+        full = finite_chain_spectrum(paper, 7, f, drive=drive)
+        one = finite_chain_spectrum(paper, 7, f, drive=drive, planes=[plane])
+        assert set(one.velocity) == ({"x", "y"} if plane == "sagittal" else {"z"})
+        for a, v in one.velocity.items():
+            np.testing.assert_allclose(v, full.velocity[a], rtol=1e-10)
+    with pytest.raises(ValueError, match="not in the solved planes"):
+        finite_chain_spectrum(paper, 3, f, drive="z", planes=["sagittal"])

@@ -345,3 +345,25 @@ def test_substrate_matrix_equals_general_contact(paper):
     R = paper.radius
     general = contact_stiffness_matrix((0, -R, 0), (0, 0, 0), (0, 1, 0), paper.Kt_N, paper.Kt_S, paper.Kt_T)[:6, :6]
     np.testing.assert_allclose(substrate_stiffness_matrix(paper), general, rtol=1e-14, atol=1e-14 * np.abs(general).max())
+
+
+def test_one_plane_solves_equal_the_full_ones(paper):
+    """The planes decouple: solving one alone gives the full solve's numbers."""
+    from femgran.lattice import bead_chain_cell, complex_bands, solve_bands
+
+    s = paper.with_substrate(Kt_S=2.36e6)
+    k = np.linspace(0.0, np.pi / s.lattice_constant, 31)
+    full = solve_bands(bead_chain_cell(s), k)
+    for p in ("sagittal", "horizontal"):
+        one = solve_bands(bead_chain_cell(s), k, planes=[p])
+        assert one.plane_names == (p,)
+        np.testing.assert_allclose(one.frequencies, full.in_plane(p).frequencies, rtol=1e-12)
+    f = np.linspace(100.0, 15000.0, 60)
+    A = complex_bands(s, f)
+    B, C = complex_bands(s, f, planes=["sagittal"]), complex_bands(s, f, planes=["horizontal"])
+    for x, y, z in zip(A.k, B.k, C.k):
+        both = np.concatenate([y, z])
+        assert len(x) == len(both)
+        assert np.abs(both[:, None] - x[None, :]).min(axis=0).max() * s.lattice_constant < 1e-8
+    with pytest.raises(ValueError, match="plane"):
+        solve_bands(bead_chain_cell(s), k, planes=["vertical"])
