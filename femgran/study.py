@@ -494,8 +494,8 @@ def _dynamic_substrate(mr: MagnetResult, f_grids):
 
 
 def _contact(scene: Scene, material):
-    c = hertz_sphere_on_flat(scene.contacts.F_N, 0.5e-3 * scene.beads.diameter_mm, scene.beads.material, material)
-    return c
+    """Hertz–Mindlin stiffnesses of the scene's bead on a flat of ``material`` at F."""
+    return hertz_sphere_on_flat(scene.contacts.F_N, 0.5e-3 * scene.beads.diameter_mm, scene.beads.material, material)
 
 
 def _edge_on(setup: ChainSetup, kts: float, ktn: float, ktt: float, compliance=None) -> tuple[float, float]:
@@ -592,14 +592,11 @@ def _map(scene: Scene, by_role: dict, magnets: list) -> dict:
         cc = _contact(scene, mr.entry.material)
         e_map = _edge_on(mr.setup, cc.shear, cc.normal, cc.torsion, chk.compliance)[1]
         e_def = _edge_on(mr.setup, cc.shear, cc.normal, cc.torsion, mr.solution.compliance)[1]
-        r = scene.map.mesh_factor
-        # error of the map level against the default one, and the default's own error: the
-        # map's error is |map - default| + the default's (Richardson) error
-        checks[mr.name] = {"f_flex1_diff_rel": abs(chk.f_flex1_Hz / mr.solution.f_flex1_Hz - 1),
-                           "gap_edge_diff_rel": abs(e_map / e_def - 1),
-                           "f_flex1_error_rel": abs(chk.f_flex1_Hz / mr.solution.f_flex1_Hz - 1)
-                           + (mr.f_flex1_error_rel or 0.0),
-                           "mesh_factor": r}
+        # the map level against the default one; its error is that plus the default's own
+        diff = abs(chk.f_flex1_Hz / mr.solution.f_flex1_Hz - 1)
+        checks[mr.name] = {"f_flex1_diff_rel": diff, "gap_edge_diff_rel": abs(e_map / e_def - 1),
+                           "f_flex1_error_rel": diff + (mr.f_flex1_error_rel or 0.0),
+                           "mesh_factor": scene.map.mesh_factor}
     return {"D_mm": D, "H_mm": H, "f_flex1_Hz": f1, "gap_edge_Hz": edge, "checks": checks,
             "contour_f_flex1_Hz": magnets[0].entry.paper_f_flex1_Hz if magnets and magnets[0].entry.paper_f_flex1_Hz
             else 3400.0}
