@@ -476,16 +476,14 @@ def _contact_for(args, setup, F=None):
 
 def _cmd_substrate(args) -> dict:
     from .lattice import lower_gap_edge_Hz
-    from .substrate import effective_setup, effective_substrate_stiffness
+    from .substrate import chain_on_magnet
 
     setup = setup_from_args(_without_value_model(args))
     spec = magnet_from_args(args)
     kts, ktn, ktt = _contact_for(args, setup)
     model, _, ic, timings = _compliance_for(args, spec, 0.0)
     d = ic.diagonal(ic.matrix)
-    eff = effective_substrate_stiffness(kts, ktn, ktt, d["lateral_m_per_N"], d["axial_m_per_N"],
-                                        d["twist_rad_per_Nm"])
-    chain = effective_setup(setup, eff)
+    eff, chain = chain_on_magnet(setup, kts, ktn, ktt, d)
     result = {"Kt_S_contact": eff.Kt_S_contact, "Kt_S_eff": eff.Kt_S_eff, "Kt_N_contact": eff.Kt_N_contact,
               "Kt_N_eff": eff.Kt_N_eff, "Kt_T_contact": eff.Kt_T_contact, "Kt_T_eff": eff.Kt_T_eff,
               "eta2_eff": chain.eta2, "gap_edge_Hz": lower_gap_edge_Hz(chain),

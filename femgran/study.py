@@ -501,13 +501,12 @@ def _contact(scene: Scene, material):
 def _edge_on(setup: ChainSetup, kts: float, ktn: float, ktt: float, compliance=None) -> tuple[float, float]:
     """(K̃_S,eff, lower gap edge) of a contact (kts, ktn, ktt) on a rigid magnet or in series with ``compliance``."""
     from .lattice import lower_gap_edge_Hz
-    from .substrate import effective_setup, effective_substrate_stiffness
+    from .substrate import chain_on_magnet
 
     if compliance is None:
         return kts, lower_gap_edge_Hz(setup.with_substrate(Kt_S=kts, Kt_N=ktn, Kt_T=ktt))
-    d = compliance.diagonal(compliance.matrix)
-    eff = effective_substrate_stiffness(kts, ktn, ktt, d["lateral_m_per_N"], d["axial_m_per_N"], d["twist_rad_per_Nm"])
-    return eff.Kt_S_eff, lower_gap_edge_Hz(effective_setup(setup, eff))
+    eff, chain = chain_on_magnet(setup, kts, ktn, ktt, compliance.diagonal(compliance.matrix))
+    return eff.Kt_S_eff, lower_gap_edge_Hz(chain)
 
 
 def _hypothesis(scene: Scene, magnets: list, by_role: dict) -> dict:

@@ -15,7 +15,7 @@ import numpy as np
 from .contact import ChainSetup
 
 __all__ = ["series_stiffness", "EffectiveSubstrate", "effective_substrate_stiffness", "effective_setup",
-           "dynamic_substrate"]
+           "chain_on_magnet", "dynamic_substrate"]
 
 
 def series_stiffness(K_contact, compliance):
@@ -104,6 +104,18 @@ def effective_setup(setup: ChainSetup, eff: EffectiveSubstrate) -> ChainSetup:
             f"K_T {eff.Kt_T_eff:.3g}): above a magnet resonance"
         )
     return replace(setup, Kt_S=eff.Kt_S_eff, Kt_N=eff.Kt_N_eff, Kt_T=eff.Kt_T_eff)
+
+
+def chain_on_magnet(setup: ChainSetup, Kt_S: float, Kt_N: float, Kt_T: float,
+                    compliance: dict) -> tuple[EffectiveSubstrate, ChainSetup]:
+    """A contact (Kt_S, Kt_N, Kt_T) in series with a magnet's static compliances, and the chain on it.
+
+    ``compliance``: ``{"lateral_m_per_N", "axial_m_per_N", "twist_rad_per_Nm"}`` (as
+    ``InterfaceCompliance.diagonal`` returns). Raises like :func:`effective_setup`.
+    """
+    eff = effective_substrate_stiffness(Kt_S, Kt_N, Kt_T, compliance["lateral_m_per_N"],
+                                        compliance["axial_m_per_N"], compliance["twist_rad_per_Nm"])
+    return eff, effective_setup(setup, eff)
 
 
 def dynamic_substrate(setup: ChainSetup, flexibility):
