@@ -339,7 +339,7 @@ class FigureRenderer:
             import multiprocessing as mp
 
             self._pool = cf.ProcessPoolExecutor(max_workers=self.workers - 1, mp_context=mp.get_context("spawn"))
-            self._warm = self._pool.submit(_warm_up)
+            self._pool.submit(_warm_up)  # the helper imports matplotlib now
         return self
 
     def add(self, out: Path, job) -> None:

@@ -211,11 +211,11 @@ def plan_scene(scene: Scene, cache=None) -> Plan:
             h = fac * default_mesh_size(spec.diameter, spec.height, scene.mesh.resolution == "fine")
             job("map-check", m.name, _magnet_spec(scene, m, mesh_size=h), 0.0, 4, False)
     if "substrate-table" in items and scene.table.diameters_mm is not None:
+        from .scene import MagnetEntry
+
         base = scene.magnets[0] if scene.magnets else None
         for D in scene.table.diameters_mm:
             for H in scene.table.heights_mm:
-                from .scene import MagnetEntry
-
                 m = base or MagnetEntry(name="table", diameter_mm=D, height_mm=H)
                 job("table", f"D{D:g}-H{H:g}", _magnet_spec(scene, m, diameter=D * 1e-3, height=H * 1e-3),
                     scene.mesh.cutoff_factor * f_hi, 4, False)
@@ -428,8 +428,9 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
     f_complex = np.linspace(lo, hi, 150)
     f_chain = np.linspace(lo, hi, scene.study.n_frequencies)
     subs = {"rigid": None}
-    for mr in magnets:
-        subs[mr.name] = _dynamic_substrate(mr, (f_complex, f_chain))
+    if "complex-bands" in items or "chain-spectrum" in items:  # C(f) only where it is used
+        for mr in magnets:
+            subs[mr.name] = _dynamic_substrate(mr, (f_complex, f_chain))
     cbands = {}
     if "complex-bands" in items:
         from .lattice import complex_bands
