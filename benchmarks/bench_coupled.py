@@ -16,14 +16,15 @@ import time
 import numpy as np
 from scipy import optimize
 
-from femgran.chain import finite_chain_spectrum
-from femgran.contact import paper_setup
-from femgran.coupled import coupled_cell, reduce_magnet
+from femgran.lattice.chain import finite_chain_spectrum
+from femgran.lattice.contact import paper_setup
+from femgran.coupling.cells import coupled_cell
+from femgran.fem.reduction import reduce_magnet
 from femgran.fem.compliance import interface_compliance
 from femgran.fem.magnet import build_magnet, tall_magnet
 from femgran.fem.modes import solve_modes
-from femgran.lattice import complex_bands, solve_bands
-from femgran.substrate import series_stiffness
+from femgran.lattice import SubstrateStiffness, complex_bands, solve_bands
+from femgran.coupling.substrate import series_stiffness
 
 
 def main():
@@ -52,8 +53,8 @@ def main():
 
     def full(fr):
         C = ic.dynamic([fr])[0]
-        return (series_stiffness(s.Kt_S, C[0, 0]), series_stiffness(s.Kt_N, C[1, 1]),
-                series_stiffness(s.Kt_S, C[2, 2]), series_stiffness(s.Kt_T, C[3, 3]))
+        return SubstrateStiffness.diagonal(series_stiffness(s.Kt_S, C[0, 0]), series_stiffness(s.Kt_N, C[1, 1]),
+                                           series_stiffness(s.Kt_S, C[2, 2]), series_stiffness(s.Kt_T, C[3, 3]))
 
     kq = 0.3 * math.pi / a
 

@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from femgran.contact import paper_setup
+from femgran.lattice.contact import paper_setup
 from femgran.lattice import bead_chain_cell, solve_bands, solve_frequencies
 
 

@@ -12,11 +12,11 @@ import time
 
 import numpy as np
 
-from femgran.contact import paper_setup
+from femgran.lattice.contact import paper_setup
 from femgran.fem.compliance import harmonic_compliance, interface_compliance
 from femgran.fem.magnet import tall_magnet, build_magnet
 from femgran.fem.modes import solve_modes
-from femgran.fem.sweep import SweepSpec, substrate_table
+from femgran.coupling.tables import SweepSpec, substrate_table
 from femgran.materials import NDFEB
 
 

@@ -2,32 +2,39 @@
 
 The top-level namespace stays light (numpy/scipy only): gmsh, scikit-fem,
 pyvista and matplotlib are imported by the modules that use them.
+
+Layers (``docs/architecture.md``), each depending only on those below it:
+:mod:`femgran.cli` > :mod:`femgran.report` > :mod:`femgran.study` >
+:mod:`femgran.coupling` > :mod:`femgran.lattice` | :mod:`femgran.fem` >
+the base (:mod:`femgran.materials`, :mod:`femgran.paper`, :mod:`femgran.errors`).
 """
 
 from importlib.metadata import PackageNotFoundError, version as _version
 
-from .contact import (
-    ChainSetup,
-    ContactStiffness,
-    contact_radius,
-    hertz_identical_spheres,
-    hertz_sphere_on_flat,
-    paper_setup,
-    rough_shear_stiffness,
-)
+from .errors import ComputationError, UnstableCellError
 from .lattice import (
     Bands,
     BlochCell,
     Body,
+    ChainSetup,
     ContactSpring,
+    ContactStiffness,
     Dispersion,
+    SubstrateStiffness,
     analyse_dispersion,
     assemble_cell,
     band_gaps,
     bead_chain_cell,
+    complex_bands,
+    contact_radius,
     find_zgv,
+    finite_chain_spectrum,
     fit_substrate_shear,
+    hertz_identical_spheres,
+    hertz_sphere_on_flat,
     lower_gap_edge_Hz,
+    paper_setup,
+    rough_shear_stiffness,
     solve_bands,
 )
 from .materials import NDFEB, STEEL_440C, Material
@@ -38,10 +45,10 @@ except PackageNotFoundError:  # running from a source tree
     __version__ = "0+unknown"
 
 __all__ = [
-    "Material", "STEEL_440C", "NDFEB",
+    "Material", "STEEL_440C", "NDFEB", "ComputationError", "UnstableCellError",
     "ContactStiffness", "ChainSetup", "paper_setup", "hertz_identical_spheres",
     "hertz_sphere_on_flat", "rough_shear_stiffness", "contact_radius",
-    "Body", "ContactSpring", "BlochCell", "Bands", "Dispersion", "assemble_cell",
+    "Body", "ContactSpring", "BlochCell", "SubstrateStiffness", "Bands", "Dispersion", "assemble_cell",
     "bead_chain_cell", "solve_bands", "analyse_dispersion", "band_gaps", "find_zgv",
-    "lower_gap_edge_Hz", "fit_substrate_shear", "__version__",
+    "lower_gap_edge_Hz", "fit_substrate_shear", "complex_bands", "finite_chain_spectrum", "__version__",
 ]

@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from femgran.contact import paper_setup
+from femgran.lattice.contact import paper_setup
 
 
 @pytest.fixture(scope="session")

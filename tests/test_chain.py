@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from femgran.chain import finite_chain_spectrum
+from femgran.lattice.chain import finite_chain_spectrum
 from femgran.cli import main
-from femgran.contact import paper_setup
+from femgran.lattice.contact import paper_setup
 from femgran.lattice import analyse_dispersion, bead_chain_cell, complex_bands, solve_bands
 
 
@@ -123,13 +123,19 @@ def _driven_dof_response(setup, n, f, drive):
     """|u| of bead 1's driven DOF under a unit force there, by a direct dense solve."""
     import math
 
-    from femgran.chain import AXES, _chain_matrices
-    from femgran.lattice import substrate_stiffness_matrix
+    from femgran.lattice import contact_stiffness_matrix
+    from femgran.lattice.chain import AXES
 
-    K, m = _chain_matrices(setup, n)
-    sub = substrate_stiffness_matrix(setup)
+    # assembled here from the contact springs themselves, independently of chain_stiffness
+    R = setup.radius
+    bb = contact_stiffness_matrix((R, 0, 0), (-R, 0, 0), (1, 0, 0), setup.K_N, setup.K_S, setup.K_T)
+    ground = contact_stiffness_matrix((0, -R, 0), (0, 0, 0), (0, 1, 0), setup.Kt_N, setup.Kt_S, setup.Kt_T)[:6, :6]
+    K = np.zeros((6 * n, 6 * n))
+    for b in range(n - 1):
+        K[6 * b:6 * b + 12, 6 * b:6 * b + 12] += bb
     for b in range(n):
-        K[6 * b:6 * b + 6, 6 * b:6 * b + 6] += sub
+        K[6 * b:6 * b + 6, 6 * b:6 * b + 6] += ground
+    m = np.tile([setup.mass] * 3 + [setup.inertia] * 3, n)
     i = AXES.index(drive)
     out = []
     for fi in f:

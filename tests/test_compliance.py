@@ -7,14 +7,14 @@ import pytest
 
 pytest.importorskip("gmsh")
 
-from femgran.contact import paper_setup
+from femgran.lattice.contact import paper_setup
 from femgran.fem.analytic import axial_compliance, timoshenko_tip_compliance
 from femgran.fem.compliance import halfspace_patch_compliance, harmonic_compliance, interface_compliance
 from femgran.fem.magnet import MagnetSpec, build_magnet
 from femgran.fem.modes import solve_modes
 from femgran.lattice import lower_gap_edge_Hz
 from femgran.materials import NDFEB
-from femgran.substrate import effective_setup, effective_substrate_stiffness, series_stiffness
+from femgran.coupling.substrate import effective_setup, effective_substrate_stiffness, series_stiffness
 
 pytestmark = pytest.mark.gmsh
 D = 10e-3
@@ -177,7 +177,7 @@ def test_effective_substrate_of_the_paper_magnets():
 
 def test_table_with_local_processes_and_dask(tmp_path):
     distributed = pytest.importorskip("distributed")
-    from femgran.fem.sweep import TABLE_COLUMNS, SweepSpec, substrate_table
+    from femgran.coupling.tables import TABLE_COLUMNS, SweepSpec, substrate_table
 
     s = paper_setup()
     sweep = SweepSpec(diameters=(D,), heights=(4e-3, 8e-3), forces=(5.0, 10.0), shear_models=("hertz", "rough"),

@@ -7,8 +7,10 @@ import pytest
 
 pytest.importorskip("gmsh")
 
-from femgran.contact import paper_setup
-from femgran.coupled import ReducedMagnet, coupled_cell, magnet_participation, reduce_magnet, reduced_substrate
+from femgran.lattice.contact import paper_setup
+from femgran.coupling.cells import coupled_cell, magnet_participation
+from femgran.coupling.substrate import reduced_substrate
+from femgran.fem.reduction import ReducedMagnet, reduce_magnet
 from femgran.fem.compliance import interface_compliance
 from femgran.fem.magnet import build_magnet, tall_magnet
 from femgran.fem.modes import solve_modes

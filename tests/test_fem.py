@@ -237,7 +237,8 @@ def test_mode_png_is_not_blank(tmp_path):
     pytest.importorskip("pyvista")
     from PIL import Image
 
-    from femgran.fem.render import render_mode_png, write_mode_vtu
+    from femgran.fem.export import write_mode_vtu
+    from femgran.report.modeshapes import render_mode_png
 
     model, modes, _ = magnet_modes(MagnetSpec(diameter=D, height=20e-3, mesh_size=4e-3), 2)
     render_mode_png(model, modes.shapes[:, 0], tmp_path / "m.png", title="mode")

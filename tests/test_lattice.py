@@ -1,5 +1,6 @@
 """Bloch cell and band solver against the paper's matrices, closed forms and invariants."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -8,7 +9,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conftest import omega2_sorted, paper_DH, paper_Ds
-from femgran.contact import paper_setup
+from femgran.errors import UnstableCellError
+from femgran.lattice.contact import paper_setup
 from femgran.lattice import (
     Body,
     ContactSpring,
@@ -295,10 +297,11 @@ def test_connection_follows_true_crossing(paper):
 def test_unstable_cell_is_an_error(paper):
     s = paper.with_substrate(Kt_N=0.0)
     cell = bead_chain_cell(s)
-    bad = type(cell)(cell.K0 - np.diag([0, 3e7, 0, 0, 0, 0]), cell.K1, cell.mass, cell.lattice_constant,
-                     cell.dof_labels, cell.pattern, cell.omega_ref)
-    with pytest.raises(ValueError, match="unstable"):
+    bad = dataclasses.replace(cell, K0=cell.K0 - np.diag([0, 3e7, 0, 0, 0, 0]))
+    # a failed computation, not bad input: the CLI exits 1 for it
+    with pytest.raises(UnstableCellError, match="unstable in block 'sagittal'"):
         solve_bands(bad, [0.0])
+    assert not issubclass(UnstableCellError, ValueError)
 
 
 def test_bad_inputs(paper):
@@ -344,7 +347,11 @@ def test_substrate_matrix_equals_general_contact(paper):
 
     R = paper.radius
     general = contact_stiffness_matrix((0, -R, 0), (0, 0, 0), (0, 1, 0), paper.Kt_N, paper.Kt_S, paper.Kt_T)[:6, :6]
-    np.testing.assert_allclose(substrate_stiffness_matrix(paper), general, rtol=1e-14, atol=1e-14 * np.abs(general).max())
+    from femgran.lattice import SubstrateStiffness
+
+    sub = SubstrateStiffness.isotropic(paper.Kt_S, paper.Kt_N, paper.Kt_T)
+    np.testing.assert_allclose(substrate_stiffness_matrix(R, sub), general, rtol=1e-14,
+                               atol=1e-14 * np.abs(general).max())
 
 
 def test_one_plane_solves_equal_the_full_ones(paper):

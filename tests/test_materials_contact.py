@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from femgran.contact import (
+from femgran.lattice.contact import (
     contact_radius,
     effective_modulus,
     effective_shear_modulus,

@@ -7,12 +7,12 @@ import pytest
 
 pytest.importorskip("gmsh")
 
-from femgran.contact import paper_setup
-from femgran.coupled import coupled_cell, reduce_magnet
+from femgran.lattice.contact import paper_setup
+from femgran.coupling.cells import coupled_cell, craig_bampton_cell
 from femgran.fem.compliance import interface_compliance
 from femgran.fem.magnet import build_magnet, tall_magnet
 from femgran.fem.modes import solve_modes
-from femgran.fem.reduction import craig_bampton, craig_bampton_cell
+from femgran.fem.reduction import craig_bampton, reduce_magnet
 from femgran.lattice import solve_bands
 
 pytestmark = pytest.mark.gmsh

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from femgran.cli import main
-from femgran.scene import scenes_dir
+from femgran.study.scene import scenes_dir
 
 pytestmark = pytest.mark.gmsh
 
@@ -155,7 +155,7 @@ def test_killed_run_leaves_no_output_and_recovers(tmp_path, sig):
 @pytest.mark.slow
 def test_paper_study(tmp_path, cache, capsys):
     """The default study end to end, against the library's independent paths; then warm."""
-    from femgran.contact import paper_setup
+    from femgran.lattice.contact import paper_setup
     from femgran.lattice import fit_substrate_shear, lower_gap_edge_Hz
 
     out = tmp_path / "report"

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from femgran.cli import main
-from femgran.scene import COMPUTE_ITEMS, SceneError, load_scene, parse_scene, scenes_dir
+from femgran.study.scene import COMPUTE_ITEMS, SceneError, load_scene, parse_scene, scenes_dir
 
 MINIMAL = """\
 [study]
@@ -130,13 +130,14 @@ def test_rigid_scene_runs_without_fem_imports(tmp_path):
     """A rigid-substrate, one-plane scene: no gmsh/scikit-fem/pyvista, only the sagittal plane solved."""
     code = f"""
 import json, sys
-import femgran.lattice as L
+import femgran.lattice.analysis as A
+import femgran.lattice.bands as B
 solved = []
-orig = L._solve_block
+orig = B._solve_block
 def spy(b, *a, **k):
     solved.append(b.name)
     return orig(b, *a, **k)
-L._solve_block = spy
+B._solve_block = A._solve_block = spy
 from femgran.cli import main
 rc = main(["run", {str(scenes_dir() / 'rigid.toml')!r}, "--out", {str(tmp_path / 'out')!r}, "--json"])
 heavy = sorted(m for m in sys.modules if m.split(".")[0] in ("gmsh", "skfem", "pyvista", "meshio", "vtk"))

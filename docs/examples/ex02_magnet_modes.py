@@ -6,7 +6,7 @@ Run: python docs/examples/ex02_magnet_modes.py   (needs gmsh; about 10 s)
 import femgran as fg
 from femgran.fem.compliance import interface_compliance
 from femgran.fem.magnet import magnet_modes, tall_magnet
-from femgran.substrate import effective_setup, effective_substrate_stiffness
+from femgran.coupling.substrate import effective_setup, effective_substrate_stiffness
 
 spec = tall_magnet(mesh_size=3e-3)  # D = 10 mm (assumed), H = 42.94 mm; a coarse mesh for speed
 model, modes, timings = magnet_modes(spec, n=6)

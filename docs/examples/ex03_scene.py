@@ -4,7 +4,7 @@ A rigid-substrate scene in the horizontal plane only: no finite elements are inv
 so it runs in a second. Run: python docs/examples/ex03_scene.py
 """
 
-from femgran.scene import parse_scene
+from femgran.study.scene import parse_scene
 from femgran.study import plan_scene, run_study
 
 SCENE = """

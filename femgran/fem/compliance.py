@@ -275,9 +275,9 @@ def interface_compliance(model: ElasticModel, modes=None, *, definition: str = "
     ----------
     model : ElasticModel
     modes : Modes, optional
-        Retained modes for the dynamic compliance (none: static only). Use the
-        exact eigenpairs (``solve_modes(..., classify=False)``): rotated
-        degenerate pairs carry their tiny frequency splitting as error.
+        Retained modes for the dynamic compliance (none: static only). Their exact
+        eigenpairs are summed (``Modes.unrotated`` when degenerate pairs were rotated:
+        a rotated pair carries its tiny frequency splitting as error).
     definition : {"face", "patch"}
     patch_radius : float
         a_p [m] for ``patch``.
@@ -295,6 +295,7 @@ def interface_compliance(model: ElasticModel, modes=None, *, definition: str = "
         raise ValueError(f"definition must be 'face' or 'patch', got {definition!r}")
     C, C1 = static_compliance(model, Gc, backend, second_order=True)
     if modes is not None:
+        modes = modes.unrotated if modes.unrotated is not None else modes
         keep = np.array([k != "rigid" for k in modes.kinds])
         omega = 2 * math.pi * modes.frequencies[keep]
         gains = (Gc @ modes.shapes[:, keep]).T

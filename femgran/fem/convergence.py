@@ -19,7 +19,7 @@ from .analytic import torsional_frequencies
 from .magnet import MagnetSpec, build_magnet
 from .modes import solve_modes
 
-__all__ = ["ConvergenceLevel", "ConvergenceStudy", "convergence_study", "richardson", "plot_convergence"]
+__all__ = ["ConvergenceLevel", "ConvergenceStudy", "convergence_study", "richardson"]
 
 TRACKED = ("flexural", "torsional", "axial")
 
@@ -160,32 +160,3 @@ def convergence_study(spec: MagnetSpec, *, orders=(1, 2), factors=(2.0, 1.5, 1.0
     exact = {"torsional": float(torsional_frequencies(spec.height, spec.material, 1)[0])} \
         if spec.support == "clamped" else {}
     return ConvergenceStudy(levels, ref, rate, exact)
-
-
-def plot_convergence(study: ConvergenceStudy, ax=None):
-    """Log–log relative error against wall time, per element order and mode kind; returns the Axes."""
-    from matplotlib.figure import Figure
-
-    if ax is None:
-        ax = Figure(figsize=(6, 4.5), layout="constrained").add_subplot()
-    markers = {1: "s", 2: "o"}
-    colours = {"flexural": "tab:blue", "torsional": "tab:red", "axial": "tab:green"}
-    for order in sorted({lv.element_order for lv in study.levels}):
-        lv = [x for x in study.levels if x.element_order == order]
-        for kind in study.reference_Hz:
-            pts = [(x.wall_s["total"], study.error(x, kind)) for x in lv if kind in x.f_Hz]
-            pts = [(t, e) for t, e in pts if e > 0]
-            if pts:
-                t, e = zip(*pts)
-                ax.loglog(t, e, marker=markers.get(order, "x"), color=colours[kind], label=f"P{order} {kind}")
-        if "torsional" in study.exact_Hz:
-            pts = [(x.wall_s["total"], study.error(x, "torsional", "exact")) for x in lv if "torsional" in x.f_Hz]
-            t, e = zip(*pts)
-            ax.loglog(t, e, ls=":", marker=markers.get(order, "x"), color="k", label=f"P{order} torsional vs exact")
-    ax.axhline(1e-4, color="0.6", lw=0.8)
-    ax.axhline(1e-3, color="0.6", lw=0.8, ls="--")
-    ax.set_xlabel("wall time (s): mesh + assembly + solve")
-    ax.set_ylabel("relative error")
-    ax.legend(fontsize=7)
-    ax.grid(True, which="both", alpha=0.3)
-    return ax

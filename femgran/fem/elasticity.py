@@ -30,7 +30,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..materials import Material, lame_parameters
-from .geometry import TetMesh
+from .geometry import TetMesh, to_skfem
 
 __all__ = ["ElasticModel", "to_skfem", "assemble_elasticity", "QUADRATURE_ORDER"]
 
@@ -38,28 +38,6 @@ logger = logging.getLogger(__name__)
 
 #: (element order, mesh order) -> (stiffness, mass) quadrature orders.
 QUADRATURE_ORDER = {(1, 1): (1, 2), (1, 2): (1, 2), (2, 1): (2, 4), (2, 2): (4, 7)}
-
-
-def to_skfem(mesh: TetMesh, element_order: int | None = None):
-    """A scikit-fem mesh for ``mesh``.
-
-    Returns
-    -------
-    skfem.MeshTet1 or skfem.MeshTet2
-        MeshTet2 (curved) when ``mesh`` is second order and P2 is asked for;
-        vertices are numbered in the order of their mesh node numbers.
-    """
-    from skfem import MeshTet1, MeshTet2
-
-    order = element_order or mesh.order
-    if mesh.order == 2 and order == 2:
-        skm = MeshTet2(np.ascontiguousarray(mesh.points.T), np.ascontiguousarray(mesh.tets.T))
-    else:
-        verts = mesh.tets[:, :4]
-        uniq, inv = np.unique(verts, return_inverse=True)
-        skm = MeshTet1(np.ascontiguousarray(mesh.points[uniq].T),
-                       np.ascontiguousarray(inv.reshape(verts.shape).T, dtype=np.int32))
-    return skm
 
 
 @dataclass(frozen=True, eq=False)

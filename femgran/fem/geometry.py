@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from .._cache import cache_dir
+from ..errors import ComputationError
 
 __all__ = [
     "CylinderSpec",
@@ -196,8 +197,6 @@ class TetMesh:
         """Volume [m^3] (exact for the mesh's geometry: quadratic map integrated exactly)."""
         from skfem import Basis, ElementTetP0, Functional
 
-        from .elasticity import to_skfem
-
         m = to_skfem(self)
         basis = Basis(m, ElementTetP0(), intorder=3 if self.order == 2 else 1)
 
@@ -210,6 +209,28 @@ class TetMesh:
     def summary(self) -> dict:
         """Node and element counts, for JSON output."""
         return {"nodes": int(self.points.shape[0]), "elements": int(self.tets.shape[0]), "order": self.order}
+
+
+def to_skfem(mesh: TetMesh, element_order: int | None = None):
+    """A scikit-fem mesh for ``mesh``.
+
+    Returns
+    -------
+    skfem.MeshTet1 or skfem.MeshTet2
+        MeshTet2 (curved) when ``mesh`` is second order and P2 is asked for;
+        vertices are numbered in the order of their mesh node numbers.
+    """
+    from skfem import MeshTet1, MeshTet2
+
+    order = element_order or mesh.order
+    if mesh.order == 2 and order == 2:
+        skm = MeshTet2(np.ascontiguousarray(mesh.points.T), np.ascontiguousarray(mesh.tets.T))
+    else:
+        verts = mesh.tets[:, :4]
+        uniq, inv = np.unique(verts, return_inverse=True)
+        skm = MeshTet1(np.ascontiguousarray(mesh.points[uniq].T),
+                       np.ascontiguousarray(inv.reshape(verts.shape).T, dtype=np.int32))
+    return skm
 
 
 # ----------------------------------------------------------------------------- gmsh
@@ -294,7 +315,7 @@ def build_cylinder_mesh(spec: CylinderSpec, *, verbose: bool = False) -> TetMesh
             area = math.pi * spec.patch_radius**2
             patch = [s for s in top if abs(occ.getMass(2, s) / area - 1) < 1e-6]
             if len(patch) != 1:
-                raise RuntimeError("gmsh did not split the top face along the patch circle")
+                raise ComputationError("gmsh did not split the top face along the patch circle")
         gmsh.model.mesh.embed(0, [centre], 2, (patch or top)[0])
         gmsh.model.addPhysicalGroup(3, vol_mag, name="magnet")
         if vol_glue:

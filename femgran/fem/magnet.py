@@ -14,6 +14,8 @@ import math
 import time
 from dataclasses import dataclass, replace
 
+from .. import paper
+from ..errors import ComputationError
 from ..materials import NDFEB, Material
 from .elasticity import ElasticModel, assemble_elasticity
 from .geometry import CylinderSpec, default_edge_grading, default_mesh_size, mesh_cylinder
@@ -43,10 +45,10 @@ DEFAULT_DIAMETER_M = 10e-3
 #: from ``calibrate_height(3400, 10e-3)`` at default resolution (tests recompute it).
 TALL_HEIGHT_M = 42.94e-3
 #: Height of the short preset [m].
-SHORT_HEIGHT_M = 4e-3
-#: The paper's FEM values for the two magnets [Hz].
-PAPER_TALL_FLEX1_HZ = 3400.0
-PAPER_SHORT_FLEX1_HZ = 22700.0
+SHORT_HEIGHT_M = paper.SHORT_HEIGHT_M
+#: The paper's FEM values for the two magnets [Hz] (femgran.paper).
+PAPER_TALL_FLEX1_HZ = paper.TALL_FLEX1_HZ
+PAPER_SHORT_FLEX1_HZ = paper.SHORT_FLEX1_HZ
 
 
 @dataclass(frozen=True)
@@ -171,7 +173,7 @@ def magnet_modes(spec: MagnetSpec, n: int = 10, *, cache: bool = True, backend: 
 def first_flexural_frequency(spec: MagnetSpec, *, cache: bool = True) -> float:
     """Lowest flexural frequency [Hz] of a magnet."""
     _, modes, _ = magnet_modes(spec, 4, cache=cache)
-    return float(modes.frequencies[modes.first("flexural")])
+    return modes.first_flexural_Hz()
 
 
 def calibrate_height(target_f_Hz: float, diameter: float = DEFAULT_DIAMETER_M, *, rtol: float = 1e-5,
@@ -186,7 +188,7 @@ def calibrate_height(target_f_Hz: float, diameter: float = DEFAULT_DIAMETER_M, *
     ------
     ValueError
         For a non-positive target.
-    RuntimeError
+    ComputationError
         If it has not converged to ``rtol`` in ``max_iter`` solves.
     """
     target = float(target_f_Hz)
@@ -208,4 +210,4 @@ def calibrate_height(target_f_Hz: float, diameter: float = DEFAULT_DIAMETER_M, *
         H, f = H_new, f_new
     if abs(f / target - 1) <= rtol:
         return H, f
-    raise RuntimeError(f"height calibration did not converge: f = {f:.6g} Hz at H = {H * 1e3:.6g} mm")
+    raise ComputationError(f"height calibration did not converge: f = {f:.6g} Hz at H = {H * 1e3:.6g} mm")

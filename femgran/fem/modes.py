@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.sparse.linalg as sla
 
+from ..errors import ComputationError
 from .elasticity import ElasticModel
 from .solvers import factorize
 
@@ -51,6 +52,11 @@ class Modes:
         Factorisation backend.
     timings_s : dict
         ``factorize`` and ``lanczos`` wall times.
+    unrotated : Modes or None
+        The exact eigenpairs of the same solve before degenerate flexural pairs were
+        rotated to x/z (None if nothing was rotated): what a modal expansion such as
+        the dynamic compliance should sum over, as a rotated pair carries its tiny
+        frequency splitting as error.
     """
 
     frequencies: np.ndarray
@@ -63,6 +69,7 @@ class Modes:
     sigma: float
     backend: str
     timings_s: dict
+    unrotated: "Modes | None" = None
 
     def first(self, kind: str, polarisation: str | None = None) -> int:
         """Index of the lowest mode of a kind (and polarisation); ValueError if none."""
@@ -70,6 +77,21 @@ class Modes:
             if k == kind and (polarisation is None or p == polarisation):
                 return i
         raise ValueError(f"no {kind} mode among the {self.frequencies.size} computed")
+
+    def first_flexural_Hz(self) -> float:
+        """The first flexural frequency [Hz]: the lowest mode classified ``flexural``.
+
+        The one definition femgran uses (study, tables, CLI, calibration).
+
+        Raises
+        ------
+        ComputationError
+            If no computed mode is flexural (too few modes for this body).
+        """
+        try:
+            return float(self.frequencies[self.first("flexural")])
+        except ValueError:
+            raise ComputationError(f"no flexural mode among the {self.frequencies.size} computed") from None
 
     def records(self) -> list[dict]:
         """One dict per mode (``f_Hz``, ``kind``, ``polarisation``, ``residual``), for JSON."""
@@ -140,7 +162,7 @@ def solve_modes(
     ------
     ValueError
         For n < 1 or n >= the number of DOFs, or a non-negative shift.
-    RuntimeError
+    ComputationError
         If ARPACK does not converge or a returned pair fails its residual check.
     """
     K, M = model.reduced()
@@ -161,7 +183,7 @@ def solve_modes(
     try:
         lam, X = sla.eigsh(K, k=n, M=M, sigma=sigma, OPinv=F.as_operator(), which="LM", tol=tol)
     except sla.ArpackNoConvergence as exc:
-        raise RuntimeError(f"eigsh did not converge: {exc}") from exc
+        raise ComputationError(f"eigsh did not converge: {exc}") from exc
     finally:
         F.free()
     t2 = time.perf_counter()
@@ -171,26 +193,32 @@ def solve_modes(
     X = X / np.sqrt(np.einsum("ij,ij->j", X, M @ X))[None, :]
     raw = _residuals(K, M, X, lam)
     if not np.all(np.isfinite(raw)) or raw.max() > 1e-6:
-        raise RuntimeError(f"eigenpair check failed: max relative residual {raw.max():.2e}")
+        raise ComputationError(f"eigenpair check failed: max relative residual {raw.max():.2e}")
     full = model.expand(X)
     kinds = ("other",) * n
     pol = (None,) * n
     frac = np.zeros((n, 4))
-    if classify:
-        full, lam, kinds, pol, frac = _classify_and_clean(model, full, lam, degenerate_rtol)
-        X = full[model.free]
-    X, lam, kinds, pol, frac = X[:, :n_want], lam[:n_want], kinds[:n_want], pol[:n_want], frac[:n_want]
-    full, n = full[:, :n_want], n_want
-    # reported residuals are those of the returned vectors: a rotated degenerate pair
-    # carries its (tiny) frequency splitting in them
+    timings = {"factorize": t1 - t0, "lanczos": t2 - t1}
+    exact = _modes(K, M, X, full, lam, kinds, pol, frac, n_want, sigma, F.backend, timings)
+    if not classify:
+        return exact
+    full, lam, kinds, pol, frac = _classify_and_clean(model, full, lam, degenerate_rtol)
+    rotated = _modes(K, M, full[model.free], full, lam, kinds, pol, frac, n_want, sigma, F.backend, timings)
+    same = np.array_equal(rotated.shapes, exact.shapes)
+    return replace(rotated, unrotated=None if same else exact)
+
+
+def _modes(K, M, X, full, lam, kinds, pol, frac, n, sigma, backend, timings) -> Modes:
+    """The first n pairs as Modes; residuals are those of the returned vectors (a rotated
+    degenerate pair carries its tiny frequency splitting in them)."""
+    X, lam, full = X[:, :n], lam[:n], full[:, :n]
     res = _residuals(K, M, X, lam)
     orth = float(np.abs(X.T @ (M @ X) - np.eye(n)).max())
     rigid = lam <= 1e-8 * max(abs(lam).max(), 1e-300)
     freqs = np.sqrt(np.clip(lam, 0.0, None)) / (2 * math.pi)
-    kinds = tuple("rigid" if r else k for r, k in zip(rigid, kinds))
-    return Modes(frequencies=freqs, shapes=full, kinds=kinds, polarisation=pol, fractions=frac,
-                 residuals=res, orthogonality_error=orth, sigma=float(sigma), backend=F.backend,
-                 timings_s={"factorize": t1 - t0, "lanczos": t2 - t1})
+    kinds = tuple("rigid" if r else k for r, k in zip(rigid, kinds[:n]))
+    return Modes(frequencies=freqs, shapes=full, kinds=kinds, polarisation=tuple(pol[:n]), fractions=frac[:n],
+                 residuals=res, orthogonality_error=orth, sigma=float(sigma), backend=backend, timings_s=timings)
 
 
 def _residuals(K, M, X, lam):

@@ -10,8 +10,21 @@ are held as linear constraints with Lagrange multipliers:
 
 Reduced matrices on (q, eta): K_r = T^T K T, M_r = T^T M T with T = [Psi, Phi].
 The static condensation is exact (K_r restricted to q is C0^-1); the modes
-converge to the full model as more are kept. Compare :func:`femgran.coupled.reduce_magnet`
-(the free-interface form with residual flexibility): both tend to the same bands.
+converge to the full model as more are kept.
+
+Free-interface form (MacNeal/Rubin, :func:`reduce_magnet`): the interface motion
+q = (u_x, u_y, u_z, theta_y) of the ``face`` coupling is
+
+    q = sum_j g_j eta_j + R f,   R = C0 - sum_j g_j g_j^T / omega_j^2,
+
+with m retained clamped-base modes (modal coordinates eta_j, unit modal mass,
+stiffness omega_j^2), gains g_j = G phi_j and the residual static flexibility R
+of the omitted ones, which goes in series with whatever touches the interface.
+The magnet is axisymmetric: each retained mode is assigned to the plane of its
+kind (bending in x and axial: sagittal; bending in z and torsion: horizontal)
+and its gains in the other plane, and the splitting of degenerate pairs (both
+mesh asymmetry, ~1e-5), are dropped, so that the two planes stay decoupled.
+Both forms tend to the same bands (:mod:`femgran.coupling.cells` builds the cells).
 """
 
 from __future__ import annotations
@@ -27,7 +40,7 @@ from .compliance import face_coupling
 from .elasticity import ElasticModel
 from .solvers import factorize
 
-__all__ = ["CraigBampton", "craig_bampton"]
+__all__ = ["CraigBampton", "craig_bampton", "ReducedMagnet", "reduce_magnet", "compliance_operator"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -96,37 +109,104 @@ def craig_bampton(model: ElasticModel, n_modes: int, backend: str = "auto") -> C
     return CraigBampton(0.5 * (Kr + Kr.T), 0.5 * (Mr + Mr.T), omega)
 
 
-def craig_bampton_cell(setup, cb: CraigBampton):
-    """Bloch cell of a bead on a Craig–Bampton magnet: bead (6) + magnet (4 + m) DOFs.
+# interface DOF -> plane
+_IFACE_PLANE = ("sagittal", "sagittal", "horizontal", "horizontal")  # u_x, u_y, u_z, theta_y
 
-    The contact spring K̃ = diag(Kt_S, Kt_N, Kt_S, Kt_T) joins the bead's contact point
-    to the interface averages q. The magnet block is taken to unit mass by the
-    Cholesky factor of M_r (new coordinates p = L^T (q, eta)), as the Bloch solver
-    wants a diagonal mass matrix. The mesh's tiny asymmetry couples the planes, so
-    the cell is one block.
+
+@dataclass(frozen=True, eq=False)
+class ReducedMagnet:
+    """A magnet reduced to its interface (SI).
+
+    Attributes
+    ----------
+    omega : ndarray, shape (m,)
+        Retained natural angular frequencies [rad/s].
+    gains : ndarray, shape (m, 4)
+        Interface gains g_j of the mass-normalised modes.
+    planes : tuple of str
+        Plane of each retained mode.
+    residual : ndarray, shape (4,)
+        Diagonal residual static flexibility R (m/N, rad/(N m)).
+    static : ndarray, shape (4,)
+        Diagonal static compliance C0.
     """
-    from ..lattice import BlochCell, bead_chain_cell, contact_point_map
 
-    base = bead_chain_cell(setup.with_substrate(Kt_S=0.0, Kt_N=0.0, Kt_T=0.0))
-    nm = cb.K.shape[0]
-    # Jacobi-scale first (the twist average's "mass" is ~1e-8 of the translations'), then
-    # Cholesky: (q, eta) = D L^-T p with L L^T = D M D
-    D = np.diag(1.0 / np.sqrt(np.diag(cb.M)))
-    L = np.linalg.cholesky(D @ cb.M @ D)
-    W = D @ np.linalg.inv(L).T  # (q, eta) = W p
-    Kp = W.T @ cb.K @ W  # magnet stiffness in p
-    E = W[:4, :]  # q = E p
-    kt = np.diag([setup.Kt_S, setup.Kt_N, setup.Kt_S, setup.Kt_T])
-    T = contact_point_map(setup.radius)
-    n = 6 + nm
-    K0 = np.zeros((n, n))
-    K1 = np.zeros((n, n))
-    K0[:6, :6] = base.K0 + T.T @ kt @ T
-    K1[:6, :6] = base.K1
-    K0[:6, 6:] = -T.T @ kt @ E
-    K0[6:, :6] = K0[:6, 6:].T
-    K0[6:, 6:] = Kp + E.T @ kt @ E
-    K0 = 0.5 * (K0 + K0.T)
-    mass = np.concatenate([base.mass, np.ones(nm)])
-    labels = base.dof_labels + tuple(f"magnet:p{j}" for j in range(nm))
-    return BlochCell(K0, K1, mass, base.lattice_constant, labels, np.ones((n, n), bool), setup.omega0)
+    omega: np.ndarray
+    gains: np.ndarray
+    planes: tuple
+    residual: np.ndarray
+    static: np.ndarray
+
+    @property
+    def n_modes(self) -> int:
+        return int(self.omega.size)
+
+    def flexibility(self, f_Hz: float) -> np.ndarray:
+        """Interface dynamic flexibility of the reduced magnet, diagonal (4,): R + sum g g / (w_j^2 - w^2)."""
+        w2 = (2 * math.pi * f_Hz) ** 2
+        return self.residual + np.einsum("m,ma->a", 1.0 / (self.omega**2 - w2), self.gains**2)
+
+    def flexibility_matrix(self, f_Hz: float) -> np.ndarray:
+        """The full 4 x 4 interface flexibility diag(R) + sum_j g_j g_j^T / (w_j^2 - w^2).
+
+        Exactly what the reduced magnet's DOFs give the interface once condensed at f
+        (the coupled cell's magnet seen through its contact).
+        """
+        w2 = (2 * math.pi * f_Hz) ** 2
+        return np.diag(self.residual) + np.einsum("m,ma,mb->ab", 1.0 / (self.omega**2 - w2), self.gains, self.gains)
+
+
+def reduce_magnet(compliance, modes, n_modes: int | None = None, f_cutoff_Hz: float | None = None) -> ReducedMagnet:
+    """Build the reduced magnet from an interface compliance and classified modes.
+
+    Parameters
+    ----------
+    compliance : femgran.fem.compliance.InterfaceCompliance
+        Its static C0 (face coupling); its modal data are not used.
+    modes : femgran.fem.modes.Modes
+        Classified modes (degenerate pairs rotated), e.g. ``solve_modes(model, n)``.
+    n_modes : int, optional
+        Keep the first n elastic modes ...
+    f_cutoff_Hz : float, optional
+        ... or those below this frequency (default: all given).
+    """
+    keep = [i for i, k in enumerate(modes.kinds) if k != "rigid"]
+    if f_cutoff_Hz is not None:
+        keep = [i for i in keep if modes.frequencies[i] <= f_cutoff_Hz]
+    if n_modes is not None:
+        keep = keep[:n_modes]
+    G = compliance_operator(compliance)
+    gains = (G @ modes.shapes[:, keep]).T if keep else np.zeros((0, 4))
+    omega = 2 * math.pi * modes.frequencies[keep]
+    planes = []
+    for j, i in enumerate(keep):
+        kind, pol = modes.kinds[i], modes.polarisation[i]
+        if kind == "flexural" and pol in ("x", "z"):
+            plane = "sagittal" if pol == "x" else "horizontal"
+        elif kind == "axial":
+            plane = "sagittal"
+        elif kind == "torsional":
+            plane = "horizontal"
+        else:
+            plane = _IFACE_PLANE[int(np.argmax(np.abs(gains[j]) / np.sqrt(np.abs(np.diag(compliance.static)))))]
+        planes.append(plane)
+        for a in range(4):
+            if _IFACE_PLANE[a] != plane:
+                gains[j, a] = 0.0
+    # degenerate pairs: one frequency for both (the mesh splits them by ~1e-5)
+    omega = omega.copy()
+    for j in range(len(keep) - 1):
+        if planes[j] != planes[j + 1] and abs(omega[j + 1] / omega[j] - 1) < 1e-3 \
+                and modes.kinds[keep[j]] == modes.kinds[keep[j + 1]] == "flexural":
+            omega[j] = omega[j + 1] = math.sqrt(0.5 * (omega[j] ** 2 + omega[j + 1] ** 2))
+    C0 = np.diag(compliance.matrix).copy()
+    resid = C0 - (np.einsum("ma,m->a", gains**2, 1.0 / omega**2) if keep else 0.0)
+    return ReducedMagnet(omega, np.asarray(gains), tuple(planes), resid, C0)
+
+
+def compliance_operator(compliance):
+    """The face-coupling operator G stored with an InterfaceCompliance (attached by femgran.fem)."""
+    G = getattr(compliance, "operator", None)
+    if G is None:
+        raise ValueError("the compliance carries no coupling operator: build it with interface_compliance()")
+    return G

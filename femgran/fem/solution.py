@@ -15,7 +15,11 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from .magnet import MagnetSpec
+from ..errors import ComputationError
+from .compliance import InterfaceCompliance, interface_compliance
+from .magnet import MagnetSpec, build_magnet
+from .modes import solve_modes, solve_modes_up_to
+from .reduction import ReducedMagnet, reduce_magnet
 
 __all__ = ["MagnetSolution", "solve_magnet", "magnet_inputs", "coarse_spec", "two_level_error"]
 
@@ -38,7 +42,7 @@ class MagnetSolution:
         Lowest flexural frequency.
     compliance : femgran.fem.compliance.InterfaceCompliance
         Face compliance (static, second-order static term, modal gains), without its operator.
-    reduced : femgran.coupled.ReducedMagnet or None
+    reduced : femgran.fem.reduction.ReducedMagnet or None
         The magnet reduced to its interface with every computed mode (None if not asked).
     f_cutoff_Hz : float
         Modes were computed at least up to this frequency.
@@ -52,8 +56,8 @@ class MagnetSolution:
     kinds: tuple
     polarisation: tuple
     f_flex1_Hz: float
-    compliance: object
-    reduced: object
+    compliance: InterfaceCompliance
+    reduced: ReducedMagnet | None
     f_cutoff_Hz: float
     wall_s: float
 
@@ -75,22 +79,23 @@ def coarse_spec(spec: MagnetSpec, factor: float = 1.5) -> MagnetSpec:
 
 
 def solve_magnet(spec: MagnetSpec, f_cutoff_Hz: float = 0.0, *, min_modes: int = 4, reduce: bool = True,
+                 n_modes: int | None = None, reduce_cutoff_Hz: float | None = None,
                  backend: str = "auto") -> MagnetSolution:
     """Mesh, assemble and solve a magnet: modes up to ``f_cutoff_Hz`` (at least ``min_modes``).
 
-    Modes are classified (degenerate pairs rotated to clean x/z polarisations) and
-    the face compliance and, with ``reduce``, the reduced magnet are built from them.
+    Modes are classified (degenerate pairs rotated to clean x/z polarisations); the
+    face compliance sums the exact eigenpairs, and with ``reduce`` the reduced magnet
+    keeps every computed elastic mode, or the first ``n_modes``, or those below
+    ``reduce_cutoff_Hz``.
+
+    This is the one path from a magnet spec to its solved modes, compliance and
+    reduction (the study, the substrate tables and the CLI's coupled commands use it).
 
     Raises
     ------
-    RuntimeError
+    ComputationError
         If no flexural mode is among the computed ones.
     """
-    from ..coupled import reduce_magnet
-    from .compliance import interface_compliance
-    from .magnet import build_magnet
-    from .modes import solve_modes, solve_modes_up_to
-
     t0 = time.perf_counter()
     model, _ = build_magnet(spec)
     if f_cutoff_Hz > 0:
@@ -98,12 +103,12 @@ def solve_magnet(spec: MagnetSpec, f_cutoff_Hz: float = 0.0, *, min_modes: int =
     else:
         modes = solve_modes(model, min_modes, backend=backend)
     try:
-        f1 = float(modes.frequencies[modes.first("flexural")])
-    except ValueError:
-        raise RuntimeError(f"no flexural mode among the first {modes.frequencies.size} of the magnet "
-                           f"D = {spec.diameter * 1e3:g} mm, H = {spec.height * 1e3:g} mm") from None
+        f1 = modes.first_flexural_Hz()
+    except ComputationError as exc:
+        raise ComputationError(f"{exc} of the magnet D = {spec.diameter * 1e3:g} mm, "
+                               f"H = {spec.height * 1e3:g} mm") from None
     ic = interface_compliance(model, modes, backend=backend)
-    red = reduce_magnet(ic, modes) if reduce else None
+    red = reduce_magnet(ic, modes, n_modes=n_modes, f_cutoff_Hz=reduce_cutoff_Hz) if reduce else None
     return MagnetSolution(spec=spec, mesh_size=spec.cylinder().mesh_size, ndof=model.ndof,
                           frequencies=np.asarray(modes.frequencies), kinds=tuple(modes.kinds),
                           polarisation=tuple(p or "" for p in modes.polarisation), f_flex1_Hz=f1,

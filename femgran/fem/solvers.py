@@ -17,6 +17,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
+from ..errors import ComputationError
+
 __all__ = ["Factorization", "factorize", "available_backends"]
 
 logger = logging.getLogger(__name__)
@@ -113,4 +115,4 @@ def factorize(A: sp.spmatrix, backend: str = "auto", indefinite: bool = False) -
         except (ImportError, OSError) as exc:  # a wheel present but unusable here
             logger.warning("factorisation backend %s unavailable (%s); falling back", name, exc)
             last = exc
-    raise RuntimeError(f"no sparse factorisation backend works: {last}")
+    raise ComputationError(f"no sparse factorisation backend works: {last}")

@@ -6,11 +6,16 @@ state, no GUI backend needed).
 
 from __future__ import annotations
 
+import io
+
 import numpy as np
+
+from .. import paper
+from .._io import atomic_write_bytes
 
 __all__ = ["POLARISATION_COLOURS", "plot_dispersion", "plot_participation", "plot_complex_bands",
            "plot_chain_spectrum", "paper_layout_figure", "dispersion_figure", "plot_hypothesis_map",
-           "plot_gap_edges", "save_figure"]
+           "plot_gap_edges", "plot_convergence", "convergence_figure", "chain_spectrum_figure", "save_figure"]
 
 #: Colour of a branch by its dominant motion (the paper's Pos. 1/2/3 colours for u_x/u_y/u_z).
 POLARISATION_COLOURS = {"u_x": "black", "u_y": "tab:red", "u_z": "tab:green", "phi": "tab:blue"}
@@ -203,8 +208,9 @@ def dispersion_figure(dispersion, planes=None, title: str | None = None):
     return fig
 
 
-def plot_hypothesis_map(D_mm, H_mm, gap_edge_Hz, f_flex1_Hz, ax=None, *, measured_Hz: float = 1870.0,
-                        f_contour_Hz: float = 3400.0, magnets=()):
+def plot_hypothesis_map(D_mm, H_mm, gap_edge_Hz, f_flex1_Hz, ax=None, *,
+                        measured_Hz: float = paper.MEASURED_GAP_EDGE_HZ,
+                        f_contour_Hz: float = paper.TALL_FLEX1_HZ, magnets=()):
     """Predicted gap edge over (D, H) with the contours f_flex1 = ``f_contour_Hz`` and edge = ``measured_Hz``.
 
     ``gap_edge_Hz``, ``f_flex1_Hz``: arrays of shape (len(D_mm), len(H_mm)); H on a log
@@ -247,7 +253,7 @@ def plot_hypothesis_map(D_mm, H_mm, gap_edge_Hz, f_flex1_Hz, ax=None, *, measure
     return ax
 
 
-def plot_gap_edges(names, edges: dict, ax=None, *, measured_Hz: float = 1870.0):
+def plot_gap_edges(names, edges: dict, ax=None, *, measured_Hz: float = paper.MEASURED_GAP_EDGE_HZ):
     """Grouped bars of predicted gap edges per magnet; ``edges[label] = [edge per magnet]`` [Hz]."""
     from matplotlib.figure import Figure
 
@@ -267,12 +273,70 @@ def plot_gap_edges(names, edges: dict, ax=None, *, measured_Hz: float = 1870.0):
     return ax
 
 
+def plot_convergence(study, ax=None):
+    """Log–log relative error against wall time, per element order and mode kind; returns the Axes.
+
+    ``study``: a :class:`femgran.fem.convergence.ConvergenceStudy`.
+    """
+    from matplotlib.figure import Figure
+
+    if ax is None:
+        ax = Figure(figsize=(6, 4.5), layout="constrained").add_subplot()
+    markers = {1: "s", 2: "o"}
+    colours = {"flexural": "tab:blue", "torsional": "tab:red", "axial": "tab:green"}
+    for order in sorted({lv.element_order for lv in study.levels}):
+        lv = [x for x in study.levels if x.element_order == order]
+        for kind in study.reference_Hz:
+            pts = [(x.wall_s["total"], study.error(x, kind)) for x in lv if kind in x.f_Hz]
+            pts = [(t, e) for t, e in pts if e > 0]
+            if pts:
+                t, e = zip(*pts)
+                ax.loglog(t, e, marker=markers.get(order, "x"), color=colours[kind], label=f"P{order} {kind}")
+        if "torsional" in study.exact_Hz:
+            pts = [(x.wall_s["total"], study.error(x, "torsional", "exact")) for x in lv if "torsional" in x.f_Hz]
+            t, e = zip(*pts)
+            ax.loglog(t, e, ls=":", marker=markers.get(order, "x"), color="k", label=f"P{order} torsional vs exact")
+    ax.axhline(1e-4, color="0.6", lw=0.8)
+    ax.axhline(1e-3, color="0.6", lw=0.8, ls="--")
+    ax.set_xlabel("wall time (s): mesh + assembly + solve")
+    ax.set_ylabel("relative error")
+    ax.legend(fontsize=7)
+    ax.grid(True, which="both", alpha=0.3)
+    return ax
+
+
+def convergence_figure(study, title: str = ""):
+    """The convergence plot as a Figure with a title (``femgran convergence --out``)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.5, 4.8), layout="constrained")
+    plot_convergence(study, fig.add_subplot())
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def chain_spectrum_figure(spectrum, gaps=(), velocity_unit: str = "m/s per N"):
+    """|v| of the last bead along x, y, z against f (semilog), predicted gaps shaded; returns the Figure."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6, 4), layout="constrained")
+    ax = fig.add_subplot()
+    for lo, hi in gaps:
+        ax.axvspan(lo / 1e3, hi / 1e3, color="0.85")
+    f = spectrum.f_Hz
+    for a, c in zip("xyz", ("black", "tab:red", "tab:green")):
+        if a in spectrum.velocity:
+            ax.semilogy(f / 1e3, spectrum.velocity[a], color=c, lw=1, label=f"v_{a}")
+    ax.set_xlabel("f (kHz)")
+    ax.set_ylabel(f"|v| of the last bead ({velocity_unit})")
+    ax.set_title(f"{spectrum.n_beads} beads, drive {spectrum.drive}, loss factor {spectrum.loss_factor:g}")
+    ax.legend(fontsize=8)
+    return fig
+
+
 def save_figure(fig, path, dpi: int = 120):
     """Save a Figure as PNG atomically (temporary file, then rename)."""
-    import io
-
-    from ._io import atomic_write_bytes
-
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi)
     return atomic_write_bytes(path, buf.getvalue())

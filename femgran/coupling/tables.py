@@ -1,76 +1,36 @@
 """Substrate-stiffness tables: magnet geometries x static forces x shear models x frequencies.
 
-One eigen solve per geometry serves every force and frequency: the magnet's
-static compliance and retained modes are computed once (in a worker process,
-or on a Dask cluster), and C(omega) and K_eff are evaluated for all rows.
+One eigen solve per geometry serves every force and frequency: the magnet is
+solved once (:func:`femgran.fem.solution.solve_magnet`, in a worker process or on
+a Dask cluster), and C(omega) and K_eff are evaluated for all rows.
 """
 
 from __future__ import annotations
 
 import math
-import time
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..contact import ChainSetup, hertz_sphere_on_flat, rough_shear_stiffness
+from .._parallel import run_on_processes
+from ..fem.magnet import MagnetSpec
+from ..fem.solution import MagnetSolution, solve_magnet
+from ..lattice import SHEAR_MODELS, ChainSetup, substrate_contact
 from ..materials import Material
-from ..substrate import series_stiffness
+from .substrate import axisymmetric_compliance, series_stiffness
 
-__all__ = ["GeometryResult", "geometry_compliance", "SweepSpec", "substrate_table", "TABLE_COLUMNS"]
+__all__ = ["SweepSpec", "substrate_table", "table_rows", "solve_geometry", "TABLE_COLUMNS", "TABLE_UNITS"]
 
 
 TABLE_COLUMNS = ["D_mm", "H_mm", "F_N", "shear_model", "f_Hz", "C_lat_m_per_N", "C_ax_m_per_N",
                  "C_tw_rad_per_Nm", "Kt_S_eff_N_per_m", "Kt_N_eff_N_per_m", "Kt_T_eff_Nm", "eta2_eff",
                  "f_flex1_Hz"]
-
-
-@dataclass(frozen=True)
-class GeometryResult:
-    """What one magnet geometry contributes to a table (picklable, small)."""
-
-    diameter: float
-    height: float
-    static: np.ndarray
-    static2: np.ndarray
-    omega: np.ndarray
-    gains: np.ndarray
-    f_flex1_Hz: float
-    ndof: int
-    n_modes: int
-    wall_s: float
-
-    def compliance(self):
-        """The :class:`~femgran.fem.compliance.InterfaceCompliance` of this geometry."""
-        from .compliance import InterfaceCompliance
-
-        return InterfaceCompliance("face", self.static, self.static2, self.omega, self.gains, None,
-                                   np.zeros((4, 4)))
-
-
-def geometry_compliance(diameter: float, height: float, f_max_Hz: float, magnet_fields: dict | None = None,
-                        cutoff_factor: float = 2.5) -> GeometryResult:
-    """Face compliance of one magnet with modes up to ``cutoff_factor * f_max_Hz`` (at least 4).
-
-    Runs anywhere (a worker process, a Dask worker): it meshes, assembles and solves.
-    """
-    from .compliance import interface_compliance
-    from .magnet import MagnetSpec, build_magnet
-    from .modes import classify_modes, solve_modes_up_to
-
-    t0 = time.perf_counter()
-    spec = MagnetSpec(diameter=diameter, height=height, **(magnet_fields or {}))
-    model, _ = build_magnet(spec)
-    cutoff = cutoff_factor * f_max_Hz
-    modes = solve_modes_up_to(model, cutoff, classify=False)
-    fr, _ = classify_modes(model, modes.shapes)
-    bend = np.flatnonzero(fr[:, 0] + fr[:, 1] >= 0.5)
-    f1 = float(modes.frequencies[bend[0]]) if bend.size else float("nan")
-    if not math.isfinite(f1):
-        raise RuntimeError(f"no flexural mode among the first {modes.frequencies.size} of D = {diameter}, H = {height}")
-    ic = interface_compliance(model, modes)
-    return GeometryResult(diameter, height, ic.static, ic.static2, ic.omega, ic.gains, f1, model.ndof,
-                          int(ic.omega.size), time.perf_counter() - t0)
+#: The unit of each column (written in the table's JSON sidecar).
+TABLE_UNITS = {"D_mm": "mm", "H_mm": "mm", "F_N": "N", "shear_model": "", "f_Hz": "Hz",
+               "C_lat_m_per_N": "m/N", "C_ax_m_per_N": "m/N", "C_tw_rad_per_Nm": "rad/(N m)",
+               "Kt_S_eff_N_per_m": "N/m", "Kt_N_eff_N_per_m": "N/m", "Kt_T_eff_Nm": "N m/rad", "eta2_eff": "1",
+               "f_flex1_Hz": "Hz"}
 
 
 @dataclass(frozen=True)
@@ -120,8 +80,8 @@ class SweepSpec:
             if not (math.isfinite(f) and f >= 0):
                 raise ValueError(f"frequencies must be >= 0 Hz, got {f!r}")
         for m in self.shear_models:
-            if m not in ("hertz", "rough", "value"):
-                raise ValueError(f"shear model must be hertz, rough or value, got {m!r}")
+            if m not in SHEAR_MODELS:
+                raise ValueError(f"shear model must be one of {', '.join(SHEAR_MODELS)}, got {m!r}")
         if "value" in self.shear_models and (self.Kt_S_value is None or not self.Kt_S_value >= 0):
             raise ValueError("shear model 'value' needs a Kt_S value >= 0 (--Kt-S-N-per-m)")
 
@@ -130,31 +90,39 @@ class SweepSpec:
         return [(D, H) for D in self.diameters for H in self.heights]
 
 
-def _rows_for(res: GeometryResult, sweep: SweepSpec) -> list:
-    ic = res.compliance()
+def solve_geometry(diameter: float, height: float, f_max_Hz: float, magnet_fields: dict | None = None,
+                   cutoff_factor: float = 2.5) -> MagnetSolution:
+    """One table geometry solved with modes up to ``cutoff_factor * f_max_Hz`` (at least 4).
+
+    Runs anywhere (a worker process, a Dask worker): it meshes, assembles and solves.
+    """
+    spec = MagnetSpec(diameter=diameter, height=height, **(magnet_fields or {}))
+    return solve_magnet(spec, cutoff_factor * f_max_Hz, reduce=False)
+
+
+def table_rows(sol: MagnetSolution, sweep: SweepSpec) -> list:
+    """The rows (``TABLE_COLUMNS`` order) of one solved geometry: every force, shear model and frequency."""
     f = np.asarray(sweep.frequencies, dtype=float)
-    C = ic.dynamic(f)
-    c_lat, c_ax, c_tw = 0.5 * (C[:, 0, 0] + C[:, 2, 2]), C[:, 1, 1], C[:, 3, 3]
+    c_lat, c_ax, c_tw = axisymmetric_compliance(sol.compliance.dynamic(f))
     rows = []
     R = sweep.setup.radius
     for F in sweep.forces:
-        contact = hertz_sphere_on_flat(F, R, sweep.setup.bead, sweep.magnet)
         for model in sweep.shear_models:
-            kts = {"hertz": contact.shear, "rough": rough_shear_stiffness(F, sweep.elastic_length),
-                   "value": sweep.Kt_S_value}[model]
+            c = substrate_contact(model, F, R, sweep.setup.bead, sweep.magnet, elastic_length=sweep.elastic_length,
+                                  value=sweep.Kt_S_value)
             # vectorised over frequency (series_stiffness takes arrays)
-            ks, kn, kt = (series_stiffness(kts, c_lat), series_stiffness(contact.normal, c_ax),
-                          series_stiffness(contact.torsion, c_tw))
+            ks, kn, kt = (series_stiffness(c.shear, c_lat), series_stiffness(c.normal, c_ax),
+                          series_stiffness(c.torsion, c_tw))
             for i, fi in enumerate(f.tolist()):
-                rows.append([res.diameter * 1e3, res.height * 1e3, F, model, fi, float(c_lat[i]), float(c_ax[i]),
-                             float(c_tw[i]), float(ks[i]), float(kn[i]), float(kt[i]),
-                             float(ks[i]) / sweep.setup.K_S, res.f_flex1_Hz])
+                rows.append([sol.spec.diameter * 1e3, sol.spec.height * 1e3, F, model, fi, float(c_lat[i]),
+                             float(c_ax[i]), float(c_tw[i]), float(ks[i]), float(kn[i]), float(kt[i]),
+                             float(ks[i]) / sweep.setup.K_S, sol.f_flex1_Hz])
     return rows
 
 
 def substrate_table(sweep: SweepSpec, *, workers: int | None = None, scheduler: str | None = None,
                     progress: bool = True, scheduler_timeout_s: float = 10.0) -> tuple[list, list]:
-    """Compute the table: returns (rows in ``TABLE_COLUMNS`` order, per-geometry results).
+    """Compute the table: returns (rows in ``TABLE_COLUMNS`` order, per-geometry solutions).
 
     Geometries run on local processes (``workers``, default: the CPU count,
     1 = in this process), or on the Dask distributed cluster at ``scheduler``.
@@ -176,24 +144,18 @@ def substrate_table(sweep: SweepSpec, *, workers: int | None = None, scheduler: 
             results = _run_dask(scheduler, args, bar, scheduler_timeout_s)
         elif (workers or 0) == 1 or len(geoms) == 1:
             for a in args:
-                results[a[:2]] = geometry_compliance(*a)
+                results[a[:2]] = solve_geometry(*a)
                 bar.update()
         else:
-            import os
-
-            from .._parallel import run_on_processes
-
             def done(i, res):
                 results[args[i][:2]] = res
                 bar.update()
 
-            run_on_processes(geometry_compliance, args, min(workers or os.cpu_count() or 1, len(geoms)), done)
+            run_on_processes(solve_geometry, args, min(workers or os.cpu_count() or 1, len(geoms)), done)
     finally:
         bar.close()
-    rows = []
     ordered = [results[g] for g in geoms]
-    for res in ordered:
-        rows += _rows_for(res, sweep)
+    rows = [r for sol in ordered for r in table_rows(sol, sweep)]
     return rows, ordered
 
 
@@ -207,7 +169,7 @@ def _run_dask(address: str, args: list, bar, timeout: float) -> dict:
     except (OSError, TimeoutError) as exc:
         raise ValueError(f"cannot reach the Dask scheduler at {address!r}: {exc}") from exc
     try:
-        futs = [client.submit(geometry_compliance, *a, pure=False) for a in args]
+        futs = [client.submit(solve_geometry, *a, pure=False) for a in args]
         keys = {f.key: a[:2] for f, a in zip(futs, args)}
         out = {}
         for fu in as_completed(futs):

@@ -16,7 +16,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from .materials import NDFEB, STEEL_440C, Material, _check_finite
+from .. import paper
+from ..materials import NDFEB, STEEL_440C, Material, _check_finite
 
 __all__ = [
     "ContactStiffness",
@@ -27,6 +28,8 @@ __all__ = [
     "hertz_identical_spheres",
     "hertz_sphere_on_flat",
     "rough_shear_stiffness",
+    "SHEAR_MODELS",
+    "substrate_contact",
     "paper_setup",
     "PAPER_F0_N",
     "PAPER_F_N",
@@ -34,14 +37,13 @@ __all__ = [
     "PAPER_LAMBDA_M",
 ]
 
-#: Bead–bead static force of the paper [N].
-PAPER_F0_N = 4.0
-#: Bead–magnet static force of the paper [N].
-PAPER_F_N = 10.0
-#: Bead diameter of the paper [m] (5/8 inch).
-PAPER_BEAD_DIAMETER_M = 15.875e-3
-#: Elastic length of the rough-contact shear model that the paper quotes [m].
-PAPER_LAMBDA_M = 3e-6
+# the paper's inputs under their historical names (femgran.paper holds them)
+PAPER_F0_N = paper.F0_N
+PAPER_F_N = paper.F_N
+PAPER_BEAD_DIAMETER_M = paper.BEAD_DIAMETER_M
+PAPER_LAMBDA_M = paper.LAMBDA_M
+#: The bead–magnet shear models: Mindlin, rough contact F / lambda, a given value.
+SHEAR_MODELS = ("hertz", "rough", "value")
 
 
 def _positive(name: str, value: float) -> float:
@@ -166,6 +168,40 @@ def rough_shear_stiffness(F: float, elastic_length: float) -> float:
     return F / elastic_length
 
 
+def substrate_contact(model: str, F: float, R: float, bead: Material, flat: Material, *,
+                      elastic_length: float = PAPER_LAMBDA_M, value: float | None = None) -> ContactStiffness:
+    """The bead–magnet contact under a shear model: Hertz–Mindlin normal and twist, shear by ``model``.
+
+    This is the one place the shear-model choice is made (CLI, scenes, tables and
+    the study call it).
+
+    Parameters
+    ----------
+    model : {"hertz", "rough", "value"}
+        Mindlin's K̃_S, the rough-contact F / lambda, or ``value`` [N/m].
+    F : float
+        Bead–magnet static force [N].
+    R : float
+        Bead radius [m].
+    bead, flat : Material
+        The sphere's and the flat's materials.
+    elastic_length : float
+        lambda [m] of the rough model.
+    value : float, optional
+        K̃_S [N/m] for ``model="value"``.
+    """
+    c = hertz_sphere_on_flat(F, R, bead, flat)
+    if model == "hertz":
+        return c
+    if model == "rough":
+        return replace(c, shear=rough_shear_stiffness(F, elastic_length))
+    if model == "value":
+        if value is None:
+            raise ValueError("shear model 'value' needs a K̃_S value (--Kt-S-N-per-m)")
+        return replace(c, shear=_non_negative("Kt_S", value))
+    raise ValueError(f"shear model must be one of {', '.join(SHEAR_MODELS)}, got {model!r}")
+
+
 @dataclass(frozen=True)
 class ChainSetup:
     """Physical parameters of a bead chain on a substrate (SI).
@@ -277,7 +313,7 @@ def paper_setup(
     bead_diameter: float = PAPER_BEAD_DIAMETER_M,
     bead: Material = STEEL_440C,
     magnet: Material = NDFEB,
-    p: float = 2.5,
+    p: float = paper.P_MASS_RATIO,
     shear_model: str = "hertz",
     elastic_length: float = PAPER_LAMBDA_M,
     Kt_S: float | None = None,
@@ -309,17 +345,13 @@ def paper_setup(
     """
     R = 0.5 * _positive("bead diameter", bead_diameter)
     bb = hertz_identical_spheres(F0, R, bead)
-    bm = hertz_sphere_on_flat(F, R, bead, magnet)
     if Kt_S is not None:
-        kts = _non_negative("Kt_S", Kt_S)
-    elif shear_model == "hertz":
-        kts = bm.shear
-    elif shear_model == "rough":
-        kts = rough_shear_stiffness(F, elastic_length)
-    else:
+        shear_model = "value"
+    elif shear_model not in ("hertz", "rough"):
         raise ValueError(f"shear_model must be 'hertz' or 'rough', got {shear_model!r}")
+    bm = substrate_contact(shear_model, F, R, bead, magnet, elastic_length=elastic_length, value=Kt_S)
     return ChainSetup(
         radius=R, bead=bead, p=p,
         K_N=bb.normal, K_S=bb.shear, K_T=bb.torsion,
-        Kt_N=bm.normal, Kt_S=kts, Kt_T=bm.torsion,
+        Kt_N=bm.normal, Kt_S=bm.shear, Kt_T=bm.torsion,
     )

@@ -1,40 +1,17 @@
-"""Mode shapes as files: VTU through meshio (opens in ParaView), PNG through pyvista off-screen."""
+"""Mode shapes drawn off-screen with pyvista (a deformed body coloured by |u|), written as PNG."""
 
 from __future__ import annotations
 
+import io
 import os
 from pathlib import Path
 
 import numpy as np
 
-from .elasticity import ElasticModel
+from .._io import atomic_write_bytes
+from ..fem.elasticity import ElasticModel
 
-__all__ = ["mode_to_meshio", "write_mode_vtu", "render_mode_png"]
-
-
-def mode_to_meshio(model: ElasticModel, shape: np.ndarray, name: str = "displacement"):
-    """A meshio.Mesh of the body with the mode's nodal displacement as point data."""
-    import meshio
-
-    mesh = model.mesh
-    cell_type = "tetra10" if mesh.order == 2 else "tetra"
-    u = model.nodal_displacement(shape)
-    return meshio.Mesh(mesh.points, [(cell_type, mesh.tets)],
-                       point_data={name: u, f"{name}_magnitude": np.linalg.norm(u, axis=1)})
-
-
-def write_mode_vtu(model: ElasticModel, shape: np.ndarray, path) -> Path:
-    """Write one mode shape to a VTU file (atomically)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.vtu")
-    try:
-        mode_to_meshio(model, shape).write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return path
+__all__ = ["render_mode_png"]
 
 
 def render_mode_png(model: ElasticModel, shape: np.ndarray, path, *, title: str = "",
@@ -45,8 +22,6 @@ def render_mode_png(model: ElasticModel, shape: np.ndarray, path, *, title: str 
     """
     os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")  # headless: no X
     import pyvista as pv
-
-    from .._io import atomic_write_bytes
 
     pv.OFF_SCREEN = True
     mesh = model.mesh
@@ -72,8 +47,6 @@ def render_mode_png(model: ElasticModel, shape: np.ndarray, path, *, title: str 
     pl.reset_camera()
     img = pl.screenshot(return_img=True)
     pl.close()
-    import io
-
     from PIL import Image
 
     buf = io.BytesIO()

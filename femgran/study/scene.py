@@ -40,7 +40,8 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-from .materials import NDFEB, STEEL_440C, Material
+from .. import paper
+from ..materials import NDFEB, STEEL_440C, Material
 
 __all__ = [
     "SceneError", "Scene", "StudySpec", "BeadsSpec", "ContactsSpec", "MagnetEntry", "MeshSettings",
@@ -74,7 +75,7 @@ class StudySpec:
     f_range_Hz: tuple = (100.0, 15000.0)
     n_frequencies: int = 1500
     nk: int = 201
-    measured_gap_edge_Hz: float = 1870.0
+    measured_gap_edge_Hz: float = paper.MEASURED_GAP_EDGE_HZ
     verdict_tolerance: float = 0.05
 
 
@@ -84,7 +85,7 @@ class BeadsSpec:
 
     diameter_mm: float
     material: Material = STEEL_440C
-    p: float = 2.5
+    p: float = paper.P_MASS_RATIO
 
 
 @dataclass(frozen=True)
@@ -390,7 +391,7 @@ def parse_scene(text: str, name: str = "scene", source: str = "<scene>") -> Scen
         planes=tuple(p for p in PLANES if p in planes), f_range_Hz=f_range,
         n_frequencies=r.number("n_frequencies", 1500, lo=2, lo_open=False, integer=True),
         nk=r.number("nk", 201, lo=3, lo_open=False, integer=True),
-        measured_gap_edge_Hz=r.number("measured_gap_edge_Hz", 1870.0, lo=0),
+        measured_gap_edge_Hz=r.number("measured_gap_edge_Hz", paper.MEASURED_GAP_EDGE_HZ, lo=0),
         verdict_tolerance=r.number("verdict_tolerance", 0.05, lo=0, hi=1),
     )
     if "hypothesis" in compute and "sagittal" not in study.planes:
@@ -399,7 +400,7 @@ def parse_scene(text: str, name: str = "scene", source: str = "<scene>") -> Scen
 
     r = table("beads", True, ": the bead diameter and material")
     beads = BeadsSpec(diameter_mm=r.number("diameter_mm", required=True, lo=0), material=r.material(STEEL_440C),
-                      p=r.number("p", 2.5, lo=0))
+                      p=r.number("p", paper.P_MASS_RATIO, lo=0))
     r.finish(_known(BeadsSpec, _MATERIAL_KEYS))
 
     r = table("contacts", True, ": the static forces F0_N and F_N")

@@ -1,0 +1,115 @@
+"""The ``femgran`` command line: a thin layer over the library.
+
+Every subcommand takes ``--json`` (one JSON object on stdout, nothing else) and
+``--out DIR`` (tables, figures and ``provenance.json`` written there, each file
+atomically, the folder staged and renamed into place). Exit codes (DESIGN §9):
+2 for bad input (a :class:`ValueError` from validating the options, or argparse's
+complaint), 1 for a failed computation (:class:`~femgran.errors.ComputationError`
+or any other error), 130 when interrupted; a traceback only with ``--debug``.
+
+One module per command group: :mod:`~femgran.cli.lattice` (stiffness,
+dispersion, fit-shear), :mod:`~femgran.cli.magnet` (modes, calibrate,
+convergence, compliance), :mod:`~femgran.cli.coupling` (substrate, table,
+coupled, complex-bands, chain), :mod:`~femgran.cli.run` (run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import signal
+import sys
+import threading
+
+from .. import __version__
+from .._io import staged_output, to_json
+from ..errors import ComputationError
+from . import coupling, lattice, magnet, run
+from ._options import Parser, UsageError, magnet_from_args, setup_from_args
+
+__all__ = ["main", "build_parser", "setup_from_args", "magnet_from_args", "EXIT_BAD_INPUT", "EXIT_FAILED"]
+
+EXIT_BAD_INPUT = 2
+EXIT_FAILED = 1
+EXIT_INTERRUPTED = 130
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``femgran`` command."""
+    parser = Parser(prog="femgran", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"femgran {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
+    sub.required = True
+    for group in (lattice, magnet, coupling, run):
+        group.register(sub)
+    return parser
+
+
+def _finite_floats(args) -> None:
+    for k, v in vars(args).items():
+        if isinstance(v, float) and not math.isfinite(v):
+            raise ValueError(f"--{k.replace('_', '-')} must be finite, got {v}")
+
+
+def _terminate_as_interrupt() -> None:
+    """SIGTERM (a killed run) unwinds like Ctrl-C, so staged outputs are removed."""
+    if threading.current_thread() is not threading.main_thread():
+        return
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        signal.signal(signal.SIGTERM, handler)
+    except (ValueError, OSError):  # pragma: no cover - not the main interpreter thread
+        pass
+
+
+def _run_command(args):
+    if args.out is not None and not getattr(args, "dry_run", False):
+        args.final_out = args.out
+        with staged_output(args.final_out) as stage:
+            args.out = stage
+            return args.func(args)
+    args.out = None
+    return args.func(args)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit code (0 ok, 1 failed computation, 2 bad input, 130 interrupted)."""
+    debug = "--debug" in (sys.argv[1:] if argv is None else argv)
+    try:
+        args = build_parser().parse_args(argv)
+        _finite_floats(args)
+        _terminate_as_interrupt()
+        result = _run_command(args)
+        if args.json:
+            print(to_json(result))
+        elif getattr(args, "epilogue", None):
+            print(args.epilogue)
+        return 0
+    except UsageError as exc:
+        print(str(exc), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("femgran: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except ComputationError as exc:
+        if debug:
+            raise
+        print(f"femgran: failed: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    except ValueError as exc:
+        if debug:
+            raise
+        print(f"femgran: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except Exception as exc:  # a failed computation of another kind
+        if debug:
+            raise
+        print(f"femgran: failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

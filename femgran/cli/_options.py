@@ -1,0 +1,172 @@
+"""Options shared by the commands, and their translation into the library's own specs.
+
+Every option carries its unit; :func:`setup_from_args` and :func:`magnet_from_args`
+turn them into a :class:`~femgran.lattice.ChainSetup` and a
+:class:`~femgran.fem.magnet.MagnetSpec` (which validate the values).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from .. import paper
+from ..fem.magnet import DEFAULT_DIAMETER_M, TALL_HEIGHT_M, MagnetSpec
+from ..lattice import ChainSetup, ContactStiffness, paper_setup, substrate_contact
+from ..materials import NDFEB, STEEL_440C, Material
+
+__all__ = ["UsageError", "Parser", "add_common", "add_chain_options", "add_magnet_options", "setup_from_args",
+           "magnet_from_args", "contact_from_args", "materials_from_args", "chain_inputs", "magnet_inputs", "assumption_note",
+           "frequencies", "planes_of"]
+
+
+class UsageError(Exception):
+    """Bad command-line syntax (argparse's complaint), exit code 2."""
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with a one-line error message and exit code 2."""
+
+    def error(self, message):  # noqa: D401 - argparse API
+        raise UsageError(f"{self.prog}: {message}")
+
+
+def add_common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout, nothing else")
+    p.add_argument("--out", metavar="DIR", type=Path, help="write tables, figures and provenance.json here")
+    p.add_argument("--debug", action="store_true", help="show tracebacks")
+
+
+def add_chain_options(p: argparse.ArgumentParser, *, value_model: bool = False) -> None:
+    """The chain's options; ``value_model``: the shear model may also be ``value`` (--Kt-S-N-per-m)."""
+    g = p.add_argument_group("chain (defaults: the paper's setup)")
+    g.add_argument("--F0-N", type=float, default=paper.F0_N, help="bead-bead static force [N] (%(default)s)")
+    g.add_argument("--F-N", type=float, default=paper.F_N, help="bead-magnet static force [N] (%(default)s)")
+    g.add_argument("--bead-diameter-mm", type=float, default=paper.BEAD_DIAMETER_M * 1e3,
+                   help="bead diameter [mm] (%(default)s)")
+    g.add_argument("--bead-E-GPa", type=float, default=STEEL_440C.E / 1e9, help="bead Young's modulus [GPa]")
+    g.add_argument("--bead-nu", type=float, default=STEEL_440C.nu, help="bead Poisson's ratio")
+    g.add_argument("--bead-rho-kg-m3", type=float, default=STEEL_440C.rho, help="bead density [kg/m^3]")
+    g.add_argument("--magnet-E-GPa", type=float, default=NDFEB.E / 1e9, help="magnet Young's modulus [GPa]")
+    g.add_argument("--magnet-nu", type=float, default=NDFEB.nu, help="magnet Poisson's ratio")
+    g.add_argument("--magnet-rho-kg-m3", type=float, default=NDFEB.rho, help="magnet density [kg/m^3]")
+    g.add_argument("--p", type=float, default=paper.P_MASS_RATIO, help="mass distribution p = m R^2 / I (%(default)s)")
+    g.add_argument("--shear-model", choices=("hertz", "rough", "value") if value_model else ("hertz", "rough"),
+                   default="hertz", help="bead-magnet shear stiffness: Mindlin, or rough contact F/lambda"
+                   + (", or the value of --Kt-S-N-per-m" if value_model else ""))
+    g.add_argument("--lambda-um", type=float, default=paper.LAMBDA_M * 1e6,
+                   help="elastic length lambda of the rough model [um] (%(default)s)")
+    g.add_argument("--Kt-S-N-per-m", type=float, default=None,
+                   help="bead-magnet shear stiffness [N/m] given directly")
+    g.add_argument("--eta2", type=float, default=None, help="bead-magnet shear stiffness as eta2 = Kt_S / K_S")
+
+
+def materials_from_args(args) -> tuple[Material, Material]:
+    bead = Material(E=args.bead_E_GPa * 1e9, nu=args.bead_nu, rho=args.bead_rho_kg_m3, name="bead")
+    magnet = Material(E=args.magnet_E_GPa * 1e9, nu=args.magnet_nu, rho=args.magnet_rho_kg_m3, name="magnet")
+    return bead, magnet
+
+
+def setup_from_args(args) -> ChainSetup:
+    """The :class:`~femgran.lattice.ChainSetup` described by the chain options.
+
+    For the ``value`` shear model the chain carries the Mindlin K̃_S unless
+    --Kt-S-N-per-m is given (the contact itself comes from :func:`contact_from_args`).
+    """
+    if args.Kt_S_N_per_m is not None and args.eta2 is not None:
+        raise ValueError("give either --Kt-S-N-per-m or --eta2, not both")
+    bead, magnet = materials_from_args(args)
+    setup = paper_setup(
+        F0=args.F0_N, F=args.F_N, bead_diameter=args.bead_diameter_mm * 1e-3, bead=bead, magnet=magnet,
+        p=args.p, shear_model="hertz" if args.shear_model == "value" else args.shear_model,
+        elastic_length=args.lambda_um * 1e-6, Kt_S=args.Kt_S_N_per_m,
+    )
+    if args.eta2 is not None:
+        setup = setup.with_eta2(args.eta2)
+    return setup
+
+
+def contact_from_args(args, setup: ChainSetup) -> ContactStiffness:
+    """The bead–magnet contact of the options' shear model at --F-N."""
+    bead, magnet = materials_from_args(args)
+    return substrate_contact(args.shear_model, args.F_N, setup.radius, bead, magnet,
+                             elastic_length=args.lambda_um * 1e-6, value=args.Kt_S_N_per_m)
+
+
+def chain_inputs(args) -> dict:
+    """The chain options as given (for provenance)."""
+    keys = ("F0_N", "F_N", "bead_diameter_mm", "bead_E_GPa", "bead_nu", "bead_rho_kg_m3", "magnet_E_GPa",
+            "magnet_nu", "magnet_rho_kg_m3", "p", "shear_model", "lambda_um", "Kt_S_N_per_m", "eta2")
+    return {k: getattr(args, k) for k in keys if hasattr(args, k)}
+
+
+def add_magnet_options(p: argparse.ArgumentParser, geometry: bool = True) -> None:
+    g = p.add_argument_group("magnet (default: the tall preset, D = 10 mm assumed)")
+    if geometry:
+        g.add_argument("--diameter-mm", type=float, default=DEFAULT_DIAMETER_M * 1e3,
+                       help="magnet diameter [mm] (%(default)s; the paper gives none)")
+        g.add_argument("--height-mm", type=float, default=TALL_HEIGHT_M * 1e3,
+                       help="magnet height [mm] (%(default)s: first flexural mode at 3.4 kHz)")
+    g.add_argument("--order", type=int, choices=(1, 2), default=2, help="element order (P2 default)")
+    g.add_argument("--mesh-size-mm", type=float, default=None, help="element size [mm] (default from D, H)")
+    g.add_argument("--resolution", choices=("default", "fine"), default="default",
+                   help="default mesh settings: f1 to ~1e-3 ('default') or ~1e-4 ('fine')")
+    g.add_argument("--E-GPa", type=float, default=NDFEB.E / 1e9, help="magnet Young's modulus [GPa]")
+    g.add_argument("--nu", type=float, default=NDFEB.nu, help="magnet Poisson's ratio")
+    g.add_argument("--rho-kg-m3", type=float, default=NDFEB.rho, help="magnet density [kg/m^3]")
+    g.add_argument("--support", choices=("clamped", "glue"), default="clamped",
+                   help="clamped base, or a glue layer clamped at its bottom")
+    g.add_argument("--glue-thickness-um", type=float, default=100.0, help="glue thickness [um] (%(default)s)")
+    g.add_argument("--glue-E-GPa", type=float, default=3.0, help="glue Young's modulus [GPa] (%(default)s)")
+    g.add_argument("--glue-nu", type=float, default=0.35, help="glue Poisson's ratio (%(default)s)")
+    g.add_argument("--glue-rho-kg-m3", type=float, default=1200.0, help="glue density [kg/m^3] (%(default)s)")
+    g.add_argument("--backend", default="auto", help="sparse factorisation: auto, pardiso, cholmod, superlu")
+
+
+def magnet_from_args(args, height=None, diameter=None) -> MagnetSpec:
+    """The :class:`~femgran.fem.magnet.MagnetSpec` described by the magnet options."""
+    mat = Material(E=args.E_GPa * 1e9, nu=args.nu, rho=args.rho_kg_m3, name="magnet")
+    glue = Material(E=args.glue_E_GPa * 1e9, nu=args.glue_nu, rho=args.glue_rho_kg_m3, name="glue")
+    if args.glue_thickness_um <= 0:
+        raise ValueError(f"--glue-thickness-um must be > 0, got {args.glue_thickness_um}")
+    if args.mesh_size_mm is not None and args.mesh_size_mm <= 0:
+        raise ValueError(f"--mesh-size-mm must be > 0, got {args.mesh_size_mm}")
+    H = height if height is not None else args.height_mm * 1e-3
+    D = diameter if diameter is not None else args.diameter_mm * 1e-3
+    return MagnetSpec(diameter=D, height=H, material=mat, support=args.support,
+                      glue_thickness=args.glue_thickness_um * 1e-6, glue=glue,
+                      mesh_size=None if args.mesh_size_mm is None else args.mesh_size_mm * 1e-3,
+                      element_order=args.order, resolution=args.resolution)
+
+
+def magnet_inputs(args) -> dict:
+    """The magnet options as given (for provenance)."""
+    keys = ("diameter_mm", "height_mm", "order", "mesh_size_mm", "resolution", "E_GPa", "nu", "rho_kg_m3",
+            "support", "glue_thickness_um", "glue_E_GPa", "glue_nu", "glue_rho_kg_m3", "backend")
+    return {k: getattr(args, k) for k in keys if hasattr(args, k)}
+
+
+def assumption_note(spec: MagnetSpec) -> str | None:
+    """The sentence every magnet output carries when D is the assumed 10 mm."""
+    if abs(spec.diameter - DEFAULT_DIAMETER_M) < 1e-12:
+        return "magnet diameter D = 10 mm is an assumption: the paper does not give it"
+    return None
+
+
+def frequencies(args, default) -> np.ndarray:
+    """--f-range-Hz LO HI N, else --f-Hz, else ``default`` [Hz]."""
+    if getattr(args, "f_range_Hz", None):
+        lo, hi, n = args.f_range_Hz
+        if not (0 < lo < hi) or int(n) < 1:
+            raise ValueError("--f-range-Hz needs 0 < LO < HI and N >= 1")
+        return np.linspace(lo, hi, int(n))
+    if getattr(args, "f_Hz", None):
+        return np.asarray(args.f_Hz, dtype=float)
+    return np.asarray(default, dtype=float)
+
+
+def planes_of(args) -> list:
+    """--plane as a list of plane names."""
+    return ["sagittal", "horizontal"] if args.plane == "both" else [args.plane]

@@ -1,0 +1,216 @@
+"""``femgran modes``, ``calibrate``, ``convergence``, ``compliance``: one magnet by finite elements."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+from .. import paper
+from .._io import provenance, write_csv, write_json
+from ..fem.compliance import interface_compliance
+from ..fem.convergence import convergence_study
+from ..fem.magnet import build_magnet, calibrate_height
+from ..fem.modes import solve_modes, solve_modes_up_to
+from ..fem.solution import two_level_error
+from ._options import add_common, add_magnet_options, assumption_note, magnet_from_args, magnet_inputs
+
+__all__ = ["register", "compliance_of"]
+
+
+def register(sub) -> None:
+    """Add this group's commands to the ``femgran`` subparsers."""
+    p = sub.add_parser("modes", help="elastic eigenmodes of a magnet (gmsh + scikit-fem)")
+    add_magnet_options(p)
+    p.add_argument("--n", type=int, default=10, help="number of modes (%(default)s)")
+    p.add_argument("--no-error-estimate", dest="error_estimate", action="store_false",
+                   help="skip the coarser second solve that estimates f1's discretisation error")
+    add_common(p)
+    p.set_defaults(func=cmd_modes)
+
+    p = sub.add_parser("calibrate", help="the magnet height giving a target first flexural frequency")
+    p.add_argument("--target-f-Hz", type=float, default=paper.TALL_FLEX1_HZ,
+                   help="target frequency [Hz] (%(default)s)")
+    p.add_argument("--diameter-mm", type=float, default=10.0, help="magnet diameter [mm] (%(default)s)")
+    add_magnet_options(p, geometry=False)
+    add_common(p)
+    p.set_defaults(func=cmd_calibrate)
+
+    p = sub.add_parser("convergence", help="error against run time over element orders and mesh sizes")
+    add_magnet_options(p)
+    p.add_argument("--orders", type=int, nargs="+", choices=(1, 2), default=[1, 2])
+    p.add_argument("--factors", type=float, nargs="+", default=[2.0, 1.5, 1.0, 0.75, 0.56],
+                   help="mesh sizes as multiples of the default, coarse to fine")
+    add_common(p)
+    p.set_defaults(func=cmd_convergence)
+
+    p = sub.add_parser("compliance", help="magnet compliance at the contact point (static and C(f))")
+    add_magnet_options(p)
+    p.add_argument("--definition", choices=("face", "patch"), default="face")
+    p.add_argument("--patch-radius-mm", type=float, default=None, help="patch radius a_p [mm] for 'patch'")
+    p.add_argument("--f-Hz", type=float, nargs="+", default=None, help="frequencies for C(f) [Hz]")
+    add_common(p)
+    p.set_defaults(func=cmd_compliance)
+
+
+def _f1_error(spec, f1: float, n: int, backend: str) -> float | None:
+    """Two-level estimate of f1's error from a solve 1.5x coarser (None if that mesh no longer fits)."""
+    try:
+        coarse = replace(spec, mesh_size=1.5 * spec.cylinder().mesh_size)
+    except ValueError:  # 1.5 h no longer fits in the body: no estimate
+        return None
+    cm, _ = build_magnet(coarse)
+    return two_level_error(f1, solve_modes(cm, min(n, 4), backend=backend).first_flexural_Hz(), 1.5)
+
+
+def cmd_modes(args) -> dict:
+    from ..fem.export import write_mode_vtu
+    from ..report.modeshapes import render_mode_png
+
+    if args.n < 1:
+        raise ValueError(f"--n must be >= 1, got {args.n}")
+    spec = magnet_from_args(args)
+    model, timings = build_magnet(spec)
+    t = time.perf_counter()
+    modes = solve_modes(model, args.n, backend=args.backend)
+    timings["solve"] = time.perf_counter() - t
+    h = spec.cylinder().mesh_size
+    result = {
+        "modes": [{"f_Hz": r["f_Hz"], "kind": r["kind"], "polarisation": r["polarisation"],
+                   "residual": r["residual"]} for r in modes.records()],
+        "ndof": model.ndof,
+        "mesh": dict(model.mesh.summary(), size_mm=h * 1e3),
+        "timings_s": timings,
+        "backend": modes.backend,
+        "orthogonality_error": modes.orthogonality_error,
+    }
+    f1 = modes.first_flexural_Hz() if "flexural" in modes.kinds else None
+    if f1 is not None:
+        result["f_flex1_Hz"] = f1
+        if args.error_estimate:
+            err = _f1_error(spec, f1, args.n, args.backend)
+            if err is not None:
+                result["f_flex1_error_estimate_rel"] = err
+    note = assumption_note(spec)
+    if note:
+        result["note"] = note
+    result["paper_f_flex1_Hz"] = {"tall": paper.TALL_FLEX1_HZ, "short_4mm": paper.SHORT_FLEX1_HZ}
+    if args.out:
+        rows = [(i, r["f_Hz"], r["kind"], r["polarisation"] or "", r["residual"]) for i, r in enumerate(result["modes"])]
+        write_csv(args.out / "modes.csv", ["mode", "f_Hz", "kind", "polarisation", "residual"], rows)
+        for i, r in enumerate(result["modes"]):
+            write_mode_vtu(model, modes.shapes[:, i], args.out / f"mode_{i:02d}.vtu")
+            render_mode_png(model, modes.shapes[:, i], args.out / f"mode_{i:02d}.png",
+                            title=f"mode {i}: {r['f_Hz']:.1f} Hz, {r['kind']} {r['polarisation'] or ''}")
+        write_json(args.out / "provenance.json", provenance("modes", magnet_inputs(args), timings, result=result))
+    if not args.json:
+        print(f"magnet D = {spec.diameter * 1e3:g} mm, H = {spec.height * 1e3:g} mm, {spec.support}; "
+              f"P{spec.element_order}, {model.ndof} DOF, h = {h * 1e3:.3g} mm")
+        for i, r in enumerate(result["modes"]):
+            print(f"  {i:2d}  {r['f_Hz']:12.2f} Hz  {r['kind']:<10} {r['polarisation'] or '':<6} "
+                  f"residual {r['residual']:.1e}")
+        if "f_flex1_error_estimate_rel" in result:
+            print(f"first flexural {f1:.2f} Hz, estimated discretisation error "
+                  f"{result['f_flex1_error_estimate_rel']:.1e} (paper: 3.4 kHz tall, 22.7 kHz for 4 mm)")
+        if note:
+            print(f"note: {note}")
+    return result
+
+
+def cmd_calibrate(args) -> dict:
+    spec = magnet_from_args(args, height=1.0)
+    fields = {k: getattr(spec, k) for k in ("material", "support", "glue_thickness", "glue", "element_order",
+                                            "resolution")}
+    H, f = calibrate_height(args.target_f_Hz, spec.diameter, **fields)
+    result = {"height_mm": H * 1e3, "f_Hz": f}
+    note = assumption_note(spec)
+    if note:
+        result["note"] = note
+    if args.out:
+        write_json(args.out / "provenance.json",
+                   provenance("calibrate", dict(magnet_inputs(args), target_f_Hz=args.target_f_Hz), result=result))
+    if not args.json:
+        print(f"H = {H * 1e3:.4f} mm gives a first flexural mode at {f:.2f} Hz (target {args.target_f_Hz:g} Hz)")
+    return result
+
+
+def cmd_convergence(args) -> dict:
+    spec = magnet_from_args(args)
+    study = convergence_study(spec, orders=tuple(sorted(set(args.orders))), factors=tuple(args.factors),
+                              progress=not args.json)
+    result = study.as_dict()
+    if args.out:
+        from ..report.plots import convergence_figure, save_figure
+
+        rows = []
+        for lv in study.levels:
+            for kind, f in lv.f_Hz.items():
+                err = study.error(lv, kind) if kind in study.reference_Hz else ""
+                ex = study.error(lv, kind, "exact") if kind in study.exact_Hz else ""
+                rows.append((lv.element_order, lv.mesh_size * 1e3, lv.ndof, lv.wall_s["total"], kind, f, err, ex))
+        write_csv(args.out / "convergence.csv", ["order", "size_mm", "ndof", "wall_s", "kind", "f_Hz",
+                                                "error_rel_richardson", "error_rel_exact"], rows)
+        save_figure(convergence_figure(study, f"D = {spec.diameter * 1e3:g} mm, H = {spec.height * 1e3:g} mm"),
+                    args.out / "convergence.png")
+        write_json(args.out / "provenance.json", provenance("convergence", magnet_inputs(args), result=result))
+    if not args.json:
+        print(f"{'order':>5} {'h_mm':>7} {'ndof':>8} {'wall_s':>7}  " + "  ".join(f"{k:>22}" for k in study.reference_Hz))
+        for lv in study.levels:
+            cells = [f"{lv.f_Hz[k]:12.3f} ({study.error(lv, k):.1e})" if k in lv.f_Hz else " " * 22
+                     for k in study.reference_Hz]
+            print(f"{lv.element_order:>5} {lv.mesh_size * 1e3:7.3f} {lv.ndof:8d} {lv.wall_s['total']:7.2f}  "
+                  + "  ".join(cells))
+        print("reference (Richardson, P2): " + ", ".join(f"{k} {v:.3f} Hz (rate {study.rate[k]:.2f})"
+                                                        for k, v in study.reference_Hz.items()))
+        if study.exact_Hz:
+            print(f"exact torsional: {study.exact_Hz['torsional']:.3f} Hz")
+    return result
+
+
+def compliance_of(args, spec, f_max: float):
+    """Model, exact modes up to 2.5 f_max and the interface compliance of the options' definition."""
+    definition = getattr(args, "definition", "face")
+    a_p = getattr(args, "patch_radius_mm", None)
+    if definition == "patch":
+        # the patch load must be resolved: its circle imprinted in the mesh, elements of a_p / 8
+        # within 1.25 a_p growing at slope 0.3 (the settings of tests/test_compliance.py)
+        spec = replace(spec, refine_radius=1.25e-3 * a_p, refine_size=a_p * 1e-3 / 8, refine_growth=0.3,
+                       patch_radius=a_p * 1e-3)
+    model, timings = build_magnet(spec)
+    t = time.perf_counter()
+    modes = solve_modes_up_to(model, 2.5 * f_max, classify=False, backend=args.backend) if f_max > 0 else None
+    ic = interface_compliance(model, modes, definition=definition,
+                              patch_radius=None if a_p is None else a_p * 1e-3, backend=args.backend)
+    timings["solve"] = time.perf_counter() - t
+    return model, modes, ic, timings
+
+
+def cmd_compliance(args) -> dict:
+    spec = magnet_from_args(args)
+    freqs = list(args.f_Hz or [])
+    if any(not (f >= 0) for f in freqs):
+        raise ValueError("--f-Hz values must be >= 0")
+    if args.definition == "patch" and args.patch_radius_mm is None:
+        raise ValueError("--definition patch needs --patch-radius-mm")
+    model, modes, ic, timings = compliance_of(args, spec, max(freqs, default=0.0))
+    C = ic.matrix
+    result = {"definition": args.definition, **{k: float(v) for k, v in ic.diagonal(C).items()},
+              "matrix": C.tolist(), "offdiagonal_rel": ic.offdiagonal_rel(),
+              "interface_dofs": ["u_x", "u_y", "u_z", "theta_y"], "ndof": model.ndof, "timings_s": timings}
+    if args.definition == "patch":
+        result["patch_radius_mm"] = args.patch_radius_mm
+    if freqs:
+        result["dynamic"] = [dict(f_Hz=f, **{k: float(v) for k, v in ic.diagonal(c).items()})
+                             for f, c in zip(freqs, ic.dynamic(freqs))]
+        result["dynamic_valid_below_Hz"] = ic.valid_below_Hz
+        result["n_modes"] = int(ic.omega.size)
+    if args.out:
+        write_json(args.out / "compliance.json", result)
+        write_json(args.out / "provenance.json", provenance("compliance", magnet_inputs(args), timings))
+    if not args.json:
+        print(f"{args.definition} compliance of D = {spec.diameter * 1e3:g} mm, H = {spec.height * 1e3:g} mm:")
+        print(f"  lateral {result['lateral_m_per_N']:.4e} m/N, axial {result['axial_m_per_N']:.4e} m/N, "
+              f"twist {result['twist_rad_per_Nm']:.4e} rad/(N m); off-diagonal {result['offdiagonal_rel']:.1e}")
+        for d in result.get("dynamic", []):
+            print(f"  {d['f_Hz']:10.1f} Hz: lateral {d['lateral_m_per_N']:.4e}, axial {d['axial_m_per_N']:.4e}, "
+                  f"twist {d['twist_rad_per_Nm']:.4e}")
+    return result

@@ -1,0 +1,57 @@
+"""``femgran run``: a study (scene TOML; default the paper's), planned, computed and reported."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from .._cache import ResultCache
+from ..report import FigureRenderer, write_report
+from ..study import default_scene_path, hypothesis_json, load_scene, plan_scene, run_study
+
+__all__ = ["register"]
+
+
+def register(sub) -> None:
+    """Add ``run`` to the ``femgran`` subparsers."""
+    p = sub.add_parser("run", help="run a study (scene TOML; default: the paper's) and write its report")
+    p.add_argument("scene", nargs="?", type=Path, default=None,
+                   help="scene file (default: the paper's study, scenes/paper.toml)")
+    p.add_argument("--json", action="store_true", help="print the hypothesis numbers as one JSON object")
+    p.add_argument("--out", metavar="DIR", type=Path, default=Path("femgran-out"), help="output folder (%(default)s)")
+    p.add_argument("--dry-run", action="store_true", help="print the plan (what is reused, what computed) and stop")
+    p.add_argument("--no-cache", action="store_true", help="neither read nor write the result cache")
+    p.add_argument("--workers", type=int, default=None, help="local processes for the FEM solves (default: CPU count)")
+    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    p.set_defaults(func=cmd_run)
+
+
+def cmd_run(args) -> dict:
+    """The study of a scene: plan, compute what the cache lacks, report."""
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    t0 = time.perf_counter()
+    scene = load_scene(args.scene if args.scene is not None else default_scene_path())
+    if args.dry_run:
+        plan = plan_scene(scene, ResultCache(enabled=not args.no_cache))
+        if not args.json:
+            print(plan.describe())
+        return plan.as_dict()
+    # the figure helper process starts first: it imports matplotlib while the study runs
+    with FigureRenderer(workers=min(2, args.workers or 2)) as renderer:
+        cache = ResultCache(enabled=not args.no_cache)
+        plan = plan_scene(scene, cache)
+        progress = not args.json
+        if progress:
+            print(plan.describe(), file=sys.stderr, flush=True)
+        result = run_study(plan, cache=cache, workers=args.workers, progress=progress)
+        if progress:
+            print("femgran: writing the report", file=sys.stderr, flush=True)
+        write_report(result, args.out, total_s=time.perf_counter() - t0, renderer=renderer)
+    out = hypothesis_json(result)
+    if not args.json:
+        for m in out["magnets"]:
+            print(m["verdict"])
+        args.epilogue = f"report: {args.final_out / 'report.md'}"
+    return out

@@ -1,0 +1,172 @@
+"""Finite chains: N cells (beads on their substrates), driven at the first bead, response of the last.
+
+The paper's "linear spectrum": a harmonic force on bead 1 along x, y or z and the
+velocity amplitude of bead N along each axis, from 100 Hz to 15 kHz. Dynamic
+stiffness K (1 + i eta) - omega^2 M (hysteretic loss factor eta) solved directly
+at every frequency. The chain is N copies of any Bloch cell (its first body is the
+bead that is driven and observed): the rigid-substrate bead chain, or beads on
+reduced magnets; for a bead chain the substrate may depend on frequency (a contact
+in series with the magnet's dynamic compliance). The end cells lack the springs
+to their missing neighbours (``BlochCell.K_next``/``K_prev``): free ends.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .cell import DOF_NAMES, BlochCell
+from .complex import as_cell, cell_dofs, check_frequencies
+
+__all__ = ["ChainSpectrum", "finite_chain_spectrum", "chain_stiffness", "AXES"]
+
+AXES = ("x", "y", "z")
+
+
+@dataclass(frozen=True, eq=False)
+class ChainSpectrum:
+    """Velocity amplitude of the last bead against frequency.
+
+    Attributes
+    ----------
+    f_Hz : ndarray, shape (nf,)
+    velocity : dict of str to ndarray
+        |v| of bead N along x, y, z [m/s per N of drive force, or m/s per m of
+        prescribed displacement for ``drive_kind="displacement"``].
+    n_beads : int
+    drive : str
+    loss_factor : float
+    drive_kind : str
+        ``force`` (a harmonic force on bead 1) or ``displacement`` (bead 1's motion along
+        the drive axis prescribed, as by a transducer; its other DOFs free).
+    """
+
+    f_Hz: np.ndarray
+    velocity: dict
+    n_beads: int
+    drive: str
+    loss_factor: float
+    drive_kind: str = "force"
+
+
+def chain_stiffness(cell: BlochCell, n: int, dofs: np.ndarray | None = None) -> np.ndarray:
+    """Stiffness of a free N-cell chain on the cells' ``dofs`` (default all), without the cells' K0.
+
+    K1 couples cell i to i + 1; the first cell lacks the springs from a previous
+    cell and the last those to a next one (their diagonal shares are subtracted).
+    Add ``K0`` (or a frequency-dependent one) to every diagonal block.
+    """
+    if cell.K_next is None or cell.K_prev is None:
+        raise ValueError("this cell does not record its inter-cell springs (K_next/K_prev): "
+                         "build it with assemble_cell")
+    dofs = np.arange(cell.ndof) if dofs is None else dofs
+    sel = np.ix_(dofs, dofs)
+    d = dofs.size
+    K = np.zeros((d * n, d * n))
+    K1 = cell.K1[sel]
+    for i in range(n - 1):
+        a, b = slice(d * i, d * i + d), slice(d * i + d, d * i + 2 * d)
+        K[a, b] += K1
+        K[b, a] += K1.T
+    K[:d, :d] -= cell.K_prev[sel]
+    K[d * (n - 1):, d * (n - 1):] -= cell.K_next[sel]
+    return K
+
+
+def finite_chain_spectrum(chain, n_beads: int, f_Hz, *, drive: str = "x",
+                          loss_factor: float = 0.01, substrate=None, planes=None,
+                          drive_kind: str = "force") -> ChainSpectrum:
+    """Velocity of the last bead of an N-bead chain driven at the first.
+
+    The drive is a unit harmonic force on bead 1 (``drive_kind="force"``) or a unit
+    prescribed displacement of bead 1 along the drive axis (``"displacement"``, the
+    transducer glued to the first bead; bead 1's other DOFs stay free).
+
+    Parameters
+    ----------
+    chain : BlochCell or ChainSetup
+        The cell repeated N times (a ChainSetup: its rigid-substrate bead chain).
+        The bead is the cell's first body.
+    n_beads : int
+        N >= 1 (N = 1: one bead on its substrate).
+    f_Hz : array_like
+        Frequencies [Hz] (> 0).
+    drive : {"x", "y", "z"}
+        Direction of the force on bead 1.
+    loss_factor : float
+        Hysteretic loss factor eta >= 0 of every spring.
+    substrate : callable, optional
+        ``substrate(f_Hz) -> SubstrateStiffness``: frequency-dependent substrate contact
+        of every bead (bead-chain cells only).
+    planes : list of str, optional
+        Solve only these planes (they decouple); ``velocity`` then has only their axes
+        (x, y for sagittal, z for horizontal). The drive must lie in them.
+    drive_kind : {"force", "displacement"}
+    """
+    if not isinstance(n_beads, (int, np.integer)) or n_beads < 1:
+        raise ValueError(f"number of beads must be an integer >= 1, got {n_beads!r}")
+    if drive not in AXES:
+        raise ValueError(f"drive axis must be one of x, y, z, got {drive!r}")
+    if drive_kind not in ("force", "displacement"):
+        raise ValueError(f"drive kind must be 'force' or 'displacement', got {drive_kind!r}")
+    if not (math.isfinite(loss_factor) and loss_factor >= 0):
+        raise ValueError(f"loss factor must be >= 0, got {loss_factor!r}")
+    cell = as_cell(chain)
+    f = check_frequencies(f_Hz)
+    n = int(n_beads)
+    dofs = cell_dofs(cell, planes)
+    d = dofs.size
+    # the bead's translation u_<axis> is DOF DOF_NAMES.index(...) of the cell's first body
+    local = {a: np.flatnonzero(dofs == DOF_NAMES.index(f"u_{a}")) for a in AXES}
+    if local[drive].size == 0:
+        raise ValueError(f"drive axis {drive!r} is not in the solved planes {list(planes)}")
+    axes = [a for a in AXES if local[a].size]
+    p_drive = int(local[drive][0])
+    sel = np.ix_(dofs, dofs)
+    m = np.tile(cell.mass[dofs], n)
+    # nondimensional solve: rows/cols scaled by sqrt(M)
+    s = 1.0 / np.sqrt(m)
+    N = d * n
+    base = (s[:, None] * chain_stiffness(cell, n, dofs) * s[None, :]) * (1 + 1j * loss_factor)
+    if substrate is None:
+        K0s = np.broadcast_to(cell.K0[sel], (f.size, d, d))
+    else:
+        K0s = np.array([cell.intra_stiffness(substrate(fi))[sel] for fi in f])
+    out_idx = {a: d * (n - 1) + int(local[a][0]) for a in axes}
+    vel = {a: np.empty(f.size) for a in axes}
+    # batched dense solves over frequency chunks (LAPACK gesv on a stack): a 15-bead
+    # plane is 45 x 45, so a stack of 256 costs a few ms; chunks bound the memory
+    chunk = max(1, int(2**22 // (N * N)))
+    for c0 in range(0, f.size, chunk):
+        fc = f[c0:c0 + chunk]
+        w = 2 * math.pi * fc
+        A = np.broadcast_to(base, (fc.size, N, N)).copy()
+        K0c = K0s[c0:c0 + chunk] * (1 + 1j * loss_factor)
+        for b in range(n):
+            sb = s[d * b:d * b + d]
+            A[:, d * b:d * b + d, d * b:d * b + d] += sb[None, :, None] * K0c * sb[None, None, :]
+        A[:, np.arange(N), np.arange(N)] -= (w**2)[:, None]
+        x = _solve_driven(A, s, p_drive, drive_kind)
+        u = s[None, :] * x
+        for a, i in out_idx.items():
+            vel[a][c0:c0 + chunk] = np.abs(w * u[:, i])
+    return ChainSpectrum(f, vel, n, drive, float(loss_factor), drive_kind)
+
+
+def _solve_driven(A: np.ndarray, s: np.ndarray, p: int, drive_kind: str) -> np.ndarray:
+    """Scaled responses x (nf, N) to a unit force at DOF p, or to its unit prescribed displacement."""
+    nf, N = A.shape[:2]
+    if drive_kind == "force":
+        rhs = np.zeros(N, dtype=complex)
+        rhs[p] = s[p]
+        return np.linalg.solve(A, np.broadcast_to(rhs, (nf, N))[..., None])[..., 0]
+    # u_p = 1 prescribed: A_ff x_f = -A_fp x_p, x_p = 1 / s_p in the scaled DOFs
+    free = np.flatnonzero(np.arange(N) != p)
+    xp = 1.0 / s[p]
+    x = np.empty((nf, N), dtype=complex)
+    x[:, p] = xp
+    if free.size:
+        x[:, free] = np.linalg.solve(A[:, free][:, :, free], -(A[:, free, p] * xp)[..., None])[..., 0]
+    return x

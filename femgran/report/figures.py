@@ -1,0 +1,168 @@
+"""The report's figures: builders (results in, a Figure out) and the renderer that draws them.
+
+Every figure femgran writes is built in this package: the panels in
+:mod:`femgran.report.plots`, the report's composite figures here (registered in
+:data:`BUILDERS` by name, so a helper process can be handed a job by name).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import io
+import multiprocessing as mp
+from pathlib import Path
+
+from . import plots
+from .plots import save_figure
+
+__all__ = ["FigureRenderer", "BUILDERS", "gap_edge_figure", "map_figure", "coupled_figure", "complex_figure",
+           "percent"]
+
+
+def percent(x) -> str:
+    """A relative error as a short percentage ("–" for None)."""
+    return "–" if x is None else f"{100 * x:.2g} %"
+
+
+def gap_edge_figure(names, bars, measured, fem_error=None):
+    """Grouped bars of the predicted gap edges per magnet, the measured edge dashed."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.4, 4), layout="constrained")
+    ax = plots.plot_gap_edges(names, bars, fig.add_subplot(), measured_Hz=measured)
+    ax.set_title("predicted lower sagittal gap edge (static)"
+                 + (f"; FEM discretisation error ≤ {percent(fem_error)}" if fem_error is not None else ""),
+                 fontsize=10)
+    return fig
+
+
+def map_figure(mp_, measured, magnets):
+    """The (D, H) map of the predicted edge (a :class:`~femgran.study.hypothesis.HypothesisMap`)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.8, 5.2))
+    ax = plots.plot_hypothesis_map(mp_.D_mm, mp_.H_mm, mp_.gap_edge_Hz, mp_.f_flex1_Hz, fig.add_subplot(),
+                                   measured_Hz=measured, f_contour_Hz=mp_.contour_f_flex1_Hz, magnets=magnets)
+    err = max((c.gap_edge_diff_rel for c in mp_.checks.values()), default=None)
+    ax.set_title("gap edge over magnet geometry" + (f" (map mesh error ≤ {percent(err)})" if err is not None else ""),
+                 fontsize=10)
+    return fig
+
+
+def coupled_figure(disp, part, planes, f_flex1_Hz, title, f_max_Hz=None):
+    """Coupled bands per plane coloured by the magnet's participation."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(4.6 * len(planes), 5))  # no layout engine: colorbars made under one cannot leave it
+    for ax, p in zip(fig.subplots(1, len(planes), squeeze=False)[0], planes):
+        plots.plot_participation(disp, p, part, ax, f_magnet_Hz=f_flex1_Hz, f_max_Hz=f_max_Hz)
+    fig.suptitle(title, fontsize=10)
+    return fig
+
+
+def complex_figure(cbs, rigid_gaps, f_flex1_errors=None):
+    """Re k and Im k per substrate (rigid, each FEM magnet), one row each."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(7.5, 3.6 * len(cbs)), layout="constrained")
+    grid = fig.subplots(len(cbs), 2, squeeze=False, sharey=True)
+    for row, (name, cb) in zip(grid, cbs.items()):
+        plots.plot_complex_bands(cb, row, gaps=rigid_gaps if name == "rigid" else ())
+        err = (f_flex1_errors or {}).get(name)
+        label = "rigid magnet" if name == "rigid" else f"FEM magnet {name}" + (
+            f" (f_flex1 ± {percent(err)})" if err is not None else "")
+        row[0].set_title(f"{label}: Re k", fontsize=9)
+        row[1].set_title("Im k", fontsize=9)
+    return fig
+
+
+#: The builders a figure job may name, with their fixed margins (fractions of the figure),
+#: checked by eye on the paper's study.
+BUILDERS = {
+    "paper_layout_figure": (plots.paper_layout_figure,
+                            dict(left=0.065, right=0.985, bottom=0.11, top=0.86, wspace=0.22)),
+    "dispersion_figure": (plots.dispersion_figure, dict(left=0.08, right=0.98, bottom=0.1, top=0.87, wspace=0.25)),
+    "coupled_figure": (coupled_figure, dict(left=0.065, right=0.96, bottom=0.1, top=0.87, wspace=0.45)),
+    "complex_figure": (complex_figure, dict(left=0.09, right=0.98, bottom=0.05, top=0.97, wspace=0.08, hspace=0.4)),
+    "map_figure": (map_figure, dict(left=0.1, right=0.97, bottom=0.1, top=0.93)),
+    "gap_edge_figure": (gap_edge_figure, dict(left=0.12, right=0.98, bottom=0.08, top=0.91)),
+}
+
+
+class FigureRenderer:
+    """Renders the report's figures, part of them in a helper process.
+
+    matplotlib spends most of a figure's time laying out ticks and text in Python,
+    so two processes render the report's ~25 panels about twice as fast. Create
+    it early (``start()``): the helper imports matplotlib while the study runs.
+    ``workers=1`` renders everything in this process.
+    """
+
+    def __init__(self, workers: int = 2):
+        self.workers = max(1, int(workers))
+        self._pool = None
+        self._mine, self._futures, self._load = [], [], [0.0, 0.0]  # load: (this process, helper)
+
+    def start(self) -> "FigureRenderer":
+        if self.workers > 1 and self._pool is None:
+            self._pool = cf.ProcessPoolExecutor(max_workers=self.workers - 1, mp_context=mp.get_context("spawn"))
+            self._pool.submit(_warm_up)  # the helper imports matplotlib now
+        return self
+
+    def add(self, out: Path, job) -> None:
+        """Queue one figure job (file, builder name, args, cost) for ``out``.
+
+        Jobs go, as they come, to whichever process has the lighter load so far: the
+        helper starts drawing while this process still writes the tables.
+        """
+        self.start()
+        if self._pool is not None and self._load[1] <= self._load[0]:
+            name, builder, args, cost = job
+            self._futures.append(self._pool.submit(_render, out / name, builder, args))
+            self._load[1] += cost
+        else:
+            self._mine.append((out, job))
+            self._load[0] += job[3]
+
+    def finish(self) -> None:
+        """Render this process's share, then wait for the helper's; a failure raises."""
+        mine, futs = self._mine, self._futures
+        self._mine, self._futures, self._load = [], [], [0.0, 0.0]
+        for out, (name, builder, args, _) in mine:
+            _render(out / name, builder, args)
+        for f in futs:
+            f.result()
+
+    def render(self, jobs, out: Path) -> None:
+        """Render ``jobs`` [(file, builder name, args, cost)] into ``out``; a failure raises."""
+        for j in jobs:
+            self.add(out, j)
+        self.finish()
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _warm_up() -> None:
+    import matplotlib.backends.backend_agg  # noqa: F401
+    from matplotlib.figure import Figure
+
+    Figure().savefig(io.BytesIO(), format="png")
+
+
+def _render(path: Path, builder: str, args) -> None:
+    fn, margins = BUILDERS[builder]
+    fig = fn(*args)
+    # fixed margins instead of the constrained-layout engine: it halves the drawing time
+    # of these multi-panel figures (the engine lays out every tick label twice)
+    fig.set_layout_engine(None)  # None, not "none": the latter keeps refusing subplots_adjust
+    fig.subplots_adjust(**margins)
+    save_figure(fig, path, dpi=100)

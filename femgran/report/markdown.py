@@ -1,0 +1,340 @@
+"""The study's report: ``report.md`` with its tables and PNG figures, the CSVs, one provenance JSON.
+
+:func:`write_report` takes a :class:`~femgran.study.run.StudyResult` and a folder;
+each section (chain, magnets, hypothesis, dispersion, coupled, complex bands,
+chains, table) adds its Markdown, CSVs and figure jobs; tables are written before
+figures, every file atomically (``femgran run`` also stages the whole folder, so
+an interrupted run leaves no half-written output).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .._io import atomic_write_text, provenance, write_csv, write_json
+from ..coupling import axisymmetric_compliance
+from ..study.hypothesis import hypothesis_json
+from .figures import FigureRenderer, percent
+
+__all__ = ["write_report", "coupled_rows", "COUPLED_COLUMNS", "STIFFNESS_UNITS"]
+
+#: Columns of a coupled-dispersion table.
+COUPLED_COLUMNS = ["plane", "band", "k_pi_over_a", "f_Hz", "magnet_participation"]
+#: Units of ``ChainSetup.as_dict()`` entries (1 where dimensionless).
+STIFFNESS_UNITS = {"K_N": "N/m", "K_S": "N/m", "K_T": "N m", "Kt_N": "N/m", "Kt_S": "N/m", "Kt_T": "N m",
+                   "f0_Hz": "Hz", "mass_kg": "kg"}
+
+
+def coupled_rows(disp, participation, planes) -> list:
+    """Rows (plane, band, k in pi/a, f [Hz], magnet participation) of a coupled dispersion."""
+    rows = []
+    for p in planes:
+        bp = disp.bands.in_plane(p)
+        pp = participation[:, disp.bands.plane_columns(p)]
+        for j in range(bp.frequencies.shape[1]):
+            for i in range(bp.k.size):
+                rows.append((p, j, float(bp.k_pi_over_a[i]), float(bp.frequencies[i, j]), float(pp[i, j])))
+    return rows
+
+
+def stiffness_rows(setup) -> list:
+    """(quantity, value, unit) rows of a chain's stiffnesses and ratios (``stiffness.csv``)."""
+    return [(k, float(v), STIFFNESS_UNITS.get(k, "1")) for k, v in setup.as_dict().items()]
+
+
+def _md_table(header, rows) -> list:
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return out + [""]
+
+
+class _Report:
+    """What the sections write into: Markdown lines, CSV files, figure jobs."""
+
+    def __init__(self, out: Path, renderer: FigureRenderer):
+        self.out, self.renderer = out, renderer
+        self.md: list = []
+        self.written: list = []
+        self.figures: list = []
+
+    def csv(self, name: str, header, rows) -> None:
+        write_csv(self.out / name, header, rows)
+        self.written.append(name)
+
+    def figure(self, job) -> None:
+        """A figure job (file, builder, args, cost), handed to the renderer now (its helper starts drawing)."""
+        self.figures.append(job)
+        self.renderer.add(self.out, job)
+
+
+def write_report(result, out: Path, *, total_s: float | None = None, renderer=None) -> list:
+    """Write the report of ``result`` into ``out``; returns the file names written.
+
+    Files: ``report.md``, ``provenance.json``, CSVs per item (``stiffness.csv``,
+    ``dispersion.csv``, ``magnet_modes.csv``, ``hypothesis.csv``, ``hypothesis_map.csv``,
+    ``substrate_table.csv``, ``coupled_<magnet>.csv``, ``complex_bands.csv``,
+    ``chain_spectra.csv``) and PNG figures. ``renderer``: a :class:`FigureRenderer`
+    (default: render in this process).
+    """
+    out = Path(out)
+    plan, scene = result.plan, result.plan.scene
+    r = _Report(out, renderer or FigureRenderer(workers=1))
+    r.md += [f"# femgran report: {scene.study.name}", ""]
+    if scene.study.title:
+        r.md += [f"*{scene.study.title}*", ""]
+    r.md += [f"Scene `{scene.source}`; computed: {', '.join(plan.items)}. "
+             f"{plan.n_solves} finite-element solves, {result.reused} reused from the cache"
+             + (f"; study time before the report {total_s:.1f} s." if total_s is not None else "."), ""]
+    for section in (_chain, _magnets, _hypothesis, _dispersion, _coupled, _complex, _chains, _table):
+        section(r, result)
+    # figures last, then the report and provenance
+    t = time.perf_counter()
+    r.renderer.finish()
+    r.written += [f[0] for f in r.figures]
+    t_fig = time.perf_counter() - t
+    r.md += ["## Provenance", "", "femgran, inputs, timings and cache keys: `provenance.json`. "
+             "Timings (s): " + ", ".join(f"{k} {v:.2f}" for k, v in result.timings_s.items())
+             + f", figures {t_fig:.2f}.", ""]
+    atomic_write_text(out / "report.md", "\n".join(r.md))
+    r.written.append("report.md")
+    write_json(out / "provenance.json", provenance(
+        "run", {"scene": scene.source, "scene_name": scene.study.name}, dict(result.timings_s, figures=t_fig),
+        plan=plan.as_dict(), reused_fem_solves=result.reused, files=sorted(r.written + ["provenance.json"]),
+        hypothesis=hypothesis_json(result)))
+    r.written.append("provenance.json")
+    return r.written
+
+
+def _chain(r: _Report, result) -> None:
+    scene, s = result.plan.scene, result.setup
+    rows = stiffness_rows(s)
+    r.csv("stiffness.csv", ["quantity", "value", "unit"], rows)
+    r.md += ["## The chain", "",
+             f"Beads {scene.beads.diameter_mm:g} mm ({scene.beads.material.name}), F0 = {scene.contacts.F0_N:g} N, "
+             f"F = {scene.contacts.F_N:g} N, bead–magnet shear model `{scene.contacts.shear_model}`.", ""]
+    r.md += _md_table(["quantity", "value", "unit"], [(k, f"{v:.4g}", u) for k, v, u in rows])
+
+
+def _magnets(r: _Report, result) -> None:
+    if not result.magnets:
+        return
+    scene = result.plan.scene
+    r.md += ["## Magnets (finite elements)", "",
+             "Curved P2 tetrahedra (gmsh + scikit-fem), clamped base unless stated. The error of each "
+             f"FEM figure is a two-level Richardson estimate from a solve {scene.mesh.error_factor:g}× coarser "
+             "(rate 2, the observed P2 rate of `femgran convergence`).", ""]
+    rows, mrows = [], []
+    for mr in result.magnets:
+        sol, paper_f = mr.solution, mr.entry.paper_f_flex1_Hz
+        lat, ax, tw = axisymmetric_compliance(sol.compliance.matrix)
+        rows.append((mr.name, f"{mr.entry.diameter_mm:g}", f"{mr.entry.height_mm:g}", mr.entry.support,
+                     sol.ndof, f"{sol.mesh_size * 1e3:.3g}", f"{sol.f_flex1_Hz:.1f}", percent(mr.f_flex1_error_rel),
+                     "–" if paper_f is None else f"{paper_f:g}", f"{lat:.4g}", f"{ax:.4g}", f"{tw:.4g}"))
+        mrows += [(mr.name, i, float(f), k, p)
+                  for i, (f, k, p) in enumerate(zip(sol.frequencies, sol.kinds, sol.polarisation))]
+    r.md += _md_table(["magnet", "D (mm)", "H (mm)", "support", "DOF", "h (mm)", "f_flex1 FEM (Hz)",
+                       "error", "paper (Hz)", "C_lat (m/N)", "C_ax (m/N)", "C_tw (rad/(N m))"], rows)
+    for mr in result.magnets:
+        paper_f = mr.entry.paper_f_flex1_Hz
+        if paper_f and abs(mr.solution.f_flex1_Hz / paper_f - 1) > 0.1:
+            r.md += [f"**{mr.name}**: the FEM f_flex1 is {mr.solution.f_flex1_Hz / paper_f:.2f} × the paper's "
+                     f"{paper_f:g} Hz, far beyond the discretisation error: the magnet modelled (D = "
+                     f"{mr.entry.diameter_mm:g} mm, {mr.entry.support} base) is not the one behind the paper's "
+                     "value; its size and support are not given there (a glue layer: `support = \"glue\"`).", ""]
+    r.md += ["Modes up to the cut-off (first listed per magnet in `magnet_modes.csv`):", ""]
+    for mr in result.magnets:
+        sol = mr.solution
+        first = ", ".join(f"{f:.0f} Hz {k}{' ' + p if p else ''}"
+                          for f, k, p in list(zip(sol.frequencies, sol.kinds, sol.polarisation))[:8])
+        r.md.append(f"- **{mr.name}**: {first}")
+    r.md.append("")
+    r.csv("magnet_modes.csv", ["magnet", "mode", "f_Hz", "kind", "polarisation"], mrows)
+    if "compliance" in result.plan.items:
+        _compliance(r, result)
+    if any(mr.entry.diameter_mm == 10.0 for mr in result.magnets):
+        r.md += ["The magnet diameter D = 10 mm is an assumption: the paper does not give it.", ""]
+
+
+def _compliance(r: _Report, result) -> None:
+    # C(f) by mode acceleration over the scene's range (valid below half the top retained mode)
+    lo, hi = result.plan.scene.study.f_range_Hz
+    f = np.concatenate([[0.0], np.linspace(lo, hi, 301)])
+    rows = []
+    for mr in result.magnets:
+        ic = mr.solution.compliance
+        lat, ax, tw = axisymmetric_compliance(ic.dynamic(f))
+        rows += [(mr.name, float(fi), float(a), float(b), float(c), ic.valid_below_Hz)
+                 for fi, a, b, c in zip(f, lat, ax, tw)]
+    r.csv("compliance.csv", ["magnet", "f_Hz", "C_lat_m_per_N", "C_ax_m_per_N", "C_tw_rad_per_Nm",
+                             "valid_below_Hz"], rows)
+    r.md += ["Dynamic compliance C(f) at the contact point (mode acceleration, "
+             + ", ".join(f"{mr.name}: {mr.solution.compliance.omega.size} modes, valid below "
+                         f"{mr.solution.compliance.valid_below_Hz / 1e3:.1f} kHz" for mr in result.magnets)
+             + "): `compliance.csv`.", ""]
+
+
+def _hypothesis(r: _Report, result) -> None:
+    hyp = result.hypothesis
+    if hyp is None:
+        return
+    scene, meas = result.plan.scene, hyp.measured_gap_edge_Hz
+    r.md += ["## Does magnet compliance explain the measured gap?", "",
+             f"Measured lower sagittal gap edge: **{meas:g} Hz**. K̃_S fitted to it on a rigid magnet: "
+             f"**{hyp.fitted_Kt_S:.4g} N/m**. K̃_S,eff = (1/K̃_S + C_lat)⁻¹ on the FEM magnet (static); "
+             "the gap edge is the minimum of the lowest sagittal band with the effective stiffnesses.", ""]
+    rows, crow = [], []
+    for m in hyp.magnets:
+        for c in m.contacts:
+            rows.append((m.name, c.model, f"{c.Kt_S_contact:.4g}", f"{c.Kt_S_eff:.4g}", f"{c.edge_rigid_Hz:.0f}",
+                         f"{c.edge_fem_Hz:.0f}", percent(c.edge_fem_error_rel)))
+            crow.append((m.name, c.model, c.Kt_S_contact, c.Kt_S_eff, c.edge_rigid_Hz, c.edge_fem_Hz,
+                         "" if c.edge_fem_error_rel is None else c.edge_fem_error_rel, meas))
+    r.md += _md_table(["magnet", "contact K̃_S", "K̃_S contact (N/m)", "K̃_S,eff (N/m)", "edge, rigid magnet (Hz)",
+                       "edge, FEM magnet (Hz)", "FEM error"], rows)
+    r.csv("hypothesis.csv", ["magnet", "contact_model", "Kt_S_contact_N_per_m", "Kt_S_eff_N_per_m",
+                             "gap_edge_rigid_Hz", "gap_edge_fem_Hz", "gap_edge_fem_error_rel",
+                             "measured_gap_edge_Hz"], crow)
+    r.md += ["### Verdicts", ""]
+    for m in hyp.magnets:
+        r.md.append(f"- {m.verdict}")
+        if m.gap_edge_coupled_Hz is not None:
+            r.md.append(f"  With the magnet's dynamics (coupled cell, Hertz contact) the lowest sagittal band "
+                        f"bottoms out at {m.gap_edge_coupled_Hz:.0f} Hz (static estimate "
+                        f"{m.contact('hertz').edge_fem_Hz:.0f} Hz).")
+    r.md.append("")
+    names = [m.name for m in hyp.magnets]
+    bars = {f"{label}, {where}": [getattr(m.contact(model), f"edge_{where.replace('FEM', 'fem')}_Hz")
+                                  for m in hyp.magnets]
+            for model, label in (("hertz", "Hertz"), ("rough", "rough")) for where in ("rigid", "FEM")}
+    errs = [c.edge_fem_error_rel for m in hyp.magnets for c in m.contacts if c.edge_fem_error_rel is not None]
+    r.figure(("gap_edges.png", "gap_edge_figure", (names, bars, meas, max(errs, default=None)), 1))
+    r.md += ["![predicted gap edges](gap_edges.png)", ""]
+    mp = hyp.map
+    if mp is None:
+        return
+    r.csv("hypothesis_map.csv", ["D_mm", "H_mm", "f_flex1_Hz", "gap_edge_Hz"],
+          [(float(D), float(H), float(mp.f_flex1_Hz[i, j]), float(mp.gap_edge_Hz[i, j]))
+           for i, D in enumerate(mp.D_mm) for j, H in enumerate(mp.H_mm)])
+    chk = "; ".join(f"at the {n} magnet the map's mesh changes f_flex1 by {percent(c.f_flex1_diff_rel)} and the "
+                    f"gap edge by {percent(c.gap_edge_diff_rel)}" for n, c in mp.checks.items())
+    r.md += ["### Map over (D, H)", "",
+             f"Predicted gap edge (Hertz contact, static, FEM magnet) on a {len(mp.D_mm)} × {len(mp.H_mm)} "
+             f"grid, meshed {scene.map.mesh_factor:g}× coarser than the default: {chk or 'no check'}. "
+             f"White dashed: f_flex1 = {mp.contour_f_flex1_Hz:g} Hz; red: gap edge = {meas:g} Hz.", "",
+             "![map](hypothesis_map.png)", ""]
+    r.figure(("hypothesis_map.png", "map_figure",
+              (mp, meas, [(m.name, m.entry.diameter_mm, m.entry.height_mm) for m in result.magnets]), 2))
+
+
+def _dispersion(r: _Report, result) -> None:
+    disp = result.dispersion
+    if disp is None:
+        return
+    planes, s = list(result.plan.planes), result.setup
+    rows = []
+    for p in planes:
+        bp = disp.bands.in_plane(p)
+        dom = bp.dominant_dof()
+        for j in range(bp.frequencies.shape[1]):
+            for i in range(bp.k.size):
+                rows.append((p, j, float(bp.k_pi_over_a[i]), float(bp.frequencies[i, j]),
+                             float(bp.group_velocity[i, j]), bp.dof_labels[dom[i, j]].split(":")[-1]))
+    r.csv("dispersion.csv", ["plane", "band", "k_pi_over_a", "f_Hz", "group_velocity_m_per_s", "dominant_dof"], rows)
+    r.md += ["## Rigid-substrate dispersion", "", f"K̃_S = {s.Kt_S:.4g} N/m (η2 = {s.eta2:.3g}).", ""]
+    for p in planes:
+        gaps = ", ".join(f"[{lo:.0f}, {hi:.0f}]" for lo, hi in disp.gaps[p]) or "none"
+        zgv = ", ".join(f"{z.k_pi_over_a:.3f} π/a at {z.f_Hz:.0f} Hz" for z in disp.zgv[p]) or "none"
+        r.md.append(f"- {p}: gaps (Hz) {gaps}; ZGV {zgv}")
+    r.md += ["", "![dispersion](dispersion.png)", ""]
+    r.figure(("dispersion.png", "dispersion_figure", (disp, planes, f"rigid substrate, K̃_S = {s.Kt_S:.3g} N/m"),
+              len(planes)))
+
+
+def _coupled(r: _Report, result) -> None:
+    if not result.coupled:
+        return
+    plan, scene = result.plan, result.plan.scene
+    planes, f_hi = list(plan.planes), scene.study.f_range_Hz[1]
+    r.md += ["## Coupled dispersion (bead + reduced FEM magnet)", "",
+             "Bands coloured by the magnet's share of the kinetic energy; dashed: the magnet's first "
+             "flexural frequency.", ""]
+    for mr in result.magnets:
+        c = result.coupled[mr.name]
+        disp = c.dispersion
+        r.csv(f"coupled_{mr.name}.csv", COUPLED_COLUMNS, coupled_rows(disp, c.participation, planes))
+        title = (f"magnet {mr.name}: D {mr.entry.diameter_mm:g} mm, H {mr.entry.height_mm:g} mm, "
+                 f"f_flex1 {mr.solution.f_flex1_Hz:.0f} Hz (± {percent(mr.f_flex1_error_rel)}), "
+                 f"{mr.solution.reduced.n_modes} modes")
+        r.figure((f"coupled_{mr.name}.png", "coupled_figure",
+                  (disp, c.participation, planes, mr.solution.f_flex1_Hz, title, 1.05 * f_hi), 2 * len(planes)))
+        gaps = "; ".join(f"{p} " + (", ".join(f"[{lo:.0f}, {min(hi, f_hi):.0f}{'+' if hi > f_hi else ''}]"
+                                              for lo, hi in disp.gaps[p] if lo < f_hi) or "none")
+                         for p in planes)
+        w = mr.solution.reduced.omega / (2 * math.pi * 1e3)
+        kept = f"{w.size} retained modes, {w.min():.1f}–{w.max():.1f} kHz" if w.size else "no modes"
+        r.md += [f"**{mr.name}** ({kept}; cut-off {plan.f_cutoff_Hz / 1e3:.1f} kHz): gaps below {f_hi / 1e3:g} kHz "
+                 f"(Hz; all in `coupled_{mr.name}.csv`'s bands) {gaps}", "",
+                 f"![coupled {mr.name}](coupled_{mr.name}.png)", ""]
+
+
+def _complex(r: _Report, result) -> None:
+    if not result.complex_bands:
+        return
+    rows = []
+    for name, cb in result.complex_bands.items():
+        for fi, kk in zip(cb.f_Hz, cb.k_pi_over_a()):
+            rows += [(name, float(fi), float(z.real), float(z.imag)) for z in kk]
+    r.csv("complex_bands.csv", ["substrate", "f_Hz", "re_k_pi_over_a", "im_k_pi_over_a"], rows)
+    r.md += ["## Complex bands k(f)", "",
+             "Propagating (black) and evanescent (grey: Re k; red: Im k, attenuation per cell = π Im k(π/a)) "
+             "roots, per substrate: rigid magnet and each FEM magnet's dynamic compliance.", "",
+             "![complex bands](complex_bands.png)", ""]
+    gaps = result.dispersion.gaps_overall if result.dispersion is not None else ()
+    errors = {mr.name: mr.f_flex1_error_rel for mr in result.magnets}
+    r.figure(("complex_bands.png", "complex_figure", (result.complex_bands, gaps, errors),
+              2 * len(result.complex_bands)))
+
+
+def _chains(r: _Report, result) -> None:
+    if not result.spectra:
+        return
+    scene = result.plan.scene
+    ch = scene.chain
+    plane = "horizontal" if ch.drive == "z" else "sagittal"
+    rows = []
+    for name, sps in result.spectra.items():
+        for sp in sps:
+            for i, fi in enumerate(sp.f_Hz):
+                rows.append((name, sp.n_beads, float(fi), *(float(sp.velocity[a][i]) if a in sp.velocity else ""
+                                                             for a in "xyz")))
+    r.csv("chain_spectra.csv", ["substrate", "beads", "f_Hz", "v_x", "v_y", "v_z"], rows)
+    r.md += ["## Finite chains", "",
+             f"{', '.join(map(str, ch.beads))} beads driven along {ch.drive} at bead 1 by a "
+             f"{'unit force' if ch.drive_kind == 'force' else 'prescribed unit displacement'} (loss factor "
+             f"{ch.loss_factor:g}); velocity of the last bead. The paper's layout: dispersion beside the spectra, "
+             "predicted gaps shaded.", ""]
+    for name, sps in result.spectra.items():
+        if name == "rigid":
+            disp, title = result.dispersion, "rigid magnets"
+        else:
+            c = result.coupled.get(name)
+            disp = c.dispersion if c is not None else None
+            mr = result.magnet(name)
+            title = f"on FEM magnet {name} (f_flex1 {mr.solution.f_flex1_Hz:.0f} Hz ± {percent(mr.f_flex1_error_rel)})"
+        if disp is None or plane not in disp.gaps:
+            continue
+        r.figure((f"chain_{name}.png", "paper_layout_figure",
+                  (disp, {plane: sps}, title, 1.02 * scene.study.f_range_Hz[1]), 3))
+        r.md += [f"![chain {name}](chain_{name}.png)", ""]
+
+
+def _table(r: _Report, result) -> None:
+    if result.table is None:
+        return
+    cols, rows = result.table.columns, result.table.rows
+    r.csv("substrate_table.csv", cols, rows)
+    r.md += ["## Substrate-stiffness table", "", f"`substrate_table.csv`: {len(rows)} rows ({', '.join(cols)}).", ""]

@@ -1,0 +1,16 @@
+"""The study: scenes (TOML), the plan of the minimal work, the run, and the hypothesis test.
+
+:func:`~femgran.study.scene.load_scene` -> :func:`~femgran.study.plan.plan_scene`
+-> :func:`~femgran.study.run.run_study` -> a typed
+:class:`~femgran.study.run.StudyResult` (its ``hypothesis`` a
+:class:`~femgran.study.hypothesis.Hypothesis`), which :mod:`femgran.report` writes.
+"""
+
+from .hypothesis import Hypothesis, MagnetHypothesis, hypothesis_json
+from .plan import FemJob, Plan, plan_scene, setup_for
+from .run import MagnetResult, StudyResult, run_study
+from .scene import Scene, SceneError, default_scene_path, load_scene, parse_scene
+
+__all__ = ["Scene", "SceneError", "load_scene", "parse_scene", "default_scene_path", "FemJob", "Plan",
+           "plan_scene", "setup_for", "MagnetResult", "StudyResult", "run_study", "Hypothesis",
+           "MagnetHypothesis", "hypothesis_json"]

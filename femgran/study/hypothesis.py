@@ -1,0 +1,251 @@
+"""The hypothesis numbers of DESIGN §6, as typed results: does magnet compliance explain the gap?
+
+Per scene magnet and contact model (Hertz, rough, fitted): K̃_S of the contact,
+K̃_S,eff in series with the FEM magnet's static compliance, the lower sagittal gap
+edge on a rigid and on the FEM magnet, the two-level error of the latter; a
+verdict; and the (D, H) map of the predicted edge and f_flex1.
+:func:`hypothesis_json` is the ``femgran run --json`` object.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import paper
+from ..coupling import chain_on_magnet
+from ..fem.compliance import InterfaceCompliance
+from ..fem.solution import MagnetSolution, two_level_error
+from ..lattice import ChainSetup, ContactStiffness, fit_substrate_shear, lower_gap_edge_Hz, substrate_contact
+from .scene import Scene
+
+__all__ = ["CONTACT_MODELS", "ContactEdges", "MagnetHypothesis", "MapCheck", "HypothesisMap", "Hypothesis",
+           "hypothesis", "hypothesis_json", "contact_of"]
+
+#: The contact models the study compares: Mindlin, rough contact (F / lambda), fitted to the measurement.
+CONTACT_MODELS = ("hertz", "rough", "fitted")
+
+
+@dataclass(frozen=True)
+class ContactEdges:
+    """One contact model on one magnet (SI; frequencies in Hz).
+
+    ``edge_fem_error_rel``: two-level estimate of the FEM edge's discretisation error
+    (None without a coarser solve).
+    """
+
+    model: str
+    Kt_S_contact: float
+    Kt_S_eff: float
+    edge_rigid_Hz: float
+    edge_fem_Hz: float
+    edge_fem_error_rel: float | None
+
+
+@dataclass(frozen=True)
+class MagnetHypothesis:
+    """The hypothesis numbers of one scene magnet."""
+
+    name: str
+    D_mm: float
+    H_mm: float
+    f_flex1_Hz: float
+    f_flex1_error_rel: float | None
+    paper_f_flex1_Hz: float | None
+    C_lat_m_per_N: float
+    C_lat_error_rel: float | None
+    contacts: tuple[ContactEdges, ...]
+    verdict: str
+    explains: bool
+    gap_edge_coupled_Hz: float | None = None
+
+    def contact(self, model: str) -> ContactEdges:
+        """The numbers of one contact model (``hertz``, ``rough``, ``fitted``)."""
+        for c in self.contacts:
+            if c.model == model:
+                return c
+        raise KeyError(model)
+
+
+@dataclass(frozen=True)
+class MapCheck:
+    """A scene magnet solved on the map's mesh against its default solve (relative differences)."""
+
+    f_flex1_diff_rel: float
+    gap_edge_diff_rel: float
+    f_flex1_error_rel: float
+    mesh_factor: float
+
+
+@dataclass(frozen=True, eq=False)
+class HypothesisMap:
+    """Gap edge (Hertz contact on the FEM magnet, static) and f_flex1 over a (D, H) grid.
+
+    ``f_flex1_Hz`` and ``gap_edge_Hz`` have shape (len(D_mm), len(H_mm)).
+    """
+
+    D_mm: np.ndarray
+    H_mm: np.ndarray
+    f_flex1_Hz: np.ndarray
+    gap_edge_Hz: np.ndarray
+    checks: dict
+    contour_f_flex1_Hz: float
+
+
+@dataclass(frozen=True, eq=False)
+class Hypothesis:
+    """The study's answer: per magnet, the contact models' edges and a verdict; the map."""
+
+    measured_gap_edge_Hz: float
+    fitted_Kt_S: float | None
+    magnets: tuple[MagnetHypothesis, ...]
+    map: HypothesisMap | None
+
+    def magnet(self, name: str) -> MagnetHypothesis:
+        return next(m for m in self.magnets if m.name == name)
+
+
+def contact_of(scene: Scene, material) -> ContactStiffness:
+    """Hertz–Mindlin stiffnesses of the scene's bead on a flat of ``material`` at F."""
+    return substrate_contact("hertz", scene.contacts.F_N, 0.5e-3 * scene.beads.diameter_mm, scene.beads.material,
+                             material)
+
+
+def _edge_on(setup: ChainSetup, contact: ContactStiffness,
+             compliance: InterfaceCompliance | None = None) -> tuple[float, float]:
+    """(K̃_S,eff, lower gap edge) of a contact on a rigid magnet or in series with ``compliance`` (static)."""
+    if compliance is None:
+        return contact.shear, lower_gap_edge_Hz(setup.with_substrate(Kt_S=contact.shear, Kt_N=contact.normal,
+                                                                     Kt_T=contact.torsion))
+    eff, chain = chain_on_magnet(setup, contact, compliance)
+    return eff.Kt_S_eff, lower_gap_edge_Hz(chain)
+
+
+def _err(fine: float, coarse: MagnetSolution | None, value_of, factor: float) -> float | None:
+    return None if coarse is None else two_level_error(fine, value_of(coarse), factor)
+
+
+def magnet_hypothesis(scene: Scene, mr, coupled_edge_Hz: float | None = None) -> tuple[MagnetHypothesis, float]:
+    """The hypothesis numbers of one :class:`~femgran.study.run.MagnetResult`, and its fitted K̃_S."""
+    measured = scene.study.measured_gap_edge_Hz
+    c = contact_of(scene, mr.entry.material)
+    s = mr.setup
+    lam = scene.contacts.lambda_um * 1e-6
+    fitted = fit_substrate_shear(measured, s.with_substrate(Kt_N=c.normal, Kt_T=c.torsion))
+    shear = {"hertz": c.shear, "rough": substrate_contact("rough", scene.contacts.F_N, s.radius, scene.beads.material,
+                                                          mr.entry.material, elastic_length=lam).shear,
+             "fitted": fitted}
+    fac = mr.error_factor
+    contacts = []
+    for model in CONTACT_MODELS:
+        cm = ContactStiffness(c.normal, shear[model], c.torsion)
+        _, rigid = _edge_on(s, cm)
+        keff, fem = _edge_on(s, cm, mr.solution.compliance)
+        err = _err(fem, mr.coarse, lambda sol: _edge_on(s, cm, sol.compliance)[1], fac)
+        contacts.append(ContactEdges(model, shear[model], keff, rigid, fem, err))
+    sol = mr.solution
+    hertz = contacts[0]
+    verdict, explains = _verdict(mr, sol.f_flex1_Hz, hertz, measured, scene.study.verdict_tolerance)
+    return MagnetHypothesis(
+        name=mr.name, D_mm=mr.entry.diameter_mm, H_mm=mr.entry.height_mm, f_flex1_Hz=sol.f_flex1_Hz,
+        f_flex1_error_rel=mr.f_flex1_error_rel, paper_f_flex1_Hz=mr.entry.paper_f_flex1_Hz,
+        C_lat_m_per_N=sol.lateral_compliance,
+        C_lat_error_rel=_err(sol.lateral_compliance, mr.coarse, lambda x: x.lateral_compliance, fac),
+        contacts=tuple(contacts), verdict=verdict, explains=explains, gap_edge_coupled_Hz=coupled_edge_Hz,
+    ), fitted
+
+
+def hypothesis(scene: Scene, magnets: list, by_role: dict, coupled_edges: dict | None = None) -> Hypothesis:
+    """DESIGN §6 for every scene magnet, and the (D, H) map (FEM solutions ``by_role[role][label]``)."""
+    coupled_edges = coupled_edges or {}
+    recs, fitted = [], None
+    for mr in magnets:
+        rec, f = magnet_hypothesis(scene, mr, coupled_edges.get(mr.name))
+        recs.append(rec)
+        fitted = f if fitted is None else fitted
+    return Hypothesis(scene.study.measured_gap_edge_Hz, fitted, tuple(recs), _map(scene, by_role, magnets))
+
+
+def _verdict(mr, f_flex1_Hz: float, hertz: ContactEdges, measured: float, tol: float) -> tuple[str, bool]:
+    e_fem, e_rigid = hertz.edge_fem_Hz, hertz.edge_rigid_Hz
+    drop = 1 - hertz.Kt_S_eff / hertz.Kt_S_contact
+    dev = e_fem / measured - 1
+    explains = abs(dev) <= tol
+    head = (f"Magnet {mr.name} (D = {mr.entry.diameter_mm:g} mm, H = {mr.entry.height_mm:g} mm, "
+            f"f_flex1 = {f_flex1_Hz:.0f} Hz): its compliance lowers the Hertz K̃_S by {100 * drop:.1f} % "
+            f"and moves the predicted gap edge from {e_rigid:.0f} Hz (rigid magnet) to {e_fem:.0f} Hz, ")
+    if explains:
+        tail = (f"{100 * abs(dev):.1f} % from the measured {measured:.0f} Hz: within {100 * tol:g} %, "
+                "magnet compliance explains the measured gap.")
+    else:
+        tail = (f"{100 * dev:+.1f} % from the measured {measured:.0f} Hz: outside {100 * tol:g} %, "
+                "magnet compliance does not explain the measured gap.")
+    return head + tail, explains
+
+
+def _map(scene: Scene, by_role: dict, magnets: list) -> HypothesisMap | None:
+    """Gap edge (Hertz contact on the FEM magnet, static) and f_flex1 over the (D, H) grid."""
+    if "map" not in by_role:
+        return None
+    from .plan import setup_for  # the scene's chain: one definition
+
+    D = np.array(scene.map.diameters_mm)
+    H = np.array(scene.map.heights_mm)
+    f1 = np.empty((D.size, H.size))
+    edge = np.empty_like(f1)
+    mat = scene.magnets[0].material
+    c = contact_of(scene, mat)
+    s = setup_for(scene, mat)
+    for i, d in enumerate(D):
+        for j, h in enumerate(H):
+            sol = by_role["map"][f"D{d:g}-H{h:g}"]
+            f1[i, j] = sol.f_flex1_Hz
+            edge[i, j] = _edge_on(s, c, sol.compliance)[1]
+    checks = {}
+    for mr in magnets:
+        chk = by_role.get("map-check", {}).get(mr.name)
+        if chk is None:
+            continue
+        cc = contact_of(scene, mr.entry.material)
+        e_map = _edge_on(mr.setup, cc, chk.compliance)[1]
+        e_def = _edge_on(mr.setup, cc, mr.solution.compliance)[1]
+        # the map level against the default one; its error is that plus the default's own
+        diff = abs(chk.f_flex1_Hz / mr.solution.f_flex1_Hz - 1)
+        checks[mr.name] = MapCheck(diff, abs(e_map / e_def - 1), diff + (mr.f_flex1_error_rel or 0.0),
+                                   scene.map.mesh_factor)
+    contour = (magnets[0].entry.paper_f_flex1_Hz if magnets and magnets[0].entry.paper_f_flex1_Hz
+               else paper.TALL_FLEX1_HZ)
+    return HypothesisMap(D, H, f1, edge, checks, contour)
+
+
+def hypothesis_json(result) -> dict:
+    """The ``femgran run --json`` object of a :class:`~femgran.study.run.StudyResult`.
+
+    Keys fixed by issue 6; extra keys are additions.
+    """
+    hyp = result.hypothesis
+    scene = result.plan.scene
+    if hyp is None:
+        return {"scene": scene.study.name, "items": list(result.plan.items), "magnets": [],
+                "measured_gap_edge_Hz": scene.study.measured_gap_edge_Hz, "fitted_Kt_S": None}
+    mags = []
+    for r in hyp.magnets:
+        by = {c.model: c for c in r.contacts}
+        mags.append({
+            "name": r.name, "D_mm": r.D_mm, "H_mm": r.H_mm,
+            "f_flex1_Hz": r.f_flex1_Hz, "f_flex1_error_rel": r.f_flex1_error_rel,
+            "Kt_S_eff": by["hertz"].Kt_S_eff,
+            "gap_edge_Hz": {f"{m}_{where}": getattr(by[m], f"edge_{where}_Hz")
+                            for m in ("hertz", "rough") for where in ("rigid", "fem")},
+            "verdict": r.verdict,
+            # additions
+            "paper_f_flex1_Hz": r.paper_f_flex1_Hz, "explains": r.explains,
+            "Kt_S_contact": {m: c.Kt_S_contact for m, c in by.items()},
+            "Kt_S_eff_by_model": {m: c.Kt_S_eff for m, c in by.items()},
+            "gap_edge_fitted_fem_Hz": by["fitted"].edge_fem_Hz, "gap_edge_coupled_Hz": r.gap_edge_coupled_Hz,
+            "gap_edge_error_rel": {f"{m}_fem": c.edge_fem_error_rel for m, c in by.items()
+                                   if c.edge_fem_error_rel is not None},
+        })
+    return {"magnets": mags, "measured_gap_edge_Hz": hyp.measured_gap_edge_Hz, "fitted_Kt_S": hyp.fitted_Kt_S,
+            "scene": scene.study.name}

@@ -1,0 +1,233 @@
+"""The planner: from a scene, the minimal computations.
+
+:func:`plan_scene` turns a :class:`~femgran.study.scene.Scene` into a :class:`Plan`: the
+finite-element jobs (each solved magnet, its coarser twin for the error estimate,
+the points of the (D, H) map, extra table geometries), each named by the hash of
+the inputs that define it and marked *reuse* when the user cache holds it, and the
+lattice steps that follow. Nothing heavy is imported to plan: a rigid-substrate
+scene never imports gmsh, scikit-fem or pyvista, and a one-plane scene solves only
+that plane. Magnet modes are computed up to ``cutoff_factor`` times the highest
+frequency the scene needs (its frequency range, or the top of the rigid chain's
+bands for the coupled dispersion).
+
+:func:`femgran.study.run.run_study` executes the plan.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._cache import ResultCache, result_key
+from ..coupling import coupled_cell
+from ..fem.geometry import default_mesh_size
+from ..fem.magnet import MagnetSpec
+from ..fem.solution import coarse_spec, magnet_inputs
+from ..lattice import ChainSetup, paper_setup, solve_frequencies
+from ..materials import NDFEB
+from .scene import COMPUTE_ITEMS, MagnetEntry, Scene
+
+__all__ = ["FemJob", "Plan", "plan_scene", "setup_for"]
+
+
+# ----------------------------------------------------------------------------- the plan
+
+
+@dataclass(frozen=True)
+class FemJob:
+    """One finite-element solve of the plan.
+
+    ``role`` is ``magnet`` (the solved magnet), ``error`` (the same magnet on a
+    coarser mesh), ``map`` (a point of the (D, H) map), ``map-check`` (a scene
+    magnet on the map's mesh, giving the map's error) or ``table`` (a table geometry).
+    """
+
+    role: str
+    label: str
+    spec: MagnetSpec
+    f_cutoff_Hz: float
+    min_modes: int
+    reduce: bool
+    key: str
+    cached: bool
+
+    def describe(self) -> str:
+        s = self.spec
+        what = f"modes to {self.f_cutoff_Hz / 1e3:.1f} kHz" if self.f_cutoff_Hz > 0 else f"{self.min_modes} modes"
+        return (f"{'reuse  ' if self.cached else 'compute'}  {self.role:<9} {self.label:<18} "
+                f"D {s.diameter * 1e3:g} mm, H {s.height * 1e3:g} mm, h {s.cylinder().mesh_size * 1e3:.3g} mm, "
+                f"{what}{', reduction' if self.reduce else ''}")
+
+
+@dataclass(frozen=True)
+class Plan:
+    """The ordered work for a scene.
+
+    Attributes
+    ----------
+    scene : Scene
+    items : tuple of str
+        The requested items with what they imply (``hypothesis`` implies the rest of DESIGN §6).
+    fem_jobs : tuple of FemJob
+    lattice_steps : tuple of str
+        What runs on the lattice side after the FEM jobs, in order.
+    f_cutoff_Hz : float
+        Magnet modes are computed up to this frequency.
+    planes : tuple of str
+    """
+
+    scene: Scene
+    items: tuple
+    fem_jobs: tuple
+    lattice_steps: tuple
+    f_cutoff_Hz: float
+    planes: tuple
+
+    @property
+    def to_compute(self) -> list:
+        """Distinct FEM solves not in the cache (a solve serving two roles counts once)."""
+        seen, out = set(), []
+        for j in self.fem_jobs:
+            if not j.cached and j.key not in seen:
+                seen.add(j.key)
+                out.append(j)
+        return out
+
+    @property
+    def n_solves(self) -> int:
+        """Distinct FEM solves of the plan."""
+        return len({j.key for j in self.fem_jobs})
+
+    def describe(self) -> str:
+        """Human-readable plan (what ``femgran run --dry-run`` prints)."""
+        s = self.scene
+        lines = [f"scene {s.study.name} ({s.source}): {', '.join(self.items)}",
+                 f"planes: {', '.join(self.planes)}; f range {s.study.f_range_Hz[0]:g}-{s.study.f_range_Hz[1]:g} Hz"]
+        if self.fem_jobs:
+            n_reuse = self.n_solves - len(self.to_compute)
+            lines.append(f"finite elements: {self.n_solves} solves, {n_reuse} reused from the cache, "
+                         f"{len(self.to_compute)} to compute (modes up to {self.f_cutoff_Hz / 1e3:.1f} kHz)")
+            lines += ["  " + j.describe() for j in self.fem_jobs]
+        else:
+            lines.append("finite elements: none (rigid substrate: gmsh and scikit-fem are not imported)")
+        lines.append("then:")
+        lines += [f"  {st}" for st in self.lattice_steps]
+        return "\n".join(lines)
+
+    def as_dict(self) -> dict:
+        """JSON-ready plan."""
+        return {"scene": self.scene.study.name, "items": list(self.items), "planes": list(self.planes),
+                "f_cutoff_Hz": self.f_cutoff_Hz,
+                "fem_jobs": [{"role": j.role, "label": j.label, "D_mm": j.spec.diameter * 1e3,
+                              "H_mm": j.spec.height * 1e3, "mesh_size_mm": j.spec.cylinder().mesh_size * 1e3,
+                              "f_cutoff_Hz": j.f_cutoff_Hz, "cached": j.cached, "key": j.key}
+                             for j in self.fem_jobs],
+                "lattice_steps": list(self.lattice_steps)}
+
+
+def setup_for(scene: Scene, magnet_material=None) -> ChainSetup:
+    """The rigid-substrate chain of a scene (contact shear model of ``[contacts]``)."""
+    c = scene.contacts
+    return paper_setup(F0=c.F0_N, F=c.F_N, bead_diameter=scene.beads.diameter_mm * 1e-3,
+                       bead=scene.beads.material, magnet=magnet_material or NDFEB, p=scene.beads.p,
+                       shear_model="hertz" if c.shear_model == "value" else c.shear_model,
+                       elastic_length=c.lambda_um * 1e-6,
+                       Kt_S=c.Kt_S_N_per_m if c.shear_model == "value" else None)
+
+
+def _items(scene: Scene) -> tuple:
+    items = set(scene.study.compute)
+    if "hypothesis" in items:  # DESIGN §6: the hypothesis study shows all of these
+        items |= {"magnet-modes", "compliance", "dispersion", "coupled-dispersion", "chain-spectrum"}
+    if items & {"chain-spectrum", "complex-bands"}:  # their figures shade the predicted gaps
+        items.add("dispersion")
+    return tuple(i for i in COMPUTE_ITEMS if i in items)
+
+
+def _magnet_spec(scene: Scene, m: MagnetEntry, **changes) -> MagnetSpec:
+    fields = dict(diameter=m.diameter_mm * 1e-3, height=m.height_mm * 1e-3, material=m.material,
+                  support=m.support, glue_thickness=m.glue_thickness_um * 1e-6,
+                  element_order=scene.mesh.order, resolution=scene.mesh.resolution)
+    fields.update(changes)
+    return MagnetSpec(**fields)
+
+
+def _top_band_Hz(scene: Scene) -> float:
+    """Highest rigid-substrate band frequency (over all planes) of the scene's chain."""
+    setup = setup_for(scene)
+    k = np.linspace(0.0, math.pi / setup.lattice_constant, 65)
+    freqs = solve_frequencies(coupled_cell(setup, None), k, planes=scene.study.planes)
+    return max(float(f.max()) for f in freqs.values())
+
+
+def plan_scene(scene: Scene, cache=None) -> Plan:
+    """The minimal work for ``scene``; ``cache``: a :class:`~femgran._cache.ResultCache` (default: the user's)."""
+    cache = cache if cache is not None else ResultCache()
+    items = _items(scene)
+    planes = scene.study.planes
+    f_hi = scene.study.f_range_Hz[1]
+    f_need = f_hi
+    if "coupled-dispersion" in items:
+        f_need = max(f_need, _top_band_Hz(scene))
+    cutoff = scene.mesh.cutoff_factor * f_need
+    jobs = []
+
+    def job(role, label, spec, f_cut, min_modes, reduce):
+        key = result_key("magnet-solution", magnet_inputs(spec, f_cut, min_modes, reduce))
+        jobs.append(FemJob(role, label, spec, f_cut, min_modes, reduce, key, cache.has("magnet-solution", key)))
+
+    uses_magnets = scene.uses_fem and scene.magnets
+    if uses_magnets:
+        for m in scene.magnets:
+            spec = _magnet_spec(scene, m)
+            job("magnet", m.name, spec, cutoff, 4, "coupled-dispersion" in items)
+            if "magnet-modes" in items or "compliance" in items or "hypothesis" in items:
+                job("error", m.name, coarse_spec(spec, scene.mesh.error_factor), 0.0, 4, False)
+    if "hypothesis" in items:
+        fac = scene.map.mesh_factor
+        for D in scene.map.diameters_mm:
+            for H in scene.map.heights_mm:
+                h = fac * default_mesh_size(D * 1e-3, H * 1e-3, scene.mesh.resolution == "fine")
+                job("map", f"D{D:g}-H{H:g}", _magnet_spec(scene, scene.magnets[0], diameter=D * 1e-3,
+                                                          height=H * 1e-3, mesh_size=h), 0.0, 4, False)
+        for m in scene.magnets:
+            spec = _magnet_spec(scene, m)
+            h = fac * default_mesh_size(spec.diameter, spec.height, scene.mesh.resolution == "fine")
+            job("map-check", m.name, _magnet_spec(scene, m, mesh_size=h), 0.0, 4, False)
+    if "substrate-table" in items and scene.table.diameters_mm is not None:
+        base = scene.magnets[0] if scene.magnets else None
+        for D in scene.table.diameters_mm:
+            for H in scene.table.heights_mm:
+                m = base or MagnetEntry(name="table", diameter_mm=D, height_mm=H)
+                job("table", f"D{D:g}-H{H:g}", _magnet_spec(scene, m, diameter=D * 1e-3, height=H * 1e-3),
+                    scene.mesh.cutoff_factor * f_hi, 4, False)
+    # the heaviest solves first, so two workers finish together
+    jobs.sort(key=lambda j: -_cost(j))
+
+    steps = ["contact stiffnesses (Hertz-Mindlin)"]
+    if "dispersion" in items:
+        steps.append(f"rigid-substrate dispersion, {', '.join(planes)} ({scene.study.nk} k-points)")
+    if "hypothesis" in items:
+        steps.append(f"fit K̃_S to the measured {scene.study.measured_gap_edge_Hz:g} Hz; gap edges Hertz/rough on "
+                     "rigid and FEM magnets; verdicts; (D, H) map")
+    if "substrate-table" in items:
+        t = scene.table
+        steps.append(f"substrate table ({t.n_frequencies} frequencies x {len(t.shear_models)} shear models)")
+    names = [m.name for m in scene.magnets] if uses_magnets else []
+    if "coupled-dispersion" in items:
+        steps += [f"coupled dispersion on magnet {n} ({', '.join(planes)})" for n in names]
+    subs = ["rigid"] + names
+    if "complex-bands" in items:
+        steps.append(f"complex bands k(f), {', '.join(planes)}: {', '.join(subs)}")
+    if "chain-spectrum" in items:
+        steps.append(f"finite chains {list(scene.chain.beads)} beads, drive {scene.chain.drive}: {', '.join(subs)}")
+    steps.append("report.md, figures, CSVs, provenance.json")
+    return Plan(scene, items, tuple(jobs), tuple(steps), cutoff if uses_magnets else 0.0, planes)
+
+
+def _cost(job: FemJob) -> float:
+    s = job.spec
+    h = s.cylinder().mesh_size
+    return s.diameter**2 * s.height / h**3 * (3 if job.f_cutoff_Hz > 0 else 1)

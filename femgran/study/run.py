@@ -1,0 +1,265 @@
+"""Running a plan: the FEM jobs (cached as they finish, so an interrupted run resumes), then the lattice side.
+
+:func:`run_study` returns a :class:`StudyResult` of typed parts: the solved
+magnets, the rigid and coupled dispersions, complex bands, finite-chain spectra,
+the substrate table and the :class:`~femgran.study.hypothesis.Hypothesis`.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._cache import ResultCache
+from .._parallel import run_on_processes
+from ..coupling import coupled_cell, dynamic_substrate, magnet_participation
+from ..coupling.tables import TABLE_COLUMNS, SweepSpec, table_rows
+from ..fem.solution import MagnetSolution, solve_magnet, two_level_error
+from ..lattice import (
+    ChainSetup,
+    ChainSpectrum,
+    ComplexBands,
+    Dispersion,
+    analyse_dispersion,
+    bead_chain_cell,
+    complex_bands,
+    finite_chain_spectrum,
+)
+from ..materials import NDFEB
+from .hypothesis import Hypothesis, hypothesis
+from .plan import Plan, setup_for
+from .scene import MagnetEntry, Scene
+
+__all__ = ["MagnetResult", "CoupledDispersion", "SubstrateTable", "StudyResult", "run_study"]
+
+
+@dataclass(frozen=True, eq=False)
+class MagnetResult:
+    """Everything the study derives for one scene magnet."""
+
+    name: str
+    entry: MagnetEntry
+    solution: MagnetSolution
+    coarse: MagnetSolution | None  # the same magnet on a coarser mesh (error estimates)
+    error_factor: float
+    setup: ChainSetup  # rigid chain with this magnet's contact (Hertz or the scene's model)
+
+    @property
+    def f_flex1_error_rel(self) -> float | None:
+        """Two-level (Richardson, rate 2) estimate of the relative error of f_flex1."""
+        if self.coarse is None:
+            return None
+        return two_level_error(self.solution.f_flex1_Hz, self.coarse.f_flex1_Hz, self.error_factor)
+
+
+@dataclass(frozen=True, eq=False)
+class CoupledDispersion:
+    """The dispersion of the chain on one FEM magnet and the magnet's share of each band's energy."""
+
+    dispersion: Dispersion
+    participation: np.ndarray  # (nk, nb)
+
+    @property
+    def lower_edge_Hz(self) -> float | None:
+        """Bottom of the lowest sagittal band (None if the sagittal plane was not solved)."""
+        b = self.dispersion.bands
+        return float(b.in_plane("sagittal").frequencies[:, 0].min()) if "sagittal" in b.plane_names else None
+
+
+@dataclass(frozen=True)
+class SubstrateTable:
+    """Rows of the substrate-stiffness table (``columns`` order)."""
+
+    columns: tuple
+    rows: list
+
+
+@dataclass(frozen=True, eq=False)
+class StudyResult:
+    """The study's results (see :func:`run_study`); arrays in SI, frequencies in Hz.
+
+    Attributes
+    ----------
+    plan : Plan
+    setup : ChainSetup
+        The rigid-substrate chain of ``[contacts]``.
+    magnets : list of MagnetResult
+    dispersion : Dispersion or None
+    coupled : dict of str to CoupledDispersion
+    complex_bands : dict of str to ComplexBands (``rigid`` and each magnet)
+    spectra : dict of str to list of ChainSpectrum (one per bead count)
+    table : SubstrateTable or None
+    hypothesis : Hypothesis or None
+    timings_s : dict
+    reused : int
+        FEM solves taken from the cache.
+    """
+
+    plan: Plan
+    setup: ChainSetup
+    magnets: list
+    dispersion: Dispersion | None
+    coupled: dict
+    complex_bands: dict
+    spectra: dict
+    table: SubstrateTable | None
+    hypothesis: Hypothesis | None
+    timings_s: dict = field(default_factory=dict)
+    reused: int = 0
+
+    def magnet(self, name: str) -> MagnetResult:
+        return next(m for m in self.magnets if m.name == name)
+
+
+def _progress(msg: str, enabled: bool) -> None:
+    if enabled:
+        print(f"femgran: {msg}", file=sys.stderr, flush=True)
+
+
+def _solve_job(spec, f_cutoff_Hz, min_modes, reduce, backend):
+    return solve_magnet(spec, f_cutoff_Hz, min_modes=min_modes, reduce=reduce, backend=backend)
+
+
+def _run_fem_jobs(plan: Plan, cache, workers: int | None, progress: bool) -> tuple[dict, int]:
+    """Solutions by job key (from the cache, or solved in parallel and stored as each finishes),
+    and how many were solved (an unreadable cache entry is solved again)."""
+    from tqdm import tqdm
+
+    out, todo = {}, []
+    for j in plan.fem_jobs:
+        if j.key in out or any(t.key == j.key for t in todo):  # the same solve under two roles
+            continue
+        sol = cache.load("magnet-solution", j.key) if j.cached else None
+        if sol is None:
+            todo.append(j)
+        else:
+            out[j.key] = sol
+    if not todo:
+        return out, 0
+    if len(todo) > len(plan.to_compute):
+        _progress(f"{len(todo) - len(plan.to_compute)} cache entries unreadable: solving them again", progress)
+    backend = plan.scene.mesh.backend
+    n = min(workers or os.cpu_count() or 1, len(todo))
+    bar = tqdm(total=len(todo), desc="finite elements", disable=not progress, leave=False)
+
+    def done(i, sol):
+        out[todo[i].key] = sol
+        cache.store("magnet-solution", todo[i].key, sol)
+        bar.update()
+
+    try:
+        calls = [(j.spec, j.f_cutoff_Hz, j.min_modes, j.reduce, backend) for j in todo]
+        if n == 1:
+            for i, c in enumerate(calls):
+                bar.set_postfix_str(f"{todo[i].role} {todo[i].label}")
+                done(i, _solve_job(*c))
+        else:
+            run_on_processes(_solve_job, calls, n, done)
+    finally:
+        bar.close()
+    return out, len(todo)
+
+
+@contextmanager
+def _timed(timings: dict, name: str):
+    """Record the wall time of a block as ``timings[name]``."""
+    t = time.perf_counter()
+    try:
+        yield
+    finally:
+        timings[name] = time.perf_counter() - t
+
+
+def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: bool = True) -> StudyResult:
+    """Execute a plan; returns the :class:`StudyResult`.
+
+    FEM jobs not in the cache run on ``workers`` local processes (default: the CPU
+    count) and are stored in the cache as each finishes.
+    """
+    cache = cache if cache is not None else ResultCache()
+    scene, items, planes = plan.scene, plan.items, list(plan.planes)
+    timings = {}
+    if plan.fem_jobs:
+        _progress(f"finite elements: {len(plan.to_compute)} of {plan.n_solves} solves to compute", progress)
+    with _timed(timings, "fem"):
+        sols, n_solved = _run_fem_jobs(plan, cache, workers, progress)
+    by_role = {}
+    for j in plan.fem_jobs:
+        by_role.setdefault(j.role, {})[j.label] = sols[j.key]
+    setup = setup_for(scene)
+    magnets = [MagnetResult(m.name, m, by_role["magnet"][m.name], by_role.get("error", {}).get(m.name),
+                            scene.mesh.error_factor, setup_for(scene, m.material))
+               for m in (scene.magnets if "magnet" in by_role else ())]
+
+    with _timed(timings, "dispersion"):
+        dispersion = None
+        if "dispersion" in items:
+            _progress("rigid-substrate dispersion", progress)
+            dispersion = analyse_dispersion(bead_chain_cell(setup), nk=scene.study.nk, planes=planes)
+    with _timed(timings, "coupled"):
+        coupled = {}
+        for mr in magnets if "coupled-dispersion" in items else ():
+            _progress(f"coupled dispersion on magnet {mr.name}", progress)
+            d = analyse_dispersion(coupled_cell(mr.setup, mr.solution.reduced), nk=scene.study.nk, planes=planes)
+            coupled[mr.name] = CoupledDispersion(d, magnet_participation(d.bands))
+    with _timed(timings, "hypothesis"):
+        hyp = None
+        if "hypothesis" in items:
+            hyp = hypothesis(scene, magnets, by_role, {n: c.lower_edge_Hz for n, c in coupled.items()})
+    cbands, spectra = _waves(scene, items, planes, setup, magnets, timings, progress)
+    with _timed(timings, "table"):
+        table = _table(scene, magnets, by_role.get("table", {})) if "substrate-table" in items else None
+    return StudyResult(plan, setup, magnets, dispersion, coupled, cbands, spectra, table, hyp, timings,
+                       reused=plan.n_solves - n_solved)
+
+
+def _waves(scene: Scene, items, planes, setup: ChainSetup, magnets: list, timings: dict,
+           progress: bool) -> tuple[dict, dict]:
+    """Complex bands and finite-chain spectra on the rigid substrate and on each FEM magnet's C(f)."""
+    lo, hi = scene.study.f_range_Hz
+    f_complex = np.linspace(lo, hi, 150)
+    f_chain = np.linspace(lo, hi, scene.study.n_frequencies)
+    chains = {"rigid": (setup, None)}
+    if "complex-bands" in items or "chain-spectrum" in items:  # C(f) only where it is used
+        grid = np.concatenate([f_complex, f_chain])
+        for mr in magnets:
+            chains[mr.name] = (mr.setup, dynamic_substrate(mr.setup, mr.solution.compliance, grid))
+    cbands, spectra = {}, {}
+    with _timed(timings, "complex_bands"):
+        if "complex-bands" in items:
+            _progress("complex bands", progress)
+            cbands = {name: complex_bands(s, f_complex, substrate=sub, planes=planes)
+                      for name, (s, sub) in chains.items()}
+    with _timed(timings, "chain"):
+        if "chain-spectrum" in items:
+            _progress("finite-chain spectra", progress)
+            ch = scene.chain
+            # the drive excites only its own plane (the planes decouple): solve that one alone
+            drive_plane = "horizontal" if ch.drive == "z" else "sagittal"
+            spectra = {name: [finite_chain_spectrum(s, n, f_chain, drive=ch.drive, loss_factor=ch.loss_factor,
+                                                    substrate=sub, planes=[drive_plane], drive_kind=ch.drive_kind)
+                              for n in ch.beads]
+                       for name, (s, sub) in chains.items()}
+    return cbands, spectra
+
+
+def _table(scene: Scene, magnets: list, extra: dict) -> SubstrateTable:
+    """Substrate-stiffness table rows (``femgran table`` columns) from the solved magnets."""
+    t = scene.table
+    f = tuple(np.linspace(0.0, scene.study.f_range_Hz[1], t.n_frequencies).tolist()) if t.n_frequencies > 1 else (0.0,)
+    sols = list(extra.values()) if extra else [mr.solution for mr in magnets]
+    mat = scene.magnets[0].material if scene.magnets else NDFEB
+    setup = setup_for(scene, mat)
+    forces = t.forces_N or (scene.contacts.F_N,)
+    rows = []
+    for sol in sols:
+        sweep = SweepSpec(diameters=(sol.spec.diameter,), heights=(sol.spec.height,), forces=tuple(forces),
+                          shear_models=t.shear_models, frequencies=f, setup=setup, magnet=mat,
+                          elastic_length=scene.contacts.lambda_um * 1e-6, Kt_S_value=scene.contacts.Kt_S_N_per_m)
+        rows += table_rows(sol, sweep)
+    return SubstrateTable(tuple(TABLE_COLUMNS), rows)
