@@ -9,8 +9,6 @@ Layers (``docs/architecture.md``), each depending only on those below it:
 the base (:mod:`femgran.materials`, :mod:`femgran.paper`, :mod:`femgran.errors`).
 """
 
-from importlib.metadata import PackageNotFoundError, version as _version
-
 from .errors import ComputationError, UnstableCellError
 from .lattice import (
     Bands,
@@ -38,11 +36,7 @@ from .lattice import (
     solve_bands,
 )
 from .materials import NDFEB, STEEL_440C, Material
-
-try:
-    __version__ = _version("femgran")
-except PackageNotFoundError:  # running from a source tree
-    __version__ = "0+unknown"
+from ._version import __version__
 
 __all__ = [
     "Material", "STEEL_440C", "NDFEB", "ComputationError", "UnstableCellError",

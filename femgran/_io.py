@@ -14,6 +14,8 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
+from ._version import __version__
+
 __all__ = ["atomic_write_bytes", "atomic_write_text", "write_json", "write_csv", "provenance", "staged_output"]
 
 
@@ -77,8 +79,6 @@ def provenance(command: str, inputs: dict, timings_s: dict | None = None, **extr
     """A provenance record: package and library versions, inputs, timings, time stamp."""
     import numpy
     import scipy
-
-    from . import __version__
 
     rec = {
         "femgran_version": __version__,

@@ -69,6 +69,19 @@ def test_mode_acceleration_against_direct_solves(tall):
         assert rel(Cd[i], Ch[i]) < 1e-3
 
 
+def test_classified_modes_give_the_exact_dynamic_compliance(tall):
+    """Rotating degenerate flexural pairs to x/z must not leak into C(f): the modal sum uses the
+    exact pairs (Modes.unrotated); per direction, not only the x/z mean, against direct solves."""
+    modes = solve_modes(tall, 20)
+    assert modes.unrotated is not None and modes.kinds[0] == "flexural"
+    f = [0.5 * modes.frequencies[3], 0.72 * modes.frequencies[3]]  # below the second flexural pair
+    Ch = harmonic_compliance(tall, f)
+    Cd = interface_compliance(tall, modes).dynamic(f)
+    for i in range(len(f)):
+        for j in range(4):
+            assert abs(Cd[i, j, j] / Ch[i, j, j] - 1) < 1e-5
+
+
 def test_mode_acceleration_error_falls_with_modes():
     model, _ = build_magnet(MagnetSpec(height=4e-3, mesh_size=1.2e-3), cache=False)
     f = [0.3 * 155.9e3]

@@ -14,7 +14,7 @@ from femgran.fem.reduction import ReducedMagnet, reduce_magnet
 from femgran.fem.compliance import interface_compliance
 from femgran.fem.magnet import build_magnet, tall_magnet
 from femgran.fem.modes import solve_modes
-from femgran.lattice import analyse_dispersion, bead_chain_cell, complex_bands, solve_bands
+from femgran.lattice import analyse_dispersion, bead_chain_cell, complex_bands, finite_chain_spectrum, solve_bands
 
 pytestmark = pytest.mark.gmsh
 
@@ -116,3 +116,48 @@ def test_short_magnet_barely_changes_the_bands():
     fr = np.sort(solve_bands(bead_chain_cell(s), k).frequencies, axis=1)
     low = fr < 15e3
     assert np.max(np.abs(fb[low] - fr[low]) / np.maximum(fr[low], 1.0)) < 0.015
+
+
+def _match(a: np.ndarray, b: np.ndarray) -> float:
+    """Largest distance from a root of ``a`` to the nearest of ``b`` (and back), same count."""
+    assert a.size == b.size
+    d = np.abs(a[:, None] - b[None, :])
+    return max(d.min(axis=1).max(), d.min(axis=0).max())
+
+
+def test_complex_bands_of_the_coupled_cell_equal_route_2(tall):
+    """Route 1's cell (bead + reduced magnet, magnet DOFs condensed at each f) against route 2
+    (the bead chain on the contact in series with the same magnet's full 4 x 4 dynamic flexibility)."""
+    model, modes, ic = tall
+    s = paper_setup()
+    a = s.lattice_constant
+    red = reduce_magnet(ic, modes, f_cutoff_Hz=40e3)
+    f = np.linspace(230.0, 14770.0, 20)  # 20 frequencies over the paper's range
+    route1 = complex_bands(coupled_cell(s, red), f)
+    route2 = complex_bands(s, f, substrate=reduced_substrate(s, red))
+    worst = max(_match(k1 * a, k2 * a) for k1, k2 in zip(route1.k, route2.k))
+    assert worst < 1e-6
+    # condensed to the bead's DOFs: as many roots as the rigid chain has (K1 singular: 4 finite)
+    rigid = complex_bands(s, f)
+    assert [k.size for k in route1.k] == [k.size for k in rigid.k]
+
+
+def test_finite_chain_on_coupled_cells(tall):
+    """N beads each on its own reduced magnet equal N beads on the condensed dynamic substrate
+    (no loss, away from resonances); the rigid-magnet limit of the coupled cell is the rigid chain."""
+    model, modes, ic = tall
+    s = paper_setup()
+    red = reduce_magnet(ic, modes, f_cutoff_Hz=40e3)
+    f = np.linspace(317.0, 9983.0, 60)
+    cell = coupled_cell(s, red)
+    for drive, plane in (("x", "sagittal"), ("z", "horizontal")):
+        one = finite_chain_spectrum(cell, 5, f, drive=drive, loss_factor=0.0, planes=[plane])
+        two = finite_chain_spectrum(s, 5, f, drive=drive, loss_factor=0.0, planes=[plane],
+                                    substrate=reduced_substrate(s, red))
+        for ax in one.velocity:
+            np.testing.assert_allclose(one.velocity[ax], two.velocity[ax], rtol=1e-7)
+    rigid = ReducedMagnet(np.zeros(0), np.zeros((0, 4)), (), np.zeros(4), np.zeros(4))
+    lossy = finite_chain_spectrum(coupled_cell(s, rigid), 15, f, loss_factor=0.01)
+    ref = finite_chain_spectrum(s, 15, f, loss_factor=0.01)
+    for ax in "xyz":
+        np.testing.assert_allclose(lossy.velocity[ax], ref.velocity[ax], rtol=1e-9, atol=1e-14)

@@ -21,7 +21,7 @@ import signal
 import sys
 import threading
 
-from .. import __version__
+from .._version import __version__
 from .._io import staged_output, to_json
 from ..errors import ComputationError
 from . import coupling, lattice, magnet, run

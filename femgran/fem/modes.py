@@ -202,7 +202,8 @@ def solve_modes(
     exact = _modes(K, M, X, full, lam, kinds, pol, frac, n_want, sigma, F.backend, timings)
     if not classify:
         return exact
-    full, lam, kinds, pol, frac = _classify_and_clean(model, full, lam, degenerate_rtol)
+    # a copy: the rotation works in place, and the exact pairs are kept as they are
+    full, lam, kinds, pol, frac = _classify_and_clean(model, full.copy(), lam, degenerate_rtol)
     rotated = _modes(K, M, full[model.free], full, lam, kinds, pol, frac, n_want, sigma, F.backend, timings)
     same = np.array_equal(rotated.shapes, exact.shapes)
     return replace(rotated, unrotated=None if same else exact)
