@@ -14,7 +14,7 @@ from dataclasses import replace
 import numpy as np
 
 from femgran.fem.elasticity import assemble_elasticity
-from femgran.fem.geometry import build_cylinder_mesh
+from femgran.fem.meshing import build_cylinder_mesh
 from femgran.fem.magnet import tall_magnet
 from femgran.fem.modes import solve_modes
 from femgran.fem.solvers import available_backends

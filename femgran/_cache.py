@@ -1,6 +1,6 @@
 """The user cache of computed results: ``$FEMGRAN_CACHE_DIR`` or ``~/.cache/femgran``.
 
-Meshes live in ``meshes/`` (see :func:`femgran.fem.geometry.mesh_cylinder`); solved
+Meshes live in ``meshes/`` (see :func:`femgran.fem.meshing.mesh_cylinder`); solved
 magnets, error estimates and map points in ``results/<kind>/<key>.pkl``. A key is
 the SHA-256 of the JSON of the inputs that define the result (plus a schema number
 bumped when the computation changes), so an entry is reused exactly when its
@@ -17,6 +17,8 @@ import json
 import os
 import pickle
 from pathlib import Path
+
+from ._io import atomic_write_bytes
 
 __all__ = ["cache_dir", "result_key", "ResultCache"]
 
@@ -68,8 +70,6 @@ class ResultCache:
         """Store ``obj`` atomically; a read-only cache is silently skipped."""
         if not self.enabled:
             return
-        from ._io import atomic_write_bytes
-
         try:
             atomic_write_bytes(self.path(kind, key), pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL))
         except OSError:

@@ -14,6 +14,9 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
+import numpy as np
+import scipy
+
 from ._version import __version__
 
 __all__ = ["atomic_write_bytes", "atomic_write_text", "write_json", "write_csv", "provenance", "staged_output"]
@@ -46,8 +49,6 @@ def atomic_write_text(path, text: str) -> Path:
 
 
 def _json_default(o):
-    import numpy as np
-
     if isinstance(o, np.ndarray):
         return o.tolist()
     if isinstance(o, (np.floating, np.integer)):
@@ -77,9 +78,6 @@ def write_csv(path, header: list[str], rows) -> Path:
 
 def provenance(command: str, inputs: dict, timings_s: dict | None = None, **extra) -> dict:
     """A provenance record: package and library versions, inputs, timings, time stamp."""
-    import numpy
-    import scipy
-
     rec = {
         "femgran_version": __version__,
         "command": command,
@@ -87,7 +85,7 @@ def provenance(command: str, inputs: dict, timings_s: dict | None = None, **extr
         "inputs": inputs,
         "timings_s": timings_s or {},
         "python": platform.python_version(),
-        "numpy": numpy.__version__,
+        "numpy": np.__version__,
         "scipy": scipy.__version__,
         "platform": platform.platform(),
         "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import concurrent.futures as cf
+import multiprocessing as mp
 import os
 from contextlib import contextmanager
 
@@ -33,9 +35,6 @@ def run_on_processes(fn, calls: list, workers: int, on_result) -> None:
     completion order), so results can be stored as they arrive. Spawn, not fork: gmsh
     and MKL are not fork-safe once initialised in the parent. A failed call raises here.
     """
-    import concurrent.futures as cf
-    import multiprocessing as mp
-
     with single_threaded_children():
         with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
             futs = {ex.submit(fn, *args): i for i, args in enumerate(calls)}

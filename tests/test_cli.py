@@ -164,3 +164,22 @@ def test_magnet_bad_input_exit_2(tmp_path, capsys, argv, word):
     o, e = capsys.readouterr()
     assert len(e.strip().splitlines()) == 1 and word in e and "Traceback" not in e
     assert not out.exists() and not list(tmp_path.glob(".o.stage-*"))
+
+
+def test_failed_computation_exit_1_names_it(tmp_path, capsys, monkeypatch):
+    """DESIGN §9: a computation that fails on valid input exits 1 (not 2), one line, no partial output."""
+    import femgran.cli.lattice as cli_lattice
+    from femgran.errors import UnstableCellError
+
+    def unstable(*a, **k):
+        raise UnstableCellError("the cell is unstable in block 'sagittal': omega^2 = -1 omega_ref^2 < 0")
+
+    monkeypatch.setattr(cli_lattice, "analyse_dispersion", unstable)
+    out = tmp_path / "o"
+    assert main(["dispersion", "--nk", "11", "--out", str(out)]) == 1
+    e = capsys.readouterr().err
+    assert e.strip().splitlines() == ["femgran: failed: the cell is unstable in block 'sagittal': "
+                                      "omega^2 = -1 omega_ref^2 < 0"]
+    assert not out.exists()
+    # the same command with bad input is still exit 2
+    assert main(["dispersion", "--nk", "2"]) == 2

@@ -196,7 +196,7 @@ def test_glue_layer_softens():
 
 
 def test_mesh_cache_reuses_and_rebuilds_corrupted(tmp_path):
-    from femgran.fem.geometry import cache_dir
+    from femgran.fem.meshing import cache_dir
 
     spec = CylinderSpec(D, 10e-3, mesh_size=4e-3)
     m1 = mesh_cylinder(spec)

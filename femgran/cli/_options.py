@@ -14,7 +14,7 @@ import numpy as np
 
 from .. import paper
 from ..fem.magnet import DEFAULT_DIAMETER_M, TALL_HEIGHT_M, MagnetSpec
-from ..lattice import ChainSetup, ContactStiffness, paper_setup, substrate_contact
+from ..lattice import SHEAR_MODELS, ChainSetup, ContactStiffness, paper_setup, substrate_contact
 from ..materials import NDFEB, STEEL_440C, Material
 
 __all__ = ["UsageError", "Parser", "add_common", "add_chain_options", "add_magnet_options", "setup_from_args",
@@ -53,7 +53,7 @@ def add_chain_options(p: argparse.ArgumentParser, *, value_model: bool = False) 
     g.add_argument("--magnet-nu", type=float, default=NDFEB.nu, help="magnet Poisson's ratio")
     g.add_argument("--magnet-rho-kg-m3", type=float, default=NDFEB.rho, help="magnet density [kg/m^3]")
     g.add_argument("--p", type=float, default=paper.P_MASS_RATIO, help="mass distribution p = m R^2 / I (%(default)s)")
-    g.add_argument("--shear-model", choices=("hertz", "rough", "value") if value_model else ("hertz", "rough"),
+    g.add_argument("--shear-model", choices=SHEAR_MODELS if value_model else SHEAR_MODELS[:2],
                    default="hertz", help="bead-magnet shear stiffness: Mindlin, or rough contact F/lambda"
                    + (", or the value of --Kt-S-N-per-m" if value_model else ""))
     g.add_argument("--lambda-um", type=float, default=paper.LAMBDA_M * 1e6,

@@ -12,7 +12,11 @@ from .._io import provenance, write_csv, write_json
 from ..coupling import chain_on_magnet, coupled_cell, dynamic_substrate, magnet_participation
 from ..coupling.tables import TABLE_COLUMNS, TABLE_UNITS, SweepSpec, substrate_table
 from ..fem.solution import solve_magnet
+from ..report import COUPLED_COLUMNS, coupled_rows
+from ..report.figures import coupled_figure
+from ..report.plots import chain_spectrum_figure, paper_layout_figure, plot_complex_bands, save_figure
 from ..lattice import (
+    SHEAR_MODELS,
     analyse_dispersion,
     bead_chain_cell,
     complex_bands,
@@ -86,7 +90,7 @@ def register(sub) -> None:
     p.add_argument("--diameters-mm", type=float, nargs="+", default=[10.0])
     p.add_argument("--heights-mm", type=float, nargs="+", default=[4.0, 42.94])
     p.add_argument("--forces-N", type=float, nargs="+", default=[paper.F_N])
-    p.add_argument("--shear-models", nargs="+", choices=("hertz", "rough", "value"), default=["hertz", "rough"])
+    p.add_argument("--shear-models", nargs="+", choices=SHEAR_MODELS, default=["hertz", "rough"])
     p.add_argument("--f-Hz", type=float, nargs="+", default=[0.0])
     p.add_argument("--f-range-Hz", type=float, nargs=3, metavar=("LO", "HI", "N"), default=None)
     p.add_argument("--workers", type=int, default=None, help="local processes (default: CPU count)")
@@ -210,10 +214,6 @@ def cmd_coupled(args) -> dict:
     if note:
         result["note"] = note
     if args.out:
-        from ..report import COUPLED_COLUMNS, coupled_rows
-        from ..report.figures import coupled_figure
-        from ..report.plots import save_figure
-
         write_csv(args.out / "coupled_dispersion.csv", COUPLED_COLUMNS, coupled_rows(disp, part, planes))
         save_figure(coupled_figure(disp, part, planes, sol.f_flex1_Hz, ""), args.out / "coupled_dispersion.png")
         write_json(args.out / "provenance.json",
@@ -236,8 +236,6 @@ def cmd_complex_bands(args) -> dict:
     result = {"f_Hz": f.tolist(), "k_pi_over_a": [[[float(z.real), float(z.imag)] for z in kk]
                                                   for kk in cb.k_pi_over_a()], **info}
     if args.out:
-        from ..report.plots import plot_complex_bands, save_figure
-
         rows = [(fi, float(z.real), float(z.imag)) for fi, kk in zip(f, cb.k_pi_over_a()) for z in kk]
         write_csv(args.out / "complex_bands.csv", ["f_Hz", "re_k_pi_over_a", "im_k_pi_over_a"], rows)
         axes = plot_complex_bands(cb, gaps=analyse_dispersion(bead_chain_cell(setup)).gaps_overall
@@ -275,8 +273,6 @@ def cmd_chain(args) -> dict:
               "gaps_Hz": [[float(lo), float(hi)] for lo, hi in gaps], "plane": plane, "drive_kind": args.drive_kind,
               "velocity_unit": unit, **info}
     if args.out:
-        from ..report.plots import chain_spectrum_figure, paper_layout_figure, save_figure
-
         # the paper's layout: dispersion of the drive's plane beside the 5- and 15-bead spectra
         spectra = [sp if nb == args.beads else spectrum(nb) for nb in (5, 15)]
         save_figure(paper_layout_figure(disp, {plane: spectra}), args.out / "paper_layout.png")

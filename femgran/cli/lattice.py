@@ -8,10 +8,11 @@ from pathlib import Path
 from .. import paper
 from .._io import provenance, write_csv, write_json
 from ..lattice import analyse_dispersion, bead_chain_cell, fit_substrate_shear, lower_gap_edge_Hz
-from ..report import stiffness_rows
+from ..report import DISPERSION_COLUMNS, dispersion_rows, stiffness_rows
+from ..report.plots import dispersion_figure, save_figure
 from ._options import add_chain_options, add_common, chain_inputs, planes_of, setup_from_args
 
-__all__ = ["register", "dispersion_json", "dispersion_rows"]
+__all__ = ["register", "dispersion_json"]
 
 
 def register(sub) -> None:
@@ -61,24 +62,8 @@ def dispersion_json(disp, setup, planes) -> dict:
     return out
 
 
-def dispersion_rows(disp, planes) -> list:
-    """Rows of ``dispersion.csv``: plane, band, k, f, group velocity, dominant DOF."""
-    rows = []
-    for p in planes:
-        bp = disp.bands.in_plane(p)
-        dom = bp.dominant_dof()
-        for j in range(bp.frequencies.shape[1]):
-            for i in range(bp.k.size):
-                rows.append((p, j, float(bp.k_pi_over_a[i]), float(bp.k[i]), float(bp.frequencies[i, j]),
-                             float(bp.group_velocity[i, j]), bp.dof_labels[dom[i, j]].split(":")[-1]))
-    return rows
-
-
 def _write_dispersion(out: Path, disp, planes, title, inputs, timings) -> None:
-    from ..report.plots import dispersion_figure, save_figure
-
-    write_csv(out / "dispersion.csv", ["plane", "band", "k_pi_over_a", "k_rad_per_m", "f_Hz",
-                                       "group_velocity_m_per_s", "dominant_dof"], dispersion_rows(disp, planes))
+    write_csv(out / "dispersion.csv", DISPERSION_COLUMNS, dispersion_rows(disp, planes))
     t = time.perf_counter()
     save_figure(dispersion_figure(disp, planes, title), out / "dispersion.png")
     timings["plot"] = time.perf_counter() - t

@@ -9,9 +9,12 @@ from .. import paper
 from .._io import provenance, write_csv, write_json
 from ..fem.compliance import interface_compliance
 from ..fem.convergence import convergence_study
+from ..fem.export import write_mode_vtu
 from ..fem.magnet import build_magnet, calibrate_height
 from ..fem.modes import solve_modes, solve_modes_up_to
 from ..fem.solution import two_level_error
+from ..report.modeshapes import render_mode_png
+from ..report.plots import convergence_figure, save_figure
 from ._options import add_common, add_magnet_options, assumption_note, magnet_from_args, magnet_inputs
 
 __all__ = ["register", "compliance_of"]
@@ -63,9 +66,6 @@ def _f1_error(spec, f1: float, n: int, backend: str) -> float | None:
 
 
 def cmd_modes(args) -> dict:
-    from ..fem.export import write_mode_vtu
-    from ..report.modeshapes import render_mode_png
-
     if args.n < 1:
         raise ValueError(f"--n must be >= 1, got {args.n}")
     spec = magnet_from_args(args)
@@ -139,8 +139,6 @@ def cmd_convergence(args) -> dict:
                               progress=not args.json)
     result = study.as_dict()
     if args.out:
-        from ..report.plots import convergence_figure, save_figure
-
         rows = []
         for lv in study.levels:
             for kind, f in lv.f_Hz.items():

@@ -5,7 +5,8 @@ only by the functions that use them.
 """
 
 from .elasticity import ElasticModel, assemble_elasticity, to_skfem
-from .geometry import CylinderSpec, TetMesh, build_cylinder_mesh, cache_dir, load_mesh, mesh_cylinder, save_mesh
+from .geometry import CylinderSpec, TetMesh
+from .meshing import build_cylinder_mesh, cache_dir, load_mesh, mesh_cylinder, save_mesh
 
 __all__ = [
     "CylinderSpec", "TetMesh", "build_cylinder_mesh", "mesh_cylinder", "save_mesh", "load_mesh", "cache_dir",

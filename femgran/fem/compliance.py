@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from .elasticity import ElasticModel
+from .elasticity import ElasticModel, _scalar_node_of_mesh_node
 from .solvers import factorize
 
 __all__ = [
@@ -56,6 +56,7 @@ __all__ = [
 ]
 
 INTERFACE_DOFS = ("u_x", "u_y", "u_z", "theta_y")
+_MM = 1e3  # m -> mm: the face integrals run in millimetres (see _coupling)
 
 
 def face_coupling(model: ElasticModel, group: str = "top") -> sp.csr_matrix:
@@ -85,9 +86,24 @@ def _coupling(model, group, patch):
     integrated exactly over its triangles; otherwise the disc's indicator is sampled
     at the quadrature points (straddling triangles: an approximate load).
     """
-    from skfem import Basis, ElementTriP1, ElementTriP2, Functional, LinearForm, MeshTri1, MeshTri2
+    from skfem import Basis
 
-    from .elasticity import _scalar_node_of_mesh_node
+    m2, b2, dof3, conn, xz = _face_basis(model, group)
+    cx, cz, mask, conforming = _patch_disc(model, patch, conn, xz)
+    if conforming is not None:
+        # only the patch's triangles: an exact integral of the uniform load over the disc
+        b2 = Basis(m2, b2.elem, intorder=4, elements=np.flatnonzero(conforming))
+    wa, wx, wz, J = _face_moments(b2, cx, cz, None if conforming is not None else mask)
+    return _averaging_operator(model.K.shape[0], dof3, wa, wx, wz, J, twist=patch is None)
+
+
+def _face_basis(model, group):
+    """A 2D basis on the face group's triangles in the x-z plane [mm], and its 2D -> 3D scalar DOF map.
+
+    Returns (mesh, basis, dof3, conn, xz): dof3[i] is the volume basis's scalar DOF of
+    2D DOF i, conn the face triangles used (mesh nodes), xz their nodes' coordinates [mm].
+    """
+    from skfem import Basis, ElementTriP1, ElementTriP2, MeshTri1, MeshTri2
 
     tri = model.mesh.facets.get(group)
     if tri is None:
@@ -95,12 +111,11 @@ def _coupling(model, group, patch):
     pts = model.mesh.points
     if np.ptp(pts[tri.ravel(), 1]) > 1e-9 * np.ptp(pts[:, 1]):
         raise ValueError(f"surface group {group!r} is not a flat face y = const")
-    L = 1e3
     node_of = _scalar_node_of_mesh_node(model)
     order2 = tri.shape[1] == 6 and model.element_order == 2
     conn = tri if order2 else tri[:, :3]
     used, inv = np.unique(conn, return_inverse=True)
-    xz = np.ascontiguousarray(pts[used][:, [0, 2]].T * L)
+    xz = np.ascontiguousarray(pts[used][:, [0, 2]].T * _MM)
     t = np.ascontiguousarray(inv.reshape(conn.shape).T)
     m2 = MeshTri2(xz, t) if order2 else MeshTri1(xz, t)
     b2 = Basis(m2, ElementTriP2() if order2 else ElementTriP1(), intorder=4)
@@ -109,30 +124,46 @@ def _coupling(model, group, patch):
     dof3[b2.element_dofs.ravel()] = node_of[conn.T.ravel()]
     if np.any(dof3 < 0):
         raise ValueError("face nodes without a DOF of the volume basis")
-    cx, cz = (0.0, 0.0) if patch is None or patch[1] is None else (patch[1][0] * L, patch[1][2] * L)
-    mask = None
-    if patch is not None:
-        mask = patch[0] * L
-        rmax = np.hypot(xz[0] - cx, xz[1] - cz).max()
-        if not (math.isfinite(mask) and 0 < mask < rmax):
-            raise ValueError(f"patch radius must be in (0, {rmax:.4g} mm) (inside the top face), "
-                             f"got {patch[0]!r} m")
+    return m2, b2, dof3, conn, xz
 
+
+def _patch_disc(model, patch, conn, xz):
+    """Centre (cx, cz) and radius [mm] of the patch, and which face triangles make up its disc.
+
+    Returns (cx, cz, radius, conforming): radius None for the whole face; conforming
+    the mask of the triangles inside the imprinted ``patch`` group when the mesh has one
+    of this radius (else None: the disc is sampled).
+    """
+    cx, cz = (0.0, 0.0) if patch is None or patch[1] is None else (patch[1][0] * _MM, patch[1][2] * _MM)
+    if patch is None:
+        return cx, cz, None, None
+    mask = patch[0] * _MM
+    rmax = np.hypot(xz[0] - cx, xz[1] - cz).max()
+    if not (math.isfinite(mask) and 0 < mask < rmax):
+        raise ValueError(f"patch radius must be in (0, {rmax:.4g} mm) (inside the top face), "
+                         f"got {patch[0]!r} m")
     conforming = None
-    if patch is not None and "patch" in model.mesh.facets and patch[1] is None:
+    if "patch" in model.mesh.facets and patch[1] is None:
+        pts = model.mesh.points
         ptri = model.mesh.facets["patch"]
-        r_edge = np.hypot(pts[ptri.ravel(), 0], pts[ptri.ravel(), 2]).max() * L
+        r_edge = np.hypot(pts[ptri.ravel(), 0], pts[ptri.ravel(), 2]).max() * _MM
         if abs(r_edge / mask - 1) < 1e-6:
             inside = {tuple(sorted(t)) for t in ptri[:, :3].tolist()}
             conforming = np.array([tuple(sorted(t)) in inside for t in conn[:, :3].tolist()])
-    if conforming is not None:
-        # only the patch's triangles: an exact integral of the uniform load over the disc
-        b2 = Basis(m2, b2.elem, intorder=4, elements=np.flatnonzero(conforming))
+    return cx, cz, mask, conforming
+
+
+def _face_moments(b2, cx, cz, radius):
+    """Load vectors of the area and of the first moments about (cx, cz), and the second moment J.
+
+    ``radius`` None: over every element of ``b2``; else weighted by the disc's indicator.
+    """
+    from skfem import Functional, LinearForm
 
     def weight(x, z):
-        if mask is None or conforming is not None:
+        if radius is None:
             return 1.0 + 0.0 * x
-        return (np.hypot(x - cx, z - cz) <= mask).astype(float)
+        return (np.hypot(x - cx, z - cz) <= radius).astype(float)
 
     @LinearForm
     def area(v, w):
@@ -151,8 +182,12 @@ def _coupling(model, group, patch):
         return weight(w.x[0], w.x[1]) * ((w.x[0] - cx) ** 2 + (w.x[1] - cz) ** 2)
 
     wa, wx, wz = area.assemble(b2), first_x.assemble(b2), first_z.assemble(b2)
+    return wa, wx, wz, float(second.assemble(b2))
+
+
+def _averaging_operator(n, dof3, wa, wx, wz, J, twist):
+    """The 4 x n operator G: area-weighted mean translations, and with ``twist`` the rotation row."""
     A = wa.sum()
-    J = float(second.assemble(b2))
     nz = np.flatnonzero(wa != 0)
     sd = dof3[nz]
     rows, cols, vals = [], [], []
@@ -160,12 +195,11 @@ def _coupling(model, group, patch):
         rows.append(np.full(nz.size, c))
         cols.append(3 * sd + c)
         vals.append(wa[nz] / A)
-    if patch is None:
+    if twist:
         # theta_y = int u.(z, 0, -x) dA / J  (first / second moment: 1/length, rescaled to SI)
         rows += [np.full(nz.size, 3), np.full(nz.size, 3)]
         cols += [3 * sd + 0, 3 * sd + 2]
-        vals += [L * wz[nz] / J, -L * wx[nz] / J]
-    n = model.K.shape[0]
+        vals += [_MM * wz[nz] / J, -_MM * wx[nz] / J]
     return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(4, n))
 
 

@@ -18,7 +18,8 @@ from .. import paper
 from ..errors import ComputationError
 from ..materials import NDFEB, Material
 from .elasticity import ElasticModel, assemble_elasticity
-from .geometry import CylinderSpec, default_edge_grading, default_mesh_size, mesh_cylinder
+from .geometry import CylinderSpec, default_edge_grading, default_mesh_size
+from .meshing import mesh_cylinder
 from .modes import Modes, solve_modes
 
 __all__ = [

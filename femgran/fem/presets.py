@@ -9,8 +9,8 @@ import json
 import sys
 from pathlib import Path
 
-from .geometry import build_cylinder_mesh, save_mesh
 from .magnet import short_magnet, tall_magnet
+from .meshing import build_cylinder_mesh, save_mesh
 
 __all__ = ["write_preset_meshes"]
 

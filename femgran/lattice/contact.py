@@ -42,7 +42,8 @@ PAPER_F0_N = paper.F0_N
 PAPER_F_N = paper.F_N
 PAPER_BEAD_DIAMETER_M = paper.BEAD_DIAMETER_M
 PAPER_LAMBDA_M = paper.LAMBDA_M
-#: The bead–magnet shear models: Mindlin, rough contact F / lambda, a given value.
+#: The bead–magnet shear models: Mindlin, rough contact F / lambda, a given value (the
+#: last always last: options that take no value offer the others).
 SHEAR_MODELS = ("hertz", "rough", "value")
 
 

@@ -7,6 +7,7 @@ imported only when a figure is drawn.
 """
 
 from .figures import FigureRenderer
-from .markdown import COUPLED_COLUMNS, coupled_rows, stiffness_rows, write_report
+from .markdown import COUPLED_COLUMNS, DISPERSION_COLUMNS, coupled_rows, dispersion_rows, stiffness_rows, write_report
 
-__all__ = ["FigureRenderer", "write_report", "coupled_rows", "stiffness_rows", "COUPLED_COLUMNS"]
+__all__ = ["FigureRenderer", "write_report", "coupled_rows", "dispersion_rows", "stiffness_rows", "COUPLED_COLUMNS",
+           "DISPERSION_COLUMNS"]

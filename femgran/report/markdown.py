@@ -20,10 +20,14 @@ from ..coupling import axisymmetric_compliance
 from ..study.hypothesis import hypothesis_json
 from .figures import FigureRenderer, percent
 
-__all__ = ["write_report", "coupled_rows", "COUPLED_COLUMNS", "STIFFNESS_UNITS"]
+__all__ = ["write_report", "coupled_rows", "dispersion_rows", "stiffness_rows", "COUPLED_COLUMNS",
+           "DISPERSION_COLUMNS", "STIFFNESS_UNITS"]
 
 #: Columns of a coupled-dispersion table.
 COUPLED_COLUMNS = ["plane", "band", "k_pi_over_a", "f_Hz", "magnet_participation"]
+#: Columns of a dispersion table.
+DISPERSION_COLUMNS = ["plane", "band", "k_pi_over_a", "k_rad_per_m", "f_Hz", "group_velocity_m_per_s",
+                      "dominant_dof"]
 #: Units of ``ChainSetup.as_dict()`` entries (1 where dimensionless).
 STIFFNESS_UNITS = {"K_N": "N/m", "K_S": "N/m", "K_T": "N m", "Kt_N": "N/m", "Kt_S": "N/m", "Kt_T": "N m",
                    "f0_Hz": "Hz", "mass_kg": "kg"}
@@ -38,6 +42,19 @@ def coupled_rows(disp, participation, planes) -> list:
         for j in range(bp.frequencies.shape[1]):
             for i in range(bp.k.size):
                 rows.append((p, j, float(bp.k_pi_over_a[i]), float(bp.frequencies[i, j]), float(pp[i, j])))
+    return rows
+
+
+def dispersion_rows(disp, planes) -> list:
+    """Rows (``DISPERSION_COLUMNS``) of a dispersion: per plane and band, k, f, group velocity, dominant DOF."""
+    rows = []
+    for p in planes:
+        bp = disp.bands.in_plane(p)
+        dom = bp.dominant_dof()
+        for j in range(bp.frequencies.shape[1]):
+            for i in range(bp.k.size):
+                rows.append((p, j, float(bp.k_pi_over_a[i]), float(bp.k[i]), float(bp.frequencies[i, j]),
+                             float(bp.group_velocity[i, j]), bp.dof_labels[dom[i, j]].split(":")[-1]))
     return rows
 
 
@@ -235,15 +252,7 @@ def _dispersion(r: _Report, result) -> None:
     if disp is None:
         return
     planes, s = list(result.plan.planes), result.setup
-    rows = []
-    for p in planes:
-        bp = disp.bands.in_plane(p)
-        dom = bp.dominant_dof()
-        for j in range(bp.frequencies.shape[1]):
-            for i in range(bp.k.size):
-                rows.append((p, j, float(bp.k_pi_over_a[i]), float(bp.frequencies[i, j]),
-                             float(bp.group_velocity[i, j]), bp.dof_labels[dom[i, j]].split(":")[-1]))
-    r.csv("dispersion.csv", ["plane", "band", "k_pi_over_a", "f_Hz", "group_velocity_m_per_s", "dominant_dof"], rows)
+    r.csv("dispersion.csv", DISPERSION_COLUMNS, dispersion_rows(disp, planes))
     r.md += ["## Rigid-substrate dispersion", "", f"K̃_S = {s.Kt_S:.4g} N/m (η2 = {s.eta2:.3g}).", ""]
     for p in planes:
         gaps = ", ".join(f"[{lo:.0f}, {hi:.0f}]" for lo, hi in disp.gaps[p]) or "none"

@@ -18,6 +18,7 @@ from ..coupling import chain_on_magnet
 from ..fem.compliance import InterfaceCompliance
 from ..fem.solution import MagnetSolution, two_level_error
 from ..lattice import ChainSetup, ContactStiffness, fit_substrate_shear, lower_gap_edge_Hz, substrate_contact
+from .plan import setup_for
 from .scene import Scene
 
 __all__ = ["CONTACT_MODELS", "ContactEdges", "MagnetHypothesis", "MapCheck", "HypothesisMap", "Hypothesis",
@@ -188,8 +189,6 @@ def _map(scene: Scene, by_role: dict, magnets: list) -> HypothesisMap | None:
     """Gap edge (Hertz contact on the FEM magnet, static) and f_flex1 over the (D, H) grid."""
     if "map" not in by_role:
         return None
-    from .plan import setup_for  # the scene's chain: one definition
-
     D = np.array(scene.map.diameters_mm)
     H = np.array(scene.map.heights_mm)
     f1 = np.empty((D.size, H.size))

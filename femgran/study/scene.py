@@ -9,7 +9,8 @@ a wrong type, an impossible value or a missing table raises :class:`SceneError`
 with the file, the line and the key. ``scenes/paper.toml`` is the paper's study.
 
 This module imports only the standard library and femgran's materials: reading a
-scene never imports the finite-element stack.
+scene never imports the finite-element stack. The generic TOML reading (key lines,
+typed values, the wording of errors) is in :mod:`femgran.study._toml`.
 
 Examples
 --------
@@ -29,19 +30,13 @@ Examples
 
 from __future__ import annotations
 
-import math
 import re
-import sys
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 from .. import paper
 from ..materials import NDFEB, STEEL_440C, Material
+from ._toml import SceneError, _key_lines, _known, _load, _Reader, _table_reader
 
 __all__ = [
     "SceneError", "Scene", "StudySpec", "BeadsSpec", "ContactsSpec", "MagnetEntry", "MeshSettings",
@@ -55,10 +50,6 @@ COMPUTE_ITEMS = ("stiffness", "magnet-modes", "compliance", "substrate-table", "
 #: Items that need the FEM magnets ([[magnets]]); complex bands and chain spectra use them when given.
 FEM_ITEMS = ("magnet-modes", "compliance", "substrate-table", "coupled-dispersion", "hypothesis")
 PLANES = ("sagittal", "horizontal")
-
-
-class SceneError(ValueError):
-    """A malformed scene; the message names the file, line and key."""
 
 
 # ----------------------------------------------------------------------------- the dataclasses
@@ -178,171 +169,6 @@ class Scene:
             bool(self.magnets) and (self.wants("complex-bands") or self.wants("chain-spectrum")))
 
 
-# ----------------------------------------------------------------------------- locating keys
-
-
-_HEADER = re.compile(r"^\s*(\[\[?)\s*([A-Za-z0-9_.\-\"' ]+?)\s*\]\]?\s*(#.*)?$")
-_KEY = re.compile(r"^\s*([A-Za-z0-9_\-]+|\"[^\"]*\")\s*=")
-
-
-def _key_lines(text: str) -> dict:
-    """{(table, index, key): line} and {(table, index): header line} of a TOML text.
-
-    ``index`` counts ``[[table]]`` entries (0 for plain tables); enough for scenes,
-    which use no dotted keys or multi-line inline tables.
-    """
-    lines: dict = {}
-    table, index = "", 0
-    counts: dict = {}
-    for n, raw in enumerate(text.splitlines(), start=1):
-        m = _HEADER.match(raw)
-        if m:
-            table = m.group(2).strip().strip("\"'")
-            if m.group(1) == "[[":
-                index = counts.get(table, -1) + 1
-                counts[table] = index
-            else:
-                index = 0
-            lines.setdefault((table, index), n)
-            continue
-        m = _KEY.match(raw)
-        if m:
-            lines.setdefault((table, index, m.group(1).strip('"')), n)
-    return lines
-
-
-class _Reader:
-    """Typed access to one table with errors naming file, line and key."""
-
-    def __init__(self, source: str, lines: dict, table: str, index: int | None, data: dict):
-        self.source, self.lines, self.table, self.index = source, lines, table, index
-        self.data = data
-        self.used: set = set()
-
-    def label(self, key: str | None = None) -> str:
-        t = self.table if self.index is None else f"{self.table}[{self.index}]"
-        return t if key is None else f"{t}.{key}"
-
-    def where(self, key: str | None = None) -> str:
-        i = self.index or 0
-        n = self.lines.get((self.table, i, key)) if key is not None else None
-        n = n or self.lines.get((self.table, i))
-        return f"{self.source}:{n}" if n else self.source
-
-    def fail(self, key: str | None, message: str):
-        what = f"key '{self.label(key)}'" if key is not None else f"table [{self.label()}]"
-        raise SceneError(f"{self.where(key)}: {what}: {message}")
-
-    def _get(self, key, default, required):
-        self.used.add(key)
-        if key not in self.data:
-            stem = key.split("_")[0]
-            if stem != key and stem in self.data and stem not in self.used:
-                self.fail(stem, f"has no unit: write {key!r}")
-            if required:
-                self.fail(None, f"missing required key '{key}'")
-            return default, False
-        return self.data[key], True
-
-    def number(self, key, default=None, *, required=False, lo=None, hi=None, lo_open=True, hi_open=True,
-               integer=False):
-        v, given = self._get(key, default, required)
-        if not given:
-            return v
-        kind = "an integer" if integer else "a number"
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or (integer and not isinstance(v, int)):
-            self.fail(key, f"must be {kind}, got {type(v).__name__} {v!r}")
-        if not math.isfinite(v):
-            self.fail(key, f"must be finite, got {v!r}")
-        self._range(key, v, lo, hi, lo_open, hi_open)
-        return int(v) if integer else float(v)
-
-    def _range(self, key, v, lo, hi, lo_open, hi_open):
-        if lo is not None and (v <= lo if lo_open else v < lo):
-            self.fail(key, f"must be {'>' if lo_open else '>='} {lo:g}, got {v!r}")
-        if hi is not None and (v >= hi if hi_open else v > hi):
-            self.fail(key, f"must be {'<' if hi_open else '<='} {hi:g}, got {v!r}")
-
-    def string(self, key, default=None, *, required=False, choices=None):
-        v, given = self._get(key, default, required)
-        if not given:
-            return v
-        if not isinstance(v, str):
-            self.fail(key, f"must be a string, got {type(v).__name__} {v!r}")
-        if choices is not None and v not in choices:
-            self.fail(key, f"must be one of {', '.join(choices)}; got {v!r}")
-        return v
-
-    def numbers(self, key, default=None, *, required=False, lo=None, lo_open=True, integer=False, length=None):
-        v, given = self._get(key, default, required)
-        if not given:
-            return v
-        kind = "integers" if integer else "numbers"
-        if not isinstance(v, list):
-            self.fail(key, f"must be a list of {kind}, got {type(v).__name__} {v!r}")
-        if not v:
-            self.fail(key, "must not be empty")
-        if length is not None and len(v) != length:
-            self.fail(key, f"must have {length} values, got {len(v)}")
-        out = []
-        for x in v:
-            if isinstance(x, bool) or not isinstance(x, (int, float)) or (integer and not isinstance(x, int)):
-                self.fail(key, f"must be a list of {kind}, got {type(x).__name__} {x!r} in it")
-            if not math.isfinite(x):
-                self.fail(key, f"values must be finite, got {x!r}")
-            self._range(key, x, lo, None, lo_open, True)
-            out.append(int(x) if integer else float(x))
-        return tuple(out)
-
-    def strings(self, key, default=None, *, required=False, choices=None):
-        v, given = self._get(key, default, required)
-        if not given:
-            return v
-        if not isinstance(v, list) or not all(isinstance(x, str) for x in v):
-            self.fail(key, f"must be a list of strings, got {v!r}")
-        if not v:
-            self.fail(key, "must not be empty")
-        for x in v:
-            if choices is not None and x not in choices:
-                self.fail(key, f"unknown value {x!r}; choose from {', '.join(choices)}")
-        if len(set(v)) != len(v):
-            self.fail(key, f"has repeated values: {v!r}")
-        return tuple(v)
-
-    def material(self, default: Material) -> Material:
-        name = self.string("material", None)
-        mat = default
-        if name is not None:
-            presets = {m.name.lower(): m for m in (STEEL_440C, NDFEB)}
-            if name.lower() not in presets:
-                self.fail("material", f"unknown material {name!r}; choose from {', '.join(presets)} "
-                                      "(or give E_GPa, nu, rho_kg_m3)")
-            mat = presets[name.lower()]
-        E = self.number("E_GPa", None, lo=0)
-        nu = self.number("nu", None, lo=-1, hi=0.5)
-        rho = self.number("rho_kg_m3", None, lo=0)
-        changes = {k: v for k, v in (("E", None if E is None else E * 1e9), ("nu", nu), ("rho", rho))
-                   if v is not None}
-        return mat.replace(**changes) if changes else mat
-
-    def finish(self, known: tuple) -> None:
-        """Reject keys that were not read: unknown ones, and those missing their unit."""
-        for key in self.data:
-            if key in self.used:
-                continue
-            unit = [k for k in known if k.startswith(key + "_")]
-            if unit:
-                self.fail(key, f"has no unit: write {' or '.join(repr(u) for u in unit)}")
-            close = [k for k in known if k.lower() == key.lower()]
-            hint = f" (did you mean {close[0]!r}?)" if close else f"; known keys: {', '.join(known)}"
-            self.fail(key, f"unknown key{hint}")
-
-
-def _known(cls, extra=()) -> tuple:
-    names = [f.name for f in fields(cls)] + list(extra)
-    return tuple(dict.fromkeys(names))
-
-
 # ----------------------------------------------------------------------------- parsing
 
 
@@ -359,10 +185,7 @@ def parse_scene(text: str, name: str = "scene", source: str = "<scene>") -> Scen
         For malformed TOML, an unknown table or key, a key without its unit, a wrong
         type, an impossible value or a missing table; the message names file, line and key.
     """
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SceneError(f"{source}: not valid TOML: {exc}") from None
+    data = _load(text, source)
     lines = _key_lines(text)
     for t in data:
         if t not in _TABLES:
@@ -371,16 +194,23 @@ def parse_scene(text: str, name: str = "scene", source: str = "<scene>") -> Scen
             raise SceneError(f"{where}: unknown table [{t}]; a scene has {', '.join(_TABLES)}")
 
     def table(key, required=False, why="") -> _Reader:
-        v = data.get(key)
-        if v is None:
-            if required:
-                raise SceneError(f"{source}: missing table [{key}]{why}")
-            v = {}
-        if not isinstance(v, dict):
-            raise SceneError(f"{source}: [{key}] must be a table (write [{key}]), got {type(v).__name__}")
-        return _Reader(source, lines, key, None, v)
+        return _table_reader(source, lines, data, key, required, why)
 
-    r = table("study", True, ": it says what to compute")
+    study = _study(table("study", True, ": it says what to compute"), name)
+    beads = _beads(table("beads", True, ": the bead diameter and material"))
+    contacts = _contacts(table("contacts", True, ": the static forces F0_N and F_N"))
+    magnets = _magnets(data.get("magnets", []), source, lines)
+    mesh = _mesh(table("mesh"))
+    chain = _chain(table("chain"), study)
+    mp = _map(table("map"), study)
+    tb = _table(table("table"), contacts)
+    _check_magnets_given(source, study, magnets, tb)
+    return Scene(study=study, beads=beads, contacts=contacts, magnets=magnets, mesh=mesh, chain=chain,
+                 map=mp, table=tb, source=source)
+
+
+def _study(r: _Reader, name: str) -> StudySpec:
+    """``[study]``; the hypothesis needs the sagittal plane."""
     compute = r.strings("compute", required=True, choices=COMPUTE_ITEMS)
     planes = r.strings("planes", PLANES, choices=PLANES)
     f_range = r.numbers("f_range_Hz", (100.0, 15000.0), lo=0, length=2)
@@ -397,13 +227,19 @@ def parse_scene(text: str, name: str = "scene", source: str = "<scene>") -> Scen
     if "hypothesis" in compute and "sagittal" not in study.planes:
         r.fail("planes", "the hypothesis tests the sagittal gap edge: include 'sagittal'")
     r.finish(_known(StudySpec))
+    return study
 
-    r = table("beads", True, ": the bead diameter and material")
+
+def _beads(r: _Reader) -> BeadsSpec:
+    """``[beads]``."""
     beads = BeadsSpec(diameter_mm=r.number("diameter_mm", required=True, lo=0), material=r.material(STEEL_440C),
                       p=r.number("p", paper.P_MASS_RATIO, lo=0))
     r.finish(_known(BeadsSpec, _MATERIAL_KEYS))
+    return beads
 
-    r = table("contacts", True, ": the static forces F0_N and F_N")
+
+def _contacts(r: _Reader) -> ContactsSpec:
+    """``[contacts]``; the 'value' shear model needs Kt_S_N_per_m."""
     shear = r.string("shear_model", "hertz", choices=("hertz", "rough", "value"))
     contacts = ContactsSpec(F0_N=r.number("F0_N", required=True, lo=0), F_N=r.number("F_N", required=True, lo=0),
                             shear_model=shear, lambda_um=r.number("lambda_um", 3.0, lo=0),
@@ -411,8 +247,11 @@ def parse_scene(text: str, name: str = "scene", source: str = "<scene>") -> Scen
     if shear == "value" and contacts.Kt_S_N_per_m is None:
         r.fail("shear_model", "'value' needs Kt_S_N_per_m")
     r.finish(_known(ContactsSpec))
+    return contacts
 
-    raw = data.get("magnets", [])
+
+def _magnets(raw, source: str, lines: dict) -> tuple:
+    """``[[magnets]]``: each entry, with names usable as file names and distinct."""
     if isinstance(raw, dict):
         raise SceneError(f"{source}: magnets must be an array of tables: write [[magnets]] for each magnet")
     magnets = []
@@ -430,35 +269,46 @@ def parse_scene(text: str, name: str = "scene", source: str = "<scene>") -> Scen
             r.fail("name", f"two magnets are called {mag.name!r}")
         r.finish(_known(MagnetEntry, _MATERIAL_KEYS))
         magnets.append(mag)
-    fem_items = [i for i in compute if i in FEM_ITEMS]
+    return tuple(magnets)
 
-    r = table("mesh")
+
+def _mesh(r: _Reader) -> MeshSettings:
+    """``[mesh]``."""
     mesh = MeshSettings(order=r.number("order", 2, integer=True, lo=1, hi=2, lo_open=False, hi_open=False),
                         resolution=r.string("resolution", "default", choices=("default", "fine")),
                         cutoff_factor=r.number("cutoff_factor", 2.5, lo=1),
                         error_factor=r.number("error_factor", 1.5, lo=1),
                         backend=r.string("backend", "auto", choices=("auto", "pardiso", "cholmod", "superlu")))
     r.finish(_known(MeshSettings))
+    return mesh
 
-    r = table("chain")
+
+def _chain(r: _Reader, study: StudySpec) -> ChainSettings:
+    """``[chain]``; a chain spectrum needs the plane its drive excites among the study's planes."""
     chain = ChainSettings(beads=r.numbers("beads", (5, 15), integer=True, lo=1, lo_open=False),
                           drive=r.string("drive", "x", choices=("x", "y", "z")),
                           loss_factor=r.number("loss_factor", 0.01, lo=0, lo_open=False),
                           drive_kind=r.string("drive_kind", "force", choices=("force", "displacement")))
     drive_plane = "horizontal" if chain.drive == "z" else "sagittal"
-    if "chain-spectrum" in compute and drive_plane not in study.planes:
+    if "chain-spectrum" in study.compute and drive_plane not in study.planes:
         r.fail("drive", f"drive {chain.drive!r} excites the {drive_plane} plane, which [study] planes leaves out")
     r.finish(_known(ChainSettings))
+    return chain
 
-    r = table("map")
+
+def _map(r: _Reader, study: StudySpec) -> MapSettings:
+    """``[map]``; the hypothesis map needs at least 2 diameters and 2 heights."""
     mp = MapSettings(diameters_mm=r.numbers("diameters_mm", MapSettings.diameters_mm, lo=0),
                      heights_mm=r.numbers("heights_mm", MapSettings.heights_mm, lo=0),
                      mesh_factor=r.number("mesh_factor", 2.0, lo=1, lo_open=False))
-    if "hypothesis" in compute and (len(mp.diameters_mm) < 2 or len(mp.heights_mm) < 2):
+    if "hypothesis" in study.compute and (len(mp.diameters_mm) < 2 or len(mp.heights_mm) < 2):
         r.fail("diameters_mm" if len(mp.diameters_mm) < 2 else "heights_mm", "the map needs at least 2 values")
     r.finish(_known(MapSettings))
+    return mp
 
-    r = table("table")
+
+def _table(r: _Reader, contacts: ContactsSpec) -> TableSettings:
+    """``[table]``; 'value' needs [contacts] Kt_S_N_per_m; geometries come as both lists or neither."""
     tb = TableSettings(forces_N=r.numbers("forces_N", None, lo=0),
                        shear_models=r.strings("shear_models", ("hertz", "rough"), choices=("hertz", "rough", "value")),
                        n_frequencies=r.number("n_frequencies", 301, lo=1, lo_open=False, integer=True),
@@ -470,14 +320,16 @@ def parse_scene(text: str, name: str = "scene", source: str = "<scene>") -> Scen
         r.fail("diameters_mm" if tb.heights_mm is not None else "heights_mm",
                "give both diameters_mm and heights_mm, or neither (then the scene's magnets)")
     r.finish(_known(TableSettings))
+    return tb
 
+
+def _check_magnets_given(source: str, study: StudySpec, magnets: tuple, tb: TableSettings) -> None:
+    """The FEM items need at least one magnet (a substrate table with its own geometries does not)."""
+    fem_items = [i for i in study.compute if i in FEM_ITEMS]
     needs_magnets = [i for i in fem_items if not (i == "substrate-table" and tb.diameters_mm is not None)]
     if needs_magnets and not magnets:
         raise SceneError(f"{source}: missing table [[magnets]]: {', '.join(needs_magnets)} "
                          "need at least one magnet")
-    return Scene(study=study, beads=beads, contacts=contacts, magnets=tuple(magnets), mesh=mesh, chain=chain,
-                 map=mp, table=tb, source=source)
-
 
 def load_scene(path: str | Path) -> Scene:
     """Read and validate a scene file (see :func:`parse_scene`)."""

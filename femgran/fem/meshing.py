@@ -1,0 +1,342 @@
+"""Building, saving and caching the tetrahedral meshes of :mod:`femgran.fem.geometry`.
+
+gmsh (OpenCASCADE kernel) builds a :class:`~femgran.fem.geometry.TetMesh` from a
+:class:`~femgran.fem.geometry.CylinderSpec`; meshio writes and reads it; the user
+cache keeps every mesh built, keyed by its spec. gmsh is imported only inside
+:func:`build_cylinder_mesh`, meshio only to save and load.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import math
+import os
+import signal
+import threading
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from .._cache import cache_dir
+from .._io import atomic_write_text
+from ..errors import ComputationError
+from .geometry import CylinderSpec, TetMesh
+
+__all__ = ["build_cylinder_mesh", "mesh_cylinder", "save_mesh", "load_mesh", "cache_dir"]
+
+_GMSH_LOCK = threading.Lock()  # gmsh keeps global state: one model at a time per process
+_GMSH_TO_VTK = {11: [0, 1, 2, 3, 4, 5, 6, 7, 9, 8], 4: [0, 1, 2, 3], 9: [0, 1, 2, 3, 4, 5], 2: [0, 1, 2]}
+
+
+# ----------------------------------------------------------------------------- gmsh
+
+
+@contextlib.contextmanager
+def _gmsh_session(verbose: bool = False):
+    """An initialised gmsh that prints nothing unless asked, finalised whatever happens.
+
+    ``interruptible=False`` keeps gmsh from installing a SIGINT handler, which
+    fails outside the main thread. gmsh still installs C-level handlers for other
+    signals (SIGTERM kills the process outright); Python's own handlers are put back
+    so a terminated run unwinds and removes its staged output.
+    """
+    import gmsh
+
+    main = threading.current_thread() is threading.main_thread()
+    saved = {s: signal.getsignal(s) for s in (signal.SIGTERM,)} if main else {}
+    with _GMSH_LOCK:
+        gmsh.initialize(readConfigFiles=False, interruptible=False)
+        for sig, handler in saved.items():
+            if handler is not None:
+                signal.signal(sig, handler)
+        try:
+            gmsh.option.setNumber("General.Terminal", 1 if verbose else 0)
+            gmsh.option.setNumber("General.Verbosity", 5 if verbose else 0)
+            yield gmsh
+        finally:
+            gmsh.finalize()
+
+
+def build_cylinder_mesh(spec: CylinderSpec, *, verbose: bool = False) -> TetMesh:
+    """Mesh a cylinder (and its glue layer) with gmsh's OpenCASCADE kernel.
+
+    Physical groups: volumes ``magnet`` (and ``glue``); surfaces ``base`` (the
+    clamped face: bottom of the glue if any), ``top``, ``side`` (the magnet's),
+    and ``interface`` (magnet–glue) with a glue layer; ``patch`` (the disc of
+    ``patch_radius``, part of ``top``) when asked. The contact point (0, H, 0) is a
+    mesh node; a refined zone around it when ``refine_radius > 0``.
+    """
+    with _gmsh_session(verbose) as gmsh:
+        vols, centre = _add_solids(gmsh, spec)
+        _add_physical_groups(gmsh, spec, vols, centre)
+        _set_mesh_sizes(gmsh, spec, centre)
+        gmsh.model.mesh.generate(3)
+        if spec.order == 2:
+            gmsh.option.setNumber("Mesh.SecondOrderLinear", 0)  # mid-edge nodes on the true surface
+            gmsh.model.mesh.setOrder(2)
+        return _extract(gmsh)
+
+
+def _add_solids(gmsh, spec: CylinderSpec) -> tuple[list, int]:
+    """The model's volumes (magnet, glue layer, patch circle fragmented in) and the contact point's tag."""
+    R, H, h, tg = spec.diameter / 2, spec.height, spec.mesh_size, spec.glue_thickness
+    occ = gmsh.model.occ
+    gmsh.model.add("magnet")
+    mag = occ.addCylinder(0, 0, 0, 0, H, 0, R)
+    vols = [(3, mag)]
+    if tg > 0:
+        glue = occ.addCylinder(0, -tg, 0, 0, tg, 0, R)
+        out, _ = occ.fragment([(3, mag)], [(3, glue)])
+        vols = out
+    if spec.patch_radius > 0:
+        # a disc on the top face, fragmented with the solid: the face splits along the circle
+        disk = occ.addDisk(0, H, 0, spec.patch_radius, spec.patch_radius, zAxis=[0, 1, 0], xAxis=[1, 0, 0])
+        out, _ = occ.fragment(vols, [(2, disk)])
+        vols = [e for e in out if e[0] == 3]
+    occ.synchronize()
+    centre = gmsh.model.occ.addPoint(0, H, 0, h)
+    occ.synchronize()
+    return vols, centre
+
+
+def _centre_of_mass(gmsh, dim: int, tag: int) -> np.ndarray:
+    """Centre of mass of an OpenCASCADE entity: how the volumes and faces are told apart."""
+    return np.array(gmsh.model.occ.getCenterOfMass(dim, tag))
+
+
+def _add_physical_groups(gmsh, spec: CylinderSpec, vols: list, centre: int) -> None:
+    """Name the volumes and faces, and embed the contact point in the top face (in the patch if any)."""
+    vol_mag = [t for d, t in vols if _centre_of_mass(gmsh, 3, t)[1] > 0]
+    vol_glue = [t for d, t in vols if _centre_of_mass(gmsh, 3, t)[1] < 0]
+    faces = _classify_faces(gmsh, spec)
+    gmsh.model.mesh.embed(0, [centre], 2, (faces["patch"] or faces["top"])[0])
+    gmsh.model.addPhysicalGroup(3, vol_mag, name="magnet")
+    if vol_glue:
+        gmsh.model.addPhysicalGroup(3, vol_glue, name="glue")
+    for name in ("base", "top", "side", "interface", "patch"):
+        if faces[name]:
+            gmsh.model.addPhysicalGroup(2, faces[name], name=name)
+
+
+def _classify_faces(gmsh, spec: CylinderSpec) -> dict[str, list[int]]:
+    """Surface tags of each face group (``base``, ``top``, ``side``, ``interface``, ``patch``), by position."""
+    R, H, tg = spec.diameter / 2, spec.height, spec.glue_thickness
+    tol = 1e-9 * max(H, R)
+    top, base, side, interface = [], [], [], []
+    for _, s in gmsh.model.getEntities(2):
+        c = _centre_of_mass(gmsh, 2, s)
+        if abs(c[1] - H) < tol:
+            top.append(s)
+        elif abs(c[1] + tg) < tol:
+            base.append(s)
+        elif tg > 0 and abs(c[1]) < tol:
+            interface.append(s)
+        elif c[1] > 0:
+            side.append(s)
+    patch = []
+    if spec.patch_radius > 0:
+        # the top face's piece whose area is the disc's: the other piece is the annulus around it
+        area = math.pi * spec.patch_radius**2
+        patch = [s for s in top if abs(gmsh.model.occ.getMass(2, s) / area - 1) < 1e-6]
+        if len(patch) != 1:
+            raise ComputationError("gmsh did not split the top face along the patch circle")
+    return {"base": base, "top": top, "side": side, "interface": interface, "patch": patch}
+
+
+def _set_mesh_sizes(gmsh, spec: CylinderSpec, centre: int) -> None:
+    """Mesher options, and the size fields refining around the contact point and the clamped edge."""
+    R, h, tg = spec.diameter / 2, spec.mesh_size, spec.glue_thickness
+    gmsh.option.setNumber("Mesh.MeshSizeMax", h)
+    gmsh.option.setNumber("Mesh.MeshSizeMin", min(h, spec.refine_size or h, spec.edge_size or h) / 4)
+    gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 12)  # >= 12 edges around a circle
+    gmsh.option.setNumber("Mesh.Algorithm3D", 1)  # Delaunay: deterministic, robust
+    gmsh.option.setNumber("General.NumThreads", 1)
+    fields = []
+    field = gmsh.model.mesh.field
+    if spec.refine_radius > 0:
+        size = spec.refine_size or h / 4
+        reach = 1.5 * h if spec.refine_growth is None else (h - size) / spec.refine_growth
+        fields.append(_threshold_field(field, "PointsList", [centre], size, h,
+                                       spec.refine_radius, spec.refine_radius + reach))
+    if spec.edge_size is not None:
+        # analytic distance to the clamped circle(s): much cheaper than a sampled Distance field
+        circles = [-tg] + ([0.0] if tg > 0 else [])
+        dist = [f"Sqrt((Sqrt(x*x + z*z) - {R!r})^2 + (y - ({y0!r}))^2)" for y0 in circles]
+        expr = dist[0] if len(dist) == 1 else f"Min({dist[0]}, {dist[1]})"
+        fields.append(_threshold_field(field, "MathEval", expr, spec.edge_size, h, 0.0, spec.edge_distance or R))
+    if fields:
+        f_min = field.add("Min")
+        field.setNumbers(f_min, "FieldsList", fields)
+        field.setAsBackgroundMesh(f_min)
+        gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 0)
+
+
+def _threshold_field(field, kind: str, tags, size_min: float, size_max: float,
+                     dist_min: float, dist_max: float) -> int:
+    """A Threshold field (size_min within dist_min, size_max beyond dist_max) on a distance.
+
+    The distance is a Distance field from the entities ``tags`` of ``kind``
+    (e.g. ``PointsList``), or the expression ``tags`` when ``kind == "MathEval"``.
+    """
+    if kind == "MathEval":
+        f_dist = field.add("MathEval")
+        field.setString(f_dist, "F", tags)
+    else:
+        f_dist = field.add("Distance")
+        field.setNumbers(f_dist, kind, tags)
+    f_thr = field.add("Threshold")
+    field.setNumber(f_thr, "InField", f_dist)
+    field.setNumber(f_thr, "SizeMin", size_min)
+    field.setNumber(f_thr, "SizeMax", size_max)
+    field.setNumber(f_thr, "DistMin", dist_min)
+    field.setNumber(f_thr, "DistMax", dist_max)
+    return f_thr
+
+
+def _extract(gmsh) -> TetMesh:
+    """Nodes, tetrahedra and named groups of the current gmsh model, in VTK order."""
+    tags, coords, _ = gmsh.model.mesh.getNodes()
+    points = coords.reshape(-1, 3)
+    index = np.full(int(tags.max()) + 1, -1, dtype=np.int64)
+    index[tags.astype(np.int64)] = np.arange(tags.size)
+
+    def elements(dim, entity):
+        types, _, nodes = gmsh.model.mesh.getElements(dim, entity)
+        out = []
+        for t, n in zip(types, nodes):
+            if t not in _GMSH_TO_VTK:
+                continue
+            perm = _GMSH_TO_VTK[t]
+            conn = index[np.asarray(n, dtype=np.int64)].reshape(-1, len(perm))
+            out.append(conn[:, perm])
+        return np.vstack(out) if out else np.zeros((0, 3), dtype=np.int64)
+
+    tets, volumes, facets = [], {}, {}
+    start = 0
+    for dim, ptag in gmsh.model.getPhysicalGroups(3):
+        name = gmsh.model.getPhysicalName(dim, ptag)
+        blocks = [elements(3, e) for e in gmsh.model.getEntitiesForPhysicalGroup(dim, ptag)]
+        t = np.vstack(blocks)
+        tets.append(t)
+        volumes[name] = np.arange(start, start + t.shape[0])
+        start += t.shape[0]
+    for dim, ptag in gmsh.model.getPhysicalGroups(2):
+        name = gmsh.model.getPhysicalName(dim, ptag)
+        facets[name] = np.vstack([elements(2, e) for e in gmsh.model.getEntitiesForPhysicalGroup(dim, ptag)])
+    tets = np.vstack(tets)
+    # drop nodes that belong to no element (the geometry's construction points)
+    used = np.unique(np.concatenate([tets.ravel()] + [f.ravel() for f in facets.values()]))
+    renum = np.full(points.shape[0], -1, dtype=np.int64)
+    renum[used] = np.arange(used.size)
+    return TetMesh(
+        points=points[used].copy(),
+        tets=renum[tets],
+        facets={k: renum[v] for k, v in facets.items()},
+        volumes=volumes,
+    )
+
+
+# ----------------------------------------------------------------------------- files and cache
+
+
+def save_mesh(mesh: TetMesh, path: str | os.PathLike) -> Path:
+    """Write a mesh with meshio (VTU, or any format meshio knows by the suffix), atomically.
+
+    Groups are stored as integer cell data ``group`` with a JSON name table in
+    ``path + '.groups.json'``.
+    """
+    import meshio
+
+    path = Path(path)
+    vol_type = "tetra10" if mesh.order == 2 else "tetra"
+    fac_type = "triangle6" if mesh.order == 2 else "triangle"
+    names = list(mesh.volumes) + list(mesh.facets)
+    vol_tag = np.zeros(mesh.tets.shape[0], dtype=np.int32)
+    for name, idx in mesh.volumes.items():
+        vol_tag[idx] = names.index(name) + 1
+    cells = [(vol_type, mesh.tets)]
+    tags = [vol_tag]
+    for name, f in mesh.facets.items():
+        cells.append((fac_type, f))
+        tags.append(np.full(f.shape[0], names.index(name) + 1, dtype=np.int32))
+    m = meshio.Mesh(mesh.points, cells, cell_data={"group": tags})
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}{path.suffix}")
+    try:
+        meshio.write(tmp, m)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    groups = {"volumes": list(mesh.volumes), "facets": list(mesh.facets), "names": names}
+    atomic_write_text(str(path) + ".groups.json", json.dumps(groups))
+    return path
+
+
+def load_mesh(path: str | os.PathLike) -> TetMesh:
+    """Read a mesh written by :func:`save_mesh`.
+
+    Raises
+    ------
+    ValueError
+        If the file cannot be read or is not a mesh of this layout.
+    """
+    import meshio
+
+    path = Path(path)
+    try:
+        groups = json.loads(Path(str(path) + ".groups.json").read_text())
+        m = meshio.read(path)
+    except Exception as exc:
+        raise ValueError(f"cannot read mesh {path}: {exc}") from exc
+    names = groups["names"]
+    tets, vol_tag, facets = None, None, {}
+    for block, tag in zip(m.cells, m.cell_data["group"]):
+        if block.type in ("tetra", "tetra10"):
+            tets, vol_tag = block.data.astype(np.int64), np.asarray(tag)
+        else:
+            for t in np.unique(tag):
+                facets[names[int(t) - 1]] = block.data[tag == t].astype(np.int64)
+    if tets is None:
+        raise ValueError(f"mesh {path} has no tetrahedra")
+    volumes = {n: np.flatnonzero(vol_tag == names.index(n) + 1) for n in groups["volumes"]}
+    return TetMesh(points=np.asarray(m.points, dtype=float), tets=tets, facets=facets, volumes=volumes)
+
+
+def _file_digest(path: Path) -> str:
+    """SHA-256 of a file's bytes (hex)."""
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def mesh_cylinder(spec: CylinderSpec, *, cache: bool = True, verbose: bool = False) -> TetMesh:
+    """The mesh of ``spec``, from the user cache when an identical one was built before.
+
+    A cache entry is ``<cache_dir>/meshes/<spec.key()>.vtu`` with a sidecar
+    holding the spec and the file's SHA-256; an entry whose file does not match
+    its digest, or cannot be read, is rebuilt.
+    """
+    if not cache:
+        return build_cylinder_mesh(spec, verbose=verbose)
+    folder = cache_dir() / "meshes"
+    path = folder / f"{spec.key()}.vtu"
+    meta_path = folder / f"{spec.key()}.json"
+    if path.exists() and meta_path.exists():
+        try:
+            meta = json.loads(meta_path.read_text())
+            if meta.get("sha256") == _file_digest(path):
+                mesh = load_mesh(path)
+                if mesh.points.shape[0] == meta.get("nodes"):
+                    return mesh
+        except (ValueError, OSError, json.JSONDecodeError):
+            pass  # corrupted: rebuild below
+    mesh = build_cylinder_mesh(spec, verbose=verbose)
+    try:
+        save_mesh(mesh, path)
+        meta = {"spec": asdict(spec), "sha256": _file_digest(path), "nodes": int(mesh.points.shape[0])}
+        atomic_write_text(meta_path, json.dumps(meta))
+    except OSError:  # a read-only cache must not stop the computation
+        pass
+    return mesh
