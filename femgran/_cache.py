@@ -1,29 +1,38 @@
 """The user cache of computed results: ``$FEMGRAN_CACHE_DIR`` or ``~/.cache/femgran``.
 
 Meshes live in ``meshes/`` (see :func:`femgran.fem.meshing.mesh_cylinder`); solved
-magnets, error estimates and map points in ``results/<kind>/<key>.pkl``. A key is
+magnets, error estimates and map points in ``results/<kind>/<key>.npz``. A key is
 the SHA-256 of the JSON of the inputs that define the result (plus a schema number
 bumped when the computation changes), so an entry is reused exactly when its
 inputs are unchanged. Entries are written atomically (temporary file + rename): a
 killed run leaves complete entries or none, and a later run picks up from there.
 We hash our own input records rather than pickled call arguments (joblib.Memory):
 the planner must know, before anything is imported or computed, what is cached.
+
+An entry holds numbers only — arrays and a JSON record, read with
+``allow_pickle=False`` — so a cache folder copied from elsewhere cannot run code
+when it is read (a pickle can).
 """
 
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import os
-import pickle
+import tempfile
+import zipfile
 from pathlib import Path
+
+import numpy as np
 
 from ._io import atomic_write_bytes
 
-__all__ = ["cache_dir", "result_key", "ResultCache"]
+__all__ = ["cache_dir", "result_key", "ResultCache", "SCHEMA"]
 
-#: Bump when a cached computation changes its meaning.
-SCHEMA = 1
+#: Bump when a cached computation changes its meaning (2: npz + JSON entries, no pickles).
+SCHEMA = 2
+_META = "__meta__"
 
 
 def cache_dir() -> Path:
@@ -39,38 +48,56 @@ def result_key(kind: str, inputs: dict) -> str:
 
 
 class ResultCache:
-    """Pickled results under ``folder/results`` (``folder`` default: :func:`cache_dir`).
+    """Results under ``folder/results`` (``folder`` default: :func:`cache_dir`) as npz files.
 
-    ``enabled=False`` stores and finds nothing (every result is computed).
+    An entry is a record: a dict of numeric arrays and a JSON-able dict.
+    ``enabled=False`` stores and finds nothing (every result is computed). A folder
+    that cannot be written (read-only, or a file in its place) is found out at
+    creation: ``problem`` then says why, once, and nothing is stored.
     """
 
     def __init__(self, folder: str | os.PathLike | None = None, enabled: bool = True):
         self.folder = (Path(folder) if folder is not None else cache_dir()) / "results"
         self.enabled = enabled
+        self.problem = self._check_writable() if enabled else None
+
+    def _check_writable(self) -> str | None:
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryFile(dir=self.folder):
+                pass
+        except OSError as exc:
+            return f"the result cache {self.folder} cannot be written ({exc.strerror or exc}): nothing is cached"
+        return None
 
     def path(self, kind: str, key: str) -> Path:
         """File of an entry."""
-        return self.folder / kind / f"{key}.pkl"
+        return self.folder / kind / f"{key}.npz"
 
     def has(self, kind: str, key: str) -> bool:
-        """Whether an entry exists (it may still fail to load, then it is recomputed)."""
-        return self.enabled and self.path(kind, key).is_file()
+        """Whether a readable entry exists (its file is there and opens as a complete record)."""
+        return self.load(kind, key) is not None
 
-    def load(self, kind: str, key: str):
-        """The stored object, or None when absent or unreadable."""
-        if not self.has(kind, key):
+    def load(self, kind: str, key: str) -> tuple[dict, dict] | None:
+        """The stored record (arrays, meta), or None when absent or unreadable."""
+        p = self.path(kind, key)
+        if not self.enabled or not p.is_file():
             return None
         try:
-            with open(self.path(kind, key), "rb") as fh:
-                return pickle.load(fh)
-        except Exception:  # corrupted or from an incompatible version: recompute
+            with np.load(p, allow_pickle=False) as z:
+                arrays = {k: z[k] for k in z.files if k != _META}
+                meta = json.loads(str(z[_META]))
+        except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError):  # corrupted: recompute
             return None
+        return arrays, meta
 
-    def store(self, kind: str, key: str, obj) -> None:
-        """Store ``obj`` atomically; a read-only cache is silently skipped."""
-        if not self.enabled:
+    def store(self, kind: str, key: str, arrays: dict, meta: dict) -> None:
+        """Store a record atomically; skipped when the cache cannot be written."""
+        if not self.enabled or self.problem is not None:
             return
+        buf = io.BytesIO()
+        np.savez(buf, **{k: np.asarray(v) for k, v in arrays.items()}, **{_META: np.array(json.dumps(meta))})
         try:
-            atomic_write_bytes(self.path(kind, key), pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL))
-        except OSError:
-            pass
+            atomic_write_bytes(self.path(kind, key), buf.getvalue())
+        except OSError as exc:
+            self.problem = f"the result cache {self.folder} cannot be written ({exc.strerror or exc}): nothing is cached"

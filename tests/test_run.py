@@ -9,6 +9,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from femgran.cli import main
@@ -90,12 +91,18 @@ def test_small_fem_scene_then_cache_reuse(tmp_path, cache, capsys):
     assert "0 of 2 solves to compute" in err
     assert warm < 0.6 * cold
     # the cache lives in the user cache folder, not the output folder
-    assert list((cache / "results" / "magnet-solution").glob("*.pkl")) and not list(out.glob("*.pkl"))
-    # a corrupted entry: the plan still sees it, the run finds it unreadable and solves it again
-    entry = sorted((cache / "results" / "magnet-solution").glob("*.pkl"))[0]
-    entry.write_bytes(b"not a pickle")
+    entries = sorted((cache / "results" / "magnet-solution").glob("*.npz"))
+    assert len(entries) == 2 and not list(out.glob("*.npz"))
+    # entries are numbers only: they load without pickle
+    for e in entries:
+        with np.load(e, allow_pickle=False) as z:
+            assert all(z[k].dtype != object for k in z.files)
+    # a corrupted entry: the plan counts it as missing (what is readable), the run solves it again
+    entries[0].write_bytes(b"not an npz")
+    text, _, _ = _run(["run", str(scene), "--dry-run"], capsys)
+    assert "1 reused from the cache, 1 to compute" in text
     _, err, _ = _run(["run", str(scene), "--out", str(tmp_path / "out3"), "--workers", "1"], capsys)
-    assert "1 cache entries unreadable" in err
+    assert "1 of 2 solves to compute" in err
     assert (tmp_path / "out3" / "report.md").read_text().count("1 reused from the cache") == 1
     # --no-cache neither reads nor writes
     text, _, _ = _run(["run", str(scene), "--dry-run", "--no-cache"], capsys)
@@ -229,3 +236,16 @@ def test_two_level_error_closed_form():
     assert two_level_error(100.0, 102.5, 2.0, rate=1.0) == pytest.approx(0.025)
     with pytest.raises(ValueError):
         two_level_error(100.0, 101.0, 1.0)
+
+
+def test_unwritable_cache_is_said_once(tmp_path, monkeypatch, capsys):
+    """FEMGRAN_CACHE_DIR pointing at a file: the run works, says once that nothing is cached."""
+    bad = tmp_path / "a-file"
+    bad.write_text("not a folder")
+    monkeypatch.setenv("FEMGRAN_CACHE_DIR", str(bad))
+    scene = tmp_path / "s.toml"
+    scene.write_text(SMALL.replace('compute = ["magnet-modes", "compliance", "coupled-dispersion", "chain-spectrum"]',
+                                   'compute = ["magnet-modes"]'))
+    _, err, _ = _run(["run", str(scene), "--out", str(tmp_path / "o"), "--workers", "1"], capsys)
+    assert err.count("cannot be written") == 1 and "nothing is cached" in err
+    assert (tmp_path / "o" / "report.md").is_file()

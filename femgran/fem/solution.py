@@ -3,8 +3,8 @@
 The study (``femgran run``) needs, per magnet, its first flexural frequency, the
 static and dynamic compliance at the contact point and the reduced magnet of the
 coupled cell; none of these needs the mode shapes once computed, so a
-:class:`MagnetSolution` keeps arrays of size (modes x 4) only and pickles in
-kilobytes. :func:`solve_magnet` runs anywhere (a worker process included).
+:class:`MagnetSolution` keeps arrays of size (modes x 4) only and is cached in
+kilobytes, as numbers (:meth:`MagnetSolution.to_record`). :func:`solve_magnet` runs anywhere (a worker process included).
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 
 from ..errors import ComputationError
+from ..materials import Material
 from .compliance import InterfaceCompliance, interface_compliance
 from .magnet import MagnetSpec, build_magnet
 from .modes import solve_modes, solve_modes_up_to
@@ -65,6 +66,35 @@ class MagnetSolution:
     def lateral_compliance(self) -> float:
         """Static lateral compliance at the contact point [m/N]."""
         return float(self.compliance.diagonal(self.compliance.matrix)["lateral_m_per_N"])
+
+    def to_record(self) -> tuple[dict, dict]:
+        """(arrays, JSON-able dict): the solution as numbers, for the cache (no pickles)."""
+        ic, red = self.compliance, self.reduced
+        arrays = {"frequencies": self.frequencies, "static": ic.static, "static2": ic.static2, "omega": ic.omega,
+                  "gains": ic.gains, "halfspace": ic.halfspace}
+        meta = {"spec": asdict(self.spec), "mesh_size": self.mesh_size, "ndof": self.ndof, "kinds": list(self.kinds),
+                "polarisation": list(self.polarisation), "f_flex1_Hz": self.f_flex1_Hz,
+                "definition": ic.definition, "patch_radius": ic.patch_radius, "f_cutoff_Hz": self.f_cutoff_Hz,
+                "wall_s": self.wall_s, "reduced_planes": None if red is None else list(red.planes)}
+        if red is not None:
+            arrays.update(red_omega=red.omega, red_gains=red.gains, red_residual=red.residual, red_static=red.static)
+        return arrays, meta
+
+    @classmethod
+    def from_record(cls, arrays: dict, meta: dict) -> "MagnetSolution":
+        """The solution of :meth:`to_record`'s output (a KeyError or TypeError if it is not one)."""
+        spec = dict(meta["spec"])
+        spec["material"], spec["glue"] = Material(**spec["material"]), Material(**spec["glue"])
+        ic = InterfaceCompliance(meta["definition"], arrays["static"], arrays["static2"], arrays["omega"],
+                                 arrays["gains"], meta["patch_radius"], arrays["halfspace"])
+        red = None
+        if meta["reduced_planes"] is not None:
+            red = ReducedMagnet(arrays["red_omega"], arrays["red_gains"], tuple(meta["reduced_planes"]),
+                                arrays["red_residual"], arrays["red_static"])
+        return cls(spec=MagnetSpec(**spec), mesh_size=meta["mesh_size"], ndof=meta["ndof"],
+                   frequencies=arrays["frequencies"], kinds=tuple(meta["kinds"]),
+                   polarisation=tuple(meta["polarisation"]), f_flex1_Hz=meta["f_flex1_Hz"], compliance=ic,
+                   reduced=red, f_cutoff_Hz=meta["f_cutoff_Hz"], wall_s=meta["wall_s"])
 
 
 def magnet_inputs(spec: MagnetSpec, f_cutoff_Hz: float, min_modes: int, reduce: bool) -> dict:

@@ -125,6 +125,17 @@ def _solve_job(spec, f_cutoff_Hz, min_modes, reduce, backend):
     return solve_magnet(spec, f_cutoff_Hz, min_modes=min_modes, reduce=reduce, backend=backend)
 
 
+def _load_solution(cache, key: str) -> MagnetSolution | None:
+    """A cached solution, or None if absent or not a readable solution record."""
+    rec = cache.load("magnet-solution", key)
+    if rec is None:
+        return None
+    try:
+        return MagnetSolution.from_record(*rec)
+    except (KeyError, TypeError, ValueError):  # a record of another version: solve again
+        return None
+
+
 def _run_fem_jobs(plan: Plan, cache, workers: int | None, progress: bool) -> tuple[dict, int]:
     """Solutions by job key (from the cache, or solved in parallel and stored as each finishes),
     and how many were solved (an unreadable cache entry is solved again)."""
@@ -134,7 +145,7 @@ def _run_fem_jobs(plan: Plan, cache, workers: int | None, progress: bool) -> tup
     for j in plan.fem_jobs:
         if j.key in out or any(t.key == j.key for t in todo):  # the same solve under two roles
             continue
-        sol = cache.load("magnet-solution", j.key) if j.cached else None
+        sol = _load_solution(cache, j.key) if j.cached else None
         if sol is None:
             todo.append(j)
         else:
@@ -149,7 +160,7 @@ def _run_fem_jobs(plan: Plan, cache, workers: int | None, progress: bool) -> tup
 
     def done(i, sol):
         out[todo[i].key] = sol
-        cache.store("magnet-solution", todo[i].key, sol)
+        cache.store("magnet-solution", todo[i].key, *sol.to_record())
         bar.update()
 
     try:
@@ -182,6 +193,8 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
     count) and are stored in the cache as each finishes.
     """
     cache = cache if cache is not None else ResultCache()
+    if cache.problem and plan.fem_jobs:
+        _progress(cache.problem, progress)
     scene, items, planes = plan.scene, plan.items, list(plan.planes)
     timings = {}
     if plan.fem_jobs:
