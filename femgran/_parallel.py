@@ -1,16 +1,28 @@
-"""Local process pools for the finite-element solves (geometry sweeps, the study's FEM jobs)."""
+"""Local process pools for the finite-element solves (geometry sweeps, the study's FEM jobs).
+
+Workers are spawned (gmsh and MKL are not fork-safe once initialised in the
+parent), get one BLAS/PARDISO thread each, and die with their parent: on Linux
+each worker asks the kernel for SIGKILL when its parent dies (``PR_SET_PDEATHSIG``),
+so a killed ``femgran run`` leaves no orphan solving on. An interrupted pool
+(Ctrl-C, SIGTERM) is terminated at once rather than waited for; results already
+handed to ``on_result`` are kept.
+"""
 
 from __future__ import annotations
 
-import concurrent.futures as cf
+import ctypes
+import ctypes.util
 import multiprocessing as mp
 import os
+import signal
+import sys
 from contextlib import contextmanager
 
-__all__ = ["THREAD_VARS", "single_threaded_children", "run_on_processes"]
+__all__ = ["THREAD_VARS", "single_threaded_children", "run_on_processes", "die_with_parent"]
 
 #: Thread-count variables of MKL (PARDISO), OpenMP and OpenBLAS.
 THREAD_VARS = ("MKL_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+_PR_SET_PDEATHSIG = 1
 
 
 @contextmanager
@@ -28,15 +40,43 @@ def single_threaded_children():
                 os.environ[k] = v
 
 
+def die_with_parent(parent_pid: int | None = None) -> None:
+    """Worker initializer: get SIGKILL when the parent dies (Linux); ignore Ctrl-C (the parent handles it).
+
+    ``parent_pid``: the parent's pid, to catch a parent that died before the request took effect.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    except (OSError, AttributeError):  # no prctl here: workers then outlive a SIGKILLed parent
+        return
+    if parent_pid is not None and os.getppid() != parent_pid:
+        os._exit(1)
+
+
+def _call(job):
+    i, fn, args = job
+    return i, fn(*args)
+
+
 def run_on_processes(fn, calls: list, workers: int, on_result) -> None:
     """Run ``fn(*args)`` for every ``args`` in ``calls`` on ``workers`` spawned processes.
 
     ``on_result(index, result)`` is called in this process as each call finishes (in
-    completion order), so results can be stored as they arrive. Spawn, not fork: gmsh
-    and MKL are not fork-safe once initialised in the parent. A failed call raises here.
+    completion order), so results can be stored as they arrive. A failed call raises
+    here; so does an interrupt, after the workers are terminated.
     """
     with single_threaded_children():
-        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
-            futs = {ex.submit(fn, *args): i for i, args in enumerate(calls)}
-            for fu in cf.as_completed(futs):
-                on_result(futs[fu], fu.result())
+        pool = mp.get_context("spawn").Pool(workers, initializer=die_with_parent, initargs=(os.getpid(),))
+    try:
+        for i, res in pool.imap_unordered(_call, [(i, fn, args) for i, args in enumerate(calls)]):
+            on_result(i, res)
+    except BaseException:
+        pool.terminate()  # do not wait for the solves still running
+        pool.join()
+        raise
+    pool.close()
+    pool.join()

@@ -249,3 +249,82 @@ def test_unwritable_cache_is_said_once(tmp_path, monkeypatch, capsys):
     _, err, _ = _run(["run", str(scene), "--out", str(tmp_path / "o"), "--workers", "1"], capsys)
     assert err.count("cannot be written") == 1 and "nothing is cached" in err
     assert (tmp_path / "o" / "report.md").is_file()
+
+
+TWO_MAGNETS = SMALL.replace('compute = ["magnet-modes", "compliance", "coupled-dispersion", "chain-spectrum"]',
+                            'compute = ["magnet-modes"]') + """
+[[magnets]]
+name = "short"
+diameter_mm = 10.0
+height_mm = 4.0
+"""  # the short magnet's solve is the slow one (~20 s): an interrupt must not wait for it
+
+
+def _children(pid: int) -> set:
+    """Pids whose parent is ``pid`` (from /proc)."""
+    out = set()
+    for st in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = st.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.add(int(st.parent.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def _start_run(tmp_path, workers: int):
+    scene = tmp_path / "two.toml"
+    scene.write_text(TWO_MAGNETS)
+    env = dict(os.environ, FEMGRAN_CACHE_DIR=str(tmp_path / "cache"))
+    cmd = [sys.executable, "-m", "femgran", "run", str(scene), "--out", str(tmp_path / "out"),
+           "--workers", str(workers)]
+    return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True), cmd, env
+
+
+def _wait_for(cond, timeout: float) -> bool:
+    t = time.perf_counter()
+    while time.perf_counter() - t < timeout:
+        if cond():
+            return True
+        time.sleep(0.1)
+    return False
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_sigkill_of_the_parent_leaves_no_worker(tmp_path):
+    p, _, _ = _start_run(tmp_path, 2)
+    assert _wait_for(lambda: len(_children(p.pid)) >= 2, 60), "the workers did not start"
+    time.sleep(1.0)
+    kids = _children(p.pid)
+    p.kill()  # the parent alone, not its process group
+    p.communicate(timeout=30)
+    assert _wait_for(lambda: not any(_alive(k) for k in kids), 10), "workers outlived their parent"
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_sigterm_stops_promptly_and_keeps_finished_jobs(tmp_path):
+    p, cmd, env = _start_run(tmp_path, 2)
+    results = tmp_path / "cache" / "results" / "magnet-solution"
+    assert _wait_for(lambda: len(list(results.glob("*.npz"))) >= 1, 240), "no solve finished"
+    kids = _children(p.pid)
+    t = time.perf_counter()
+    p.send_signal(signal.SIGTERM)  # the parent alone
+    p.communicate(timeout=60)
+    stopped = time.perf_counter() - t
+    assert p.returncode == 130
+    # measured: 0.4 s; waiting for the running and queued solves instead took 10 s here (43 s on the paper)
+    assert stopped < 5, f"SIGTERM took {stopped:.1f} s"
+    assert _wait_for(lambda: not any(_alive(k) for k in kids), 10)
+    kept = len(list(results.glob("*.npz")))
+    assert kept >= 1 and not (tmp_path / "out").exists()
+    r = subprocess.run(cmd[:5] + ["--dry-run"], env=env, capture_output=True, text=True, timeout=120)
+    assert f"{kept} reused from the cache" in r.stdout

@@ -10,8 +10,10 @@ from __future__ import annotations
 import concurrent.futures as cf
 import io
 import multiprocessing as mp
+import os
 from pathlib import Path
 
+from .._parallel import die_with_parent
 from . import plots
 from .plots import save_figure
 
@@ -105,7 +107,8 @@ class FigureRenderer:
 
     def start(self) -> "FigureRenderer":
         if self.workers > 1 and self._pool is None:
-            self._pool = cf.ProcessPoolExecutor(max_workers=self.workers - 1, mp_context=mp.get_context("spawn"))
+            self._pool = cf.ProcessPoolExecutor(max_workers=self.workers - 1, mp_context=mp.get_context("spawn"),
+                                                initializer=die_with_parent, initargs=(os.getpid(),))
             self._pool.submit(_warm_up)  # the helper imports matplotlib now
         return self
 
