@@ -19,7 +19,8 @@ import scipy
 
 from ._version import __version__
 
-__all__ = ["atomic_write_bytes", "atomic_write_text", "write_json", "write_csv", "provenance", "staged_output"]
+__all__ = ["atomic_write_bytes", "atomic_write_text", "write_json", "write_csv", "provenance", "staged_output",
+           "check_output_folder", "is_femgran_output"]
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
@@ -33,6 +34,7 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600: give the file the mode open() would
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -95,11 +97,11 @@ def provenance(command: str, inputs: dict, timings_s: dict | None = None, **extr
 
 
 def _remove_stale_stages(out: Path) -> None:
-    """Delete staging folders of ``out`` whose process no longer runs."""
-    for d in out.parent.glob(f".{out.name}.stage-*"):
+    """Delete staging (and replaced) folders of ``out`` whose process no longer runs."""
+    for d in list(out.parent.glob(f".{out.name}.stage-*")) + list(out.parent.glob(f".{out.name}.old-*")):
         try:
-            pid = int(d.name[len(f".{out.name}.stage-"):].split("-", 1)[0])
-        except ValueError:
+            pid = int(d.name.split(".stage-" if ".stage-" in d.name else ".old-", 1)[1].split("-", 1)[0])
+        except (ValueError, IndexError):
             continue
         try:
             os.kill(pid, 0)
@@ -109,26 +111,79 @@ def _remove_stale_stages(out: Path) -> None:
             pass  # alive (another user's) or unknowable: leave it
 
 
-@contextmanager
-def staged_output(out: str | os.PathLike):
-    """Yield a staging folder; on success move its files into ``out``, on error delete it.
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
-    A command that fails half-way (bad input found late, a solver error, Ctrl-C,
-    SIGTERM) leaves ``out`` as it was: no half-written set of outputs. The staging
-    folder's name carries the process id; one left by a killed process (SIGKILL) is
-    removed by the next run.
+
+def is_femgran_output(folder: Path) -> bool:
+    """Whether ``folder`` is an output folder femgran wrote (its provenance.json has a manifest)."""
+    try:
+        rec = json.loads((folder / "provenance.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(rec, dict) and "femgran_version" in rec and isinstance(rec.get("files"), list)
+
+
+def check_output_folder(out: Path, option: str = "--out") -> None:
+    """A ValueError naming ``out`` unless a command may write its folder there (checked before any work).
+
+    ``out`` may be absent (its parent must be creatable and writable), empty, or an
+    earlier femgran output (replaced whole); anything else is refused.
+    """
+    if str(out) in ("", "."):
+        raise ValueError(f"{option} must name a new or femgran-written folder, got {str(out)!r}")
+    for a in [out, *out.parents]:
+        if a.exists() and not a.is_dir():
+            what = "is a file" if a == out else f"is under {a}, which is a file"
+            raise ValueError(f"{option} {out} {what}: give a folder")
+        if a.exists():
+            break
+    if out.is_dir() and any(out.iterdir()) and not is_femgran_output(out):
+        raise ValueError(f"{option} {out} is a folder that femgran did not write (no provenance.json "
+                         "manifest): give a new or empty folder")
+    base = out.parent if out.parent.exists() else next(a for a in out.parents if a.exists())
+    if not os.access(base, os.W_OK | os.X_OK):
+        raise ValueError(f"{option} {out}: cannot write in {base}")
+
+
+def _add_manifest(stage: Path) -> list:
+    """List the files of ``stage`` in its provenance.json (``files``, relative paths); returns them."""
+    prov = stage / "provenance.json"
+    rec = json.loads(prov.read_text()) if prov.is_file() else {"femgran_version": __version__}
+    files = sorted({str(f.relative_to(stage)) for f in stage.rglob("*") if f.is_file()} | {"provenance.json"})
+    rec["files"] = files
+    write_json(prov, rec)
+    return files
+
+
+@contextmanager
+def staged_output(out: str | os.PathLike, option: str = "--out"):
+    """Yield a staging folder; on success it becomes ``out`` whole (one rename), on error it is deleted.
+
+    The folder is checked first (:func:`check_output_folder`, before any work). A
+    command that fails half-way (a solver error, Ctrl-C, SIGTERM) leaves ``out`` as
+    it was; on success ``out`` holds exactly this run's files, listed in its
+    provenance.json (an earlier femgran output there is replaced, not merged). The
+    staging folder's name carries the process id; one left by a killed process
+    (SIGKILL) is removed by the next run. Files and folders honour the umask.
     """
     out = Path(out)
+    check_output_folder(out, option)
     out.parent.mkdir(parents=True, exist_ok=True)
     _remove_stale_stages(out)
     stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.stage-{os.getpid()}-", dir=out.parent))
     try:
         yield stage
-        out.mkdir(parents=True, exist_ok=True)
-        for f in sorted(stage.rglob("*")):
-            if f.is_file():
-                dest = out / f.relative_to(stage)
-                dest.parent.mkdir(parents=True, exist_ok=True)
-                os.replace(f, dest)
+        _add_manifest(stage)
+        os.chmod(stage, 0o777 & ~_umask())
+        old = None
+        if out.exists():  # an earlier output (checked above): moved aside, then removed
+            old = out.with_name(f".{out.name}.old-{os.getpid()}")
+            os.replace(out, old)
+        os.replace(stage, out)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
     finally:
         shutil.rmtree(stage, ignore_errors=True)

@@ -183,3 +183,65 @@ def test_failed_computation_exit_1_names_it(tmp_path, capsys, monkeypatch):
     assert not out.exists()
     # the same command with bad input is still exit 2
     assert main(["dispersion", "--nk", "2"]) == 2
+
+
+def test_out_folder_checked_before_work(tmp_path, capsys, monkeypatch):
+    """--out that is a file, under a file, '' or somebody's folder: exit 2 naming it, before any work."""
+    import femgran.cli.lattice as cli_lattice
+
+    def no_work(*a, **k):
+        raise AssertionError("work started before --out was checked")
+
+    monkeypatch.setattr(cli_lattice, "analyse_dispersion", no_work)
+    a_file = tmp_path / "f.txt"
+    a_file.write_text("x")
+    theirs = tmp_path / "theirs"
+    theirs.mkdir()
+    (theirs / "notes.txt").write_text("mine")
+    for out, word in ((a_file, "is a file"), (a_file / "sub", "which is a file"), ("", "must name"),
+                      (theirs, "did not write")):
+        assert main(["dispersion", "--nk", "11", "--out", str(out)]) == 2
+        e = capsys.readouterr().err
+        assert len(e.strip().splitlines()) == 1 and word in e and ".stage-" not in e, e
+    assert (theirs / "notes.txt").read_text() == "mine" and sorted(p.name for p in theirs.iterdir()) == ["notes.txt"]
+
+
+def test_out_folder_whole_with_manifest_replaced_not_merged(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["dispersion", "--nk", "11", "--out", str(out)]) == 0
+    first = json.loads((out / "provenance.json").read_text())["files"]
+    assert first == sorted(p.name for p in out.iterdir())
+    # a second, different command into the same folder: only its own files remain (no stale ones)
+    assert main(["stiffness", "--out", str(out)]) == 0
+    capsys.readouterr()
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["provenance.json", "stiffness.csv"]
+    assert json.loads((out / "provenance.json").read_text())["files"] == names
+    assert not list(tmp_path.glob(".o.*"))  # no staging or replaced folder left
+
+
+def test_output_files_honour_the_umask(tmp_path, capsys):
+    old = os.umask(0o022)
+    try:
+        assert main(["stiffness", "--out", str(tmp_path / "o")]) == 0
+    finally:
+        os.umask(old)
+    assert oct((tmp_path / "o" / "stiffness.csv").stat().st_mode & 0o777) == oct(0o644)
+    assert oct((tmp_path / "o").stat().st_mode & 0o777) == oct(0o755)
+
+
+def test_failure_mid_write_leaves_the_earlier_folder_intact(tmp_path, capsys, monkeypatch):
+    import femgran.cli.lattice as cli_lattice
+
+    out = tmp_path / "o"
+    assert main(["stiffness", "--out", str(out)]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+
+    def broken(*a, **k):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(cli_lattice, "save_figure", broken)  # after dispersion.csv is written
+    assert main(["dispersion", "--nk", "11", "--out", str(out)]) == 1
+    assert "disk full" in capsys.readouterr().err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert not list(tmp_path.glob(".o.*"))

@@ -172,7 +172,8 @@ def cmd_table(args) -> dict:
                                                          "ndof": s.ndof, "n_modes": int(s.compliance.omega.size),
                                                          "mesh_size_mm": s.mesh_size * 1e3,
                                                          "f_flex1_Hz": s.f_flex1_Hz} for s in sols]})
-    write_json(args.out / "substrate_table.json", side)
+    write_json(args.out / "substrate_table.json", side)  # the table's sidecar (DESIGN §4) ...
+    write_json(args.out / "provenance.json", side)  # ... and the provenance every --out folder has
     result = {"rows": len(rows), "geometries": len(sols), "wall_s": wall, "csv": "substrate_table.csv"}
     if not args.json:
         print(f"{len(rows)} rows for {len(sols)} geometries in {wall:.1f} s: substrate_table.csv + .json")

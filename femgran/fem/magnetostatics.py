@@ -1,0 +1,247 @@
+"""The static pull of an axially magnetised NdFeB cylinder on a steel sphere on its axis (DESIGN §10).
+
+Formulation
+    Axisymmetric magnetostatics in the (r, z) half-plane (z the magnet's axis, its base at
+    z = 0 and top face at z = H: DESIGN §1's y) with the azimuthal vector potential A_φ itself
+    (not ψ = r A_φ): B_r = -∂A/∂z, B_z = A/r + ∂A/∂r. With A = 0 on the axis every P2 function
+    has A/r bounded, so the integrand ν |B|² r of the energy is a polynomial-like, quadrature-exact
+    expression (the ψ form's 1/r weight makes it log-singular at the axis). Isoparametric P2
+    triangles (:class:`skfem.MeshTri2`): mid-edge nodes sit on the sphere's true circle.
+    Magnet: B = μ0 μ_rec H + B_r e_z, entering as the source ∫ ν_m B_r e_z · curl v
+    (ν_m = 1/(μ0 μ_rec)), the volume form of its side-surface magnetisation current.
+Open boundary
+    Exact, by a Kelvin transformation: the air is a half-disc of radius R0 about (0, z_c); the
+    exterior ρ > R0 is inverted (x' = R0² x/ρ², a conformal map of the (r, z) plane) onto a second
+    half-disc. With A' = (R0/ρ')² A the exterior energy becomes the same A-form weighted by
+    (ρ'/R0)², and A' = A on the shared circle (its DOFs are identified, gmsh meshes the two arcs
+    periodically). The field at infinity is the image of the disc's centre, on the axis: A' = 0.
+Sphere
+    Linear μ_r, or the Fröhlich–Kennelly anhysteretic curve B = μ0 H + J_s H/(H + H_a),
+    H_a = J_s/(μ0 (μ_i - 1)) (Fröhlich 1881, Kennelly 1891; used in FEM because H(B) is a root of a
+    quadratic, so ν(|B|), dH/dB and the energy density ∫H dB are explicit), solved by damped Newton
+    with the differential reluctivity ν I + (dH/dB - ν) B̂B̂ (monotone curve: SPD Jacobian).
+    ``"steel-440C"``: J_s = 1.6 T, μ_i = 200. These are NOT fitted to a measured 440C curve (none
+    was available to us): they are representative values for a hardened 17 %-Cr martensitic steel
+    (polarisation diluted by Cr and carbides, well below iron's 2.15 T; modest permeability of
+    quenched martensite). The sensitivity of F to them is printed by ``benchmarks/bench_force.py``.
+Force
+    F_z = -∫_air T_zj ∂_j w dV, T = ν0 (B B - ½ B² I), the volume (weighted) Maxwell stress with w
+    the P1 hat function equal to 1 on the sphere's nodes (Coulomb's one-element "eggshell"). On FEM
+    fields this is the derivative of the discrete energy under a virtual motion of that layer, so it
+    converges like the energy (a contour integral of pointwise B² converges like B, and is worst in
+    the thin gap where the pull is made). Cross-check: virtual work, F = dΠ/dg from the energy Π at
+    g ± δ (Π = ∫ W(B) dV - ∫ source·A, whose minimum is minus the co-energy), the mesh morphed by a
+    harmonic displacement so both configurations share one mesh (remeshing noise would swamp F δ).
+Contact
+    The gap g = 0 is geometrically singular; :func:`bead_force` with ``gap=0`` solves at gaps
+    g1, g1/2, g1/4 and extrapolates F(g) = F0 + c1 g + c2 g² to g = 0, its uncertainty the change
+    from the linear extrapolation through the two smallest gaps. The mesh error is a two-level
+    Richardson estimate (sizes h and 2h, order 2 assumed).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import ComputationError
+from .meshing import _gmsh_session
+from .solvers import factorize
+
+__all__ = ["BR_T", "RECOIL_MU", "MU0", "FrohlichCurve", "BH_CURVES", "ForceResult", "FieldResult",
+           "bead_force", "magnet_field", "sphere_in_uniform_field", "solve_force_at_gap"]
+
+MU0 = 1.25663706212e-6  #: vacuum permeability [H/m] (CODATA 2018)
+BR_T = 1.37  #: remanence of the paper's NdFeB magnets [T]
+RECOIL_MU = 1.05  #: recoil relative permeability of sintered NdFeB
+_BEAD_D = 15.875e-3
+
+
+@dataclass(frozen=True)
+class FrohlichCurve:
+    """Fröhlich–Kennelly B(H) = μ0 H + J_s H/(H + H_a), initial relative permeability μ_i.
+
+    All functions take |B| [T] and return SI values; H(B) is the positive root of
+    μ0 H² + (μ0 H_a + J_s - B) H - B H_a = 0 in its cancellation-free form.
+    """
+
+    Js_T: float
+    mu_i: float
+
+    @property
+    def Ha(self) -> float:
+        return self.Js_T / (MU0 * (self.mu_i - 1.0))
+
+    def nu(self, b):
+        """ν = H/B [m/H], and dH/dB [m/H]."""
+        Ha, p = self.Ha, MU0 * self.Ha + self.Js_T - b
+        disc = np.sqrt(p * p + 4 * MU0 * b * Ha)
+        pos = p > 0
+        nu = np.where(pos, 2 * Ha / np.where(pos, p + disc, 1.0), (disc - p) / (2 * MU0 * np.maximum(b, 1e-300)))
+        H = nu * b
+        return nu, 1.0 / (MU0 + self.Js_T * Ha / (H + Ha) ** 2)
+
+    def energy(self, b):
+        """Energy density W(B) = ∫_0^B H dB = B H - ∫_0^H B dH [J/m³]."""
+        H = self.nu(b)[0] * b
+        return b * H - (0.5 * MU0 * H * H + self.Js_T * (H - self.Ha * np.log1p(H / self.Ha)))
+
+
+BH_CURVES = {"steel-440C": FrohlichCurve(Js_T=1.6, mu_i=200.0)}
+
+
+@dataclass(frozen=True)
+class ForceResult:
+    """The pull on the bead.
+
+    Attributes
+    ----------
+    F_N : float
+        Attractive force magnet -> bead [N] (> 0 pulls the bead onto the face).
+    F_error_estimate_rel : float
+        Estimated relative error of F_N: two-level mesh Richardson, plus (gap 0) the
+        extrapolation's uncertainty.
+    gap_um : float
+        The gap [µm] F_N is for (0 = touching, extrapolated).
+    B_face_center_T : float
+        B_z on the axis at the top face's centre [T], bead present (gap 0: extrapolated like F).
+    method : str
+    ndof : int
+        Unknowns of the finest solve.
+    timings_s : dict
+    F_virtual_work_N : float or None
+        The virtual-work cross-check at the (smallest solved) gap, when asked.
+    gaps_solved_um, F_at_gaps_N : tuple
+        The gaps solved and F there (finest mesh).
+    """
+
+    F_N: float
+    F_error_estimate_rel: float
+    gap_um: float
+    B_face_center_T: float
+    method: str
+    ndof: int
+    timings_s: dict
+    F_virtual_work_N: float | None = None
+    gaps_solved_um: tuple = ()
+    F_at_gaps_N: tuple = ()
+
+
+@dataclass(frozen=True)
+class FieldResult:
+    """B at points: ``points_m`` (n, 2) as (r, z) [m], ``B_T`` (n, 2) as (B_r, B_z) [T]."""
+
+    points_m: np.ndarray
+    B_T: np.ndarray
+    ndof: int
+
+
+@dataclass(frozen=True)
+class _Setup:
+    """One configuration: magnet (R > 0) and/or sphere (a > 0), SI; ``level`` scales every mesh size."""
+
+    R: float = 0.0
+    H: float = 0.0
+    Br: float = BR_T
+    mu_rec: float = RECOIL_MU
+    a: float = 0.0
+    g: float = 0.0
+    sphere: object = 100.0  # μ_r (float) or a FrohlichCurve
+    B0: float = 0.0  # uniform applied B_z [T] (reduced-field problems)
+    level: float = 1.0
+    R0: float = 0.0  # Kelvin radius (0: from the extent)
+    reach: float = 0.0  # points to probe lie within this distance of the origin
+
+    @property
+    def zs(self) -> float:
+        return self.H + self.g + self.a
+
+    def kelvin(self) -> tuple[float, float, float]:
+        """(z_c, R0, z_K): centre and radius of the air disc, centre of its Kelvin image."""
+        top = self.zs + self.a if self.a > 0 else self.H
+        zc = 0.5 * top
+        R0 = self.R0 or 1.25 * max(math.hypot(max(self.R, self.a), 0.5 * top), self.reach + abs(zc))
+        return zc, R0, zc + 3 * R0
+
+
+# ----------------------------------------------------------------------------- mesh
+
+
+def _half_disc(occ, zc: float, rad: float) -> int:
+    pts = [occ.addPoint(0, zc - rad, 0), occ.addPoint(rad, zc, 0), occ.addPoint(0, zc + rad, 0)]
+    c = occ.addPoint(0, zc, 0)
+    arcs = [occ.addCircleArc(pts[0], c, pts[1]), occ.addCircleArc(pts[1], c, pts[2])]
+    s = occ.addPlaneSurface([occ.addCurveLoop(arcs + [occ.addLine(pts[2], pts[0])])])
+    occ.remove([(0, c)])
+    return s
+
+
+def _size_expr(st: _Setup, R0: float) -> str:
+    """gmsh MathEval mesh size: graded at the gap and the magnet's edges, growing into the air."""
+    s, L = st.level, min(x for x in (st.R, st.a) if x > 0)
+    d_obj = []
+    if st.R > 0:
+        d_obj.append(f"Sqrt(Max(0, x - {st.R!r})^2 + Max(0, Max(-y, y - {st.H!r}))^2)")
+    if st.a > 0:
+        d_obj.append(f"Max(0, Sqrt(x^2 + (y - {st.zs!r})^2) - {st.a!r})")
+    d = d_obj[0] if len(d_obj) == 1 else f"Min({d_obj[0]}, {d_obj[1]})"
+    terms = [f"{s * L / 8!r} + {0.3 * s!r} * {d}", f"{s * R0 / 10!r}"]
+    if st.R > 0:  # the magnetisation current ends at the corners: log-singular field
+        for zc in (0.0, st.H):
+            terms.append(f"{s * L / 80!r} + {0.25 * s!r} * Sqrt((x - {st.R!r})^2 + (y - {zc!r})^2)")
+    if st.R > 0 and st.a > 0:  # two elements across the gap g + r²/2a, growing away from it
+        zg = st.H + 0.5 * st.g
+        terms.append(f"{0.5 * s!r} * ({st.g!r} + x^2 / {2 * st.a!r}) + {0.25 * s!r} * Abs(y - {zg!r})")
+    expr = terms[0]
+    for t in terms[1:]:
+        expr = f"Min({expr}, {t})"
+    return expr
+
+
+def _on_circle(gmsh, tag: int, zc: float, rad: float) -> bool:
+    lo, hi = gmsh.model.getParametrizationBounds(1, tag)
+    xyz = np.reshape(gmsh.model.getValue(1, tag, [lo[0], 0.5 * (lo[0] + hi[0]), hi[0]]), (3, 3))
+    return bool(np.allclose(np.hypot(xyz[:, 0], xyz[:, 1] - zc), rad, rtol=1e-9))
+
+
+def _gmsh_mesh(st: _Setup):
+    """Vertices (2, n) and triangles per region of the (r, z) model with its Kelvin image."""
+    zc, R0, zK = st.kelvin()
+    with _gmsh_session() as gmsh:
+        occ = gmsh.model.occ
+        gmsh.model.add("magnetostatics")
+        air, tools = _half_disc(occ, zc, R0), {}
+        if st.R > 0:
+            tools["magnet"] = occ.addRectangle(0, 0, 0, st.R, st.H)
+        if st.a > 0:
+            tools["sphere"] = _half_disc(occ, st.zs, st.a)
+        _, pieces = occ.fragment([(2, air)], [(2, t) for t in tools.values()])
+        names = {t: name for name, piece in zip(tools, pieces[1:]) for _, t in piece}
+        names[_half_disc(occ, zK, R0)] = "kelvin"
+        occ.synchronize()
+        arcs = {}
+        for key, z in (("air", zc), ("kel", zK)):
+            arcs[key] = sorted((t for _, t in gmsh.model.getEntities(1) if _on_circle(gmsh, t, z, R0)),
+                               key=lambda t: occ.getCenterOfMass(1, t)[1])
+        T = [1, 0, 0, 0, 0, 1, 0, zK - zc, 0, 0, 1, 0, 0, 0, 0, 1]
+        for k, a in zip(arcs["kel"], arcs["air"]):
+            gmsh.model.mesh.setPeriodic(1, [k], [a], T)
+        f = gmsh.model.mesh.field.add("MathEval")
+        gmsh.model.mesh.field.setString(f, "F", _size_expr(st, R0))
+        gmsh.model.mesh.field.setAsBackgroundMesh(f)
+        for opt, v in (("MeshSizeExtendFromBoundary", 0), ("MeshSizeFromPoints", 0),
+                       ("MeshSizeFromCurvature", 0), ("Algorithm", 6)):
+            gmsh.option.setNumber(f"Mesh.{opt}", v)
+        gmsh.model.mesh.generate(2)
+        tags, xyz, _ = gmsh.model.mesh.getNodes()
+        index = np.zeros(int(tags.max()) + 1, dtype=np.int64)
+        index[tags.astype(np.int64)] = np.arange(len(tags))
+        regions = {}
+        for _, s in gmsh.model.getEntities(2):
+            _, _, nodes = gmsh.model.mesh.getElements(2, s)
+            regions[names.get(s, "air")] = index[np.asarray(nodes[0], dtype=np.int64)].reshape(-1, 3).T
+        return np.reshape(xyz, (-1, 3))[:, :2].T.copy(), regions
