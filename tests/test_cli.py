@@ -4,6 +4,7 @@ import json
 import os
 import shutil
 import subprocess
+import time
 import sys
 from pathlib import Path
 
@@ -245,3 +246,26 @@ def test_failure_mid_write_leaves_the_earlier_folder_intact(tmp_path, capsys, mo
     assert "disk full" in capsys.readouterr().err
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
     assert not list(tmp_path.glob(".o.*"))
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["modes", "--height-mm", "-1"], ["--height-mm must be > 0, got -1"]),  # in the user's unit
+    (["modes", "--height-mm", "1e9"], ["--height-mm", "H/D"]),
+    (["modes", "--height-mm", "4", "--mesh-size-mm", "1e-4"], ["DOF", "--force"]),
+    (["calibrate", "--target-f-Hz", "1e12"], ["calibrates between"]),
+    (["calibrate", "--target-f-Hz", "1"], ["calibrates between"]),
+    (["compliance", "--definition", "patch", "--patch-radius-mm", "100"], ["--patch-radius-mm", "D/2 = 5 mm"]),
+    (["complex-bands", "--f-range-Hz", "100", "1000", "100000000"], ["frequencies", "--force"]),
+    (["dispersion", "--nk", "10000000"], ["--nk", "GB", "--force"]),
+    (["chain", "--beads", "1000000"], ["--beads", "--force"]),
+    (["fit-shear", "--Kt-S-N-per-m", "1e6"], ["--Kt-S-N-per-m", "not an input"]),
+    (["coupled", "--n-modes", "0"], ["--n-modes must be >= 1"]),
+    (["coupled", "--magnet-E-GPa", "100", "--E-GPa", "200"], ["same magnet"]),
+    (["table", "--scheduler-timeout-s", "-1"], ["--scheduler-timeout-s must be > 0"]),
+])
+def test_hostile_inputs_exit_2_in_the_users_words(tmp_path, capsys, argv, words):
+    """Each refused before any work (these would take minutes, or terabytes, otherwise)."""
+    assert main(argv + ["--out", str(tmp_path / "o")]) == 2
+    e = capsys.readouterr().err
+    assert len(e.strip().splitlines()) == 1 and all(w in e for w in words), e
+    assert not (tmp_path / "o").exists()

@@ -8,6 +8,8 @@ turn them into a :class:`~femgran.lattice.ChainSetup` and a
 from __future__ import annotations
 
 import argparse
+import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -33,10 +35,65 @@ class Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {message}")
 
 
+def output_folder(text: str) -> Path:
+    """argparse type of --out: a non-empty path."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("must name a folder, got ''")
+    return Path(text)
+
+
 def add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout, nothing else")
-    p.add_argument("--out", metavar="DIR", type=Path, help="write tables, figures and provenance.json here")
+    p.add_argument("--out", metavar="DIR", type=output_folder, help="write tables, figures and provenance.json here")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
+    p.add_argument("--force", action="store_true",
+                   help="run even when the size guard estimates more memory or time than this machine has")
+
+
+# ----------------------------------------------------------------------------- checks in the user's units
+
+
+def option(dest: str) -> str:
+    """The option of an argparse destination: ``height_mm`` -> ``--height-mm``."""
+    return "--" + dest.replace("_", "-")
+
+
+def require(args, dest: str, ok, what: str) -> None:
+    """A ValueError naming the option unless ``ok(value)`` (skipped when the option is absent or None)."""
+    v = getattr(args, dest, None)
+    if v is not None and not ok(v):
+        raise ValueError(f"{option(dest)} must be {what}, got {v:g}" if isinstance(v, (int, float))
+                         else f"{option(dest)} must be {what}, got {v!r}")
+
+
+def positive(args, *dests: str) -> None:
+    """Each option given must be > 0."""
+    for d in dests:
+        require(args, d, lambda v: v > 0, "> 0")
+
+
+#: What the size guard lets a command use without --force: a quarter of the memory, ten minutes.
+def _memory_budget() -> float:
+    try:
+        return 0.25 * os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return 4e9
+
+
+TIME_BUDGET_S = 600.0
+
+
+def size_guard(args, what: str, *, nbytes: float = 0.0, seconds: float = 0.0) -> None:
+    """Refuse (ValueError) work estimated beyond the machine's budget, unless --force."""
+    if getattr(args, "force", False):
+        return
+    mem = _memory_budget()
+    if nbytes > mem:
+        raise ValueError(f"{what} needs about {nbytes / 1e9:.3g} GB, more than this machine's budget "
+                         f"({mem / 1e9:.3g} GB): reduce it, or pass --force")
+    if seconds > TIME_BUDGET_S:
+        raise ValueError(f"{what} takes about {seconds / 60:.3g} min (more than {TIME_BUDGET_S / 60:g} min): "
+                         "reduce it, or pass --force")
 
 
 def add_chain_options(p: argparse.ArgumentParser, *, value_model: bool = False) -> None:
@@ -125,20 +182,64 @@ def add_magnet_options(p: argparse.ArgumentParser, geometry: bool = True) -> Non
     g.add_argument("--backend", default="auto", help="sparse factorisation: auto, pardiso, cholmod, superlu")
 
 
+#: Aspect ratios H/D the magnet meshes are checked for (DESIGN §8).
+ASPECT_RANGE = (0.05, 30.0)
+#: DOF of a P2 cylinder mesh of element size h: at most about this times V / h^3 (measured 28-59).
+_DOF_PER_CELL = 60.0
+#: Above this many DOF a solve wants more than a few GB (PARDISO's factor of P2 tetrahedra).
+MAX_DOF = 1.5e6
+
+
 def magnet_from_args(args, height=None, diameter=None) -> MagnetSpec:
-    """The :class:`~femgran.fem.magnet.MagnetSpec` described by the magnet options."""
+    """The :class:`~femgran.fem.magnet.MagnetSpec` described by the magnet options.
+
+    Every option is checked in its own unit first (the spec's own checks are in SI),
+    with the size guard on the estimated number of DOF.
+    """
+    positive(args, "diameter_mm", "height_mm", "mesh_size_mm", "glue_thickness_um", "E_GPa", "rho_kg_m3",
+             "glue_E_GPa", "glue_rho_kg_m3")
+    require(args, "nu", lambda v: -1 < v < 0.5, "in (-1, 0.5)")
+    require(args, "glue_nu", lambda v: -1 < v < 0.5, "in (-1, 0.5)")
     mat = Material(E=args.E_GPa * 1e9, nu=args.nu, rho=args.rho_kg_m3, name="magnet")
     glue = Material(E=args.glue_E_GPa * 1e9, nu=args.glue_nu, rho=args.glue_rho_kg_m3, name="glue")
-    if args.glue_thickness_um <= 0:
-        raise ValueError(f"--glue-thickness-um must be > 0, got {args.glue_thickness_um}")
-    if args.mesh_size_mm is not None and args.mesh_size_mm <= 0:
-        raise ValueError(f"--mesh-size-mm must be > 0, got {args.mesh_size_mm}")
     H = height if height is not None else args.height_mm * 1e-3
     D = diameter if diameter is not None else args.diameter_mm * 1e-3
-    return MagnetSpec(diameter=D, height=H, material=mat, support=args.support,
-                      glue_thickness=args.glue_thickness_um * 1e-6, glue=glue,
-                      mesh_size=None if args.mesh_size_mm is None else args.mesh_size_mm * 1e-3,
+    if height is None and diameter is None:
+        lo, hi = ASPECT_RANGE
+        if not lo <= H / D <= hi:
+            raise ValueError(f"--height-mm {H * 1e3:g} is {H / D:.3g} x --diameter-mm {D * 1e3:g}: "
+                             f"magnets are meshed for H/D in [{lo:g}, {hi:g}]")
+    h = None if args.mesh_size_mm is None else args.mesh_size_mm * 1e-3
+    if h is not None and height is None and diameter is None and h >= min(D, H):
+        raise ValueError(f"--mesh-size-mm {h * 1e3:g} is larger than the body (D {D * 1e3:g} mm, "
+                         f"H {H * 1e3:g} mm): it must be smaller than both")
+    spec = MagnetSpec(diameter=D, height=H, material=mat, support=args.support,
+                      glue_thickness=args.glue_thickness_um * 1e-6, glue=glue, mesh_size=h,
                       element_order=args.order, resolution=args.resolution)
+    if height is None and diameter is None:
+        ndof = _DOF_PER_CELL * math.pi * D**2 / 4 * H / spec.cylinder().mesh_size**3
+        if ndof > MAX_DOF and not getattr(args, "force", False):
+            raise ValueError(f"the magnet mesh would have about {ndof:.2g} DOF (more than {MAX_DOF:.2g}, "
+                             "beyond this machine's memory): a larger --mesh-size-mm, or pass --force")
+    return spec
+
+
+def one_magnet(args) -> None:
+    """Commands with both the chain's magnet options (the contact) and the FEM magnet's: one modulus each.
+
+    --magnet-E-GPa/--magnet-nu set the contact's flat; --E-GPa/--nu the FEM magnet. They
+    describe one magnet: a value given to one only is used for both; two different values
+    are an error.
+    """
+    for contact, fem in (("magnet_E_GPa", "E_GPa"), ("magnet_nu", "nu"), ("magnet_rho_kg_m3", "rho_kg_m3")):
+        a, b = getattr(args, contact), getattr(args, fem)
+        if a == b:
+            continue
+        default = {"magnet_E_GPa": NDFEB.E / 1e9, "magnet_nu": NDFEB.nu, "magnet_rho_kg_m3": NDFEB.rho}[contact]
+        if a != default and b != default:
+            raise ValueError(f"{option(contact)} {a:g} and {option(fem)} {b:g} describe the same magnet: give one")
+        setattr(args, contact, b if a == default else a)
+        setattr(args, fem, b if a == default else a)
 
 
 def magnet_inputs(args) -> dict:

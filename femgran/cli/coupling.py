@@ -26,6 +26,11 @@ from ..lattice import (
 )
 from ._options import (
     materials_from_args,
+    one_magnet,
+    option,
+    positive,
+    require,
+    size_guard,
     add_chain_options,
     add_common,
     add_magnet_options,
@@ -146,12 +151,17 @@ def cmd_table(args) -> dict:
         raise ValueError("femgran table needs --out DIR")
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    positive(args, "scheduler_timeout_s")
+    for dest in ("diameters_mm", "heights_mm", "forces_N"):
+        bad = [v for v in getattr(args, dest) if not v > 0]
+        if bad:
+            raise ValueError(f"{option(dest)} values must be > 0, got {bad[0]:g}")
     _, magnet = materials_from_args(args)
     setup = setup_from_args(args)
     freqs = _table_frequencies(args)
     spec = magnet_from_args(args, height=1.0, diameter=1.0)  # validates the magnet options
     fields = {k: getattr(spec, k) for k in ("material", "support", "glue_thickness", "glue", "element_order",
-                                            "resolution")}
+                                            "resolution", "mesh_size")}
     sweep = SweepSpec(diameters=tuple(d * 1e-3 for d in args.diameters_mm),
                       heights=tuple(h * 1e-3 for h in args.heights_mm), forces=tuple(args.forces_N),
                       shear_models=tuple(args.shear_models), frequencies=freqs, setup=setup, magnet=magnet,
@@ -194,8 +204,11 @@ def cmd_coupled(args) -> dict:
         raise ValueError(f"--nk must be >= 3, got {args.nk}")
     if args.cutoff_factor <= 1:
         raise ValueError(f"--cutoff-factor must be > 1, got {args.cutoff_factor}")
+    require(args, "n_modes", lambda v: v >= 1, ">= 1")
+    one_magnet(args)
     setup = setup_from_args(args)
     spec = magnet_from_args(args)
+    size_guard(args, f"--nk {args.nk}", nbytes=3 * args.nk * (6 + (args.n_modes or 40)) ** 2 * 16.0)
     k = np.linspace(0.0, math.pi / setup.lattice_constant, args.nk)
     f_top = max(float(f.max()) for f in solve_frequencies(bead_chain_cell(setup), k).values())
     cutoff = args.cutoff_factor * f_top
@@ -230,8 +243,10 @@ def cmd_coupled(args) -> dict:
 
 
 def cmd_complex_bands(args) -> dict:
+    one_magnet(args)
     setup = setup_from_args(args)
     f = frequencies(args, np.linspace(100.0, 15000.0, 150))
+    size_guard(args, f"{f.size} frequencies", seconds=2e-4 * f.size)  # ~0.2 ms per frequency (12 x 12 eig)
     sub, info = _substrate_of(args, setup, float(f.max()))
     cb = complex_bands(setup, f, substrate=sub)
     result = {"f_Hz": f.tolist(), "k_pi_over_a": [[[float(z.real), float(z.imag)] for z in kk]
@@ -257,8 +272,12 @@ def cmd_chain(args) -> dict:
         raise ValueError(f"--beads must be >= 1, got {args.beads}")
     if args.loss_factor < 0:
         raise ValueError(f"--loss-factor must be >= 0, got {args.loss_factor}")
+    one_magnet(args)
     setup = setup_from_args(args)
     f = frequencies(args, np.linspace(100.0, 15000.0, 1500))
+    n = 6 * args.beads  # one dense complex solve of n unknowns per frequency
+    size_guard(args, f"--beads {args.beads} at {f.size} frequencies", nbytes=2 * 16.0 * n * n,
+               seconds=f.size * (n**3 / 3 + n * n) / 2e9)
     sub, info = _substrate_of(args, setup, float(f.max()))
 
     def spectrum(n):

@@ -10,7 +10,7 @@ from .._io import provenance, write_csv, write_json
 from ..lattice import analyse_dispersion, bead_chain_cell, fit_substrate_shear, lower_gap_edge_Hz
 from ..report import DISPERSION_COLUMNS, dispersion_rows, stiffness_rows
 from ..report.plots import dispersion_figure, save_figure
-from ._options import add_chain_options, add_common, chain_inputs, planes_of, setup_from_args
+from ._options import add_chain_options, add_common, chain_inputs, option, planes_of, setup_from_args, size_guard
 
 __all__ = ["register", "dispersion_json"]
 
@@ -75,6 +75,8 @@ def cmd_dispersion(args) -> dict:
         raise ValueError(f"--nk must be >= 3, got {args.nk}")
     setup = setup_from_args(args)
     planes = planes_of(args)
+    # Bands keeps eigenvectors and polarisations: ~ 3 x nk x 6 x 6 complex numbers
+    size_guard(args, f"--nk {args.nk}", nbytes=3 * args.nk * 36 * 16.0)
     t = time.perf_counter()
     disp = analyse_dispersion(bead_chain_cell(setup), nk=args.nk, planes=planes)
     timings = {"solve": time.perf_counter() - t}
@@ -96,6 +98,9 @@ def cmd_dispersion(args) -> dict:
 
 
 def cmd_fit_shear(args) -> dict:
+    for dest in ("Kt_S_N_per_m", "eta2"):
+        if getattr(args, dest) is not None:
+            raise ValueError(f"fit-shear fits the substrate shear stiffness: {option(dest)} is not an input here")
     setup = setup_from_args(args)
     kts = fit_substrate_shear(args.gap_edge_Hz, setup)
     fitted = setup.with_substrate(Kt_S=kts)

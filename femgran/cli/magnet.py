@@ -15,7 +15,7 @@ from ..fem.modes import solve_modes, solve_modes_up_to
 from ..fem.solution import two_level_error
 from ..report.modeshapes import render_mode_png
 from ..report.plots import convergence_figure, save_figure
-from ._options import add_common, add_magnet_options, assumption_note, magnet_from_args, magnet_inputs
+from ._options import add_common, add_magnet_options, assumption_note, magnet_from_args, magnet_inputs, require
 
 __all__ = ["register", "compliance_of"]
 
@@ -189,6 +189,8 @@ def cmd_compliance(args) -> dict:
         raise ValueError("--f-Hz values must be >= 0")
     if args.definition == "patch" and args.patch_radius_mm is None:
         raise ValueError("--definition patch needs --patch-radius-mm")
+    require(args, "patch_radius_mm", lambda v: 0 < v < 0.5 * args.diameter_mm,
+            f"in (0, D/2 = {0.5 * args.diameter_mm:g} mm) (inside the top face)")
     model, modes, ic, timings = compliance_of(args, spec, max(freqs, default=0.0))
     C = ic.matrix
     result = {"definition": args.definition, **{k: float(v) for k, v in ic.diagonal(C).items()},

@@ -9,6 +9,7 @@ from pathlib import Path
 from .._cache import ResultCache
 from ..report import FigureRenderer, write_report
 from ..study import default_scene_path, hypothesis_json, load_scene, plan_scene, run_study
+from ._options import output_folder
 
 __all__ = ["register"]
 
@@ -19,7 +20,8 @@ def register(sub) -> None:
     p.add_argument("scene", nargs="?", type=Path, default=None,
                    help="scene file (default: the paper's study, scenes/paper.toml)")
     p.add_argument("--json", action="store_true", help="print the hypothesis numbers as one JSON object")
-    p.add_argument("--out", metavar="DIR", type=Path, default=Path("femgran-out"), help="output folder (%(default)s)")
+    p.add_argument("--out", metavar="DIR", type=output_folder, default=Path("femgran-out"),
+                   help="output folder (%(default)s)")
     p.add_argument("--dry-run", action="store_true", help="print the plan (what is reused, what computed) and stop")
     p.add_argument("--no-cache", action="store_true", help="neither read nor write the result cache")
     p.add_argument("--workers", type=int, default=None, help="local processes for the FEM solves (default: CPU count)")

@@ -47,6 +47,8 @@ DEFAULT_DIAMETER_M = 10e-3
 TALL_HEIGHT_M = 42.94e-3
 #: Height of the short preset [m].
 SHORT_HEIGHT_M = paper.SHORT_HEIGHT_M
+#: H/D range a height calibration searches (a cantilever estimate outside it is refused).
+CALIBRATION_ASPECT = (0.3, 30.0)
 #: The paper's FEM values for the two magnets [Hz] (femgran.paper).
 PAPER_TALL_FLEX1_HZ = paper.TALL_FLEX1_HZ
 PAPER_SHORT_FLEX1_HZ = paper.SHORT_FLEX1_HZ
@@ -199,6 +201,13 @@ def calibrate_height(target_f_Hz: float, diameter: float = DEFAULT_DIAMETER_M, *
     mat = base.material
     c = math.sqrt(mat.E / mat.rho) * diameter / 4  # sqrt(EI / rho A) for a circle
     H = math.sqrt(1.8751**2 / (2 * math.pi) * c / target)
+    # the Euler-Bernoulli start tells whether a magnet of this diameter can have that frequency at all
+    lo, hi = CALIBRATION_ASPECT
+    if not lo <= H / diameter <= hi:
+        f_of = lambda r: 1.8751**2 / (2 * math.pi) * c / (r * diameter) ** 2  # noqa: E731
+        raise ValueError(f"target {target:g} Hz needs H/D = {H / diameter:.3g}, outside [{lo:g}, {hi:g}]: "
+                         f"a D = {diameter * 1e3:g} mm magnet calibrates between about {f_of(hi):.3g} and "
+                         f"{f_of(lo):.3g} Hz")
     slope = -2.0
     f = first_flexural_frequency(base.with_height(H))
     for _ in range(max_iter):

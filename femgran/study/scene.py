@@ -219,8 +219,8 @@ def _study(r: _Reader, name: str) -> StudySpec:
     study = StudySpec(
         compute=compute, name=r.string("name", name), title=r.string("title", ""),
         planes=tuple(p for p in PLANES if p in planes), f_range_Hz=f_range,
-        n_frequencies=r.number("n_frequencies", 1500, lo=2, lo_open=False, integer=True),
-        nk=r.number("nk", 201, lo=3, lo_open=False, integer=True),
+        n_frequencies=r.number("n_frequencies", 1500, lo=2, lo_open=False, hi=100_000, hi_open=False, integer=True),
+        nk=r.number("nk", 201, lo=3, lo_open=False, hi=100_000, hi_open=False, integer=True),
         measured_gap_edge_Hz=r.number("measured_gap_edge_Hz", paper.MEASURED_GAP_EDGE_HZ, lo=0),
         verdict_tolerance=r.number("verdict_tolerance", 0.05, lo=0, hi=1),
     )
