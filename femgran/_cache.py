@@ -16,6 +16,7 @@ when it is read (a pickle can).
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import io
 import json
@@ -28,7 +29,7 @@ import numpy as np
 
 from ._io import atomic_write_bytes
 
-__all__ = ["cache_dir", "result_key", "ResultCache", "SCHEMA"]
+__all__ = ["cache_dir", "result_key", "ResultCache", "Claim", "SCHEMA"]
 
 #: Bump when a cached computation changes its meaning (2: npz + JSON entries, no pickles).
 SCHEMA = 2
@@ -91,6 +92,28 @@ class ResultCache:
             return None
         return arrays, meta
 
+    def claim(self, kind: str, key: str, wait: bool = False) -> "Claim | None":
+        """The right to compute an entry, or None while another process holds it (``wait``: block until free).
+
+        An advisory lock on ``<key>.lock`` (flock): two runs sharing a cache compute each
+        entry once; the kernel releases the lock of a process that dies. Without a
+        usable cache every claim is granted.
+        """
+        if not self.enabled or self.problem is not None:
+            return Claim(None)
+        p = self.path(kind, key).with_suffix(".lock")
+        try:
+            p.parent.mkdir(parents=True, exist_ok=True)
+            fd = os.open(p, os.O_RDWR | os.O_CREAT, 0o666)
+        except OSError:
+            return Claim(None)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX if wait else fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            return None
+        return Claim(fd)
+
     def store(self, kind: str, key: str, arrays: dict, meta: dict) -> None:
         """Store a record atomically; skipped when the cache cannot be written."""
         if not self.enabled or self.problem is not None:
@@ -101,3 +124,18 @@ class ResultCache:
             atomic_write_bytes(self.path(kind, key), buf.getvalue())
         except OSError as exc:
             self.problem = f"the result cache {self.folder} cannot be written ({exc.strerror or exc}): nothing is cached"
+
+
+class Claim:
+    """A held :meth:`ResultCache.claim`; ``release()`` (or garbage collection) frees it."""
+
+    def __init__(self, fd: int | None):
+        self._fd = fd
+
+    def release(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)  # closing the descriptor drops the flock
+            self._fd = None
+
+    def __del__(self):
+        self.release()

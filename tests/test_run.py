@@ -328,3 +328,24 @@ def test_sigterm_stops_promptly_and_keeps_finished_jobs(tmp_path):
     assert kept >= 1 and not (tmp_path / "out").exists()
     r = subprocess.run(cmd[:5] + ["--dry-run"], env=env, capture_output=True, text=True, timeout=120)
     assert f"{kept} reused from the cache" in r.stdout
+
+
+def test_two_concurrent_runs_solve_each_job_once(tmp_path):
+    """Two runs of one scene on one cold cache: every FEM job is solved by one of them, read by the other."""
+    scene = tmp_path / "s.toml"
+    scene.write_text(TWO_MAGNETS)
+    env = dict(os.environ, FEMGRAN_CACHE_DIR=str(tmp_path / "cache"))
+    runs = [subprocess.Popen([sys.executable, "-m", "femgran", "run", str(scene), "--out", str(tmp_path / f"o{i}"),
+                              "--workers", "1"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            for i in (1, 2)]
+    errs = [p.communicate(timeout=600)[1] for p in runs]
+    assert all(p.returncode == 0 for p in runs), errs
+    solved = []
+    for e in errs:
+        line = next(ln for ln in e.splitlines() if "solved by this run" in ln)
+        solved.append(int(line.split("finite elements: ")[1].split()[0]))
+    n_jobs = len(list((tmp_path / "cache" / "results" / "magnet-solution").glob("*.npz")))
+    assert n_jobs == 4 and sum(solved) == n_jobs, errs  # tall, short and their coarser twins: each once
+    r1, r2 = ((tmp_path / f"o{i}" / "report.md").read_text() for i in (1, 2))
+    strip = lambda t: [ln for ln in t.splitlines() if "Timings" not in ln and "reused" not in ln]  # noqa: E731
+    assert strip(r1) == strip(r2)

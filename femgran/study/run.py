@@ -136,44 +136,101 @@ def _load_solution(cache, key: str) -> MagnetSolution | None:
         return None
 
 
-def _run_fem_jobs(plan: Plan, cache, workers: int | None, progress: bool) -> tuple[dict, int]:
-    """Solutions by job key (from the cache, or solved in parallel and stored as each finishes),
-    and how many were solved (an unreadable cache entry is solved again)."""
-    from tqdm import tqdm
-
+def _pending(plan: Plan, cache) -> tuple[dict, list]:
+    """Solutions the cache holds, and the distinct jobs still to solve (a solve serving two roles once)."""
     out, todo = {}, []
     for j in plan.fem_jobs:
-        if j.key in out or any(t.key == j.key for t in todo):  # the same solve under two roles
+        if j.key in out or any(t.key == j.key for t in todo):
             continue
         sol = _load_solution(cache, j.key) if j.cached else None
         if sol is None:
             todo.append(j)
         else:
             out[j.key] = sol
-    if not todo:
-        return out, 0
-    if len(todo) > len(plan.to_compute):
-        _progress(f"{len(todo) - len(plan.to_compute)} cache entries unreadable: solving them again", progress)
+    return out, todo
+
+
+def _claim(todo: list, out: dict, cache) -> tuple[list, list, dict]:
+    """Split ``todo`` into the jobs this run computes (claimed) and those another run is computing."""
+    mine, theirs, claims = [], [], {}
+    for j in todo:
+        c = cache.claim("magnet-solution", j.key)
+        if c is None:
+            theirs.append(j)
+            continue
+        sol = _load_solution(cache, j.key)  # finished by another run since the plan was made
+        if sol is not None:
+            out[j.key] = sol
+            c.release()
+        else:
+            mine.append(j)
+            claims[j.key] = c
+    return mine, theirs, claims
+
+
+def _solve_all(jobs: list, plan: Plan, cache, claims: dict, out: dict, workers: int | None, progress: bool) -> None:
+    """Solve ``jobs`` on local processes; each is stored (and its claim released) as it finishes."""
+    from tqdm import tqdm
+
+    if not jobs:
+        return
     backend = plan.scene.mesh.backend
-    n = min(workers or os.cpu_count() or 1, len(todo))
-    bar = tqdm(total=len(todo), desc="finite elements", disable=not progress, leave=False)
+    n = min(workers or os.cpu_count() or 1, len(jobs))
+    bar = tqdm(total=len(jobs), desc="finite elements", disable=not progress, leave=False)
 
     def done(i, sol):
-        out[todo[i].key] = sol
-        cache.store("magnet-solution", todo[i].key, *sol.to_record())
+        out[jobs[i].key] = sol
+        cache.store("magnet-solution", jobs[i].key, *sol.to_record())
+        claims.pop(jobs[i].key).release()
         bar.update()
 
     try:
-        calls = [(j.spec, j.f_cutoff_Hz, j.min_modes, j.reduce, backend) for j in todo]
+        calls = [(j.spec, j.f_cutoff_Hz, j.min_modes, j.reduce, backend) for j in jobs]
         if n == 1:
             for i, c in enumerate(calls):
-                bar.set_postfix_str(f"{todo[i].role} {todo[i].label}")
+                bar.set_postfix_str(f"{jobs[i].role} {jobs[i].label}")
                 done(i, _solve_job(*c))
         else:
             run_on_processes(_solve_job, calls, n, done)
     finally:
         bar.close()
-    return out, len(todo)
+
+
+def _run_fem_jobs(plan: Plan, cache, workers: int | None, progress: bool) -> tuple[dict, int]:
+    """Solutions by job key (from the cache, or solved in parallel and stored as each finishes),
+    and how many this run solved.
+
+    Concurrent runs on one cache share work: a job another run is solving (it holds
+    the entry's claim) is waited for and read back, not solved twice. An unreadable
+    entry is solved again.
+    """
+    out, todo = _pending(plan, cache)
+    if not todo:
+        return out, 0
+    if len(todo) > len(plan.to_compute):
+        _progress(f"{len(todo) - len(plan.to_compute)} cache entries unreadable: solving them again", progress)
+    mine, theirs, claims = _claim(todo, out, cache)
+    try:
+        if theirs:
+            _progress(f"{len(theirs)} solves are being computed by another run: this one waits for them", progress)
+        _solve_all(mine, plan, cache, claims, out, workers, progress)
+        late = []
+        for j in theirs:  # the other run's: wait for its claim, then read its result
+            c = cache.claim("magnet-solution", j.key, wait=True)
+            sol = _load_solution(cache, j.key)
+            if sol is None:  # that run died before storing it
+                late.append(j)
+                claims[j.key] = c
+            else:
+                out[j.key] = sol
+                c.release()
+        _solve_all(late, plan, cache, claims, out, workers, progress)
+    finally:
+        for c in claims.values():
+            c.release()
+    solved = len(mine) + len(late)
+    _progress(f"finite elements: {solved} solved by this run, {len(todo) - solved} by another", progress)
+    return out, solved
 
 
 @contextmanager
