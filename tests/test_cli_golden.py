@@ -1,8 +1,10 @@
 """Every command's ``--json`` output against a golden file recorded before the layers were moved.
 
 The golden file (``tests/golden/cli_json.json``) was written by this test with
-``FEMGRAN_REGEN_GOLDEN=1`` on the code before the restructuring; a move that
-changes a key or a number by more than 1e-10 (relative) fails here. Timings and
+``FEMGRAN_REGEN_GOLDEN=1`` on the code before the restructuring; a change that
+drops a key or moves a number by more than 1e-10 (relative) fails here (keys may
+be added: the JSON keys are a contract users' scripts rely on, additions are not
+breaking). Timings and
 other run-dependent fields are left out of the comparison. FEM cases use a coarse
 mesh so the whole file runs in well under a minute.
 """
@@ -69,7 +71,8 @@ def _compare(got, want, path="$", scale=0.0):
     """
     if isinstance(want, dict):
         assert isinstance(got, dict), path
-        assert set(got) == set(want), f"{path}: keys {sorted(set(got) ^ set(want))} differ"
+        # every recorded key stays (a contract); keys added later are allowed
+        assert set(want) <= set(got), f"{path}: keys {sorted(set(want) - set(got))} are gone"
         for k in want:
             if k in ROUNDOFF:
                 assert got[k] <= 10 * want[k] + 1e-13, f"{path}.{k}: {got[k]!r} >> {want[k]!r}"
@@ -122,5 +125,6 @@ def test_compare_detects_a_changed_number():
     with pytest.raises(AssertionError):
         _compare({"a": [1.0, 2.0 * (1 + 1e-8)]}, {"a": [1.0, 2.0]})
     with pytest.raises(AssertionError):
-        _compare({"a": 1.0, "b": 2}, {"a": 1.0})
+        _compare({"a": 1.0}, {"a": 1.0, "b": 2})  # a key gone
+    _compare({"a": 1.0, "b": 2}, {"a": 1.0})  # a key added
     _compare({"k": [0.5, 3e-18]}, {"k": [0.5, 5e-17]})  # round-off beside 0.5

@@ -5,6 +5,8 @@ from __future__ import annotations
 import time
 from dataclasses import replace
 
+import numpy as np
+
 from .. import paper
 from .._io import provenance, write_csv, write_json
 from ..fem.compliance import interface_compliance
@@ -65,6 +67,14 @@ def _f1_error(spec, f1: float, n: int, backend: str) -> float | None:
     return two_level_error(f1, solve_modes(cm, min(n, 4), backend=backend).first_flexural_Hz(), 1.5)
 
 
+def _rotation_residuals(modes) -> list:
+    """Per mode, the residual of the rotated (x/z-polarised) vector (None where nothing was rotated)."""
+    if modes.unrotated is None:
+        return [None] * modes.frequencies.size
+    moved = np.any(modes.shapes != modes.unrotated.shapes, axis=0)
+    return [float(r) if m else None for r, m in zip(modes.rotation_residuals, moved)]
+
+
 def cmd_modes(args) -> dict:
     if args.n < 1:
         raise ValueError(f"--n must be >= 1, got {args.n}")
@@ -76,7 +86,8 @@ def cmd_modes(args) -> dict:
     h = spec.cylinder().mesh_size
     result = {
         "modes": [{"f_Hz": r["f_Hz"], "kind": r["kind"], "polarisation": r["polarisation"],
-                   "residual": r["residual"]} for r in modes.records()],
+                   "residual": r["residual"], "rotation_residual": rr}
+                  for r, rr in zip(modes.records(), _rotation_residuals(modes))],
         "ndof": model.ndof,
         "mesh": dict(model.mesh.summary(), size_mm=h * 1e3),
         "timings_s": timings,

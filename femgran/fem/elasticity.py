@@ -17,6 +17,38 @@ P2         curved (P2 map)  4            7 (exact: phi phi det J is degree 7)
 On a curved element the stiffness integrand is rational (it holds J^-1), so
 no rule is exact; order 4 is what the convergence study shows to be enough
 (the quadrature error is below the discretisation error at every mesh size).
+
+Near-incompressible materials (P2-P0)
+-------------------------------------
+As nu -> 1/2 the volumetric energy lam int div u div v dominates and pure
+displacement P2 locks: its discrete divergence-free fields are too few, and a
+bending frequency comes out too high (+0.68 % for a D10 x H20 clamped cylinder
+at nu = 0.499 and default settings). For P2 and materials with
+nu > :data:`NU_LOCK` the volumetric term is replaced by its projection on
+element-wise constants (B-bar / selective reduced integration, P2-P0)::
+
+    lam int Pi0(div u) Pi0(div v)  =  u^T (lam B^T W^-1 B) v,
+
+with B_ej = int_e div phi_j (one row per element) and W = diag(element volumes),
+both with the stiffness quadrature, so Pi0 is the exact L2 projection of that
+rule. It is the mixed u-p formulation with a discontinuous P0 pressure
+p = lam Pi0(div u) condensed out element by element, and P2-P0 satisfies the
+inf-sup condition in 3D (the edge nodes control the face fluxes int_F u.n), so
+the error does not grow as nu -> 1/2. The 2 mu eps:eps term is kept whole: it is
+positive definite modulo rigid motions (Korn), so K stays symmetric positive
+semi-definite with exactly six zero modes for a free body. Cost: a rank-one
+update of each element matrix, the same sparsity.
+
+Why not Taylor-Hood P2-P1: its continuous pressure couples elements, so
+condensing it gives lam B^T W^-1 B with W the global P1 pressure mass matrix,
+whose inverse is dense; keeping the pressure instead turns K x = omega^2 M x into
+an indefinite saddle-point eigenproblem that the shift-invert Cholesky path of
+:mod:`femgran.fem.modes` cannot take. P2-P0 costs an O(h) pressure, i.e. an
+O(h^2) frequency error, the rate the clamped-edge singularity allows P2 anyway.
+
+Below the threshold the displacement formulation is kept (bit for bit the
+earlier assembly): there P2 does not lock and P2-P0 would only move results
+by its O(h^2) difference. P1 never uses the projection (P1-P0 locks; P1 warns).
 """
 
 from __future__ import annotations
@@ -24,7 +56,7 @@ from __future__ import annotations
 import logging
 import time
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -32,12 +64,19 @@ import scipy.sparse as sp
 from ..materials import Material, lame_parameters
 from .geometry import TetMesh, to_skfem
 
-__all__ = ["ElasticModel", "to_skfem", "assemble_elasticity", "QUADRATURE_ORDER"]
+__all__ = ["ElasticModel", "to_skfem", "assemble_elasticity", "QUADRATURE_ORDER", "NU_LOCK", "FORMULATIONS"]
 
 logger = logging.getLogger(__name__)
 
 #: (element order, mesh order) -> (stiffness, mass) quadrature orders.
 QUADRATURE_ORDER = {(1, 1): (1, 2), (1, 2): (1, 2), (2, 1): (2, 4), (2, 2): (4, 7)}
+
+#: Poisson's ratio above which P2 uses the locking-free P2-P0 volumetric term (``formulation="auto"``).
+#: MEASURED_LATER
+NU_LOCK = 0.4
+
+#: Accepted ``formulation`` arguments of :func:`assemble_elasticity`.
+FORMULATIONS = ("auto", "displacement", "P2-P0")
 
 
 @dataclass(frozen=True, eq=False)
@@ -62,7 +101,13 @@ class ElasticModel:
     materials : dict of str to Material
         Material of each volume group.
     timings_s : dict
-        Assembly wall time.
+        Assembly wall time (``assemble``; ``projection``, the part spent on P2-P0, when used).
+    formulation : str
+        Volumetric term of K: ``"displacement"`` (standard, lam int div u div v),
+        ``"P2-P0"`` (every volume group projected, see the module docstring) or
+        ``"displacement+P2-P0"`` (some groups each; see ``formulations``).
+    formulations : dict of str to str
+        ``"displacement"`` or ``"P2-P0"`` per volume group.
     """
 
     mesh: TetMesh
@@ -74,6 +119,8 @@ class ElasticModel:
     element_order: int
     materials: dict
     timings_s: dict
+    formulation: str = "displacement"
+    formulations: dict = field(default_factory=dict)
 
     @property
     def ndof(self) -> int:
@@ -170,6 +217,7 @@ def assemble_elasticity(
     *,
     element_order: int = 2,
     clamp: tuple[str, ...] = ("base",),
+    formulation: str = "auto",
 ) -> ElasticModel:
     """Assemble stiffness and consistent mass of a linear-elastic body.
 
@@ -188,6 +236,10 @@ def assemble_elasticity(
         P1 or P2 (default; P1 locks in bending and near nu = 0.5 and warns).
     clamp : tuple of str
         Surface groups held at zero displacement; ``()`` for a free body.
+    formulation : {"auto", "displacement", "P2-P0"}
+        Volumetric term: ``"auto"`` projects it (P2-P0) in the volume groups whose
+        nu > :data:`NU_LOCK` and keeps the displacement form elsewhere; the other
+        two force one form everywhere. P1 accepts ``"auto"`` and ``"displacement"``.
 
     Returns
     -------
@@ -202,6 +254,8 @@ def assemble_elasticity(
     missing = set(mesh.volumes) - set(materials)
     if missing:
         raise ValueError(f"no material for volume group(s) {sorted(missing)}")
+    groups = mesh.volumes or {"volume": np.arange(mesh.tets.shape[0])}
+    forms = _group_formulations(formulation, element_order, {g: materials[g] for g in groups})
     if element_order == 1:
         worst = max(m.nu for m in materials.values())
         if worst > 0.45:
@@ -211,37 +265,80 @@ def assemble_elasticity(
     elem = ElementTetP2() if element_order == 2 else ElementTetP1()
     curved = mesh.order == 2 and element_order == 2
     qk, qm = QUADRATURE_ORDER[(element_order, 2 if curved else 1)]
-    nel = mesh.tets.shape[0]
-    lam_e, mu_e, rho_e = np.zeros(nel), np.zeros(nel), np.zeros(nel)
-    groups = mesh.volumes or {"volume": np.arange(nel)}
-    for name, idx in groups.items():
-        lam, mu = lame_parameters(materials[name].E, materials[name].nu)
-        lam_e[idx], mu_e[idx], rho_e[idx] = lam, mu, materials[name].rho
-
+    lam_e, mu_e, rho_e, proj_e = _element_fields(mesh.tets.shape[0], groups, materials, forms)
     bk = Basis(skm, elem, intorder=qk)
-    nb = len(bk.basis)
-    G = np.stack([bk.basis[i][0].grad for i in range(nb)])  # (nb, 3, nel, nqp)
-    D = np.einsum("eq,iaeq,jbeq->eijab", bk.dx, G, G, optimize=True)  # int d_a phi_i d_b phi_j
-    tr = np.einsum("eijcc->eij", D)
-    # 3x3 blocks of the element stiffness: lam D_ab + mu (D_ba + delta_ab tr D)
-    Ke = lam_e[:, None, None, None, None] * D + mu_e[:, None, None, None, None] * D.transpose(0, 1, 2, 4, 3)
-    Ke[..., [0, 1, 2], [0, 1, 2]] += (mu_e[:, None, None] * tr)[..., None]
+    Ke, t_proj = _element_stiffness(bk, lam_e, mu_e, proj_e)
     bm = Basis(skm, elem, intorder=qm) if qm != qk else bk
+    nb = len(bk.basis)
     Phi = np.stack([np.asarray(bm.basis[i][0]) for i in range(nb)])  # (nb, nel, nqp)
     Ms = np.einsum("eq,ieq,jeq->eij", bm.dx, Phi, Phi, optimize=True) * rho_e[:, None, None]
     pattern = _ScalarPattern(bk.element_dofs, bk.N)
     K = pattern.block_matrix(Ke)
     M = sp.kron(pattern.matrix(Ms), sp.identity(3), format="csr")  # DOF 3 s + c: kron ordering
     n = K.shape[0]
+    label = "+".join(f for f in ("displacement", "P2-P0") if f in forms.values())
     model = ElasticModel(mesh=mesh, basis=bk, K=K, M=M, fixed=np.zeros(0, int), free=np.arange(n),
-                         element_order=element_order, materials=dict(materials), timings_s={})
+                         element_order=element_order, materials=dict(materials), timings_s={},
+                         formulation=label, formulations=forms)
     fixed = (np.unique(np.concatenate([model.facet_dofs(g) for g in clamp])) if clamp
              else np.zeros(0, dtype=int))
     free = np.setdiff1d(np.arange(n), fixed)
     dt = time.perf_counter() - t0
-    logger.info("assembled %d DOFs (P%d, %s) in %.2f s", n, element_order, "curved" if curved else "straight", dt)
+    logger.info("assembled %d DOFs (P%d, %s, %s) in %.2f s", n, element_order, "curved" if curved else "straight",
+                label, dt)
+    timings = {"assemble": dt, "projection": t_proj} if proj_e.any() else {"assemble": dt}
     return ElasticModel(mesh=mesh, basis=bk, K=K, M=M, fixed=fixed, free=free, element_order=element_order,
-                        materials=dict(materials), timings_s={"assemble": dt})
+                        materials=dict(materials), timings_s=timings, formulation=label, formulations=forms)
+
+
+def _group_formulations(formulation: str, element_order: int, materials: dict) -> dict:
+    """Volumetric formulation per volume group (see :func:`assemble_elasticity`)."""
+    if formulation not in FORMULATIONS:
+        raise ValueError(f"formulation must be one of {FORMULATIONS}, got {formulation!r}")
+    if element_order == 1:
+        if formulation == "P2-P0":
+            raise ValueError("the P2-P0 formulation needs element order 2")
+        return {g: "displacement" for g in materials}
+    if formulation == "auto":
+        return {g: "P2-P0" if m.nu > NU_LOCK else "displacement" for g, m in materials.items()}
+    return {g: formulation for g in materials}
+
+
+def _element_fields(nel: int, groups: dict, materials: dict, forms: dict):
+    """Per-element lam, mu, rho and whether the volumetric term is projected."""
+    lam_e, mu_e, rho_e = np.zeros(nel), np.zeros(nel), np.zeros(nel)
+    proj_e = np.zeros(nel, dtype=bool)
+    for name, idx in groups.items():
+        lam, mu = lame_parameters(materials[name].E, materials[name].nu)
+        lam_e[idx], mu_e[idx], rho_e[idx] = lam, mu, materials[name].rho
+        proj_e[idx] = forms[name] == "P2-P0"
+    return lam_e, mu_e, rho_e, proj_e
+
+
+def _element_stiffness(bk, lam_e, mu_e, proj_e) -> tuple[np.ndarray, float]:
+    """Element stiffness blocks (nel, nb, nb, 3, 3) and the seconds spent on the P2-P0 projection.
+
+    Elements with ``proj_e`` get lam b b^T / |e| (b_ia = int_e d_a phi_i, i.e. the
+    row of B for element e) in place of the volumetric lam D; the others are
+    computed exactly as without projection (bit for bit).
+    """
+    nb = len(bk.basis)
+    G = np.stack([bk.basis[i][0].grad for i in range(nb)])  # (nb, 3, nel, nqp)
+    D = np.einsum("eq,iaeq,jbeq->eijab", bk.dx, G, G, optimize=True)  # int d_a phi_i d_b phi_j
+    tr = np.einsum("eijcc->eij", D)
+    lam_d = np.where(proj_e, 0.0, lam_e) if proj_e.any() else lam_e
+    # 3x3 blocks of the element stiffness: lam D_ab + mu (D_ba + delta_ab tr D)
+    Ke = lam_d[:, None, None, None, None] * D + mu_e[:, None, None, None, None] * D.transpose(0, 1, 2, 4, 3)
+    Ke[..., [0, 1, 2], [0, 1, 2]] += (mu_e[:, None, None] * tr)[..., None]
+    if not proj_e.any():
+        return Ke, 0.0
+    t0 = time.perf_counter()
+    p = np.flatnonzero(proj_e)
+    dx = bk.dx[p]
+    b = np.einsum("eq,iaeq->eia", dx, G[:, :, p, :])  # int_e div(phi_i e_a) = int_e d_a phi_i
+    w = (lam_e[p] / dx.sum(axis=1))[:, None, None, None, None]  # lam / |e|, |e| by the same rule
+    Ke[p] += w * np.einsum("eia,ejb->eijab", b, b)
+    return Ke, time.perf_counter() - t0
 
 
 class _ScalarPattern:

@@ -43,7 +43,11 @@ class Modes:
         Share of each mode's kinetic energy captured by beam-like section motions:
         bending in x, bending in z, torsion about y, axial (see :func:`classify_modes`).
     residuals : ndarray, shape (n,)
-        ||K x - lambda M x|| / ||K x|| (lambda the Rayleigh quotient; ||M x|| for rigid modes).
+        ||K x - lambda M x|| / ||K x|| of the computed eigenpairs (||M x|| scale for rigid
+        modes); rotating degenerate flexural pairs to x/z does not enter them.
+    rotation_residuals : ndarray or None
+        The same measure for the returned (rotated) vectors, with lambda their Rayleigh
+        quotient: the frequency splitting of a rotated near-degenerate pair shows here.
     orthogonality_error : float
         max |Phi^T M Phi - I|.
     sigma : float
@@ -70,6 +74,7 @@ class Modes:
     backend: str
     timings_s: dict
     unrotated: "Modes | None" = None
+    rotation_residuals: np.ndarray | None = None
 
     def first(self, kind: str, polarisation: str | None = None) -> int:
         """Index of the lowest mode of a kind (and polarisation); ValueError if none."""
@@ -206,7 +211,10 @@ def solve_modes(
     full, lam, kinds, pol, frac = _classify_and_clean(model, full.copy(), lam, degenerate_rtol)
     rotated = _modes(K, M, full[model.free], full, lam, kinds, pol, frac, n_want, sigma, F.backend, timings)
     same = np.array_equal(rotated.shapes, exact.shapes)
-    return replace(rotated, unrotated=None if same else exact)
+    # the residuals reported are the computed pairs'; the rotated vectors' are kept apart (a
+    # rotated near-degenerate pair is no longer a pair of eigenvectors: its splitting shows there)
+    return replace(rotated, residuals=exact.residuals, rotation_residuals=rotated.residuals,
+                   unrotated=None if same else exact)
 
 
 def _modes(K, M, X, full, lam, kinds, pol, frac, n, sigma, backend, timings) -> Modes:
