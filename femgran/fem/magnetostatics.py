@@ -47,13 +47,14 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.sparse as sp
+import scipy.sparse.linalg as sla
 
 from ..errors import ComputationError
 from .meshing import _gmsh_session
 from .solvers import factorize
 
 __all__ = ["BR_T", "RECOIL_MU", "MU0", "FrohlichCurve", "BH_CURVES", "ForceResult", "FieldResult",
-           "bead_force", "magnet_field", "sphere_in_uniform_field", "solve_force_at_gap"]
+           "bead_force", "magnet_field", "sphere_in_uniform_field"]
 
 MU0 = 1.25663706212e-6  #: vacuum permeability [H/m] (CODATA 2018)
 BR_T = 1.37  #: remanence of the paper's NdFeB magnets [T]
@@ -117,6 +118,8 @@ class ForceResult:
         The virtual-work cross-check at the (smallest solved) gap, when asked.
     gaps_solved_um, F_at_gaps_N : tuple
         The gaps solved and F there (finest mesh).
+    field : FieldResult or None
+        The finest solve's field (smallest gap), when asked.
     """
 
     F_N: float
@@ -129,15 +132,22 @@ class ForceResult:
     F_virtual_work_N: float | None = None
     gaps_solved_um: tuple = ()
     F_at_gaps_N: tuple = ()
+    field: FieldResult | None = None
 
 
 @dataclass(frozen=True)
 class FieldResult:
-    """B at points: ``points_m`` (n, 2) as (r, z) [m], ``B_T`` (n, 2) as (B_r, B_z) [T]."""
+    """B at points: ``points_m`` (n, 2) as (r, z) [m], ``B_T`` (n, 2) as (B_r, B_z) [T].
+
+    For a whole field, ``triangles`` (m, 3) index ``points_m`` and ``psi_Wb`` (n,) is the flux
+    function r A_φ [Wb/rad], whose contours are the field lines.
+    """
 
     points_m: np.ndarray
     B_T: np.ndarray
     ndof: int
+    triangles: np.ndarray | None = None
+    psi_Wb: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -155,6 +165,7 @@ class _Setup:
     level: float = 1.0
     R0: float = 0.0  # Kelvin radius (0: from the extent)
     reach: float = 0.0  # points to probe lie within this distance of the origin
+    probes: tuple = ()  # (r, z) points where B is wanted: the mesh is refined around them
 
     @property
     def zs(self) -> float:
@@ -183,7 +194,7 @@ def _half_disc(occ, zc: float, rad: float) -> int:
 def _size_expr(st: _Setup, R0: float) -> str:
     """gmsh MathEval mesh size: graded at the gap and the magnet's edges, growing into the air."""
     s, L = st.level, min(x for x in (st.R, st.a) if x > 0)
-    f = lambda v: repr(float(v))  # plain numbers only: gmsh's parser aborts the process on anything else
+    f = lambda v: f"({float(v)!r})"  # bracketed plain numbers: gmsh's parser aborts the process on a bad token
     d_obj = []
     if st.R > 0:
         d_obj.append(f"Sqrt(Max(0, x - {f(st.R)})^2 + Max(0, Max(-y, y - {f(st.H)}))^2)")
@@ -197,6 +208,8 @@ def _size_expr(st: _Setup, R0: float) -> str:
     if st.R > 0 and st.a > 0:  # two elements across the gap g + r²/2a, growing away from it
         zg = st.H + 0.5 * st.g
         terms.append(f"{f(0.5 * s)} * ({f(st.g)} + x^2 / {f(2 * st.a)}) + {f(0.25 * s)} * Abs(y - {f(zg)})")
+    for r, z in st.probes:  # pointwise B of P2 is only O(h^2): refine where it is read
+        terms.append(f"{f(s * L / 60)} + {f(0.15 * s)} * Sqrt((x - {f(r)})^2 + (y - {f(z)})^2)")
     expr = terms[0]
     for t in terms[1:]:
         expr = f"Min({expr}, {t})"
@@ -391,15 +404,18 @@ class _Model:
         """The field; Newton with energy line search when the sphere follows a B–H curve."""
         P, f = self.P, self.f + (self._b0_source() if self.st.B0 and "sphere" in self.reg else 0.0)
         if "sphere" not in self.reg or "sphere" in self.nu:
-            self.A = P @ factorize((P.T @ self.K_lin @ P).tocsr()).solve(P.T @ f)
+            self.A = P @ factorize((P.T @ self.K_lin @ P).tocsr(), "superlu").solve(P.T @ f)
             return self._check(self.A)
-        sph, A = self.reg["sphere"], (np.zeros(self.full.N) if A0 is None else A0.copy())
+        sph, A, pre = self.reg["sphere"], (np.zeros(self.full.N) if A0 is None else A0.copy()), None
         for _ in range(maxit):
             B, nu, dH, Bhat = self._sphere_state(A)
             R = P.T @ (self.K_lin @ A + sph.vector(nu * B) - f)
-            J = P.T @ (self.K_lin + sph.matrix(nu, dH, Bhat)) @ P
-            da = P @ factorize(J.tocsr()).solve(-R)
-            t, e0, slope = 1.0, self.energy(A), 2 * math.pi * (R @ (P.T @ da))
+            J = (P.T @ (self.K_lin + sph.matrix(nu, dH, Bhat)) @ P).tocsr()
+            d, info = (None, 1) if pre is None else sla.cg(J, -R, rtol=1e-12, maxiter=40, M=pre.as_operator())
+            if info != 0:  # refactorise only when an older Jacobian no longer preconditions well
+                pre = factorize(J, "superlu")
+                d = pre.solve(-R)
+            t, e0, slope, da = 1.0, self.energy(A), 2 * math.pi * (R @ d), P @ d
             while self.energy(A + t * da) > e0 + 1e-4 * t * slope + 1e-15 * abs(e0) and t > 1e-6:
                 t *= 0.5  # the energy is convex: halving finds descent
             A = A + t * da
@@ -460,10 +476,15 @@ class _Model:
         for n, e in self.elems.items():
             if n != "air":
                 fixed[t[:, e].ravel()] = True
+        # a shell of a/2 about the sphere: moving air near the magnet would add the change of its
+        # self-energy's discretisation error, which swamps F δ when the bead is far
+        c = self.mesh.p[:, self.mesh.t[:, self.elems["air"]]].mean(axis=1)
+        far = np.hypot(c[0], c[1] - self.st.zs) > 1.5 * self.st.a
+        fixed[t[:, self.elems["air"][far]].ravel()] = True
         s[t[:, self.elems["sphere"]].ravel()] = 1.0
         fixed[self.arc] = True
         free = np.flatnonzero(~fixed)
-        s[free] = factorize(L[free][:, free].tocsc()).solve(-(L[free] @ s))
+        s[free] = factorize(L[free][:, free].tocsc(), "superlu").solve(-(L[free] @ s))
         return s
 
     def virtual_work(self, delta: float) -> float:
@@ -475,3 +496,158 @@ class _Model:
             m = _Model(replace(self.st, g=self.st.g + sign * delta), replace(self.mesh, doflocs=x), self.elems, self.kel)
             e.append(m.energy(m.solve(A0=self.A)))
         return (e[0] - e[1]) / (2 * delta)
+
+
+# ----------------------------------------------------------------------------- API
+
+
+def _num(name: str, v, unit: str, low: float = 0.0, strict: bool = True) -> float:
+    """``v`` as a float, or a ValueError naming ``name`` in its unit."""
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number [{unit}], got {v!r}") from None
+    if not math.isfinite(x) or (x <= low if strict else x < low):
+        raise ValueError(f"{name} must be finite and {'>' if strict else '>='} {low:g} [{unit}], got {x!r}")
+    return x
+
+
+def _sphere_model(bead_mu_r, bead_bh):
+    if bead_mu_r is not None:
+        return _num("bead_mu_r", bead_mu_r, "1", 1.0)  # μ_r = 1 is no magnetic bead: F = 0
+    curve = BH_CURVES.get(bead_bh) if isinstance(bead_bh, str) else bead_bh
+    if not isinstance(curve, FrohlichCurve):
+        raise ValueError(f"bead_bh must be one of {sorted(BH_CURVES)} or a FrohlichCurve, got {bead_bh!r}")
+    _num("bead_bh.Js_T", curve.Js_T, "T"), _num("bead_bh.mu_i", curve.mu_i, "1", 1.0)
+    return curve
+
+
+def _solve_at(st: _Setup, cross_check: bool = False, keep: bool = False) -> dict:
+    """Mesh, solve and measure one configuration."""
+    t0 = time.perf_counter()
+    p, regions = _gmsh_mesh(st)
+    model = _Model(st, *_curved_mesh(st, p, regions), st.kelvin())
+    t1 = time.perf_counter()
+    A = model.solve()
+    t2 = time.perf_counter()
+    out = {"F": model.force(A), "B": model.probe(A, [[0.0, st.H]])[0, 1], "ndof": model.ndof,
+           "mesh": t1 - t0, "solve": t2 - t1}
+    if cross_check:
+        out["vw"] = model.virtual_work(2e-3 * min(st.g, st.a))
+    out["force"] = time.perf_counter() - t2
+    if keep:
+        out["field"] = _snapshot(model, A)
+    return out
+
+
+def _snapshot(model: _Model, A) -> FieldResult:
+    """B and the flux function r A_φ at the vertices of the physical (non-Kelvin) elements."""
+    t = model.mesh.t[:, np.concatenate([e for n, e in model.elems.items() if n != "kelvin"])]
+    used, tri = np.unique(t, return_inverse=True)
+    x = model.mesh.p[:, used].T
+    return FieldResult(points_m=x, B_T=model.probe(A, x), ndof=model.ndof, triangles=tri.reshape(t.shape).T,
+                       psi_Wb=x[:, 0] * A[used])
+
+
+def _extrapolate(gaps, values) -> tuple[float, float]:
+    """Value at g = 0 of the quadratic through (gaps, values); its change from the linear one through the two smallest."""
+    g, v = np.asarray(gaps), np.asarray(values)
+    quad = np.polyval(np.polyfit(g, v, 2), 0.0) if len(g) > 2 else np.nan
+    i = np.argsort(g)[:2]
+    lin = v[i[0]] - g[i[0]] * (v[i[1]] - v[i[0]]) / (g[i[1]] - g[i[0]])
+    return float(quad), float(abs(quad - lin))
+
+
+def bead_force(diameter, height, *, Br_T=BR_T, recoil_mu=RECOIL_MU, bead_diameter=_BEAD_D, bead_mu_r=None,
+               bead_bh="steel-440C", gap=0.0, level=1.0, contact_gaps=(20e-6, 10e-6, 5e-6),
+               cross_check=False, keep_field=False) -> ForceResult:
+    """Static pull [N] of an axially magnetised cylinder on a steel sphere on its axis.
+
+    Parameters
+    ----------
+    diameter, height : float
+        The magnet's [m].
+    Br_T, recoil_mu : float
+        Remanence [T] and recoil relative permeability of the magnet.
+    bead_diameter : float
+        [m]; the paper's 5/8 inch by default.
+    bead_mu_r : float, optional
+        A linear sphere of this relative permeability (> 1); otherwise ``bead_bh``.
+    bead_bh : str or FrohlichCurve
+        The saturating curve (a name of :data:`BH_CURVES`).
+    gap : float
+        Face-to-sphere gap [m]; 0 = touching, the limit of ``contact_gaps`` (quadratic in g).
+    level : float
+        Mesh-size factor (1 default; 0.5 halves every size). The error estimate adds a solve at 2 ``level``.
+    cross_check : bool
+        Also the virtual-work force (``F_virtual_work_N``, extrapolated like F_N).
+    keep_field : bool
+        Return the finest solve's field (``field``) for export.
+
+    Returns
+    -------
+    ForceResult
+
+    Examples
+    --------
+    >>> r = bead_force(10e-3, 4e-3, bead_mu_r=100.0, gap=50e-6)  # doctest: +SKIP
+    >>> round(r.F_N, 1)  # doctest: +SKIP
+    """
+    sphere = _sphere_model(bead_mu_r, bead_bh)
+    st = _Setup(R=0.5 * _num("diameter", diameter, "m"), H=_num("height", height, "m"), Br=_num("Br_T", Br_T, "T"),
+                mu_rec=_num("recoil_mu", recoil_mu, "1", 1.0, strict=False),
+                a=0.5 * _num("bead_diameter", bead_diameter, "m"), sphere=sphere, level=_num("level", level, "1"))
+    g = _num("gap", gap, "m", strict=False)
+    gaps = (g,) if g > 0 else tuple(_num("contact_gaps", x, "m") for x in contact_gaps)
+    if g == 0 and (len(gaps) < 3 or len(set(gaps)) != len(gaps)):
+        raise ValueError(f"contact_gaps needs >= 3 distinct gaps [m], got {contact_gaps!r}")
+    t0 = time.perf_counter()
+    fine = [_solve_at(replace(st, g=x), cross_check, keep_field and x == min(gaps)) for x in gaps]
+    coarse = [_solve_at(replace(st, g=x, level=2 * st.level)) for x in gaps]
+    pick = (lambda k, runs: runs[0][k]) if g > 0 else (lambda k, runs: _extrapolate(gaps, [r[k] for r in runs])[0])
+    F, Fc, B = pick("F", fine), pick("F", coarse), pick("B", fine)
+    extra = 0.0 if g > 0 else _extrapolate(gaps, [r["F"] for r in fine])[1]
+    if not (math.isfinite(F) and abs(F) > 0):
+        raise ComputationError(f"the computed force is {F!r} N")
+    timings = {k: sum(r[k] for r in fine + coarse) for k in ("mesh", "solve", "force")}
+    timings["total"] = time.perf_counter() - t0
+    kind = f"linear mu_r = {sphere:g}" if isinstance(sphere, float) else \
+        f"Frohlich B-H (Js = {sphere.Js_T:g} T, mu_i = {sphere.mu_i:g})"
+    method = ("axisymmetric A_phi FEM (isoparametric P2, Kelvin exterior), volume Maxwell stress; sphere "
+              + kind + ("" if g > 0 else f"; g -> 0 from gaps {', '.join(f'{x * 1e6:g}' for x in gaps)} um"))
+    return ForceResult(F_N=F, F_error_estimate_rel=(abs(F - Fc) / 3 + extra) / abs(F), gap_um=g * 1e6,
+                       B_face_center_T=B, method=method, ndof=max(r["ndof"] for r in fine), timings_s=timings,
+                       F_virtual_work_N=pick("vw", fine) if cross_check else None,
+                       gaps_solved_um=tuple(x * 1e6 for x in gaps), F_at_gaps_N=tuple(r["F"] for r in fine),
+                       field=next((r["field"] for r in fine if "field" in r), None))
+
+
+def _points(points) -> np.ndarray:
+    x = np.atleast_2d(np.asarray(points, dtype=float))
+    if x.ndim != 2 or x.shape[1] != 2 or not np.all(np.isfinite(x)) or np.any(x[:, 0] < 0):
+        raise ValueError("points must be finite (r, z) pairs [m] with r >= 0, shape (n, 2)")
+    return x
+
+
+def magnet_field(diameter, height, points, *, Br_T=BR_T, recoil_mu=RECOIL_MU, level=1.0) -> FieldResult:
+    """B [T] of the bare magnet (no bead) at ``points`` (n, 2) = (r, z) [m], z = 0 at its base.
+
+    The mesh is refined around the (first 40) points: pointwise B of P2 elements is only O(h²).
+    """
+    x = _points(points)
+    st = _Setup(R=0.5 * _num("diameter", diameter, "m"), H=_num("height", height, "m"), Br=_num("Br_T", Br_T, "T"),
+                mu_rec=_num("recoil_mu", recoil_mu, "1", 1.0, strict=False), level=_num("level", level, "1"),
+                reach=float(np.hypot(x[:, 0], x[:, 1]).max()), probes=tuple(map(tuple, x[:40])))
+    model = _Model(st, *_curved_mesh(st, *_gmsh_mesh(st)), st.kelvin())
+    return FieldResult(points_m=x, B_T=model.probe(model.solve(), x), ndof=model.ndof)
+
+
+def sphere_in_uniform_field(bead_diameter, mu_r, B0_T, points, *, level=1.0) -> FieldResult:
+    """Total B [T] about a linear sphere in the uniform axial field B0, at ``points`` (r, z) from its centre [m]."""
+    x, a = _points(points), 0.5 * _num("bead_diameter", bead_diameter, "m")
+    st = _Setup(a=a, sphere=_num("mu_r", mu_r, "1", 1.0), B0=_num("B0_T", B0_T, "T"), level=_num("level", level, "1"),
+                reach=float(np.hypot(x[:, 0], x[:, 1]).max()) + a, probes=tuple((r, z + a) for r, z in x[:40]))
+    model = _Model(st, *_curved_mesh(st, *_gmsh_mesh(st)), st.kelvin())
+    B = model.probe(model.solve(), x + [0.0, a])
+    B[:, 1] += st.B0
+    return FieldResult(points_m=x, B_T=B, ndof=model.ndof)
