@@ -10,7 +10,7 @@ or any other error), 130 when interrupted; a traceback only with ``--debug``.
 One module per command group: :mod:`~femgran.cli.lattice` (stiffness,
 dispersion, fit-shear), :mod:`~femgran.cli.magnet` (modes, calibrate,
 convergence, compliance), :mod:`~femgran.cli.coupling` (substrate, table,
-coupled, complex-bands, chain), :mod:`~femgran.cli.run` (run).
+coupled, complex-bands, chain), :mod:`~femgran.cli.force` (force), :mod:`~femgran.cli.run` (run).
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ import threading
 from .._version import __version__
 from .._io import staged_output, to_json
 from ..errors import ComputationError
-from . import coupling, lattice, magnet, run
+from . import coupling, force, lattice, magnet, run
 from ._options import Parser, UsageError, magnet_from_args, setup_from_args
 
 __all__ = ["main", "build_parser", "setup_from_args", "magnet_from_args", "EXIT_BAD_INPUT", "EXIT_FAILED"]
@@ -40,7 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"femgran {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
-    for group in (lattice, magnet, coupling, run):
+    for group in (lattice, magnet, coupling, force, run):
         group.register(sub)
     return parser
 

@@ -1,44 +1,51 @@
 """The static pull of an axially magnetised NdFeB cylinder on a steel sphere on its axis (DESIGN §10).
 
 Formulation
-    Axisymmetric magnetostatics in the (r, z) half-plane (z the magnet's axis, its base at
-    z = 0 and top face at z = H: DESIGN §1's y) with the azimuthal vector potential A_φ itself
-    (not ψ = r A_φ): B_r = -∂A/∂z, B_z = A/r + ∂A/∂r. With A = 0 on the axis every P2 function
-    has A/r bounded, so the integrand ν |B|² r of the energy is a polynomial-like, quadrature-exact
-    expression (the ψ form's 1/r weight makes it log-singular at the axis). Isoparametric P2
-    triangles (:class:`skfem.MeshTri2`): mid-edge nodes sit on the sphere's true circle.
-    Magnet: B = μ0 μ_rec H + B_r e_z, entering as the source ∫ ν_m B_r e_z · curl v
-    (ν_m = 1/(μ0 μ_rec)), the volume form of its side-surface magnetisation current.
+    Axisymmetric magnetostatics in the (r, z) half-plane (z the magnet's axis, base at z = 0, top
+    face at z = H: DESIGN §1's y) with the azimuthal vector potential A_φ itself, not ψ = r A_φ:
+    B_r = -∂A/∂z, B_z = A/r + ∂A/∂r. With A = 0 on the axis, A/r of a P2 function is bounded, so
+    the energy density ν |B|² r is integrated accurately; the ψ form's weight 1/r makes the exact
+    energy of discrete functions linear in r at the axis infinite, which quadrature only hides.
+    Isoparametric P2 triangles (:class:`skfem.MeshTri2`): mid-edge nodes on the true circles.
+    Magnet: B = μ0 μ_rec H + B_r e_z, i.e. reluctivity ν_m = 1/(μ0 μ_rec) and the source
+    ∫ ν_m B_r e_z · curl v, the volume form of its side-surface magnetisation current (μ_rec = 1 is
+    the rigid magnetisation of the closed-form field; μ_rec > 1 lets the field of the bead and of the
+    magnet itself change M slightly).
 Open boundary
     Exact, by a Kelvin transformation: the air is a half-disc of radius R0 about (0, z_c); the
-    exterior ρ > R0 is inverted (x' = R0² x/ρ², a conformal map of the (r, z) plane) onto a second
-    half-disc. With A' = (R0/ρ')² A the exterior energy becomes the same A-form weighted by
-    (ρ'/R0)², and A' = A on the shared circle (its DOFs are identified, gmsh meshes the two arcs
-    periodically). The field at infinity is the image of the disc's centre, on the axis: A' = 0.
+    exterior ρ > R0 is inverted (x' = R0² x/ρ² about that centre, conformal in the (r, z) plane)
+    onto a second half-disc. With A' = (R0/ρ')² A its energy is the same A-form weighted by
+    (ρ'/R0)², and A' = A on the shared circle (its DOFs are identified; gmsh meshes the two arcs
+    periodically). Infinity is the image disc's centre, on the axis (A' = 0).
+Mesh
+    gmsh (in-process) with one analytic size field: two elements across the gap g + r²/2a at its
+    centre, growing away from the gap's mid-plane; graded at the magnet's corners (log-singular
+    field); min(R, H)/8 in the magnet, a/12 in the sphere, growing 0.3 per unit distance into the air.
+    ``level`` scales every size; level 1 gives F to ~1e-5 (F converges at about order 3 in h).
 Sphere
     Linear μ_r, or the Fröhlich–Kennelly anhysteretic curve B = μ0 H + J_s H/(H + H_a),
-    H_a = J_s/(μ0 (μ_i - 1)) (Fröhlich 1881, Kennelly 1891; used in FEM because H(B) is a root of a
-    quadratic, so ν(|B|), dH/dB and the energy density ∫H dB are explicit), solved by damped Newton
-    with the differential reluctivity ν I + (dH/dB - ν) B̂B̂ (monotone curve: SPD Jacobian).
-    ``"steel-440C"``: J_s = 1.6 T, μ_i = 200. These are NOT fitted to a measured 440C curve (none
-    was available to us): they are representative values for a hardened 17 %-Cr martensitic steel
-    (polarisation diluted by Cr and carbides, well below iron's 2.15 T; modest permeability of
-    quenched martensite). The sensitivity of F to them is printed by ``benchmarks/bench_force.py``.
+    H_a = J_s/(μ0 (μ_i - 1)) (Fröhlich 1881, Kennelly 1891; common in FEM because H(B) is a root of
+    a quadratic, so ν(|B|), dH/dB and the energy density ∫H dB are explicit), solved by Newton with
+    an energy line search and the differential reluctivity ν I + (dH/dB - ν) B̂B̂ (SPD).
+    ``"steel-440C"``: J_s = 1.6 T, μ_i = 200. These are NOT fitted to a measured 440C curve (we had
+    none to cite): they are representative values for a hardened 17 %-Cr martensitic steel
+    (polarisation diluted by Cr and carbides, below iron's 2.15 T; the modest permeability of
+    quenched martensite). ``benchmarks/bench_force.py`` prints how F depends on them.
 Force
-    F_z = -∫_air T_zj ∂_j w dV, T = ν0 (B B - ½ B² I), the volume (weighted) Maxwell stress with w
+    F_z = -∫_air T_zj ∂_j w dV, T = ν0 (B B - ½ B² I): the volume (weighted) Maxwell stress with w
     the P1 hat function equal to 1 on the sphere's nodes (Coulomb's one-element "eggshell"). On FEM
     fields this is the derivative of the discrete energy under a virtual motion of that layer, so it
-    converges like the energy (a contour integral of pointwise B² converges like B, and is worst in
-    the thin gap where the pull is made). Cross-check: virtual work, F = dΠ/dg from the energy Π at
-    g ± δ (Π = ∫ W(B) dV - ∫ source·A, whose minimum is minus the co-energy), the mesh morphed by a
-    harmonic displacement so both configurations share one mesh (remeshing noise would swamp F δ).
+    converges like the energy, where a contour integral of pointwise B² converges like B and is
+    worst in the thin gap where the pull is made. Cross-check, virtual work: F = dΠ/dg from the
+    energy Π = ∫ W(B) dV - ∫ source · A (minus the co-energy at the solution) at g ± δ, the mesh
+    morphed by a harmonic displacement in a shell about the sphere, so both share one mesh
+    (remeshing noise would swamp F δ).
 Contact
-    The gap g = 0 is geometrically singular; :func:`bead_force` with ``gap=0`` solves at gaps
-    g1, g1/2, g1/4 and extrapolates F(g) = F0 + c1 g + c2 g² to g = 0, its uncertainty the change
-    from the linear extrapolation through the two smallest gaps. The mesh error is a two-level
-    Richardson estimate (sizes h and 2h, order 2 assumed).
+    g = 0 is geometrically singular: ``gap=0`` solves at 20, 10, 5 µm and extrapolates the quadratic
+    in g to 0 (F is linear in g there, the differences halve); its uncertainty is the change from
+    the linear extrapolation through the two smallest gaps. The mesh error is a two-level Richardson
+    estimate (sizes h and 2h, order 2 assumed: conservative).
 """
-
 from __future__ import annotations
 
 import math
@@ -49,9 +56,9 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
+from .. import paper
 from ..errors import ComputationError
 from .meshing import _gmsh_session
-from .solvers import factorize
 
 __all__ = ["BR_T", "RECOIL_MU", "MU0", "FrohlichCurve", "BH_CURVES", "ForceResult", "FieldResult",
            "bead_force", "magnet_field", "sphere_in_uniform_field"]
@@ -59,7 +66,7 @@ __all__ = ["BR_T", "RECOIL_MU", "MU0", "FrohlichCurve", "BH_CURVES", "ForceResul
 MU0 = 1.25663706212e-6  #: vacuum permeability [H/m] (CODATA 2018)
 BR_T = 1.37  #: remanence of the paper's NdFeB magnets [T]
 RECOIL_MU = 1.05  #: recoil relative permeability of sintered NdFeB
-_BEAD_D = 15.875e-3
+_BEAD_D = paper.BEAD_DIAMETER_M
 
 
 @dataclass(frozen=True)
@@ -139,14 +146,16 @@ class ForceResult:
 class FieldResult:
     """B at points: ``points_m`` (n, 2) as (r, z) [m], ``B_T`` (n, 2) as (B_r, B_z) [T].
 
-    For a whole field, ``triangles`` (m, 3) index ``points_m`` and ``psi_Wb`` (n,) is the flux
-    function r A_φ [Wb/rad], whose contours are the field lines.
+    For a whole field, ``triangles`` (m, 3) index ``points_m``, ``B_cells_T`` (m, 2) is B at their
+    centroids (B_T at a vertex is one side's: B_t jumps across the magnet's side) and ``psi_Wb`` (n,)
+    the flux function r A_φ [Wb/rad], whose contours are the field lines.
     """
 
     points_m: np.ndarray
     B_T: np.ndarray
     ndof: int
     triangles: np.ndarray | None = None
+    B_cells_T: np.ndarray | None = None
     psi_Wb: np.ndarray | None = None
 
 
@@ -174,8 +183,10 @@ class _Setup:
     def kelvin(self) -> tuple[float, float, float]:
         """(z_c, R0, z_K): centre and radius of the air disc, centre of its Kelvin image."""
         top = self.zs + self.a if self.a > 0 else self.H
-        zc = 0.5 * top
-        R0 = self.R0 or 1.25 * max(math.hypot(max(self.R, self.a), 0.5 * top), self.reach + abs(zc))
+        zc, extent = 0.5 * top, max(math.hypot(max(self.R, self.a), 0.5 * top), self.reach + 0.5 * top)
+        if self.R0 and self.R0 < 1.1 * extent:
+            raise ValueError(f"air_radius must enclose magnet and bead: >= {1.1 * extent!r} m, got {self.R0!r} m")
+        R0 = self.R0 or 1.25 * extent
         return zc, R0, zc + 3 * R0
 
 
@@ -192,24 +203,23 @@ def _half_disc(occ, zc: float, rad: float) -> int:
 
 
 def _size_expr(st: _Setup, R0: float) -> str:
-    """gmsh MathEval mesh size: graded at the gap and the magnet's edges, growing into the air."""
-    s, L = st.level, min(x for x in (st.R, st.a) if x > 0)
+    """gmsh MathEval mesh size: each body's size growing into the air, graded at the gap, corners and probes."""
+    s, Lm = st.level, min(st.R, st.H)
     f = lambda v: f"({float(v)!r})"  # bracketed plain numbers: gmsh's parser aborts the process on a bad token
-    d_obj = []
+    terms = [f(s * R0 / 10)]
     if st.R > 0:
-        d_obj.append(f"Sqrt(Max(0, x - {f(st.R)})^2 + Max(0, Max(-y, y - {f(st.H)}))^2)")
+        d = f"Sqrt(Max(0, x - {f(st.R)})^2 + Max(0, Max(-y, y - {f(st.H)}))^2)"  # distance to the magnet
+        terms.append(f"{f(s * Lm / 8)} + {f(0.3 * s)} * {d}")
+        for zc in (0.0, st.H):  # the magnetisation current ends at the corners: log-singular field
+            terms.append(f"{f(s * Lm / 80)} + {f(0.25 * s)} * Sqrt((x - {f(st.R)})^2 + (y - {f(zc)})^2)")
     if st.a > 0:
-        d_obj.append(f"Max(0, Sqrt(x^2 + (y - {f(st.zs)})^2) - {f(st.a)})")
-    d = d_obj[0] if len(d_obj) == 1 else f"Min({d_obj[0]}, {d_obj[1]})"
-    terms = [f"{f(s * L / 8)} + {f(0.3 * s)} * {d}", f(s * R0 / 10)]
-    if st.R > 0:  # the magnetisation current ends at the corners: log-singular field
-        for zc in (0.0, st.H):
-            terms.append(f"{f(s * L / 80)} + {f(0.25 * s)} * Sqrt((x - {f(st.R)})^2 + (y - {f(zc)})^2)")
-    if st.R > 0 and st.a > 0:  # two elements across the gap g + r²/2a, growing away from it
+        terms.append(f"{f(s * st.a / 12)} + {f(0.3 * s)} * Max(0, Sqrt(x^2 + (y - {f(st.zs)})^2) - {f(st.a)})")
+    if st.R > 0 and st.a > 0:  # two elements across the gap g + r²/2a, growing away from its mid-plane
         zg = st.H + 0.5 * st.g
         terms.append(f"{f(0.5 * s)} * ({f(st.g)} + x^2 / {f(2 * st.a)}) + {f(0.25 * s)} * Abs(y - {f(zg)})")
-    for r, z in st.probes:  # pointwise B of P2 is only O(h^2): refine where it is read
-        terms.append(f"{f(s * L / 60)} + {f(0.15 * s)} * Sqrt((x - {f(r)})^2 + (y - {f(z)})^2)")
+    h_probe = s * min(Lm or st.a, st.a or Lm) / 100
+    for r, z in st.probes:  # pointwise B of P2 is only O(h²): refine where it is read
+        terms.append(f"{f(h_probe)} + {f(0.12 * s)} * Sqrt((x - {f(r)})^2 + (y - {f(z)})^2)")
     expr = terms[0]
     for t in terms[1:]:
         expr = f"Min({expr}, {t})"
@@ -223,7 +233,13 @@ def _on_circle(gmsh, tag: int, zc: float, rad: float) -> bool:
 
 
 def _gmsh_mesh(st: _Setup):
-    """Vertices (2, n) and triangles per region of the (r, z) model with its Kelvin image."""
+    """Vertices (2, n) [m] and triangles per region of the (r, z) model with its Kelvin image.
+
+    gmsh works in units of the largest body size: OpenCASCADE's tolerance (1e-7) is absolute.
+    """
+    L = max(st.R, st.H, st.a)
+    st = replace(st, R=st.R / L, H=st.H / L, a=st.a / L, g=st.g / L, R0=st.R0 / L, reach=st.reach / L,
+                 probes=tuple((r / L, z / L) for r, z in st.probes))
     zc, R0, zK = st.kelvin()
     with _gmsh_session() as gmsh:
         occ = gmsh.model.occ
@@ -250,18 +266,39 @@ def _gmsh_mesh(st: _Setup):
         for opt, v in (("MeshSizeExtendFromBoundary", 0), ("MeshSizeFromPoints", 0),
                        ("MeshSizeFromCurvature", 0), ("Algorithm", 6)):
             gmsh.option.setNumber(f"Mesh.{opt}", v)
-        gmsh.model.mesh.generate(2)
+        try:
+            gmsh.model.mesh.generate(2)
+        except Exception as exc:  # gmsh raises bare Exceptions
+            raise ComputationError(f"gmsh could not mesh the (r, z) model: {exc}") from None
         tags, xyz, _ = gmsh.model.mesh.getNodes()
         index = np.zeros(int(tags.max()) + 1, dtype=np.int64)
         index[tags.astype(np.int64)] = np.arange(len(tags))
         regions = {}
         for _, s in gmsh.model.getEntities(2):
             _, _, nodes = gmsh.model.mesh.getElements(2, s)
-            regions[names.get(s, "air")] = index[np.asarray(nodes[0], dtype=np.int64)].reshape(-1, 3).T
-        return np.reshape(xyz, (-1, 3))[:, :2].T.copy(), regions
+            regions.setdefault(names.get(s, "air"), []).append(index[np.asarray(nodes[0], dtype=np.int64)])
+        p = np.ascontiguousarray(L * np.reshape(xyz, (-1, 3))[:, :2].T)
+        return p, {n: np.concatenate(v).reshape(-1, 3).T for n, v in regions.items()}
 
 
 # ----------------------------------------------------------------------------- model
+
+
+def _spd_solve(K, b) -> np.ndarray:
+    """x with K x = b, K SPD: SuperLU in symmetric mode (minimum degree on K + Kᵀ, diagonal pivots).
+
+    On these 2D systems this has half COLAMD's fill and beats PARDISO, whose set-up alone
+    (pypardiso searches for MKL on every new solver) costs more than the whole solve.
+    """
+    try:
+        lu = sla.splu(sp.csc_matrix(K), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                      options={"SymmetricMode": True})
+        x = lu.solve(b)
+    except RuntimeError as exc:  # an exactly singular matrix
+        raise ComputationError(f"the magnetostatic system is singular: {exc}") from None
+    if not np.all(np.isfinite(x)):
+        raise ComputationError("the magnetostatic solve returned non-finite values")
+    return x
 
 
 class _Region:
@@ -271,14 +308,15 @@ class _Region:
         from skfem import CellBasis, ElementTriP2
 
         self.basis = b = CellBasis(mesh, ElementTriP2(), elements=elements, intorder=5)
-        r = b.global_coordinates().value[0]
-        phi = np.array([b.basis[i][0].value for i in range(b.Nbfun)])
+        x = np.asarray(b.global_coordinates())
+        r = x[0]
+        phi = np.array([np.asarray(b.basis[i][0]) for i in range(b.Nbfun)])
         grad = np.array([b.basis[i][0].grad for i in range(b.Nbfun)])
         self.Bi = np.stack([-grad[:, 1], phi / r + grad[:, 0]])  # (2, nbfun, nel, nq)
         self.dx = b.dx * r
         if kelvin is not None:  # the exterior's energy weight (ρ'/R0)² about the image centre
             zK, R0 = kelvin
-            self.dx = self.dx * (r**2 + (b.global_coordinates().value[1] - zK) ** 2) / R0**2
+            self.dx = self.dx * (r**2 + (x[1] - zK) ** 2) / R0**2
         self.dofs = b.element_dofs
         self.N = b.N
 
@@ -348,10 +386,12 @@ class _Model:
             nu["sphere"] = 1 / (MU0 * st.sphere)
         self.nu = {n: v for n, v in nu.items() if n in self.reg}
         self.K_lin = sum(self.reg[n].matrix(v) for n, v in self.nu.items())
+        # sources ∫ c_z B_z(v): the magnet's ν_m B_r; the applied field's ν0 B0 minus the sphere's ν B0
         self.f = np.zeros(self.full.N)
-        if "magnet" in self.reg:
-            mag = self.reg["magnet"]
-            self.f += mag.vector(np.stack([np.zeros_like(mag.dx), np.full_like(mag.dx, nu["magnet"] * st.Br)]))
+        src = {"magnet": nu["magnet"] * st.Br, "sphere": st.B0 * (1 / MU0 - self.nu.get("sphere", 0.0))}
+        for n, c in src.items():
+            if n in self.reg and c:
+                self.f += self.reg[n].vector(np.stack([np.zeros_like(self.reg[n].dx), np.full_like(self.reg[n].dx, c)]))
         self.A = None
 
     def _reduction(self, x, zc, R0, zK) -> sp.csr_matrix:
@@ -394,41 +434,28 @@ class _Model:
             e += np.sum(self.st.sphere.energy(np.hypot(B[0], B[1])) * self.reg["sphere"].dx)
         return 2 * math.pi * (e - self.f @ A)
 
-    def _b0_source(self):
-        """The applied field's source ν0 B0 ∫ B_z(v) (linear sphere: -(ν - ν0) B0 ∫ B_z(v))."""
-        sph = self.reg["sphere"]
-        c = self.st.B0 * (1 / MU0 - self.nu.get("sphere", 0.0))
-        return sph.vector(np.stack([np.zeros_like(sph.dx), np.full_like(sph.dx, c)]))
-
     def solve(self, A0=None, tol: float = 1e-10, maxit: int = 60) -> np.ndarray:
         """The field; Newton with energy line search when the sphere follows a B–H curve."""
-        P, f = self.P, self.f + (self._b0_source() if self.st.B0 and "sphere" in self.reg else 0.0)
+        P, f = self.P, self.f
         if "sphere" not in self.reg or "sphere" in self.nu:
-            self.A = P @ factorize((P.T @ self.K_lin @ P).tocsr(), "superlu").solve(P.T @ f)
-            return self._check(self.A)
-        sph, A, pre = self.reg["sphere"], (np.zeros(self.full.N) if A0 is None else A0.copy()), None
+            self.A = P @ _spd_solve(P.T @ self.K_lin @ P, P.T @ f)
+            return self.A
+        sph, A = self.reg["sphere"], (np.zeros(self.full.N) if A0 is None else A0.copy())
         for _ in range(maxit):
             B, nu, dH, Bhat = self._sphere_state(A)
             R = P.T @ (self.K_lin @ A + sph.vector(nu * B) - f)
-            J = (P.T @ (self.K_lin + sph.matrix(nu, dH, Bhat)) @ P).tocsr()
-            d, info = (None, 1) if pre is None else sla.cg(J, -R, rtol=1e-12, maxiter=40, M=pre.as_operator())
-            if info != 0:  # refactorise only when an older Jacobian no longer preconditions well
-                pre = factorize(J, "superlu")
-                d = pre.solve(-R)
+            d = _spd_solve(P.T @ (self.K_lin + sph.matrix(nu, dH, Bhat)) @ P, -R)
             t, e0, slope, da = 1.0, self.energy(A), 2 * math.pi * (R @ d), P @ d
             while self.energy(A + t * da) > e0 + 1e-4 * t * slope + 1e-15 * abs(e0) and t > 1e-6:
                 t *= 0.5  # the energy is convex: halving finds descent
             A = A + t * da
-            if t * np.linalg.norm(da) <= tol * max(np.linalg.norm(A), 1e-300):
+            if not np.all(np.isfinite(A)):
+                break
+            if t == 1.0 and np.linalg.norm(da) <= tol * max(np.linalg.norm(A), 1e-300):  # a full, tiny step
                 self.A = A
-                return self._check(A)
-        raise ComputationError(f"Newton for the sphere's B-H curve did not converge in {maxit} iterations")
-
-    @staticmethod
-    def _check(A):
-        if not np.all(np.isfinite(A)):
-            raise ComputationError("the magnetostatic solve returned non-finite values")
-        return A
+                return A
+        raise ComputationError(f"Newton for the sphere's B-H curve did not converge in {maxit} iterations "
+                               f"(last step length {t:g})")
 
     def force(self, A) -> float:
         """Pull on the sphere [N] from the volume Maxwell stress on the one-element layer around it."""
@@ -446,22 +473,31 @@ class _Model:
         """Element (found on the straight-sided mesh) and reference coordinates (isoparametric) of points."""
         from skfem import MeshTri1
 
+        m1 = MeshTri1(self.mesh.p, self.mesh.t)
         try:
-            cells = MeshTri1(self.mesh.p, self.mesh.t).element_finder()(*pts)
+            cells = m1.element_finder()(*pts)
         except ValueError:
             raise ValueError("points outside the modelled domain (r >= 0 within the air disc)") from None
-        return cells, self.full.mapping.invF(pts[:, :, None], tind=cells)
+        try:
+            return cells, self.full.mapping.invF(pts[:, :, None], tind=cells)
+        except Exception:  # skfem's Newton, strict at 1e-12: the straight-sided map is then O(h^2) close
+            return cells, m1._mapping().invF(pts[:, :, None], tind=cells)
 
-    def probe(self, A, pts) -> np.ndarray:
-        """B (n, 2) = (B_r, B_z) at points (n, 2) = (r, z) of the physical domain."""
-        b, pts = self.full, np.atleast_2d(np.asarray(pts, dtype=float)).T
-        cells, X = self._locate(pts)
+    def probe(self, A, pts=None, cells=None) -> np.ndarray:
+        """B (n, 2) = (B_r, B_z) at points (n, 2) = (r, z) of the physical domain, or at the centroids of ``cells``."""
+        b = self.full
+        if cells is None:
+            pts = np.atleast_2d(np.asarray(pts, dtype=float)).T
+            cells, X = self._locate(pts)
+        else:
+            X = np.full((2, len(cells), 1), 1 / 3)
+            pts = b.mapping.F(X[:, :1, :1][:, :, 0], tind=cells)[:, :, 0]
         out = np.zeros((2, pts.shape[1]))
         for k in range(b.Nbfun):
             phi = b.elem.gbasis(b.mapping, X, k, tind=cells)[0]
             a = A[b.element_dofs[k, cells]]
             dr, dz = phi.grad[0][:, 0], phi.grad[1][:, 0]
-            ar = np.where(pts[0] > 0, phi.value[:, 0] / np.where(pts[0] > 0, pts[0], 1.0), dr)  # A/r -> dA/dr
+            ar = np.where(pts[0] > 0, np.asarray(phi)[:, 0] / np.where(pts[0] > 0, pts[0], 1.0), dr)  # A/r -> dA/dr
             out += a * np.stack([-dz, ar + dr])
         return out.T
 
@@ -484,7 +520,7 @@ class _Model:
         s[t[:, self.elems["sphere"]].ravel()] = 1.0
         fixed[self.arc] = True
         free = np.flatnonzero(~fixed)
-        s[free] = factorize(L[free][:, free].tocsc(), "superlu").solve(-(L[free] @ s))
+        s[free] = _spd_solve(L[free][:, free], -(L[free] @ s))
         return s
 
     def virtual_work(self, delta: float) -> float:
@@ -493,7 +529,8 @@ class _Model:
         for sign in (1, -1):
             x = self.mesh.doflocs.copy()
             x[1] += sign * delta * s
-            m = _Model(replace(self.st, g=self.st.g + sign * delta), replace(self.mesh, doflocs=x), self.elems, self.kel)
+            st = replace(self.st, g=self.st.g + sign * delta)
+            m = _Model(st, replace(self.mesh, doflocs=x), self.elems, self.kel)
             e.append(m.energy(m.solve(A0=self.A)))
         return (e[0] - e[1]) / (2 * delta)
 
@@ -501,14 +538,15 @@ class _Model:
 # ----------------------------------------------------------------------------- API
 
 
-def _num(name: str, v, unit: str, low: float = 0.0, strict: bool = True) -> float:
+def _num(name: str, v, unit: str, low: float = 0.0, strict: bool = True, high: float = math.inf) -> float:
     """``v`` as a float, or a ValueError naming ``name`` in its unit."""
     try:
         x = float(v)
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be a number [{unit}], got {v!r}") from None
-    if not math.isfinite(x) or (x <= low if strict else x < low):
-        raise ValueError(f"{name} must be finite and {'>' if strict else '>='} {low:g} [{unit}], got {x!r}")
+    if not math.isfinite(x) or (x <= low if strict else x < low) or x > high:
+        raise ValueError(f"{name} must be finite, {'>' if strict else '>='} {low:g}"
+                         + (f" and <= {high:g}" if high < math.inf else "") + f" [{unit}], got {x!r}")
     return x
 
 
@@ -522,19 +560,36 @@ def _sphere_model(bead_mu_r, bead_bh):
     return curve
 
 
+def _check_proportions(st: _Setup, gaps=(), gap_name: str = "gap") -> None:
+    """Refuse shapes the meshes are not graded for (each ratio in [1e-2, 1e2]) and sub-tolerance gaps."""
+    ratios = ([("height", "diameter", st.H, 2 * st.R)] if st.R > 0 else []) + \
+        ([("bead_diameter", "diameter", 2 * st.a, 2 * st.R)] if st.a > 0 and st.R > 0 else [])
+    for n1, n2, v1, v2 in ratios:
+        if not 1e-2 <= v1 / v2 <= 1e2:
+            raise ValueError(f"{n1} / {n2} = {v1 / v2:.3g} is outside [0.01, 100]")
+    L = max(st.R, st.H, st.a)
+    if st.reach > 1e3 * L:
+        raise ValueError(f"points must lie within {1e3 * L:.3g} m (1e3 body sizes) of the origin")
+    for x in gaps:  # gmsh's geometry tolerance is 1e-7 of the largest size; contact is gap = 0
+        if not 1e-6 * L <= x <= 1e2 * L:
+            raise ValueError(f"{gap_name} {x!r} m is outside [{1e-6 * L:.3g}, {1e2 * L:.3g}] m (1e-6 to 100 "
+                             "times the largest body size; gap = 0 means touching)")
+
+
 def _solve_at(st: _Setup, cross_check: bool = False, keep: bool = False) -> dict:
-    """Mesh, solve and measure one configuration."""
-    t0 = time.perf_counter()
-    p, regions = _gmsh_mesh(st)
-    model = _Model(st, *_curved_mesh(st, p, regions), st.kelvin())
-    t1 = time.perf_counter()
+    """Mesh, solve and measure one configuration (floats, and the seconds each step took)."""
+    t = [time.perf_counter()]
+    mesh = _curved_mesh(st, *_gmsh_mesh(st))
+    t.append(time.perf_counter())
+    model = _Model(st, *mesh, st.kelvin())
+    t.append(time.perf_counter())
     A = model.solve()
-    t2 = time.perf_counter()
-    out = {"F": model.force(A), "B": model.probe(A, [[0.0, st.H]])[0, 1], "ndof": model.ndof,
-           "mesh": t1 - t0, "solve": t2 - t1}
+    t.append(time.perf_counter())
+    out = {"F": float(model.force(A)), "B": float(model.probe(A, [[0.0, st.H]])[0, 1]), "ndof": model.ndof}
     if cross_check:
-        out["vw"] = model.virtual_work(2e-3 * min(st.g, st.a))
-    out["force"] = time.perf_counter() - t2
+        out["vw"] = float(model.virtual_work(2e-3 * min(st.g, st.a)))
+    t.append(time.perf_counter())
+    out.update(zip(("mesh", "assemble", "solve", "force"), np.diff(t)))
     if keep:
         out["field"] = _snapshot(model, A)
     return out
@@ -542,17 +597,19 @@ def _solve_at(st: _Setup, cross_check: bool = False, keep: bool = False) -> dict
 
 def _snapshot(model: _Model, A) -> FieldResult:
     """B and the flux function r A_φ at the vertices of the physical (non-Kelvin) elements."""
-    t = model.mesh.t[:, np.concatenate([e for n, e in model.elems.items() if n != "kelvin"])]
+    cells = np.concatenate([e for n, e in model.elems.items() if n != "kelvin"])
+    t = model.mesh.t[:, cells]
     used, tri = np.unique(t, return_inverse=True)
-    x = model.mesh.p[:, used].T
-    return FieldResult(points_m=x, B_T=model.probe(A, x), ndof=model.ndof, triangles=tri.reshape(t.shape).T,
-                       psi_Wb=x[:, 0] * A[used])
+    x, tri = model.mesh.p[:, used].T, tri.reshape(t.shape).T
+    return FieldResult(points_m=x, B_T=model.probe(A, x), ndof=model.ndof, triangles=tri,
+                       B_cells_T=model.probe(A, cells=cells), psi_Wb=x[:, 0] * A[used])
 
 
 def _extrapolate(gaps, values) -> tuple[float, float]:
-    """Value at g = 0 of the quadratic through (gaps, values); its change from the linear one through the two smallest."""
+    """Value at g = 0 of the quadratic through (gaps, values), and its change from the linear
+    extrapolation through the two smallest gaps (the extrapolation's uncertainty)."""
     g, v = np.asarray(gaps), np.asarray(values)
-    quad = np.polyval(np.polyfit(g, v, 2), 0.0) if len(g) > 2 else np.nan
+    quad = np.polyval(np.polyfit(g, v, min(2, len(g) - 1)), 0.0)
     i = np.argsort(g)[:2]
     lin = v[i[0]] - g[i[0]] * (v[i[1]] - v[i[0]]) / (g[i[1]] - g[i[0]])
     return float(quad), float(abs(quad - lin))
@@ -560,7 +617,7 @@ def _extrapolate(gaps, values) -> tuple[float, float]:
 
 def bead_force(diameter, height, *, Br_T=BR_T, recoil_mu=RECOIL_MU, bead_diameter=_BEAD_D, bead_mu_r=None,
                bead_bh="steel-440C", gap=0.0, level=1.0, contact_gaps=(20e-6, 10e-6, 5e-6),
-               cross_check=False, keep_field=False) -> ForceResult:
+               air_radius=None, cross_check=False, keep_field=False) -> ForceResult:
     """Static pull [N] of an axially magnetised cylinder on a steel sphere on its axis.
 
     Parameters
@@ -579,6 +636,9 @@ def bead_force(diameter, height, *, Br_T=BR_T, recoil_mu=RECOIL_MU, bead_diamete
         Face-to-sphere gap [m]; 0 = touching, the limit of ``contact_gaps`` (quadratic in g).
     level : float
         Mesh-size factor (1 default; 0.5 halves every size). The error estimate adds a solve at 2 ``level``.
+    air_radius : float, optional
+        Radius [m] of the air disc about the system's centre (default 1.25 x its half extent);
+        the Kelvin exterior makes F independent of it up to discretisation.
     cross_check : bool
         Also the virtual-work force (``F_virtual_work_N``, extrapolated like F_N).
     keep_field : bool
@@ -590,17 +650,20 @@ def bead_force(diameter, height, *, Br_T=BR_T, recoil_mu=RECOIL_MU, bead_diamete
 
     Examples
     --------
-    >>> r = bead_force(10e-3, 4e-3, bead_mu_r=100.0, gap=50e-6)  # doctest: +SKIP
-    >>> round(r.F_N, 1)  # doctest: +SKIP
+    >>> r = bead_force(10e-3, 4e-3, bead_mu_r=100.0, gap=50e-6)  # doctest: +SKIP (about 1 s)
+    >>> round(r.F_N, 2), r.F_error_estimate_rel < 1e-4  # doctest: +SKIP
+    (11.2, True)
     """
     sphere = _sphere_model(bead_mu_r, bead_bh)
-    st = _Setup(R=0.5 * _num("diameter", diameter, "m"), H=_num("height", height, "m"), Br=_num("Br_T", Br_T, "T"),
+    st = _Setup(R=0.5 * _num("diameter", diameter, "m"), H=_num("height", height, "m"), Br=_num("Br_T", Br_T, "T", high=10.0),
                 mu_rec=_num("recoil_mu", recoil_mu, "1", 1.0, strict=False),
-                a=0.5 * _num("bead_diameter", bead_diameter, "m"), sphere=sphere, level=_num("level", level, "1"))
+                a=0.5 * _num("bead_diameter", bead_diameter, "m"), sphere=sphere, level=_num("level", level, "1"),
+                R0=0.0 if air_radius is None else _num("air_radius", air_radius, "m"))
     g = _num("gap", gap, "m", strict=False)
     gaps = (g,) if g > 0 else tuple(_num("contact_gaps", x, "m") for x in contact_gaps)
     if g == 0 and (len(gaps) < 3 or len(set(gaps)) != len(gaps)):
         raise ValueError(f"contact_gaps needs >= 3 distinct gaps [m], got {contact_gaps!r}")
+    _check_proportions(st, gaps, "gap" if g > 0 else "contact_gaps")
     t0 = time.perf_counter()
     fine = [_solve_at(replace(st, g=x), cross_check, keep_field and x == min(gaps)) for x in gaps]
     coarse = [_solve_at(replace(st, g=x, level=2 * st.level)) for x in gaps]
@@ -609,13 +672,13 @@ def bead_force(diameter, height, *, Br_T=BR_T, recoil_mu=RECOIL_MU, bead_diamete
     extra = 0.0 if g > 0 else _extrapolate(gaps, [r["F"] for r in fine])[1]
     if not (math.isfinite(F) and abs(F) > 0):
         raise ComputationError(f"the computed force is {F!r} N")
-    timings = {k: sum(r[k] for r in fine + coarse) for k in ("mesh", "solve", "force")}
+    timings = {k: float(sum(r[k] for r in fine + coarse)) for k in ("mesh", "assemble", "solve", "force")}
     timings["total"] = time.perf_counter() - t0
     kind = f"linear mu_r = {sphere:g}" if isinstance(sphere, float) else \
         f"Frohlich B-H (Js = {sphere.Js_T:g} T, mu_i = {sphere.mu_i:g})"
     method = ("axisymmetric A_phi FEM (isoparametric P2, Kelvin exterior), volume Maxwell stress; sphere "
               + kind + ("" if g > 0 else f"; g -> 0 from gaps {', '.join(f'{x * 1e6:g}' for x in gaps)} um"))
-    return ForceResult(F_N=F, F_error_estimate_rel=(abs(F - Fc) / 3 + extra) / abs(F), gap_um=g * 1e6,
+    return ForceResult(F_N=F, F_error_estimate_rel=(abs(F - Fc) / 3 + extra) / abs(F), gap_um=float(f"{g * 1e6:.12g}"),
                        B_face_center_T=B, method=method, ndof=max(r["ndof"] for r in fine), timings_s=timings,
                        F_virtual_work_N=pick("vw", fine) if cross_check else None,
                        gaps_solved_um=tuple(x * 1e6 for x in gaps), F_at_gaps_N=tuple(r["F"] for r in fine),
@@ -635,9 +698,10 @@ def magnet_field(diameter, height, points, *, Br_T=BR_T, recoil_mu=RECOIL_MU, le
     The mesh is refined around the (first 40) points: pointwise B of P2 elements is only O(h²).
     """
     x = _points(points)
-    st = _Setup(R=0.5 * _num("diameter", diameter, "m"), H=_num("height", height, "m"), Br=_num("Br_T", Br_T, "T"),
+    st = _Setup(R=0.5 * _num("diameter", diameter, "m"), H=_num("height", height, "m"), Br=_num("Br_T", Br_T, "T", high=10.0),
                 mu_rec=_num("recoil_mu", recoil_mu, "1", 1.0, strict=False), level=_num("level", level, "1"),
                 reach=float(np.hypot(x[:, 0], x[:, 1]).max()), probes=tuple(map(tuple, x[:40])))
+    _check_proportions(st)
     model = _Model(st, *_curved_mesh(st, *_gmsh_mesh(st)), st.kelvin())
     return FieldResult(points_m=x, B_T=model.probe(model.solve(), x), ndof=model.ndof)
 
@@ -647,6 +711,7 @@ def sphere_in_uniform_field(bead_diameter, mu_r, B0_T, points, *, level=1.0) -> 
     x, a = _points(points), 0.5 * _num("bead_diameter", bead_diameter, "m")
     st = _Setup(a=a, sphere=_num("mu_r", mu_r, "1", 1.0), B0=_num("B0_T", B0_T, "T"), level=_num("level", level, "1"),
                 reach=float(np.hypot(x[:, 0], x[:, 1]).max()) + a, probes=tuple((r, z + a) for r, z in x[:40]))
+    _check_proportions(st)
     model = _Model(st, *_curved_mesh(st, *_gmsh_mesh(st)), st.kelvin())
     B = model.probe(model.solve(), x + [0.0, a])
     B[:, 1] += st.B0
