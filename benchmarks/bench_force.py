@@ -12,7 +12,9 @@
 
 import time
 
-from femgran.fem.magnetostatics import BH_CURVES, FrohlichCurve, _Setup, _solve_at, bead_force
+from femgran.fem.magnetostatics import BH_CURVES, FrohlichCurve, bead_force
+from femgran.fem.magnetostatics.api import _solve_at
+from femgran.fem.magnetostatics.model import _Setup
 
 D, TALL, SHORT, A = 10e-3, 42.94e-3, 4e-3, 15.875e-3 / 2
 
