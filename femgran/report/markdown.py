@@ -245,6 +245,28 @@ def _hypothesis(r: _Report, result) -> None:
              "![map](hypothesis_map.png)", ""]
     r.figure(("hypothesis_map.png", "map_figure",
               (mp, meas, [(m.name, m.entry.diameter_mm, m.entry.height_mm) for m in result.magnets]), 2))
+    _forces(r, hyp)
+
+
+def _forces(r: _Report, hyp) -> None:
+    """The magnets' computed pull on the bead against the force used, and the size both paper numbers imply."""
+    rows = [(m.name, f"{m.F_N:g}", "–" if m.F_magnetic_N is None else f"{m.F_magnetic_N:.3f}",
+             percent(m.F_magnetic_error_rel)) for m in hyp.magnets]
+    if all(m.F_magnetic_N is None for m in hyp.magnets):
+        return
+    r.md += ["### The magnet's pull on its bead", "",
+             "Magnetostatics (axisymmetric FEM, B_r of the scene, a saturating 440C bead touching the top face; "
+             "docs/validation.md): the force each magnet puts on its bead, beside the force the contact "
+             "stiffnesses above use (`[[magnets]] F_N = \"magnetic\"` makes the study use the computed one).", ""]
+    r.md += _md_table(["magnet", "F used (N)", "pull computed (N)", "error"], rows)
+    pm = hyp.paper_magnet
+    if pm is None or pm.D_mm.size == 0:
+        return
+    where = (f"D = {pm.D_at_target_mm:.2f} mm, H = {pm.H_at_target_mm:.2f} mm" if pm.D_at_target_mm is not None
+             else f"no D of the map: along the contour F runs from {pm.F_N.min():.1f} N (D = {pm.D_mm.min():g} mm) "
+                  f"to {pm.F_N.max():.1f} N (D = {pm.D_mm.max():g} mm)")
+    r.md += [f"Along the map's contour f_flex1 = {pm.f_target_Hz:g} Hz, the magnet that also pulls with the paper's "
+             f"F = {pm.F_target_N:g} N: {where} (forces on a 2x coarser mesh).", ""]
 
 
 def _dispersion(r: _Report, result) -> None:

@@ -18,6 +18,7 @@ from ..coupling import chain_on_magnet
 from ..fem.compliance import InterfaceCompliance
 from ..fem.solution import MagnetSolution, two_level_error
 from ..lattice import ChainSetup, ContactStiffness, fit_substrate_shear, lower_gap_edge_Hz, substrate_contact
+from .forces import PaperMagnet, paper_magnet
 from .plan import setup_for
 from .scene import Scene
 
@@ -60,6 +61,9 @@ class MagnetHypothesis:
     verdict: str
     explains: bool
     gap_edge_coupled_Hz: float | None = None
+    F_N: float | None = None  # the bead-magnet force used [N]
+    F_magnetic_N: float | None = None  # the magnet's computed pull (None if not computed)
+    F_magnetic_error_rel: float | None = None
 
     def contact(self, model: str) -> ContactEdges:
         """The numbers of one contact model (``hertz``, ``rough``, ``fitted``)."""
@@ -102,15 +106,16 @@ class Hypothesis:
     fitted_Kt_S: float | None
     magnets: tuple[MagnetHypothesis, ...]
     map: HypothesisMap | None
+    paper_magnet: PaperMagnet | None = None
 
     def magnet(self, name: str) -> MagnetHypothesis:
         return next(m for m in self.magnets if m.name == name)
 
 
-def contact_of(scene: Scene, material) -> ContactStiffness:
-    """Hertz–Mindlin stiffnesses of the scene's bead on a flat of ``material`` at F."""
-    return substrate_contact("hertz", scene.contacts.F_N, 0.5e-3 * scene.beads.diameter_mm, scene.beads.material,
-                             material)
+def contact_of(scene: Scene, material, F_N: float | None = None) -> ContactStiffness:
+    """Hertz–Mindlin stiffnesses of the scene's bead on a flat of ``material`` at F (default [contacts] F_N)."""
+    return substrate_contact("hertz", scene.contacts.F_N if F_N is None else F_N, 0.5e-3 * scene.beads.diameter_mm,
+                             scene.beads.material, material)
 
 
 def _edge_on(setup: ChainSetup, contact: ContactStiffness,
@@ -130,11 +135,11 @@ def _err(fine: float, coarse: MagnetSolution | None, value_of, factor: float) ->
 def magnet_hypothesis(scene: Scene, mr, coupled_edge_Hz: float | None = None) -> tuple[MagnetHypothesis, float]:
     """The hypothesis numbers of one :class:`~femgran.study.run.MagnetResult`, and its fitted K̃_S."""
     measured = scene.study.measured_gap_edge_Hz
-    c = contact_of(scene, mr.entry.material)
+    c = contact_of(scene, mr.entry.material, mr.F_N)
     s = mr.setup
     lam = scene.contacts.lambda_um * 1e-6
     fitted = fit_substrate_shear(measured, s.with_substrate(Kt_N=c.normal, Kt_T=c.torsion))
-    shear = {"hertz": c.shear, "rough": substrate_contact("rough", scene.contacts.F_N, s.radius, scene.beads.material,
+    shear = {"hertz": c.shear, "rough": substrate_contact("rough", mr.F_N, s.radius, scene.beads.material,
                                                           mr.entry.material, elastic_length=lam).shear,
              "fitted": fitted}
     fac = mr.error_factor
@@ -154,18 +159,24 @@ def magnet_hypothesis(scene: Scene, mr, coupled_edge_Hz: float | None = None) ->
         C_lat_m_per_N=sol.lateral_compliance,
         C_lat_error_rel=_err(sol.lateral_compliance, mr.coarse, lambda x: x.lateral_compliance, fac),
         contacts=tuple(contacts), verdict=verdict, explains=explains, gap_edge_coupled_Hz=coupled_edge_Hz,
+        F_N=mr.F_N, F_magnetic_N=None if mr.force is None else mr.force.F_N,
+        F_magnetic_error_rel=None if mr.force is None else mr.force.F_error_estimate_rel,
     ), fitted
 
 
-def hypothesis(scene: Scene, magnets: list, by_role: dict, coupled_edges: dict | None = None) -> Hypothesis:
-    """DESIGN §6 for every scene magnet, and the (D, H) map (FEM solutions ``by_role[role][label]``)."""
+def hypothesis(scene: Scene, magnets: list, by_role: dict, coupled_edges: dict | None = None,
+               cache=None) -> Hypothesis:
+    """DESIGN §6 for every scene magnet, the (D, H) map (FEM solutions ``by_role[role][label]``), and
+    the magnet size with both the paper's f_flex1 and its force (forces cached in ``cache``)."""
     coupled_edges = coupled_edges or {}
     recs, fitted = [], None
     for mr in magnets:
         rec, f = magnet_hypothesis(scene, mr, coupled_edges.get(mr.name))
         recs.append(rec)
         fitted = f if fitted is None else fitted
-    return Hypothesis(scene.study.measured_gap_edge_Hz, fitted, tuple(recs), _map(scene, by_role, magnets))
+    hmap = _map(scene, by_role, magnets)
+    pm = paper_magnet(hmap, scene, cache, f_target_Hz=hmap.contour_f_flex1_Hz) if hmap is not None else None
+    return Hypothesis(scene.study.measured_gap_edge_Hz, fitted, tuple(recs), hmap, pm)
 
 
 def _verdict(mr, f_flex1_Hz: float, hertz: ContactEdges, measured: float, tol: float) -> tuple[str, bool]:
@@ -206,7 +217,7 @@ def _map(scene: Scene, by_role: dict, magnets: list) -> HypothesisMap | None:
         chk = by_role.get("map-check", {}).get(mr.name)
         if chk is None:
             continue
-        cc = contact_of(scene, mr.entry.material)
+        cc = contact_of(scene, mr.entry.material, mr.F_N)
         e_map = _edge_on(mr.setup, cc, chk.compliance)[1]
         e_def = _edge_on(mr.setup, cc, mr.solution.compliance)[1]
         # the map level against the default one; its error is that plus the default's own
@@ -245,6 +256,14 @@ def hypothesis_json(result) -> dict:
             "gap_edge_fitted_fem_Hz": by["fitted"].edge_fem_Hz, "gap_edge_coupled_Hz": r.gap_edge_coupled_Hz,
             "gap_edge_error_rel": {f"{m}_fem": c.edge_fem_error_rel for m, c in by.items()
                                    if c.edge_fem_error_rel is not None},
+            "F_N": r.F_N, "F_magnetic_N": r.F_magnetic_N, "F_magnetic_error_rel": r.F_magnetic_error_rel,
         })
-    return {"magnets": mags, "measured_gap_edge_Hz": hyp.measured_gap_edge_Hz, "fitted_Kt_S": hyp.fitted_Kt_S,
-            "scene": scene.study.name}
+    out = {"magnets": mags, "measured_gap_edge_Hz": hyp.measured_gap_edge_Hz, "fitted_Kt_S": hyp.fitted_Kt_S,
+           "scene": scene.study.name}
+    pm = hyp.paper_magnet
+    if pm is not None:
+        out["paper_magnet"] = {"f_flex1_Hz": pm.f_target_Hz, "F_N": pm.F_target_N, "D_mm": pm.D_at_target_mm,
+                               "H_mm": pm.H_at_target_mm,
+                               "contour": [{"D_mm": d, "H_mm": h, "F_N": f} for d, h, f in zip(
+                                   pm.D_mm.tolist(), pm.H_mm.tolist(), pm.F_N.tolist())]}
+    return out

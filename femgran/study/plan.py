@@ -127,10 +127,11 @@ class Plan:
                 "lattice_steps": list(self.lattice_steps)}
 
 
-def setup_for(scene: Scene, magnet_material=None) -> ChainSetup:
-    """The rigid-substrate chain of a scene (contact shear model of ``[contacts]``)."""
+def setup_for(scene: Scene, magnet_material=None, F_N: float | None = None) -> ChainSetup:
+    """The rigid-substrate chain of a scene (contact shear model of ``[contacts]``; bead-magnet force
+    ``F_N``, default [contacts] F_N)."""
     c = scene.contacts
-    return paper_setup(F0=c.F0_N, F=c.F_N, bead_diameter=scene.beads.diameter_mm * 1e-3,
+    return paper_setup(F0=c.F0_N, F=c.F_N if F_N is None else F_N, bead_diameter=scene.beads.diameter_mm * 1e-3,
                        bead=scene.beads.material, magnet=magnet_material or NDFEB, p=scene.beads.p,
                        shear_model="hertz" if c.shear_model == "value" else c.shear_model,
                        elastic_length=c.lambda_um * 1e-6,
@@ -207,6 +208,10 @@ def plan_scene(scene: Scene, cache=None) -> Plan:
     jobs.sort(key=lambda j: -_cost(j))
 
     steps = ["contact stiffnesses (Hertz-Mindlin)"]
+    forced = [m.name for m in scene.magnets if m.F_N == "magnetic"] if uses_magnets else []
+    if forced or ("hypothesis" in items and uses_magnets):
+        steps.append("bead-magnet pull by magnetostatics for " + ", ".join(m.name for m in scene.magnets)
+                     + (f" (used as F for {', '.join(forced)})" if forced else " (reported; F from the scene)"))
     if "dispersion" in items:
         steps.append(f"rigid-substrate dispersion, {', '.join(planes)} ({scene.study.nk} k-points)")
     if "hypothesis" in items:

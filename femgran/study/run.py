@@ -31,6 +31,7 @@ from ..lattice import (
     finite_chain_spectrum,
 )
 from ..materials import NDFEB
+from .forces import MagnetForce, force_of, magnet_force
 from .hypothesis import Hypothesis, hypothesis
 from .plan import Plan, setup_for
 from .scene import MagnetEntry, Scene
@@ -47,7 +48,9 @@ class MagnetResult:
     solution: MagnetSolution
     coarse: MagnetSolution | None  # the same magnet on a coarser mesh (error estimates)
     error_factor: float
-    setup: ChainSetup  # rigid chain with this magnet's contact (Hertz or the scene's model)
+    setup: ChainSetup  # rigid chain with this magnet's contact (Hertz or the scene's model) at F_N
+    F_N: float = 0.0  # the bead-magnet force used [N]
+    force: MagnetForce | None = None  # the magnet's computed pull on the bead (None if not asked)
 
     @property
     def f_flex1_error_rel(self) -> float | None:
@@ -262,9 +265,8 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
     for j in plan.fem_jobs:
         by_role.setdefault(j.role, {})[j.label] = sols[j.key]
     setup = setup_for(scene)
-    magnets = [MagnetResult(m.name, m, by_role["magnet"][m.name], by_role.get("error", {}).get(m.name),
-                            scene.mesh.error_factor, setup_for(scene, m.material))
-               for m in (scene.magnets if "magnet" in by_role else ())]
+    with _timed(timings, "forces"):
+        magnets = _magnet_results(scene, items, by_role, cache, progress)
 
     with _timed(timings, "dispersion"):
         dispersion = None
@@ -280,12 +282,26 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
     with _timed(timings, "hypothesis"):
         hyp = None
         if "hypothesis" in items:
-            hyp = hypothesis(scene, magnets, by_role, {n: c.lower_edge_Hz for n, c in coupled.items()})
+            hyp = hypothesis(scene, magnets, by_role, {n: c.lower_edge_Hz for n, c in coupled.items()}, cache)
     cbands, spectra = _waves(scene, items, planes, setup, magnets, timings, progress)
     with _timed(timings, "table"):
         table = _table(scene, magnets, by_role.get("table", {})) if "substrate-table" in items else None
     return StudyResult(plan, setup, magnets, dispersion, coupled, cbands, spectra, table, hyp, timings,
                        reused=plan.n_solves - n_solved)
+
+
+def _magnet_results(scene: Scene, items, by_role: dict, cache, progress: bool) -> list:
+    """The scene magnets with their solutions and forces (computed when used, or for the hypothesis)."""
+    out = []
+    for m in scene.magnets if "magnet" in by_role else ():
+        force = None
+        if m.F_N == "magnetic" or "hypothesis" in items:
+            _progress(f"bead-magnet pull of magnet {m.name} (magnetostatics)", progress)
+            force = magnet_force(m.diameter_mm, m.height_mm, m.Br_T, scene.beads.diameter_mm, cache=cache)
+        F = force_of(scene, m, force)
+        out.append(MagnetResult(m.name, m, by_role["magnet"][m.name], by_role.get("error", {}).get(m.name),
+                                scene.mesh.error_factor, setup_for(scene, m.material, F), F, force))
+    return out
 
 
 def _waves(scene: Scene, items, planes, setup: ChainSetup, magnets: list, timings: dict,

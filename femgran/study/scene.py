@@ -101,6 +101,10 @@ class MagnetEntry:
     support: str = "clamped"
     glue_thickness_um: float = 100.0
     paper_f_flex1_Hz: float | None = None
+    #: The bead-magnet static force: a number [N], "magnetic" (computed from B_r), or None ([contacts] F_N).
+    F_N: float | str | None = None
+    #: Remanence [T] for the magnetic force.
+    Br_T: float = 1.37
 
 
 @dataclass(frozen=True)
@@ -250,6 +254,13 @@ def _contacts(r: _Reader) -> ContactsSpec:
     return contacts
 
 
+def _force(r: _Reader):
+    """``F_N``: a force > 0 [N] or the word "magnetic" (the magnet's own pull on the bead)."""
+    if isinstance(r.data.get("F_N"), str):
+        return r.string("F_N", choices=("magnetic",))
+    return r.number("F_N", None, lo=0)
+
+
 def _magnets(raw, source: str, lines: dict) -> tuple:
     """``[[magnets]]``: each entry, with names usable as file names and distinct."""
     if isinstance(raw, dict):
@@ -262,7 +273,8 @@ def _magnets(raw, source: str, lines: dict) -> tuple:
             height_mm=r.number("height_mm", required=True, lo=0), material=r.material(NDFEB),
             support=r.string("support", "clamped", choices=("clamped", "glue")),
             glue_thickness_um=r.number("glue_thickness_um", 100.0, lo=0),
-            paper_f_flex1_Hz=r.number("paper_f_flex1_Hz", None, lo=0))
+            paper_f_flex1_Hz=r.number("paper_f_flex1_Hz", None, lo=0),
+            F_N=_force(r), Br_T=r.number("Br_T", 1.37, lo=0, hi=10))
         if not re.fullmatch(r"[A-Za-z0-9_\-]+", mag.name):
             r.fail("name", f"must be letters, digits, '_' or '-' (it names files), got {mag.name!r}")
         if any(x.name == mag.name for x in magnets):

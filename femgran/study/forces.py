@@ -1,0 +1,132 @@
+"""The static force each scene magnet puts on its bead, and the magnet size the paper's numbers imply.
+
+A magnet's bead-magnet force F sets its contact stiffnesses (Hertz K̃ ∝ F^(1/3),
+rough K̃_S ∝ F). ``[[magnets]] F_N`` is a number, ``"magnetic"`` (the pull computed
+by :func:`femgran.fem.magnetostatics.bead_force` from the magnet's geometry and
+remanence, on a saturating 440C sphere touching its top face), or absent
+([contacts] F_N). Forces are cached like the FEM solves (kind ``bead-force``).
+
+:func:`paper_magnet` gives a second equation for the unknown diameter: along the
+contour f_flex1(D, H) = 3.4 kHz of the study's (D, H) map, the D where the pull is
+the paper's 10 N (if any D of the map gives it; else the range of F along the contour).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import paper
+from .._cache import ResultCache, result_key
+from ..fem.magnetostatics import bead_force
+from .scene import MagnetEntry, Scene
+
+__all__ = ["FORCE_LEVEL", "MAP_FORCE_LEVEL", "MagnetForce", "PaperMagnet", "force_key", "magnet_force",
+           "force_of", "paper_magnet"]
+
+#: Mesh level of the scene magnets' forces (F to ~2e-5) and of the map's (2x coarser: ~1e-4).
+FORCE_LEVEL = 1.0
+MAP_FORCE_LEVEL = 2.0
+_KIND = "bead-force"
+
+
+@dataclass(frozen=True)
+class MagnetForce:
+    """The pull of one magnet on its bead at contact [N], with its estimated relative error."""
+
+    F_N: float
+    F_error_estimate_rel: float
+    B_face_center_T: float
+
+
+def _inputs(D_mm: float, H_mm: float, Br_T: float, bead_diameter_mm: float, level: float) -> dict:
+    return {"D_mm": float(D_mm), "H_mm": float(H_mm), "Br_T": float(Br_T), "bead_diameter_mm": float(bead_diameter_mm),
+            "bead_bh": "steel-440C", "gap_um": 0.0, "level": float(level), "format": 1}
+
+
+def force_key(D_mm, H_mm, Br_T, bead_diameter_mm, level=FORCE_LEVEL) -> str:
+    """The cache key of a force."""
+    return result_key(_KIND, _inputs(D_mm, H_mm, Br_T, bead_diameter_mm, level))
+
+
+def magnet_force(D_mm, H_mm, Br_T, bead_diameter_mm, *, level=FORCE_LEVEL, cache=None) -> MagnetForce:
+    """The pull at contact of a D x H magnet [mm] of remanence Br_T on a 440C bead: cached, else computed."""
+    cache = cache if cache is not None else ResultCache()
+    key = force_key(D_mm, H_mm, Br_T, bead_diameter_mm, level)
+    rec = cache.load(_KIND, key)
+    if rec is not None:
+        try:
+            return MagnetForce(**rec[1])
+        except TypeError:  # a record of another version: compute again
+            pass
+    r = bead_force(D_mm * 1e-3, H_mm * 1e-3, Br_T=Br_T, bead_diameter=bead_diameter_mm * 1e-3, gap=0.0, level=level)
+    out = MagnetForce(float(r.F_N), float(r.F_error_estimate_rel), float(r.B_face_center_T))
+    cache.store(_KIND, key, {}, {"F_N": out.F_N, "F_error_estimate_rel": out.F_error_estimate_rel,
+                                  "B_face_center_T": out.B_face_center_T})
+    return out
+
+
+def force_of(scene: Scene, m: MagnetEntry, computed: MagnetForce | None) -> float:
+    """The force [N] the study uses for magnet ``m``: its F_N, the computed pull, or [contacts] F_N."""
+    if m.F_N == "magnetic":
+        if computed is None:
+            raise ValueError(f"magnet {m.name}: F_N = 'magnetic' but no force was computed")
+        return computed.F_N
+    return float(m.F_N) if m.F_N is not None else scene.contacts.F_N
+
+
+@dataclass(frozen=True, eq=False)
+class PaperMagnet:
+    """Along the map's contour f_flex1 = ``f_target_Hz``: H(D), the pull F(D), and the D giving ``F_target_N``.
+
+    ``D_mm``/``H_mm``/``F_N``: the map's diameters with the contour's height (NaN-free:
+    diameters whose column does not cross the contour are left out). ``D_at_target_mm``
+    and ``H_at_target_mm`` are None when no D of the map gives ``F_target_N``.
+    """
+
+    f_target_Hz: float
+    F_target_N: float
+    D_mm: np.ndarray
+    H_mm: np.ndarray
+    F_N: np.ndarray
+    D_at_target_mm: float | None
+    H_at_target_mm: float | None
+
+
+def _contour_height(H_mm: np.ndarray, f1: np.ndarray, target: float) -> float | None:
+    """The H where f_flex1(H) crosses ``target`` (f falls with H; log-log interpolation), or None."""
+    lf, lh = np.log(f1), np.log(H_mm)
+    for j in range(len(H_mm) - 1):
+        a, b = lf[j] - np.log(target), lf[j + 1] - np.log(target)
+        if a == 0:
+            return float(H_mm[j])
+        if a * b < 0:
+            return float(np.exp(lh[j] + (lh[j + 1] - lh[j]) * a / (a - b)))
+    return None
+
+
+def paper_magnet(hmap, scene: Scene, cache=None, f_target_Hz: float = paper.TALL_FLEX1_HZ,
+                 F_target_N: float = paper.F_N) -> PaperMagnet:
+    """The (D, H) with both f_flex1 = 3.4 kHz and F = 10 N, from the map (a HypothesisMap) and forces."""
+    D_list, H_list, F_list = [], [], []
+    Br = scene.magnets[0].Br_T if scene.magnets else 1.37
+    for i, D in enumerate(hmap.D_mm):
+        H = _contour_height(np.asarray(hmap.H_mm, float), np.asarray(hmap.f_flex1_Hz[i], float), f_target_Hz)
+        if H is None:
+            continue
+        H = round(H, 3)  # a stable cache key
+        F = magnet_force(D, H, Br, scene.beads.diameter_mm, level=MAP_FORCE_LEVEL, cache=cache).F_N
+        D_list.append(float(D))
+        H_list.append(H)
+        F_list.append(F)
+    D, H, F = (np.array(x) for x in (D_list, H_list, F_list))
+    D_t = H_t = None
+    for j in range(len(D) - 1):
+        a, b = F[j] - F_target_N, F[j + 1] - F_target_N
+        if a * b <= 0 and a != b:
+            t = a / (a - b)
+            D_t = float(D[j] + t * (D[j + 1] - D[j]))
+            H_t = float(np.exp(np.log(H[j]) + t * (np.log(H[j + 1]) - np.log(H[j]))))
+            break
+    return PaperMagnet(f_target_Hz, F_target_N, D, H, F, D_t, H_t)
