@@ -21,34 +21,45 @@ no rule is exact; order 4 is what the convergence study shows to be enough
 Near-incompressible materials (P2-P0)
 -------------------------------------
 As nu -> 1/2 the volumetric energy lam int div u div v dominates and pure
-displacement P2 locks: its discrete divergence-free fields are too few, and a
-bending frequency comes out too high (+0.68 % for a D10 x H20 clamped cylinder
-at nu = 0.499 and default settings). For P2 and materials with
+displacement P2 locks: too few of its fields are (nearly) divergence-free, and
+bending comes out too stiff (first flexural frequency of a clamped D10 x H20
+cylinder at default settings: +3.6e-3 at nu = 0.49, +6.7e-3 at 0.499, and
+without bound as nu -> 1/2 on a fixed mesh). For P2 and materials with
 nu > :data:`NU_LOCK` the volumetric term is replaced by its projection on
-element-wise constants (B-bar / selective reduced integration, P2-P0)::
+element-wise constants (B-bar / selective projection, P2-P0)::
 
     lam int Pi0(div u) Pi0(div v)  =  u^T (lam B^T W^-1 B) v,
 
-with B_ej = int_e div phi_j (one row per element) and W = diag(element volumes),
-both with the stiffness quadrature, so Pi0 is the exact L2 projection of that
-rule. It is the mixed u-p formulation with a discontinuous P0 pressure
-p = lam Pi0(div u) condensed out element by element, and P2-P0 satisfies the
-inf-sup condition in 3D (the edge nodes control the face fluxes int_F u.n), so
-the error does not grow as nu -> 1/2. The 2 mu eps:eps term is kept whole: it is
-positive definite modulo rigid motions (Korn), so K stays symmetric positive
-semi-definite with exactly six zero modes for a free body. Cost: a rank-one
-update of each element matrix, the same sparsity.
+B_ej = int_e div phi_j (one row per element), W = diag(element volumes), both
+with the stiffness quadrature, so Pi0 is the exact L2 projection of that rule.
+This is the mixed u-p formulation with a discontinuous P0 pressure
+p = lam Pi0(div u) condensed out element by element; P2-P0 is inf-sup stable in
+3D (the edge nodes control the face fluxes int_F u.n), so its error stays
+bounded as nu -> 1/2. The 2 mu eps:eps term is kept whole: positive definite
+modulo rigid motions (Korn), so K stays symmetric positive semi-definite with
+exactly six zero modes for a free body. Cost: a rank-one update of each element
+matrix with lam / |e|, no new non-zeros, same mass matrix.
 
-Why not Taylor-Hood P2-P1: its continuous pressure couples elements, so
-condensing it gives lam B^T W^-1 B with W the global P1 pressure mass matrix,
-whose inverse is dense; keeping the pressure instead turns K x = omega^2 M x into
-an indefinite saddle-point eigenproblem that the shift-invert Cholesky path of
-:mod:`femgran.fem.modes` cannot take. P2-P0 costs an O(h) pressure, i.e. an
-O(h^2) frequency error, the rate the clamped-edge singularity allows P2 anyway.
+Accuracy (tests/test_locking.py, benchmarks/bench_locking.py): P2-P0 converges
+from below (its P0 pressure is O(h)), displacement P2 from above; at default
+settings P2-P0 is -1.2e-3 / -1.1e-3 off at nu = 0.49 / 0.499 (the P0 pressure
+error at h = D/5), with observed order ~1.5-1.8 in h, like displacement P2 at
+nu = 0.24 on the same edge-graded meshes (the clamped edge's singularity).
 
-Below the threshold the displacement formulation is kept (bit for bit the
-earlier assembly): there P2 does not lock and P2-P0 would only move results
-by its O(h^2) difference. P1 never uses the projection (P1-P0 locks; P1 warns).
+Why not Taylor-Hood P2-P1: condensing its continuous pressure gives
+lam B^T W^-1 B with W the global P1 pressure mass, whose inverse is dense
+(keeping the pressure makes an indefinite eigenproblem that the shift-invert
+Cholesky path of :mod:`femgran.fem.modes` cannot take). A prototype with a
+lumped (diagonal) W -- equal to consistent W to 1e-4 in f on a coarse mesh --
+was measured on that cylinder at nu = 0.499 and default settings: +1.7e-3 off
+(its continuous pressure cannot follow the singular pressure at the clamped
+edge), with 7.1x the non-zeros of K and 2.1x the solve time; P2-P0 is -1.1e-3
+at no extra cost.
+
+Below the threshold the displacement formulation is kept, bit for bit the
+earlier assembly; there P2 does not lock and is the more accurate of the two
+(at nu = 0.24, default settings: +2.9e-4 against -1.3e-3 for P2-P0). P1 never
+uses the projection (P1-P0 locks; P1 warns).
 """
 
 from __future__ import annotations
@@ -72,8 +83,10 @@ logger = logging.getLogger(__name__)
 QUADRATURE_ORDER = {(1, 1): (1, 2), (1, 2): (1, 2), (2, 1): (2, 4), (2, 2): (4, 7)}
 
 #: Poisson's ratio above which P2 uses the locking-free P2-P0 volumetric term (``formulation="auto"``).
-#: MEASURED_LATER
-NU_LOCK = 0.4
+#: Measured: first flexural frequency of the clamped D10 x H20 cylinder at default settings against the
+#: extrapolated converged value, |error| displacement / P2-P0: nu 0.24 2.9e-4 / 1.3e-3, 0.35 7.5e-4 /
+#: 1.45e-3, 0.40 1.17e-3 / 1.43e-3, 0.45 1.9e-3 / 1.35e-3, 0.49 3.6e-3 / 1.2e-3: they cross at nu ~ 0.416.
+NU_LOCK = 0.42
 
 #: Accepted ``formulation`` arguments of :func:`assemble_elasticity`.
 FORMULATIONS = ("auto", "displacement", "P2-P0")
