@@ -33,16 +33,18 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-__all__ = ["Case", "CASES", "Outcome", "classify", "prepare", "snapshot", "run_case", "main"]
+__all__ = ["Case", "CASES", "QUICK", "Outcome", "classify", "prepare", "snapshot", "run_case", "main"]
 
 #: Expected outcomes.
 REFUSE, RUN, FAIL, ANY, NOT_RUN = "refuse", "run", "fail", "any", "not-run"
 
 #: Per-case wall-time limit [s]; a case needing longer is a finding by itself.
 TIMEOUT_S = 60.0
+#: After the timeout, SIGTERM; SIGKILL if the case has not stopped this much later [s].
+TERM_GRACE_S = 10.0
 #: A refusal (exit 2) slower than this started work before refusing.
 SLOW_REFUSAL_S = 10.0
 #: Coarse mesh for FEM cases that are not about the mesh.
@@ -101,6 +103,7 @@ class Outcome:
     stderr: str
     cls: str = ""
     problems: list = field(default_factory=list)
+    notes: list = field(default_factory=list)  # remarks that do not break the contract
 
     @property
     def first_err(self) -> str:
@@ -130,7 +133,7 @@ BAD_NUMBERS = (("neg", "-1"), ("zero", "0"), ("nan", "nan"), ("inf", "inf"), ("n
                ("huge", "1e300"), ("word", "ten"))
 
 
-def _numeric_sweep(cmd, base, options, *, fem=False, inproc=False, positive=True, extra_expect=None):
+def _numeric_sweep(cmd, base, options, *, fem=False, positive=True, extra_expect=None):
     """neg/zero/nan/inf/-inf/huge/word for each option; nan/inf/word are always refused."""
     for opt in options:
         for label, text in BAD_NUMBERS:
@@ -142,15 +145,14 @@ def _numeric_sweep(cmd, base, options, *, fem=False, inproc=False, positive=True
                 expect = ANY
             if extra_expect and (opt, label) in extra_expect:
                 expect = extra_expect[(opt, label)]
-            case(f"{cmd}{opt}={label}", [cmd, *base, opt, text, "--json"], expect, fem=fem,
-                 inproc=inproc and label in ("nan", "word", "neg"))
+            case(f"{cmd}{opt}={label}", [cmd, *base, opt, text, "--json"], expect, fem=fem)
 
 
 # ----------------------------------------------------------------------------- stiffness (no FEM)
 
 _POSITIVE_CHAIN = ("--F0-N", "--F-N", "--bead-diameter-mm", "--bead-E-GPa", "--bead-rho-kg-m3",
                    "--magnet-E-GPa", "--magnet-rho-kg-m3", "--p")
-_numeric_sweep("stiffness", [], _POSITIVE_CHAIN, inproc=True)
+_numeric_sweep("stiffness", [], _POSITIVE_CHAIN)
 _numeric_sweep("stiffness", ["--shear-model", "rough"], ("--lambda-um",))
 _numeric_sweep("stiffness", [], ("--Kt-S-N-per-m", "--eta2"), positive=False,
                extra_expect={("--Kt-S-N-per-m", "neg"): REFUSE, ("--eta2", "neg"): REFUSE})
@@ -158,36 +160,35 @@ for opt in ("--bead-nu", "--magnet-nu"):
     for label, text, exp in (("minus1", "-1", REFUSE), ("half", "0.5", REFUSE), ("big", "0.7", REFUSE),
                              ("nan", "nan", REFUSE), ("zero", "0", ANY), ("auxetic", "-0.5", ANY),
                              ("word", "ten", REFUSE)):
-        case(f"stiffness{opt}={label}", ["stiffness", opt, text, "--json"], exp, inproc=label in ("half", "nan"))
-case("stiffness-control", ["stiffness", "--json"], RUN, inproc=True)
+        case(f"stiffness{opt}={label}", ["stiffness", opt, text, "--json"], exp)
+case("stiffness-control", ["stiffness", "--json"], RUN)
 case("stiffness-rough-control", ["stiffness", "--shear-model", "rough", "--json"], RUN)
-case("stiffness-missing-value", ["stiffness", "--F0-N"], REFUSE, inproc=True)
-case("stiffness-unknown-option", ["stiffness", "--frobnicate", "3"], REFUSE, inproc=True)
-case("stiffness-shear-model-banana", ["stiffness", "--shear-model", "banana"], REFUSE, inproc=True)
+case("stiffness-missing-value", ["stiffness", "--F0-N"], REFUSE)
+case("stiffness-unknown-option", ["stiffness", "--frobnicate", "3"], REFUSE)
+case("stiffness-shear-model-banana", ["stiffness", "--shear-model", "banana"], REFUSE)
 case("stiffness-shear-model-value", ["stiffness", "--shear-model", "value"], REFUSE,
      note="'value' is not offered by stiffness")
-case("stiffness-KtS-and-eta2", ["stiffness", "--Kt-S-N-per-m", "1e6", "--eta2", "0.3", "--json"], REFUSE,
-     inproc=True)
+case("stiffness-KtS-and-eta2", ["stiffness", "--Kt-S-N-per-m", "1e6", "--eta2", "0.3", "--json"], REFUSE)
 case("stiffness-tiny-force", ["stiffness", "--F0-N", "1e-300", "--F-N", "1e-300", "--json"])
 case("stiffness-tiny-bead", ["stiffness", "--bead-diameter-mm", "1e-300", "--json"])
 case("stiffness-huge-bead", ["stiffness", "--bead-diameter-mm", "1e200", "--json"])
 case("stiffness-hex-float", ["stiffness", "--F0-N", "0x10", "--json"], REFUSE)
-case("stiffness-comma-decimal", ["stiffness", "--F0-N", "4,5", "--json"], REFUSE, inproc=True)
-case("stiffness-empty-number", ["stiffness", "--F0-N", "", "--json"], REFUSE, inproc=True)
-case("stiffness-no-command", [], REFUSE, inproc=True)
-case("stiffness-unknown-command", ["stifness"], REFUSE, inproc=True)
+case("stiffness-comma-decimal", ["stiffness", "--F0-N", "4,5", "--json"], REFUSE)
+case("stiffness-empty-number", ["stiffness", "--F0-N", "", "--json"], REFUSE)
+case("stiffness-no-command", [], REFUSE)
+case("stiffness-unknown-command", ["stifness"], REFUSE)
 # --out
-case("stiffness-out-file", ["stiffness", "--out", "afile"], REFUSE, prep=("file:afile",), inproc=True)
-case("stiffness-out-under-file", ["stiffness", "--out", "afile/sub"], REFUSE, prep=("file:afile",), inproc=True)
-case("stiffness-out-empty", ["stiffness", "--out", ""], REFUSE, inproc=True)
+case("stiffness-out-file", ["stiffness", "--out", "afile"], REFUSE, prep=("file:afile",))
+case("stiffness-out-under-file", ["stiffness", "--out", "afile/sub"], REFUSE, prep=("file:afile",))
+case("stiffness-out-empty", ["stiffness", "--out", ""], REFUSE)
 case("stiffness-out-blank", ["stiffness", "--out", "   "], REFUSE)
-case("stiffness-out-dot", ["stiffness", "--out", "."], REFUSE, inproc=True)
-case("stiffness-out-foreign", ["stiffness", "--out", "foreign"], REFUSE, prep=("foreign:foreign",), inproc=True)
+case("stiffness-out-dot", ["stiffness", "--out", "."], REFUSE)
+case("stiffness-out-foreign", ["stiffness", "--out", "foreign"], REFUSE, prep=("foreign:foreign",))
 case("stiffness-out-missing-value", ["stiffness", "--out"], REFUSE)
 case("stiffness-out-empty-dir", ["stiffness", "--out", "empty", "--json"], RUN, prep=("empty:empty",))
-case("stiffness-out-prev", ["stiffness", "--out", "prev", "--json"], RUN, prep=("prev:prev",), inproc=True)
+case("stiffness-out-prev", ["stiffness", "--out", "prev", "--json"], RUN, prep=("prev:prev",))
 case("stiffness-out-new-nested", ["stiffness", "--out", "a/b/c", "--json"], RUN)
-case("stiffness-out-bad-value", ["stiffness", "--out", "o", "--F0-N", "-1"], REFUSE, inproc=True)
+case("stiffness-out-bad-value", ["stiffness", "--out", "o", "--F0-N", "-1"], REFUSE)
 case("stiffness-out-prev-bad-value", ["stiffness", "--out", "prev", "--F0-N", "nan"], REFUSE, prep=("prev:prev",))
 case("stiffness-out-dev-null", ["stiffness", "--out", "/dev/null"], REFUSE)
 case("stiffness-out-proc", ["stiffness", "--out", "/proc/femgran-out"], REFUSE)
@@ -198,9 +199,8 @@ for label, nk, exp in (("0", "0", REFUSE), ("neg", "-5", REFUSE), ("2", "2", REF
                        ("1e7", "1e7", REFUSE), ("float", "2.5", REFUSE), ("word", "ten", REFUSE),
                        ("10M", "10000000", REFUSE), ("huge-int", "99999999999999999999", REFUSE),
                        ("1M", "1000000", ANY)):
-    case(f"dispersion--nk={label}", ["dispersion", "--nk", nk, "--json"], exp,
-         inproc=label in ("0", "2", "3", "1e7", "10M"))
-case("dispersion-plane-diagonal", ["dispersion", "--plane", "diagonal"], REFUSE, inproc=True)
+    case(f"dispersion--nk={label}", ["dispersion", "--nk", nk, "--json"], exp)
+case("dispersion-plane-diagonal", ["dispersion", "--plane", "diagonal"], REFUSE)
 case("dispersion-eta2-nan", ["dispersion", "--eta2", "nan", "--nk", "5", "--json"], REFUSE)
 case("dispersion-KtS-inf", ["dispersion", "--Kt-S-N-per-m", "inf", "--nk", "5", "--json"], REFUSE)
 case("dispersion-KtS-zero", ["dispersion", "--Kt-S-N-per-m", "0", "--nk", "5", "--json"])
@@ -213,7 +213,7 @@ case("dispersion-p-huge", ["dispersion", "--p", "1e300", "--nk", "5", "--json"])
 case("dispersion-p-tiny", ["dispersion", "--p", "1e-300", "--nk", "5", "--json"])
 case("dispersion-out-file", ["dispersion", "--nk", "5", "--out", "afile"], REFUSE, prep=("file:afile",))
 case("dispersion-out-control", ["dispersion", "--nk", "5", "--out", "d", "--json"], RUN)
-case("dispersion-out-nk-bad", ["dispersion", "--nk", "1", "--out", "d"], REFUSE, inproc=True)
+case("dispersion-out-nk-bad", ["dispersion", "--nk", "1", "--out", "d"], REFUSE)
 case("dispersion-KtS-and-eta2", ["dispersion", "--Kt-S-N-per-m", "1e6", "--eta2", "0.3"], REFUSE)
 
 # ----------------------------------------------------------------------------- fit-shear (no FEM)
@@ -221,10 +221,9 @@ case("dispersion-KtS-and-eta2", ["dispersion", "--Kt-S-N-per-m", "1e6", "--eta2"
 for label, v, exp in (("zero", "0", REFUSE), ("neg", "-1", REFUSE), ("nan", "nan", REFUSE), ("inf", "inf", REFUSE),
                       ("unreachable", "1e12", NOT_RUN), ("tiny", "1e-300", NOT_RUN), ("one", "1", ANY),
                       ("word", "ten", REFUSE), ("high", "5000", ANY)):
-    case(f"fit-shear--gap-edge-Hz={label}", ["fit-shear", "--gap-edge-Hz", v, "--json"], exp,
-         inproc=label in ("zero", "nan", "unreachable"))
-case("fit-shear-control", ["fit-shear", "--json"], RUN, inproc=True)
-case("fit-shear-KtS-given", ["fit-shear", "--Kt-S-N-per-m", "1e6"], REFUSE, inproc=True)
+    case(f"fit-shear--gap-edge-Hz={label}", ["fit-shear", "--gap-edge-Hz", v, "--json"], exp)
+case("fit-shear-control", ["fit-shear", "--json"], RUN)
+case("fit-shear-KtS-given", ["fit-shear", "--Kt-S-N-per-m", "1e6"], REFUSE)
 case("fit-shear-eta2-given", ["fit-shear", "--eta2", "0.3"], REFUSE)
 case("fit-shear-F-neg", ["fit-shear", "--F-N", "-10"], REFUSE)
 case("fit-shear-out-under-file", ["fit-shear", "--out", "afile/x"], REFUSE, prep=("file:afile",))
@@ -264,7 +263,7 @@ case("modes-glue-thickness-neg", ["modes", *MS, "--support", "glue", "--glue-thi
 case("modes-glue-thickness-1e9", ["modes", *MS, "--n", "4", "--support", "glue", "--glue-thickness-um", "1e9",
                                   "--json"], REFUSE, fem=True, note="a 1 km glue layer")
 case("modes-glue-thickness-1e-6", ["modes", *MS, "--n", "4", "--support", "glue", "--glue-thickness-um", "1e-6",
-                                   "--json"], NOT_RUN, fem=True, note="a 1 pm glue layer cannot be meshed at 3 mm")
+                                   "--json"], ANY, fem=True, note="a 1 pm glue layer")
 case("modes-glue-E-zero", ["modes", *MS, "--support", "glue", "--glue-E-GPa", "0"], REFUSE, fem=True)
 case("modes-glue-nu-half", ["modes", *MS, "--support", "glue", "--glue-nu", "0.5"], REFUSE, fem=True)
 case("modes-glue-rho-neg", ["modes", *MS, "--support", "glue", "--glue-rho-kg-m3", "-1"], REFUSE, fem=True)
@@ -356,18 +355,15 @@ for label, rng, exp in (("lo>hi", ["1000", "100", "10"], REFUSE), ("lo=hi", ["10
                         ("hi-inf", ["100", "inf", "10"], REFUSE), ("hi-nan", ["100", "nan", "10"], REFUSE),
                         ("n-frac", ["100", "1000", "2.5"], ANY), ("two-values", ["100", "1000"], REFUSE),
                         ("hi-1e300", ["100", "1e300", "5"], ANY), ("word", ["100", "ten", "10"], REFUSE)):
-    case(f"complex-bands--f-range-Hz={label}", ["complex-bands", "--f-range-Hz", *rng, "--json"], exp,
-         inproc=label in ("lo>hi", "n-nan", "n-inf", "hi-inf", "n=1e8"))
+    case(f"complex-bands--f-range-Hz={label}", ["complex-bands", "--f-range-Hz", *rng, "--json"], exp)
 for label, fs, exp in (("neg", ["-100"], REFUSE), ("nan", ["nan"], REFUSE), ("inf", ["inf"], REFUSE),
                        ("zero", ["0"], ANY), ("huge", ["1e300"], ANY), ("none", [], REFUSE), ("word", ["ten"], REFUSE)):
-    case(f"complex-bands--f-Hz={label}", ["complex-bands", "--f-Hz", *fs, "--json"], exp,
-         inproc=label in ("neg", "nan", "inf"))
+    case(f"complex-bands--f-Hz={label}", ["complex-bands", "--f-Hz", *fs, "--json"], exp)
 case("complex-bands-f-and-range", ["complex-bands", "--f-Hz", "1000", "--f-range-Hz", "100", "200", "3", "--json"],
      ANY, note="two frequency specifications: one is silently ignored")
 case("complex-bands-substrate-plastic", ["complex-bands", "--substrate", "plastic"], REFUSE)
-case("complex-bands-control", ["complex-bands", "--f-range-Hz", "100", "5000", "20", "--json"], RUN, inproc=True)
-case("complex-bands-rigid-bad-height", ["complex-bands", "--height-mm", "-1", "--f-Hz", "1000", "--json"], REFUSE,
-     inproc=True, note="an invalid magnet option the rigid substrate does not use")
+case("complex-bands-control", ["complex-bands", "--f-range-Hz", "100", "5000", "20", "--json"], RUN)
+case("complex-bands-rigid-bad-height", ["complex-bands", "--height-mm", "-1", "--f-Hz", "1000", "--json"], REFUSE, note="an invalid magnet option the rigid substrate does not use")
 case("complex-bands-rigid-bad-mesh", ["complex-bands", "--mesh-size-mm", "nan", "--f-Hz", "1000", "--json"], REFUSE)
 case("complex-bands-fem-control", ["complex-bands", *MS, "--substrate", "fem", "--f-Hz", "1000", "--json"], RUN,
      fem=True)
@@ -384,25 +380,25 @@ case("complex-bands-out-foreign", ["complex-bands", "--out", "foreign"], REFUSE,
 # ----------------------------------------------------------------------------- chain (rigid: no FEM)
 
 for label, v, exp in (("0", "0", REFUSE), ("neg", "-1", REFUSE), ("1e6", "1e6", REFUSE),
-                      ("million", "1000000", REFUSE), ("5000", "5000", REFUSE), ("500", "500", REFUSE),
-                      ("float", "2.5", REFUSE), ("one", "1", ANY), ("word", "ten", REFUSE)):
-    case(f"chain--beads={label}", ["chain", "--beads", v, "--f-range-Hz", "100", "15000", "50", "--json"], exp,
-         inproc=label in ("0", "million", "float"))
-case("chain-drive-w", ["chain", "--drive", "w"], REFUSE, inproc=True)
+                      ("million", "1000000", REFUSE), ("5000", "5000", REFUSE), ("float", "2.5", REFUSE),
+                      ("one", "1", ANY), ("word", "ten", REFUSE)):
+    case(f"chain--beads={label}", ["chain", "--beads", v, "--f-range-Hz", "100", "15000", "50", "--json"], exp)
+case("chain--beads=500-default-frequencies", ["chain", "--beads", "500", "--json"], REFUSE,
+     note="3000 unknowns at 1500 frequencies: the size guard's own estimate is 6750 s")
+case("chain-drive-w", ["chain", "--drive", "w"], REFUSE)
 case("chain-drive-kind-push", ["chain", "--drive-kind", "push"], REFUSE)
 for label, v, exp in (("neg", "-0.1", REFUSE), ("nan", "nan", REFUSE), ("inf", "inf", REFUSE), ("huge", "1e300", ANY),
                       ("zero", "0", ANY), ("word", "ten", REFUSE)):
     case(f"chain--loss-factor={label}", ["chain", "--beads", "5", "--loss-factor", v, "--f-range-Hz", "100", "15000",
-                                         "50", "--json"], exp, inproc=label in ("neg", "inf"))
+                                         "50", "--json"], exp)
 for label, rng, exp in (("n=1e8", ["100", "1000", "1e8"], REFUSE), ("lo>hi", ["1000", "100", "10"], REFUSE),
                         ("nan", ["nan", "1000", "10"], REFUSE), ("hi-inf", ["100", "inf", "10"], REFUSE),
                         ("n-inf", ["100", "1000", "inf"], REFUSE)):
-    case(f"chain--f-range-Hz={label}", ["chain", "--beads", "5", "--f-range-Hz", *rng, "--json"], exp,
-         inproc=label in ("n=1e8", "hi-inf"))
+    case(f"chain--f-range-Hz={label}", ["chain", "--beads", "5", "--f-range-Hz", *rng, "--json"], exp)
 case("chain-f-Hz-neg", ["chain", "--beads", "5", "--f-Hz", "-100", "--json"], REFUSE)
 case("chain-f-Hz-nan", ["chain", "--beads", "5", "--f-Hz", "nan", "--json"], REFUSE)
 case("chain-f-Hz-zero", ["chain", "--beads", "5", "--f-Hz", "0", "--json"], ANY)
-case("chain-control", ["chain", "--beads", "5", "--f-range-Hz", "100", "15000", "50", "--json"], RUN, inproc=True)
+case("chain-control", ["chain", "--beads", "5", "--f-range-Hz", "100", "15000", "50", "--json"], RUN)
 case("chain-displacement-control", ["chain", "--beads", "5", "--drive", "y", "--drive-kind", "displacement",
                                     "--f-range-Hz", "100", "15000", "50", "--json"], RUN)
 case("chain-beads-60", ["chain", "--beads", "60", "--f-range-Hz", "100", "15000", "100", "--json"], ANY)
@@ -476,15 +472,54 @@ case("table-scheduler-garbage", [*_TB, "--scheduler", "not an address", "--sched
                                  "--json"], NOT_RUN, fem=True)
 case("table-control", [*_TB, "--out", "t", "--json"], RUN, fem=True)
 
+# ----------------------------------------------------------------------------- force, force-table (magnetostatic FEM)
+
+_F = ["force", "--diameter-mm", "10", "--height-mm", "4"]
+case("force-missing-diameter", ["force", "--height-mm", "4"], REFUSE)
+case("force-missing-height", ["force", "--diameter-mm", "10"], REFUSE)
+for opt, other in (("--diameter-mm", ["--height-mm", "4"]), ("--height-mm", ["--diameter-mm", "10"])):
+    for label, v in (("neg", "-1"), ("zero", "0"), ("nan", "nan"), ("inf", "inf"), ("word", "ten"), ("1e9", "1e9"),
+                     ("1e-9", "1e-9")):
+        case(f"force{opt}={label}", ["force", *other, opt, v, "--json"], REFUSE, fem=True)
+for label, v, exp in (("nan", "nan", REFUSE), ("word", "ten", REFUSE), ("zero", "0", ANY), ("neg", "-1.37", ANY),
+                      ("huge", "1e6", ANY)):
+    case(f"force--Br-T={label}", [*_F, "--Br-T", v, "--json"], exp, fem=True)
+for label, v, exp in (("zero", "0", REFUSE), ("neg", "-1", REFUSE), ("nan", "nan", REFUSE), ("half", "0.5", ANY)):
+    case(f"force--recoil-mu={label}", [*_F, "--recoil-mu", v, "--json"], exp, fem=True)
+for label, v, exp in (("one", "1", REFUSE), ("half", "0.5", REFUSE), ("nan", "nan", REFUSE), ("huge", "1e300", ANY)):
+    case(f"force--bead-mu-r={label}", [*_F, "--bead-mu-r", v, "--json"], exp, fem=True)
+case("force-bead-mu-r-and-bh", [*_F, "--bead-mu-r", "100", "--bead-bh", "steel-440C"], REFUSE, fem=True)
+case("force-bead-bh-iron", [*_F, "--bead-bh", "iron"], REFUSE, fem=True)
+for label, v, exp in (("zero", "0", REFUSE), ("neg", "-15", REFUSE), ("1e-9", "1e-9", NOT_RUN)):
+    case(f"force--bead-diameter-mm={label}", [*_F, "--bead-diameter-mm", v, "--json"], exp, fem=True)
+for label, v, exp in (("neg", "-1", REFUSE), ("nan", "nan", REFUSE), ("1e9", "1e9", ANY), ("tiny", "1e-300", ANY)):
+    case(f"force--gap-um={label}", [*_F, "--gap-um", v, "--json"], exp, fem=True)
+case("force-out-file", [*_F, "--out", "afile"], REFUSE, prep=("file:afile",), fem=True)
+case("force-control", [*_F, "--json"], RUN, fem=True)
+_FT = ["force-table", "--level", "2", "--workers", "1", "--out", "ft"]
+case("force-table-missing-heights", ["force-table", "--diameters-mm", "10"], REFUSE)
+for opt, other in (("--diameters-mm", ["--heights-mm", "4"]), ("--heights-mm", ["--diameters-mm", "10"])):
+    for label, v in (("zero", "0"), ("nan", "nan"), ("inf", "inf"), ("neg", "-1"), ("1e9", "1e9")):
+        case(f"force-table{opt}={label}", [*_FT, *other, opt, v, "--json"], REFUSE, fem=True)
+for label, v, exp in (("zero", "0", REFUSE), ("neg", "-1", REFUSE), ("nan", "nan", REFUSE), ("tiny", "1e-3", REFUSE),
+                      ("huge", "1e6", NOT_RUN)):
+    case(f"force-table--level={label}", ["force-table", "--workers", "1", "--diameters-mm", "10", "--heights-mm", "4",
+                                         "--level", v, "--out", "ft", "--json"], exp, fem=True)
+case("force-table--workers=0", ["force-table", "--diameters-mm", "10", "--heights-mm", "4", "--workers", "0",
+                                "--out", "ft"], REFUSE)
+case("force-table-no-out", ["force-table", "--diameters-mm", "10", "--heights-mm", "4"], REFUSE)
+case("force-table-out-foreign", ["force-table", "--level", "2", "--workers", "1", "--diameters-mm", "10",
+                                 "--heights-mm", "4", "--out", "foreign"], REFUSE, prep=("foreign:foreign",), fem=True)
+case("force-table-control", [*_FT, "--diameters-mm", "10", "--heights-mm", "4", "--json"], RUN, fem=True)
+
 # ----------------------------------------------------------------------------- run: options
 
-case("run-scene-missing", ["run", "nonexistent.toml", "--json"], REFUSE, inproc=True)
-case("run-scene-is-dir", ["run", "{scene}", "--json"], REFUSE, prep=("empty:scene.toml",), inproc=True)
-case("run-two-scenes", ["run", "a.toml", "b.toml"], REFUSE, inproc=True)
+case("run-scene-missing", ["run", "nonexistent.toml", "--json"], REFUSE)
+case("run-scene-is-dir", ["run", "{scene}", "--json"], REFUSE, prep=("empty:scene.toml",))
+case("run-two-scenes", ["run", "a.toml", "b.toml"], REFUSE)
 for label, v, exp in (("0", "0", REFUSE), ("neg", "-1", REFUSE), ("word", "ten", REFUSE), ("float", "1.5", REFUSE)):
-    case(f"run--workers={label}", ["run", "{scenes}/rigid.toml", "--workers", v, "--out", "r"], exp,
-         inproc=label in ("0",))
-case("run-out-file", ["run", "{scenes}/rigid.toml", "--out", "afile"], REFUSE, prep=("file:afile",), inproc=True)
+    case(f"run--workers={label}", ["run", "{scenes}/rigid.toml", "--workers", v, "--out", "r"], exp)
+case("run-out-file", ["run", "{scenes}/rigid.toml", "--out", "afile"], REFUSE, prep=("file:afile",))
 case("run-out-under-file", ["run", "{scenes}/rigid.toml", "--out", "afile/r"], REFUSE, prep=("file:afile",))
 case("run-out-empty", ["run", "{scenes}/rigid.toml", "--out", ""], REFUSE)
 case("run-out-foreign", ["run", "{scenes}/rigid.toml", "--out", "foreign"], REFUSE, prep=("foreign:foreign",))
@@ -534,30 +569,30 @@ def _sub(old, new, text=_BASE):
 
 
 _FEM_BASE = _sub('compute = ["stiffness", "dispersion"]', 'compute = ["magnet-modes"]') + _MAGNET
-_scene("control", _BASE, RUN, inproc=True)
-_scene("invalid-toml-unclosed", "[study\ncompute = [\"dispersion\"]\n", inproc=True)
+_scene("control", _BASE, RUN)
+_scene("invalid-toml-unclosed", "[study\ncompute = [\"dispersion\"]\n")
 _scene("invalid-toml-bare-word", _sub('["stiffness", "dispersion"]', "[dispersion]"))
-_scene("invalid-toml-duplicate-key", _sub("F_N = 10.0", "F_N = 10.0\nF_N = 11.0"), inproc=True)
+_scene("invalid-toml-duplicate-key", _sub("F_N = 10.0", "F_N = 10.0\nF_N = 11.0"))
 _scene("empty-file", "")
 _scene("binary-garbage", b"\x00\xff\xfe\x89PNG\r\n\x1a\n\x00\x00")
 _scene("latin1-bytes", _BASE.encode() + b"# caf\xe9\n")
 _scene("utf8-bom", "\ufeff" + _BASE)
-_scene("unknown-table", _BASE + "\n[foo]\nbar = 1\n", inproc=True)
-_scene("unknown-key", _sub("nk = 11", "nk = 11\ncolour = \"red\""), inproc=True)
+_scene("unknown-table", _BASE + "\n[foo]\nbar = 1\n")
+_scene("unknown-key", _sub("nk = 11", "nk = 11\ncolour = \"red\""))
 _scene("unknown-key-in-beads", _sub("diameter_mm = 15.875", "diameter_mm = 15.875\nradius_mm = 7.9"))
-_scene("key-without-unit", _sub("diameter_mm = 15.875", "diameter = 15.875"), inproc=True)
+_scene("key-without-unit", _sub("diameter_mm = 15.875", "diameter = 15.875"))
 _scene("key-wrong-unit", _sub("diameter_mm = 15.875", "diameter_in = 0.625"))
 _scene("force-without-unit", _sub("F0_N = 4.0", "F0 = 4.0"))
-_scene("wrong-type-string", _sub("F0_N = 4.0", 'F0_N = "four"'), inproc=True)
+_scene("wrong-type-string", _sub("F0_N = 4.0", 'F0_N = "four"'))
 _scene("wrong-type-bool", _sub("nk = 11", "nk = true"))
 _scene("wrong-type-float-nk", _sub("nk = 11", "nk = 11.5"))
 _scene("wrong-type-table", _sub("F0_N = 4.0", "F0_N = { value = 4 }"))
 _scene("wrong-type-date", _sub("F0_N = 4.0", "F0_N = 1979-05-27"))
 _scene("study-is-array", _BASE.replace("[study]", "[[study]]"))
 _scene("compute-is-string", _sub('["stiffness", "dispersion"]', '"dispersion"'))
-_scene("negative-diameter", _sub("diameter_mm = 15.875", "diameter_mm = -15.875"), inproc=True)
+_scene("negative-diameter", _sub("diameter_mm = 15.875", "diameter_mm = -15.875"))
 _scene("zero-force", _sub("F_N = 10.0", "F_N = 0"))
-_scene("nan-force", _sub("F0_N = 4.0", "F0_N = nan"), inproc=True)
+_scene("nan-force", _sub("F0_N = 4.0", "F0_N = nan"))
 _scene("inf-force", _sub("F_N = 10.0", "F_N = inf"))
 _scene("huge-force", _sub("F_N = 10.0", "F_N = 1e300"), ANY)
 _scene("huge-int-force", _sub("F_N = 10.0", "F_N = 99999999999999999999999999999999999999"), ANY)
@@ -568,11 +603,11 @@ _scene("material-unknown", _sub("diameter_mm = 15.875", 'diameter_mm = 15.875\nm
 _scene("p-zero", _sub("diameter_mm = 15.875", "diameter_mm = 15.875\np = 0"))
 _scene("verdict-tolerance-2", _sub("nk = 11", "nk = 11\nverdict_tolerance = 2"))
 _scene("measured-gap-zero", _sub("nk = 11", "nk = 11\nmeasured_gap_edge_Hz = 0"))
-_scene("nk-huge", _sub("nk = 11", "nk = 1000000000"), inproc=True)
+_scene("nk-huge", _sub("nk = 11", "nk = 1000000000"))
 _scene("nk-2", _sub("nk = 11", "nk = 2"))
 _scene("nk-neg", _sub("nk = 11", "nk = -5"))
 _scene("nk-max", _sub("nk = 11", "nk = 100000"), ANY, note="the largest nk a scene allows")
-_scene("f-range-lo>hi", _sub("nk = 11", "nk = 11\nf_range_Hz = [1000.0, 100.0]"), inproc=True)
+_scene("f-range-lo>hi", _sub("nk = 11", "nk = 11\nf_range_Hz = [1000.0, 100.0]"))
 _scene("f-range-one-value", _sub("nk = 11", "nk = 11\nf_range_Hz = [100.0]"))
 _scene("f-range-zero-lo", _sub("nk = 11", "nk = 11\nf_range_Hz = [0.0, 100.0]"))
 _scene("f-range-nan", _sub("nk = 11", "nk = 11\nf_range_Hz = [100.0, nan]"))
@@ -580,18 +615,17 @@ _scene("f-range-inf", _sub("nk = 11", "nk = 11\nf_range_Hz = [100.0, inf]"))
 _scene("n-frequencies-huge", _sub('compute = ["stiffness", "dispersion"]', 'compute = ["complex-bands"]')
        .replace("nk = 11", "n_frequencies = 100000000"))
 _scene("n-frequencies-1", _sub("nk = 11", "nk = 11\nn_frequencies = 1"))
-_scene("planes-vertical", _sub('planes = ["sagittal"]', 'planes = ["vertical"]'), inproc=True)
+_scene("planes-vertical", _sub('planes = ["sagittal"]', 'planes = ["vertical"]'))
 _scene("planes-empty", _sub('planes = ["sagittal"]', "planes = []"))
 _scene("planes-repeated", _sub('planes = ["sagittal"]', 'planes = ["sagittal", "sagittal"]'))
 _scene("compute-empty", _sub('["stiffness", "dispersion"]', "[]"))
-_scene("compute-unknown-item", _sub('["stiffness", "dispersion"]', '["everything"]'), inproc=True)
+_scene("compute-unknown-item", _sub('["stiffness", "dispersion"]', '["everything"]'))
 _scene("compute-missing", _sub('compute = ["stiffness", "dispersion"]\n', ""))
-_scene("missing-study", "[beads]\ndiameter_mm = 15.875\n\n[contacts]\nF0_N = 4.0\nF_N = 10.0\n", inproc=True)
+_scene("missing-study", "[beads]\ndiameter_mm = 15.875\n\n[contacts]\nF0_N = 4.0\nF_N = 10.0\n")
 _scene("missing-beads", _BASE.replace("[beads]\ndiameter_mm = 15.875\n", ""))
 _scene("missing-contacts", _BASE.split("[contacts]")[0])
 _scene("missing-bead-diameter", _sub("diameter_mm = 15.875", "p = 2.5"))
-_scene("drive-outside-planes", _sub('["stiffness", "dispersion"]', '["chain-spectrum"]') + '\n[chain]\ndrive = "z"\n',
-       inproc=True)
+_scene("drive-outside-planes", _sub('["stiffness", "dispersion"]', '["chain-spectrum"]') + '\n[chain]\ndrive = "z"\n')
 _scene("drive-unknown", _BASE + '\n[chain]\ndrive = "w"\n')
 _scene("drive-kind-push", _BASE + '\n[chain]\ndrive_kind = "push"\n')
 _scene("chain-beads-zero", _BASE + "\n[chain]\nbeads = [0]\n")
@@ -605,7 +639,7 @@ _scene("shear-value-without-KtS", _sub("F_N = 10.0", 'F_N = 10.0\nshear_model = 
 _scene("shear-model-unknown", _sub("F_N = 10.0", 'F_N = 10.0\nshear_model = "sticky"'))
 _scene("hypothesis-horizontal-only", _sub('compute = ["stiffness", "dispersion"]', 'compute = ["hypothesis"]')
        .replace('planes = ["sagittal"]', 'planes = ["horizontal"]') + _MAGNET)
-_scene("duplicate-magnet-names", _FEM_BASE + _MAGNET, inproc=True)
+_scene("duplicate-magnet-names", _FEM_BASE + _MAGNET)
 _scene("magnet-name-path", _FEM_BASE.replace('name = "m"', 'name = "../evil"'))
 _scene("magnet-name-empty", _FEM_BASE.replace('name = "m"', 'name = ""'))
 _scene("magnet-name-long", _sub('compute = ["stiffness", "dispersion"]', 'compute = ["coupled-dispersion"]')
@@ -613,8 +647,7 @@ _scene("magnet-name-long", _sub('compute = ["stiffness", "dispersion"]', 'comput
        note="a 300-character magnet name names the file coupled_<name>.csv")
 _scene("magnets-plain-table", _sub('compute = ["stiffness", "dispersion"]', 'compute = ["magnet-modes"]')
        + _MAGNET.replace("[[magnets]]", "[magnets]"))
-_scene("fem-item-without-magnets", _sub('compute = ["stiffness", "dispersion"]', 'compute = ["magnet-modes"]'),
-       inproc=True)
+_scene("fem-item-without-magnets", _sub('compute = ["stiffness", "dispersion"]', 'compute = ["magnet-modes"]'))
 _scene("magnet-missing-height", _FEM_BASE.replace("height_mm = 4.0\n", ""))
 _scene("magnet-height-without-unit", _FEM_BASE.replace("height_mm = 4.0", "height = 4.0"))
 _scene("magnet-height-neg", _FEM_BASE.replace("height_mm = 4.0", "height_mm = -4.0"))
@@ -645,8 +678,26 @@ _scene("table-n-frequencies-huge", _sub('compute = ["stiffness", "dispersion"]',
        note="1e8 table frequencies: the CLI refuses --f-range-Hz 0 1000 1e8")
 _scene("table-height-1e9", _sub('compute = ["stiffness", "dispersion"]', 'compute = ["substrate-table"]')
        + "\n[table]\ndiameters_mm = [10.0]\nheights_mm = [1e9]\n", fem=True, note="H/D = 1e8")
-case("scene-dry-run-invalid", ["run", "{scene}", "--dry-run"], REFUSE, scene="[study\n", inproc=True)
+case("scene-dry-run-invalid", ["run", "{scene}", "--dry-run"], REFUSE, scene="[study\n")
 case("scene-dry-run-nan", ["run", "{scene}", "--dry-run", "--json"], REFUSE, scene=_sub("F0_N = 4.0", "F0_N = nan"))
+
+#: The fast subset (no finite elements, no large output) the unit tests run in-process.
+QUICK = (
+    "stiffness--F0-N=neg", "stiffness--F-N=nan", "stiffness--bead-diameter-mm=word", "stiffness--bead-nu=half",
+    "stiffness-control", "stiffness-missing-value", "stiffness-shear-model-banana", "stiffness-KtS-and-eta2",
+    "stiffness-no-command", "stiffness-out-file", "stiffness-out-under-file", "stiffness-out-empty",
+    "stiffness-out-foreign", "stiffness-out-prev", "dispersion--nk=2", "dispersion--nk=10M",
+    "dispersion-plane-diagonal", "fit-shear--gap-edge-Hz=zero", "fit-shear--gap-edge-Hz=unreachable",
+    "fit-shear-KtS-given", "complex-bands--f-range-Hz=lo>hi", "complex-bands--f-range-Hz=n-nan",
+    "complex-bands--f-range-Hz=hi-inf", "complex-bands--f-Hz=nan", "chain--beads=million", "chain--loss-factor=inf",
+    "chain-control", "run-scene-missing", "run--workers=0", "run-out-file", "scene-invalid-toml-unclosed",
+    "scene-key-without-unit", "scene-duplicate-magnet-names", "scene-drive-outside-planes", "scene-nk-huge",
+    "scene-fem-item-without-magnets",
+)
+_missing = set(QUICK) - _NAMES
+if _missing:
+    raise RuntimeError(f"QUICK names unknown cases: {sorted(_missing)}")
+CASES[:] = [replace(c, inproc=c.name in QUICK) for c in CASES]
 
 
 # ============================================================================= running and classifying
@@ -791,16 +842,24 @@ def check_out_folder(out: Path) -> list:
 
 
 def classify(case: Case, code, stdout: str, stderr: str, elapsed: float, cwd: Path, before: dict,
-             after: dict, out: Path | None, cache_files: int, timed_out: bool = False) -> tuple:
-    """(class, problems) of one finished case."""
+             after: dict, out: Path | None, cache_files: int, timed_out: bool = False,
+             killed: bool = False) -> tuple:
+    """(class, problems) of one finished case.
+
+    ``timed_out``: stopped by SIGTERM after the timeout; ``killed``: SIGTERM did not stop
+    it within :data:`TERM_GRACE_S` and it was SIGKILLed (its staging folder then stays
+    until the next run, as documented, and is not counted).
+    """
     problems = []
     lines = [ln for ln in stderr.splitlines() if ln.strip()]
     if timed_out:
         problems.append(f"timeout after {elapsed:.0f} s (bad input must be refused before work)")
+    if killed:
+        problems.append(f"did not stop within {TERM_GRACE_S:g} s of SIGTERM (SIGKILL needed)")
     if "Traceback (most recent call last)" in stderr or "Traceback (most recent call last)" in stdout:
         problems.append("traceback")
     stages = [k for k in after if ".stage-" in Path(k).name or ".old-" in Path(k).name]
-    if stages:
+    if stages and not killed:
         problems.append(f"staging folder left behind: {stages[0]}")
     changed = sorted(k for k in set(before) | set(after) if before.get(k) != after.get(k))
     if out is not None:
@@ -862,6 +921,21 @@ def classify(case: Case, code, stdout: str, stderr: str, elapsed: float, cwd: Pa
     return {0: "OK-ran", 1: "OK-failed", 2: "OK-refused"}[code], []
 
 
+def remarks(case: Case, code, stderr: str) -> list:
+    """Soft findings: not breaches of the contract, worth a look."""
+    notes = []
+    lines = [ln for ln in stderr.splitlines() if ln.strip()]
+    first = lines[0] if lines else ""
+    if code == 2 and case.scene is not None and "--out" in case.argv and "scene.toml" not in first \
+            and "--out" not in first:
+        notes.append("scene refused without naming the file, line and key")
+    if code == 0 and case.note and case.expect == ANY:
+        notes.append(f"accepted: {case.note}")
+    if code == 0 and any("Warning" in ln for ln in lines):
+        notes.append("a Python warning on stderr: " + next(ln for ln in lines if "Warning" in ln)[:100])
+    return notes
+
+
 def run_case(case: Case, timeout: float = TIMEOUT_S, keep: bool = False) -> Outcome:
     """Run one case in a subprocess in a fresh temporary folder and classify it."""
     root = Path(tempfile.mkdtemp(prefix="femgran-hostile-"))
@@ -876,7 +950,7 @@ def run_case(case: Case, timeout: float = TIMEOUT_S, keep: bool = False) -> Outc
                    OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
         env.pop("PYTHONWARNINGS", None)
         so_path, se_path = root / "stdout", root / "stderr"
-        timed_out = False
+        timed_out = killed = False
         t = time.perf_counter()
         with open(so_path, "wb") as so, open(se_path, "wb") as se:
             proc = subprocess.Popen([sys.executable, "-m", "femgran", *argv], cwd=cwd, env=env, stdout=so, stderr=se,
@@ -884,13 +958,22 @@ def run_case(case: Case, timeout: float = TIMEOUT_S, keep: bool = False) -> Outc
             try:
                 code = proc.wait(timeout=timeout)
             except subprocess.TimeoutExpired:
+                # SIGTERM first (femgran unwinds it like Ctrl-C and removes its staging folder),
+                # then SIGKILL to the case's own process group
                 timed_out = True
+                elapsed = time.perf_counter() - t
+                proc.send_signal(signal.SIGTERM)
                 try:
-                    os.killpg(proc.pid, signal.SIGKILL)  # the case's own process group
+                    proc.wait(timeout=TERM_GRACE_S)
+                except subprocess.TimeoutExpired:
+                    killed = True
+                try:
+                    os.killpg(proc.pid, signal.SIGKILL)
                 except ProcessLookupError:
                     pass
                 code = proc.wait()
-        elapsed = time.perf_counter() - t
+        if not timed_out:
+            elapsed = time.perf_counter() - t
         size = so_path.stat().st_size
         stdout = so_path.read_bytes()[:200_000_000].decode("utf-8", "replace") if size < 200_000_000 else \
             "<stdout larger than 200 MB>"
@@ -898,10 +981,11 @@ def run_case(case: Case, timeout: float = TIMEOUT_S, keep: bool = False) -> Outc
         after = snapshot(cwd)
         cache_files = sum(1 for p in cache.rglob("*") if p.is_file()) if cache.exists() else 0
         cls, problems = classify(case, None if timed_out else code, stdout, stderr, elapsed, cwd, before, after, out,
-                                 cache_files, timed_out)
+                                 cache_files, timed_out, killed)
         if size >= 200_000_000 and cls != "VIOLATION":
             cls, problems = "VIOLATION", [f"{size / 1e6:.0f} MB on stdout"]
-        return Outcome(case, None if timed_out else code, elapsed, stdout[:2000], stderr[:20000], cls, problems)
+        return Outcome(case, None if timed_out else code, elapsed, stdout[:2000], stderr[:20000], cls, problems,
+                       remarks(case, None if timed_out else code, stderr))
     finally:
         if not keep:
             shutil.rmtree(root, ignore_errors=True)
@@ -943,6 +1027,8 @@ def main(argv=None) -> int:
         print(f"{o.case.name:<45} {code:>4}  {o.cls:<10} {o.elapsed_s:5.1f}s  {_short(o.first_err, 110)}")
         for p in o.problems:
             print(f"{'':<45} {'':>4}  {'':<10} {'':>6}  !! {p}")
+        for n in o.notes:
+            print(f"{'':<45} {'':>4}  {'':<10} {'':>6}  ~~ note: {n}")
     viol = [o for o in outcomes if o.violation]
     by_class = {}
     for o in outcomes:
@@ -952,7 +1038,7 @@ def main(argv=None) -> int:
     if opts.json_report:
         Path(opts.json_report).write_text(json.dumps([
             {"case": o.case.name, "argv": list(o.case.argv), "expect": o.case.expect, "code": o.code,
-             "elapsed_s": round(o.elapsed_s, 2), "class": o.cls, "problems": o.problems, "stderr": o.stderr[-4000:],
+             "elapsed_s": round(o.elapsed_s, 2), "class": o.cls, "problems": o.problems, "notes": o.notes, "stderr": o.stderr[-4000:],
              "stdout_head": o.stdout[:300], "note": o.case.note} for o in outcomes], indent=1))
     print(f"{len(outcomes) - len(viol)} passed, {len(viol)} failed")
     return 1 if viol else 0

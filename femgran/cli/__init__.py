@@ -46,9 +46,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _finite_floats(args) -> None:
+    """Every number given, alone or in a list (--f-range-Hz LO HI N, --f-Hz ...), must be finite."""
     for k, v in vars(args).items():
-        if isinstance(v, float) and not math.isfinite(v):
-            raise ValueError(f"--{k.replace('_', '-')} must be finite, got {v}")
+        values = v if isinstance(v, (list, tuple)) else [v]
+        for x in values:
+            if isinstance(x, float) and not math.isfinite(x):
+                raise ValueError(f"--{k.replace('_', '-')} must be finite, got {x}")
 
 
 def _terminate_as_interrupt() -> None:

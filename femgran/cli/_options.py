@@ -260,8 +260,8 @@ def frequencies(args, default) -> np.ndarray:
     """--f-range-Hz LO HI N, else --f-Hz, else ``default`` [Hz]."""
     if getattr(args, "f_range_Hz", None):
         lo, hi, n = args.f_range_Hz
-        if not (0 < lo < hi) or int(n) < 1:
-            raise ValueError("--f-range-Hz needs 0 < LO < HI and N >= 1")
+        if not (0 < lo < hi) or n < 1 or n != int(n):
+            raise ValueError(f"--f-range-Hz needs 0 < LO < HI and a whole N >= 1, got {lo:g} {hi:g} {n:g}")
         return np.linspace(lo, hi, int(n))
     if getattr(args, "f_Hz", None):
         return np.asarray(args.f_Hz, dtype=float)
