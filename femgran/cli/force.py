@@ -1,30 +1,57 @@
-"""``femgran force``: the static pull of an axially magnetised cylinder on the bead on its axis (DESIGN §10)."""
+"""``femgran force``: the static pull of an axially magnetised cylinder on the bead on its axis (DESIGN §10);
+``femgran force-table``: that pull over magnet diameters x heights, each entry cached."""
 
 from __future__ import annotations
 
 import math
 import os
+import time
 from pathlib import Path
 
 import numpy as np
 
 from .. import paper
-from .._io import provenance, write_json
-from ..fem.magnetostatics import BH_CURVES, BR_T, RECOIL_MU, bead_force
+from .._cache import ResultCache
+from .._io import provenance, write_csv, write_json
+from ..fem.magnetostatics import BH_CURVES, BR_T, RECOIL_MU, bead_force, force_table
+from ..fem.magnetostatics.table import GAP_RANGE_REL, RATIO_RANGE, check_table_inputs, entries_to_compute, entry_cost
 from ..report.plots import save_figure
-from ._options import add_common, require
+from ._options import add_common, option, require, size_guard
 
-__all__ = ["register", "cmd_force", "KEYS"]
+__all__ = ["register", "cmd_force", "cmd_force_table", "KEYS", "TABLE_KEYS", "FORCE_TABLE_COLUMNS",
+           "FORCE_TABLE_UNITS"]
 
 #: The JSON keys of ``femgran force --json`` (a contract: DESIGN §9).
 KEYS = ("F_N", "F_error_estimate_rel", "gap_um", "B_face_center_T", "method", "ndof", "timings_s")
+#: The JSON keys of ``femgran force-table --json``.
+TABLE_KEYS = ("rows", "geometries", "wall_s", "csv", "cached")
+FORCE_TABLE_COLUMNS = ["D_mm", "H_mm", "F_N", "F_error_estimate_rel", "B_face_center_T"]
+FORCE_TABLE_UNITS = {"D_mm": "mm", "H_mm": "mm", "F_N": "N", "F_error_estimate_rel": "1", "B_face_center_T": "T"}
 
 
 def register(sub) -> None:
-    """Add ``force`` to the ``femgran`` subparsers."""
+    """Add ``force`` and ``force-table`` to the ``femgran`` subparsers."""
     p = sub.add_parser("force", help="static pull of a magnet on the bead on its axis (axisymmetric magnetostatic FEM)")
     p.add_argument("--diameter-mm", type=float, required=True, help="magnet diameter [mm]")
     p.add_argument("--height-mm", type=float, required=True, help="magnet height [mm]")
+    _add_force_options(p)
+    add_common(p)
+    p.set_defaults(func=cmd_force)
+
+    p = sub.add_parser("force-table", help="the magnet's pull on the bead over diameters x heights (cached entries)")
+    p.add_argument("--diameters-mm", type=float, nargs="+", required=True, help="magnet diameters [mm]")
+    p.add_argument("--heights-mm", type=float, nargs="+", required=True, help="magnet heights [mm]")
+    _add_force_options(p)
+    p.add_argument("--level", type=float, default=1.0,
+                   help="mesh-size factor (%(default)s; 2 doubles every mesh size: faster, ~10x the error)")
+    p.add_argument("--workers", type=int, default=None, help="local processes (default: CPU count)")
+    p.add_argument("--no-cache", action="store_true", help="compute every entry (neither read nor store the cache)")
+    add_common(p)
+    p.set_defaults(func=cmd_force_table)
+
+
+def _add_force_options(p) -> None:
+    """The magnet's material, the bead and the gap: shared by ``force`` and ``force-table``."""
     p.add_argument("--Br-T", type=float, default=BR_T, help="remanence [T] (%(default)s)")
     p.add_argument("--recoil-mu", type=float, default=RECOIL_MU, help="recoil relative permeability (%(default)s)")
     p.add_argument("--bead-diameter-mm", type=float, default=paper.BEAD_DIAMETER_M * 1e3,
@@ -35,8 +62,6 @@ def register(sub) -> None:
                    help="the bead's saturating B-H curve (%(default)s; used unless --bead-mu-r)")
     p.add_argument("--gap-um", type=float, default=0.0,
                    help="face-to-bead gap [um] (0 = touching: the limit of small gaps; %(default)s)")
-    add_common(p)
-    p.set_defaults(func=cmd_force)
 
 
 def cmd_force(args) -> dict:
@@ -67,6 +92,84 @@ def cmd_force(args) -> dict:
         print(f"F = {r.F_N:.4f} N {where}, estimated error {r.F_error_estimate_rel:.1e} (relative); "
               f"B_z at the face centre {r.B_face_center_T:.4f} T")
         print(f"{r.method}; {r.ndof} unknowns, {r.timings_s['total']:.2f} s")
+    return result
+
+
+def _check_table_options(args) -> None:
+    """Every option of ``force-table`` in its unit (a ValueError naming it), before any work."""
+    if args.out is None:
+        raise ValueError("femgran force-table needs --out DIR")
+    require(args, "workers", lambda v: v >= 1, ">= 1")
+    for dest in ("diameters_mm", "heights_mm"):
+        bad = [v for v in getattr(args, dest) if not (math.isfinite(v) and v > 0)]
+        if bad:
+            raise ValueError(f"{option(dest)} values must be finite and > 0, got {bad[0]:g}")
+    for dest in ("Br_T", "bead_diameter_mm", "level"):
+        require(args, dest, lambda v: math.isfinite(v) and v > 0, "finite and > 0")
+    require(args, "Br_T", lambda v: v <= 10, "<= 10 (a remanence) [T]")
+    require(args, "recoil_mu", lambda v: math.isfinite(v) and v >= 1, "finite and >= 1")
+    require(args, "bead_mu_r", lambda v: math.isfinite(v) and v > 1, "finite and > 1 (a linear magnetic bead)")
+    require(args, "gap_um", lambda v: math.isfinite(v) and v >= 0, "finite and >= 0 (0 = touching)")
+    lo, hi = RATIO_RANGE
+    d, g = args.bead_diameter_mm, args.gap_um * 1e-3  # [mm]
+    for D in args.diameters_mm:
+        if not lo <= d / D <= hi:
+            raise ValueError(f"--bead-diameter-mm {d:g} with --diameters-mm {D:g}: bead / magnet diameter = "
+                             f"{d / D:.3g} is outside [{lo:g}, {hi:g}] (what the force model's meshes are graded for)")
+        for H in args.heights_mm:
+            if not lo <= H / D <= hi:
+                raise ValueError(f"--heights-mm {H:g} with --diameters-mm {D:g}: height / diameter = {H / D:.3g} "
+                                 f"is outside [{lo:g}, {hi:g}] (what the force model's meshes are graded for)")
+            L = max(D / 2, H, d / 2)
+            if g > 0 and not GAP_RANGE_REL[0] * L <= g <= GAP_RANGE_REL[1] * L:
+                raise ValueError(f"--gap-um {args.gap_um:g} with --diameters-mm {D:g} --heights-mm {H:g} is outside "
+                                 f"[{GAP_RANGE_REL[0] * L * 1e3:.3g}, {GAP_RANGE_REL[1] * L * 1e3:.3g}] um "
+                                 f"({GAP_RANGE_REL[0]:g} to {GAP_RANGE_REL[1]:g} times the largest body size; "
+                                 "0 = touching)")
+
+
+def _table_kwargs(args) -> dict:
+    return dict(Br_T=args.Br_T, recoil_mu=args.recoil_mu, bead_diameter=args.bead_diameter_mm * 1e-3,
+                bead_mu_r=args.bead_mu_r, bead_bh=args.bead_bh, gap=args.gap_um * 1e-6, level=args.level)
+
+
+def cmd_force_table(args) -> dict:
+    """Run ``femgran force-table``; writes force_table.csv, its .json sidecar and provenance.json into ``--out``."""
+    _check_table_options(args)
+    D, H = [v * 1e-3 for v in args.diameters_mm], [v * 1e-3 for v in args.heights_mm]
+    kw = _table_kwargs(args)
+    check_table_inputs(D, H, **kw)  # the library's own checks (the same force_table makes), still before any work
+    cache = ResultCache(enabled=not args.no_cache)
+    n = entries_to_compute(D, H, cache=cache, **kw)
+    if n:
+        procs = min(args.workers or os.cpu_count() or 1, n)
+        seconds, nbytes = entry_cost(args.level, kw["gap"])
+        size_guard(args, f"computing {n} force entr{'y' if n == 1 else 'ies'} at --level {args.level:g}",
+                   nbytes=procs * nbytes, seconds=math.ceil(n / procs) * seconds)
+    t = time.perf_counter()
+    tab = force_table(D, H, **kw, workers=args.workers, cache=cache, progress=not args.json)
+    wall = time.perf_counter() - t
+    rows = [(float(args.diameters_mm[i]), float(args.heights_mm[j]), float(tab.F_N[i, j]),
+             float(tab.F_error_estimate_rel[i, j]), float(tab.B_face_center_T[i, j]))
+            for i in range(len(D)) for j in range(len(H))]
+    write_csv(args.out / "force_table.csv", FORCE_TABLE_COLUMNS, rows)
+    inputs = {k: getattr(args, k) for k in ("diameters_mm", "heights_mm", "Br_T", "recoil_mu", "bead_diameter_mm",
+                                            "bead_mu_r", "bead_bh", "gap_um", "level", "no_cache")}
+    if args.bead_mu_r is not None:
+        inputs["bead_bh"] = None  # not used: the bead is linear
+    side = provenance("force-table", inputs, {"total": wall}, columns=FORCE_TABLE_COLUMNS, units=FORCE_TABLE_UNITS,
+                      method=tab.method, cached=tab.n_cached,
+                      per_geometry=[{"D_mm": r[0], "H_mm": r[1], "ndof": int(tab.ndof[i, j])}
+                                    for (i, j), r in zip(np.ndindex(*tab.shape), rows)])
+    write_json(args.out / "force_table.json", side)  # the table's sidecar ...
+    write_json(args.out / "provenance.json", side)  # ... and the provenance every --out folder has
+    result = {"rows": len(rows), "geometries": len(rows), "wall_s": wall, "csv": "force_table.csv",
+              "cached": tab.n_cached}
+    if not args.json:
+        print(f"{len(rows)} forces ({tab.n_cached} from the cache) in {wall:.1f} s: force_table.csv + .json")
+        for r, e in zip(rows, tab.F_error_estimate_rel.ravel()):
+            print(f"  D = {r[0]:g} mm, H = {r[1]:g} mm: F = {r[2]:.4f} N (est. error {e:.1e}), "
+                  f"B_face {r[4]:.4f} T")
     return result
 
 

@@ -1,0 +1,295 @@
+"""A table of the bead's pull over magnet geometries (diameters x heights), each entry cached.
+
+Every entry is one :func:`~femgran.fem.magnetostatics.bead_force` call, stored in femgran's result
+cache (kind ``"bead-force"``: numbers and a JSON record, no pickles) under the hash of every input
+that defines it, so a table that grows by a row computes only the new row. Entries not cached run on
+local processes (:func:`femgran._parallel.run_on_processes`), each stored as it arrives: an
+interrupted table keeps what it finished. Two runs sharing a cache compute each entry once (the
+entry's claim, as the study's FEM jobs).
+"""
+
+from __future__ import annotations
+
+import inspect
+import multiprocessing as mp
+import os
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..._cache import ResultCache, result_key
+from ..._parallel import run_on_processes
+from .api import _check_proportions, _num, _sphere_model, bead_force
+from .model import BR_T, RECOIL_MU, _BEAD_D, ForceResult, _Setup
+
+__all__ = ["ForceTable", "force_table", "check_table_inputs", "force_key_inputs", "entries_to_compute",
+           "entry_cost", "RATIO_RANGE", "GAP_RANGE_REL", "CACHE_KIND", "FORMAT"]
+
+CACHE_KIND = "bead-force"
+#: Bump when an entry's meaning changes (the solver, its defaults, the record's layout).
+FORMAT = 1
+#: What :func:`bead_force` accepts (``api._check_proportions``): height / diameter and bead diameter /
+#: diameter each in this range, a gap > 0 in ``GAP_RANGE_REL`` x the largest body size (the magnet's
+#: radius and height, the bead's radius). The CLI states its limits in mm from these; a test pins them.
+RATIO_RANGE = (1e-2, 1e2)
+GAP_RANGE_REL = (1e-6, 1e2)
+_CONTACT_GAPS = inspect.signature(bead_force).parameters["contact_gaps"].default
+_FIELDS = ("F_N", "F_error_estimate_rel", "B_face_center_T", "ndof", "gaps_solved_um", "F_at_gaps_N")
+
+
+@dataclass(frozen=True)
+class ForceTable:
+    """F [N] on the bead for every (diameter, height): ``F_N[i, j]`` is ``D_m[i]``, ``H_m[j]``.
+
+    Attributes
+    ----------
+    D_m, H_m : ndarray
+        Magnet diameters and heights [m] (as given).
+    F_N, F_error_estimate_rel, B_face_center_T : ndarray, shape (nD, nH)
+        :class:`~femgran.fem.magnetostatics.ForceResult`'s fields of each entry.
+    ndof : ndarray of int, shape (nD, nH)
+        Unknowns of each entry's finest solve.
+    method : str
+        What was solved (the same for every entry).
+    wall_s : float
+        Wall time of the whole table [s] (cache reads included).
+    n_cached : int
+        Distinct entries read from the cache, not computed by this call (a repeated size is one entry).
+    """
+
+    D_m: np.ndarray
+    H_m: np.ndarray
+    F_N: np.ndarray
+    F_error_estimate_rel: np.ndarray
+    B_face_center_T: np.ndarray
+    wall_s: float
+    n_cached: int
+    ndof: np.ndarray | None = None
+    method: str = ""
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (self.D_m.size, self.H_m.size)
+
+
+def _sizes(name: str, values) -> np.ndarray:
+    try:
+        x = np.atleast_1d(np.array(values, dtype=float))  # a copy: the table's is frozen
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be numbers [m], got {values!r}") from None
+    if x.ndim != 1 or x.size == 0:
+        raise ValueError(f"{name} must be a non-empty 1-D sequence [m], got shape {x.shape}")
+    for v in x:
+        _num(name, v, "m")
+    return x
+
+
+def check_table_inputs(diameters, heights, *, Br_T=BR_T, recoil_mu=RECOIL_MU, bead_diameter=_BEAD_D,
+                       bead_mu_r=None, bead_bh="steel-440C", gap=0.0, level=1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Validate a table's inputs as :func:`bead_force` would, for every entry, before any work.
+
+    Returns the diameters and heights as float arrays; raises a ValueError naming the parameter.
+    """
+    D, H = _sizes("diameters", diameters), _sizes("heights", heights)
+    sphere = _sphere_model(bead_mu_r, bead_bh)
+    Br, mu = _num("Br_T", Br_T, "T", high=10.0), _num("recoil_mu", recoil_mu, "1", 1.0, strict=False)
+    a, lv = 0.5 * _num("bead_diameter", bead_diameter, "m"), _num("level", level, "1")
+    g = _num("gap", gap, "m", strict=False)
+    gaps = (g,) if g > 0 else _CONTACT_GAPS
+    for d in D:
+        for h in H:
+            _check_proportions(_Setup(R=0.5 * d, H=h, Br=Br, mu_rec=mu, a=a, sphere=sphere, level=lv), gaps,
+                               "gap" if g > 0 else "contact_gaps")
+    return D, H
+
+
+def force_key_inputs(diameter, height, *, Br_T, recoil_mu, bead_diameter, bead_mu_r, bead_bh, gap, level) -> dict:
+    """The record whose hash names an entry: every input that defines F (validated values, SI)."""
+    if bead_mu_r is not None:
+        sphere = {"mu_r": float(bead_mu_r)}
+    else:  # the curve's parameters, not its name: a name whose parameters change is a new entry
+        c = _sphere_model(None, bead_bh)
+        sphere = {"Js_T": float(c.Js_T), "mu_i": float(c.mu_i)}
+    g = float(gap)
+    return {"format": FORMAT, "diameter_m": float(diameter), "height_m": float(height), "Br_T": float(Br_T),
+            "recoil_mu": float(recoil_mu), "bead_diameter_m": float(bead_diameter), "sphere": sphere, "gap_m": g,
+            "contact_gaps_m": None if g > 0 else [float(x) for x in _CONTACT_GAPS], "level": float(level)}
+
+
+def _keys(D, H, kw: dict) -> tuple[dict, dict]:
+    """Cache key and key record of every (D, H) pair (a repeated size is one entry)."""
+    keys, inputs = {}, {}
+    for d in np.asarray(D, dtype=float).tolist():
+        for h in np.asarray(H, dtype=float).tolist():
+            inputs[(d, h)] = force_key_inputs(d, h, **kw)
+            keys[(d, h)] = result_key(CACHE_KIND, inputs[(d, h)])
+    return keys, inputs
+
+
+def entries_to_compute(diameters, heights, *, cache, Br_T=BR_T, recoil_mu=RECOIL_MU, bead_diameter=_BEAD_D,
+                       bead_mu_r=None, bead_bh="steel-440C", gap=0.0, level=1.0) -> int:
+    """How many distinct entries of the table ``cache`` does not hold (what a size guard must price)."""
+    kw = dict(Br_T=Br_T, recoil_mu=recoil_mu, bead_diameter=bead_diameter, bead_mu_r=bead_mu_r, bead_bh=bead_bh,
+              gap=gap, level=level)
+    keys, _ = _keys(diameters, heights, kw)
+    return sum(_from_record(cache.load(CACHE_KIND, k)) is None for k in set(keys.values()))
+
+
+def entry_cost(level: float, gap: float = 0.0) -> tuple[float, float]:
+    """Rough (seconds, bytes) of one entry on one core: measured 11 s and 170 MB at level 1 and contact
+    (tall magnet, saturating bead, 15k unknowns; 37 s, 320 MB at level 0.5), unknowns as level^-2.
+    A gap > 0 solves one gap instead of three."""
+    n = 2e4 / level**2  # unknowns of the finest solve, with a margin for slender shapes
+    return (1.0 if gap > 0 else 3.0) * (0.7 + 2.5 * n / 1.5e4), 1.2e8 + 4e3 * n
+
+
+def _record(r: ForceResult, inputs: dict) -> tuple[dict, dict]:
+    arrays = {k: np.asarray(getattr(r, k), dtype=int if k == "ndof" else float) for k in _FIELDS}
+    return arrays, {"method": r.method, "gap_um": r.gap_um, "timings_s": r.timings_s, "inputs": inputs}
+
+
+def _from_record(rec) -> ForceResult | None:
+    """The cached result, or None when the record is incomplete (then it is computed again)."""
+    if rec is None:
+        return None
+    arrays, meta = rec
+    try:
+        return ForceResult(F_N=float(arrays["F_N"]), F_error_estimate_rel=float(arrays["F_error_estimate_rel"]),
+                           gap_um=float(meta["gap_um"]), B_face_center_T=float(arrays["B_face_center_T"]),
+                           method=str(meta["method"]), ndof=int(arrays["ndof"]), timings_s=dict(meta["timings_s"]),
+                           gaps_solved_um=tuple(arrays["gaps_solved_um"].tolist()),
+                           F_at_gaps_N=tuple(arrays["F_at_gaps_N"].tolist()))
+    except (KeyError, TypeError, ValueError):
+        return None
+
+
+def _entry(diameter: float, height: float, kw: dict) -> ForceResult:
+    """One entry (runs in a worker process): bead_force without its field."""
+    return bead_force(diameter, height, **kw)
+
+
+def force_table(diameters, heights, *, Br_T=BR_T, recoil_mu=RECOIL_MU, bead_diameter=_BEAD_D, bead_mu_r=None,
+                bead_bh="steel-440C", gap=0.0, level=1.0, workers=None, cache=None, progress=True) -> ForceTable:
+    """F on the bead for every (diameter, height) pair, each entry :func:`bead_force` and cached.
+
+    Parameters
+    ----------
+    diameters, heights : sequence of float
+        The magnet geometries [m]: every pair is an entry.
+    Br_T, recoil_mu, bead_diameter, bead_mu_r, bead_bh, gap, level
+        As :func:`bead_force` (SI), the same for every entry.
+    workers : int, optional
+        Local processes for the entries not cached (default: the CPU count; 1 = in this process). They
+        are spawned: a script calling this with workers > 1 needs ``if __name__ == "__main__":``.
+    cache : ResultCache, optional
+        Default: the user's (:func:`femgran._cache.cache_dir`); ``ResultCache(enabled=False)`` computes all.
+    progress : bool
+        A progress bar (tqdm) on stderr.
+
+    Returns
+    -------
+    ForceTable
+
+    Raises
+    ------
+    ValueError
+        For any bad input (naming the parameter), before anything is computed.
+    """
+    from tqdm import tqdm
+
+    if getattr(mp.current_process(), "_inheriting", False):  # the stdlib's own test (spawn._check_not_importing_main)
+        raise RuntimeError("force_table was called while a spawned worker imported the main module: a script that "
+                           "runs it with workers > 1 needs `if __name__ == '__main__':` (else each worker would "
+                           "wait for the entries its parent is computing)")
+    t0 = time.perf_counter()
+    D, H = check_table_inputs(diameters, heights, Br_T=Br_T, recoil_mu=recoil_mu, bead_diameter=bead_diameter,
+                              bead_mu_r=bead_mu_r, bead_bh=bead_bh, gap=gap, level=level)
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, (int, np.integer))
+                                or workers < 1):
+        raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+    cache = cache if cache is not None else ResultCache()
+    if cache.problem and progress:
+        print(f"femgran: {cache.problem}", file=sys.stderr)
+    kw = dict(Br_T=float(Br_T), recoil_mu=float(recoil_mu), bead_diameter=float(bead_diameter),
+              bead_mu_r=None if bead_mu_r is None else float(bead_mu_r), bead_bh=bead_bh, gap=float(gap),
+              level=float(level))
+    keys, inputs = _keys(D, H, kw)
+    found, todo = {}, []
+    for dh in dict.fromkeys(keys):  # a repeated size is one entry
+        r = _from_record(cache.load(CACHE_KIND, keys[dh]))
+        if r is not None:
+            found[dh] = r
+        else:
+            todo.append(dh)
+    n_cached = len(found)
+    bar = tqdm(total=len(keys), initial=n_cached, desc="bead forces", disable=not progress, leave=False)
+    claims = {}
+    try:
+        mine, theirs = [], []
+        for dh in todo:
+            c = cache.claim(CACHE_KIND, keys[dh])
+            if c is None:  # another run is computing it
+                theirs.append(dh)
+                continue
+            r = _from_record(cache.load(CACHE_KIND, keys[dh]))  # finished by another run meanwhile
+            if r is not None:
+                found[dh] = r
+                n_cached += 1
+                c.release()
+                bar.update()
+            else:
+                mine.append(dh)
+                claims[dh] = c
+        _compute(mine, kw, keys, inputs, cache, claims, found, workers, bar)
+        late = []
+        for dh in theirs:  # wait for the other run's entry, then read it (compute it if that run died)
+            c = cache.claim(CACHE_KIND, keys[dh], wait=True)
+            r = _from_record(cache.load(CACHE_KIND, keys[dh]))
+            if r is None:
+                late.append(dh)
+                claims[dh] = c
+            else:
+                found[dh] = r
+                n_cached += 1
+                c.release()
+                bar.update()
+        _compute(late, kw, keys, inputs, cache, claims, found, workers, bar)
+    finally:
+        bar.close()
+        for c in claims.values():
+            c.release()
+    grid = [[found[(d, h)] for h in H.tolist()] for d in D.tolist()]
+    field = lambda k, dtype=float: _frozen(np.array([[getattr(r, k) for r in row] for row in grid], dtype=dtype))
+    return ForceTable(D_m=_frozen(D), H_m=_frozen(H), F_N=field("F_N"),
+                      F_error_estimate_rel=field("F_error_estimate_rel"), B_face_center_T=field("B_face_center_T"),
+                      wall_s=time.perf_counter() - t0, n_cached=n_cached, ndof=field("ndof", int),
+                      method=grid[0][0].method)
+
+
+def _compute(jobs: list, kw: dict, keys: dict, inputs: dict, cache, claims: dict, found: dict, workers, bar) -> None:
+    """Compute ``jobs`` ((D, H) pairs), storing each (and releasing its claim) as it finishes."""
+    if not jobs:
+        return
+
+    def done(i, r):
+        dh = jobs[i]
+        found[dh] = r
+        cache.store(CACHE_KIND, keys[dh], *_record(r, inputs[dh]))
+        claims.pop(dh).release()
+        bar.update()
+
+    n = min(workers or os.cpu_count() or 1, len(jobs))
+    calls = [(d, h, kw) for d, h in jobs]
+    if n == 1:
+        for i, c in enumerate(calls):
+            bar.set_postfix_str(f"D {c[0] * 1e3:g} mm, H {c[1] * 1e3:g} mm")
+            done(i, _entry(*c))
+    else:
+        run_on_processes(_entry, calls, n, done)
+
+
+def _frozen(x: np.ndarray) -> np.ndarray:
+    x.setflags(write=False)
+    return x
