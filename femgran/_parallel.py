@@ -67,8 +67,13 @@ def run_on_processes(fn, calls: list, workers: int, on_result) -> None:
 
     ``on_result(index, result)`` is called in this process as each call finishes (in
     completion order), so results can be stored as they arrive. A failed call raises
-    here; so does an interrupt, after the workers are terminated.
+    here; so does an interrupt, after the workers are terminated. ``workers <= 1`` (or a
+    single call) runs the calls in this process, in order.
     """
+    if workers <= 1 or len(calls) <= 1:
+        for i, args in enumerate(calls):
+            on_result(i, fn(*args))
+        return
     with single_threaded_children():
         pool = mp.get_context("spawn").Pool(workers, initializer=die_with_parent, initargs=(os.getpid(),))
     try:

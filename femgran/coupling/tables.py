@@ -142,10 +142,6 @@ def substrate_table(sweep: SweepSpec, *, workers: int | None = None, scheduler: 
     try:
         if scheduler:
             results = _run_dask(scheduler, args, bar, scheduler_timeout_s)
-        elif (workers or 0) == 1 or len(geoms) == 1:
-            for a in args:
-                results[a[:2]] = solve_geometry(*a)
-                bar.update()
         else:
             def done(i, res):
                 results[args[i][:2]] = res

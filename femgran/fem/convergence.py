@@ -9,7 +9,6 @@ and, for torsion, against the exact value (2m - 1) c_T / (4H).
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, replace
 

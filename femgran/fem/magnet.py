@@ -20,7 +20,7 @@ from ..materials import NDFEB, Material
 from .elasticity import ElasticModel, assemble_elasticity
 from .geometry import CylinderSpec, default_edge_grading, default_mesh_size
 from .meshing import mesh_cylinder
-from .modes import Modes, solve_modes
+from .modes import solve_modes
 
 __all__ = [
     "MagnetSpec",

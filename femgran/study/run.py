@@ -22,8 +22,6 @@ from ..coupling.tables import TABLE_COLUMNS, SweepSpec, table_rows
 from ..fem.solution import MagnetSolution, solve_magnet, two_level_error
 from ..lattice import (
     ChainSetup,
-    ChainSpectrum,
-    ComplexBands,
     Dispersion,
     analyse_dispersion,
     bead_chain_cell,
@@ -188,13 +186,8 @@ def _solve_all(jobs: list, plan: Plan, cache, claims: dict, out: dict, workers: 
         bar.update()
 
     try:
-        calls = [(j.spec, j.f_cutoff_Hz, j.min_modes, j.reduce, backend) for j in jobs]
-        if n == 1:
-            for i, c in enumerate(calls):
-                bar.set_postfix_str(f"{jobs[i].role} {jobs[i].label}")
-                done(i, _solve_job(*c))
-        else:
-            run_on_processes(_solve_job, calls, n, done)
+        run_on_processes(_solve_job, [(j.spec, j.f_cutoff_Hz, j.min_modes, j.reduce, backend) for j in jobs], n,
+                         done)
     finally:
         bar.close()
 

@@ -281,13 +281,7 @@ def _compute(jobs: list, kw: dict, keys: dict, inputs: dict, cache, claims: dict
         bar.update()
 
     n = min(workers or os.cpu_count() or 1, len(jobs))
-    calls = [(d, h, kw) for d, h in jobs]
-    if n == 1:
-        for i, c in enumerate(calls):
-            bar.set_postfix_str(f"D {c[0] * 1e3:g} mm, H {c[1] * 1e3:g} mm")
-            done(i, _entry(*c))
-    else:
-        run_on_processes(_entry, calls, n, done)
+    run_on_processes(_entry, [(d, h, kw) for d, h in jobs], n, done)
 
 
 def _frozen(x: np.ndarray) -> np.ndarray:
