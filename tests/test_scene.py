@@ -187,3 +187,15 @@ def test_plan_cutoff_and_items(tmp_path):
     assert sorted(j.role for j in plan2.fem_jobs) == ["error", "magnet"]
     # the key depends on what defines the solution: another cut-off, another entry
     assert plan2.fem_jobs[0].key != plan.fem_jobs[0].key
+
+
+@pytest.mark.parametrize("old, new, words", [
+    ("beads = [5, 15]", "beads = [5, 1000000]", ["chain.beads", "at most 200"]),
+    ('name = "tall"', 'name = "' + "m" * 300 + '"', ["magnets[0].name", "1 to 64"]),
+])
+def test_scene_sizes_bounded_before_work(old, new, words):
+    text = (scenes_dir() / "paper.toml").read_text()
+    assert old in text
+    with pytest.raises(SceneError) as e:
+        parse_scene(text.replace(old, new, 1))
+    assert all(w in str(e.value) for w in words)

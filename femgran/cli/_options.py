@@ -179,7 +179,8 @@ def add_magnet_options(p: argparse.ArgumentParser, geometry: bool = True) -> Non
     g.add_argument("--glue-E-GPa", type=float, default=3.0, help="glue Young's modulus [GPa] (%(default)s)")
     g.add_argument("--glue-nu", type=float, default=0.35, help="glue Poisson's ratio (%(default)s)")
     g.add_argument("--glue-rho-kg-m3", type=float, default=1200.0, help="glue density [kg/m^3] (%(default)s)")
-    g.add_argument("--backend", default="auto", help="sparse factorisation: auto, pardiso, cholmod, superlu")
+    g.add_argument("--backend", default="auto", choices=("auto", "pardiso", "cholmod", "superlu"),
+                   help="sparse factorisation (%(default)s)")
 
 
 #: Aspect ratios H/D the magnet meshes are checked for (DESIGN §8).

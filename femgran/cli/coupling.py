@@ -107,6 +107,7 @@ def register(sub) -> None:
 
 
 def cmd_substrate(args) -> dict:
+    one_magnet(args)
     setup = setup_from_args(args)
     spec = magnet_from_args(args)
     contact = contact_from_args(args, setup)

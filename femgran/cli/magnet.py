@@ -130,7 +130,7 @@ def cmd_modes(args) -> dict:
 def cmd_calibrate(args) -> dict:
     spec = magnet_from_args(args, height=1.0)
     fields = {k: getattr(spec, k) for k in ("material", "support", "glue_thickness", "glue", "element_order",
-                                            "resolution")}
+                                            "resolution", "mesh_size")}
     H, f = calibrate_height(args.target_f_Hz, spec.diameter, **fields)
     result = {"height_mm": H * 1e3, "f_Hz": f}
     note = assumption_note(spec)

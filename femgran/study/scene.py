@@ -275,8 +275,8 @@ def _magnets(raw, source: str, lines: dict) -> tuple:
             glue_thickness_um=r.number("glue_thickness_um", 100.0, lo=0),
             paper_f_flex1_Hz=r.number("paper_f_flex1_Hz", None, lo=0),
             F_N=_force(r), Br_T=r.number("Br_T", 1.37, lo=0, hi=10))
-        if not re.fullmatch(r"[A-Za-z0-9_\-]+", mag.name):
-            r.fail("name", f"must be letters, digits, '_' or '-' (it names files), got {mag.name!r}")
+        if not re.fullmatch(r"[A-Za-z0-9_\-]{1,64}", mag.name):
+            r.fail("name", f"must be 1 to 64 letters, digits, '_' or '-' (it names files), got {mag.name!r}")
         if any(x.name == mag.name for x in magnets):
             r.fail("name", f"two magnets are called {mag.name!r}")
         r.finish(_known(MagnetEntry, _MATERIAL_KEYS))
@@ -288,11 +288,15 @@ def _mesh(r: _Reader) -> MeshSettings:
     """``[mesh]``."""
     mesh = MeshSettings(order=r.number("order", 2, integer=True, lo=1, hi=2, lo_open=False, hi_open=False),
                         resolution=r.string("resolution", "default", choices=("default", "fine")),
-                        cutoff_factor=r.number("cutoff_factor", 2.5, lo=1),
+                        cutoff_factor=r.number("cutoff_factor", 2.5, lo=1, hi=20, hi_open=False),
                         error_factor=r.number("error_factor", 1.5, lo=1),
                         backend=r.string("backend", "auto", choices=("auto", "pardiso", "cholmod", "superlu")))
     r.finish(_known(MeshSettings))
     return mesh
+
+
+#: The longest chain a scene may ask for (15 beads take milliseconds a frequency; 200 take seconds).
+MAX_BEADS = 200
 
 
 def _chain(r: _Reader, study: StudySpec) -> ChainSettings:
@@ -302,6 +306,8 @@ def _chain(r: _Reader, study: StudySpec) -> ChainSettings:
                           loss_factor=r.number("loss_factor", 0.01, lo=0, lo_open=False),
                           drive_kind=r.string("drive_kind", "force", choices=("force", "displacement")))
     drive_plane = "horizontal" if chain.drive == "z" else "sagittal"
+    if max(chain.beads) > MAX_BEADS:  # a dense solve of 6 N unknowns per frequency
+        r.fail("beads", f"at most {MAX_BEADS} beads (a dense solve per frequency), got {max(chain.beads)}")
     if "chain-spectrum" in study.compute and drive_plane not in study.planes:
         r.fail("drive", f"drive {chain.drive!r} excites the {drive_plane} plane, which [study] planes leaves out")
     r.finish(_known(ChainSettings))
@@ -323,7 +329,7 @@ def _table(r: _Reader, contacts: ContactsSpec) -> TableSettings:
     """``[table]``; 'value' needs [contacts] Kt_S_N_per_m; geometries come as both lists or neither."""
     tb = TableSettings(forces_N=r.numbers("forces_N", None, lo=0),
                        shear_models=r.strings("shear_models", ("hertz", "rough"), choices=("hertz", "rough", "value")),
-                       n_frequencies=r.number("n_frequencies", 301, lo=1, lo_open=False, integer=True),
+                       n_frequencies=r.number("n_frequencies", 301, lo=1, lo_open=False, hi=100_000, hi_open=False, integer=True),
                        diameters_mm=r.numbers("diameters_mm", None, lo=0),
                        heights_mm=r.numbers("heights_mm", None, lo=0))
     if "value" in tb.shear_models and contacts.Kt_S_N_per_m is None:
