@@ -4,7 +4,7 @@ A magnet's bead-magnet force F sets its contact stiffnesses (Hertz K̃ ∝ F^(1/
 rough K̃_S ∝ F). ``[[magnets]] F_N`` is a number, ``"magnetic"`` (the pull computed
 by :func:`femgran.fem.magnetostatics.bead_force` from the magnet's geometry and
 remanence, on a saturating 440C sphere touching its top face), or absent
-([contacts] F_N). Forces are cached like the FEM solves (kind ``bead-force``).
+([contacts] F_N). Forces are the force table's entries, cached like the FEM solves.
 
 :func:`paper_magnet` gives a second equation for the unknown diameter: along the
 contour f_flex1(D, H) = 3.4 kHz of the study's (D, H) map, the D where the pull is
@@ -18,17 +18,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import paper
-from .._cache import ResultCache, result_key
-from ..fem.magnetostatics import bead_force
+from .._cache import ResultCache
+from ..fem.magnetostatics import force_table
 from .scene import MagnetEntry, Scene
 
-__all__ = ["FORCE_LEVEL", "MAP_FORCE_LEVEL", "MagnetForce", "PaperMagnet", "force_key", "magnet_force",
+__all__ = ["FORCE_LEVEL", "MAP_FORCE_LEVEL", "MagnetForce", "PaperMagnet", "magnet_force",
            "force_of", "paper_magnet"]
 
 #: Mesh level of the scene magnets' forces (F to ~2e-5) and of the map's (2x coarser: ~1e-4).
 FORCE_LEVEL = 1.0
 MAP_FORCE_LEVEL = 2.0
-_KIND = "bead-force"
 
 
 @dataclass(frozen=True)
@@ -40,31 +39,15 @@ class MagnetForce:
     B_face_center_T: float
 
 
-def _inputs(D_mm: float, H_mm: float, Br_T: float, bead_diameter_mm: float, level: float) -> dict:
-    return {"D_mm": float(D_mm), "H_mm": float(H_mm), "Br_T": float(Br_T), "bead_diameter_mm": float(bead_diameter_mm),
-            "bead_bh": "steel-440C", "gap_um": 0.0, "level": float(level), "format": 1}
-
-
-def force_key(D_mm, H_mm, Br_T, bead_diameter_mm, level=FORCE_LEVEL) -> str:
-    """The cache key of a force."""
-    return result_key(_KIND, _inputs(D_mm, H_mm, Br_T, bead_diameter_mm, level))
-
-
 def magnet_force(D_mm, H_mm, Br_T, bead_diameter_mm, *, level=FORCE_LEVEL, cache=None) -> MagnetForce:
-    """The pull at contact of a D x H magnet [mm] of remanence Br_T on a 440C bead: cached, else computed."""
-    cache = cache if cache is not None else ResultCache()
-    key = force_key(D_mm, H_mm, Br_T, bead_diameter_mm, level)
-    rec = cache.load(_KIND, key)
-    if rec is not None:
-        try:
-            return MagnetForce(**rec[1])
-        except TypeError:  # a record of another version: compute again
-            pass
-    r = bead_force(D_mm * 1e-3, H_mm * 1e-3, Br_T=Br_T, bead_diameter=bead_diameter_mm * 1e-3, gap=0.0, level=level)
-    out = MagnetForce(float(r.F_N), float(r.F_error_estimate_rel), float(r.B_face_center_T))
-    cache.store(_KIND, key, {}, {"F_N": out.F_N, "F_error_estimate_rel": out.F_error_estimate_rel,
-                                  "B_face_center_T": out.B_face_center_T})
-    return out
+    """The pull at contact of a D x H magnet [mm] of remanence Br_T on a 440C bead.
+
+    One entry of :func:`femgran.fem.magnetostatics.force_table`, so it shares that
+    table's cache entries (and their claims with concurrent runs).
+    """
+    t = force_table([D_mm * 1e-3], [H_mm * 1e-3], Br_T=Br_T, bead_diameter=bead_diameter_mm * 1e-3, gap=0.0,
+                    level=level, workers=1, cache=cache if cache is not None else ResultCache(), progress=False)
+    return MagnetForce(float(t.F_N[0, 0]), float(t.F_error_estimate_rel[0, 0]), float(t.B_face_center_T[0, 0]))
 
 
 def force_of(scene: Scene, m: MagnetEntry, computed: MagnetForce | None) -> float:

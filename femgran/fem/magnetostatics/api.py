@@ -10,7 +10,9 @@ import numpy as np
 
 from ...errors import ComputationError
 from .mesh import _gmsh_mesh
-from .model import _BEAD_D, BH_CURVES, BR_T, RECOIL_MU, FieldResult, ForceResult, FrohlichCurve, _Setup
+from .model import (
+    _BEAD_D, BH_CURVES, BR_T, GAP_RANGE_REL, RATIO_RANGE, RECOIL_MU, FieldResult, ForceResult, FrohlichCurve, _Setup,
+)
 from .solver import _Model, _curved_mesh
 
 
@@ -37,18 +39,19 @@ def _sphere_model(bead_mu_r, bead_bh):
 
 
 def _check_proportions(st: _Setup, gaps=(), gap_name: str = "gap") -> None:
-    """Refuse shapes the meshes are not graded for (each ratio in [1e-2, 1e2]) and sub-tolerance gaps."""
+    """Refuse shapes the meshes are not graded for (each ratio in RATIO_RANGE) and sub-tolerance gaps."""
     ratios = ([("height", "diameter", st.H, 2 * st.R)] if st.R > 0 else []) + \
         ([("bead_diameter", "diameter", 2 * st.a, 2 * st.R)] if st.a > 0 and st.R > 0 else [])
     for n1, n2, v1, v2 in ratios:
-        if not 1e-2 <= v1 / v2 <= 1e2:
-            raise ValueError(f"{n1} / {n2} = {v1 / v2:.3g} is outside [0.01, 100]")
+        if not RATIO_RANGE[0] <= v1 / v2 <= RATIO_RANGE[1]:
+            raise ValueError(f"{n1} / {n2} = {v1 / v2:.3g} is outside [{RATIO_RANGE[0]:g}, {RATIO_RANGE[1]:g}]")
     L = max(st.R, st.H, st.a)
     if st.reach > 1e3 * L:
         raise ValueError(f"points must lie within {1e3 * L:.3g} m (1e3 body sizes) of the origin")
     for x in gaps:  # gmsh's geometry tolerance is 1e-7 of the largest size; contact is gap = 0
-        if not 1e-6 * L <= x <= 1e2 * L:
-            raise ValueError(f"{gap_name} {x!r} m is outside [{1e-6 * L:.3g}, {1e2 * L:.3g}] m (1e-6 to 100 "
+        lo, hi = GAP_RANGE_REL
+        if not lo * L <= x <= hi * L:
+            raise ValueError(f"{gap_name} {x!r} m is outside [{lo * L:.3g}, {hi * L:.3g}] m ({lo:g} to {hi:g} "
                              "times the largest body size; gap = 0 means touching)")
 
 

@@ -11,6 +11,10 @@ from ... import paper
 
 MU0 = 1.25663706212e-6  #: vacuum permeability [H/m] (CODATA 2018)
 BR_T = 1.37  #: remanence of the paper's NdFeB magnets [T]
+#: What the meshes are graded for: height / diameter and bead diameter / diameter each in this range,
+#: a gap > 0 in ``GAP_RANGE_REL`` x the largest body size (the magnet's radius and height, the bead's radius).
+RATIO_RANGE = (1e-2, 1e2)
+GAP_RANGE_REL = (1e-6, 1e2)
 RECOIL_MU = 1.05  #: recoil relative permeability of sintered NdFeB
 _BEAD_D = paper.BEAD_DIAMETER_M
 

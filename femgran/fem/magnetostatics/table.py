@@ -22,7 +22,7 @@ import numpy as np
 from ..._cache import ResultCache, result_key
 from ..._parallel import run_on_processes
 from .api import _check_proportions, _num, _sphere_model, bead_force
-from .model import BR_T, RECOIL_MU, _BEAD_D, ForceResult, _Setup
+from .model import BR_T, GAP_RANGE_REL, RATIO_RANGE, RECOIL_MU, _BEAD_D, ForceResult, _Setup  # noqa: F401 (re-exported)
 
 __all__ = ["ForceTable", "force_table", "check_table_inputs", "force_key_inputs", "entries_to_compute",
            "entry_cost", "RATIO_RANGE", "GAP_RANGE_REL", "CACHE_KIND", "FORMAT"]
@@ -30,11 +30,6 @@ __all__ = ["ForceTable", "force_table", "check_table_inputs", "force_key_inputs"
 CACHE_KIND = "bead-force"
 #: Bump when an entry's meaning changes (the solver, its defaults, the record's layout).
 FORMAT = 1
-#: What :func:`bead_force` accepts (``api._check_proportions``): height / diameter and bead diameter /
-#: diameter each in this range, a gap > 0 in ``GAP_RANGE_REL`` x the largest body size (the magnet's
-#: radius and height, the bead's radius). The CLI states its limits in mm from these; a test pins them.
-RATIO_RANGE = (1e-2, 1e2)
-GAP_RANGE_REL = (1e-6, 1e2)
 _CONTACT_GAPS = inspect.signature(bead_force).parameters["contact_gaps"].default
 _FIELDS = ("F_N", "F_error_estimate_rel", "B_face_center_T", "ndof", "gaps_solved_um", "F_at_gaps_N")
 
