@@ -12,7 +12,8 @@ from __future__ import annotations
 __all__ = [
     "F0_N", "F_N", "BEAD_DIAMETER_M", "LAMBDA_M", "P_MASS_RATIO",
     "MEASURED_GAP_EDGE_HZ", "FITTED_KT_S_N_PER_M", "HERTZ_GAP_EDGE_HZ",
-    "TALL_FLEX1_HZ", "SHORT_FLEX1_HZ", "SHORT_HEIGHT_M", "DIP_HZ",
+    "TALL_FLEX1_HZ", "SHORT_FLEX1_HZ", "SHORT_HEIGHT_M", "DIP_HZ", "FITTED_MODEL_GAPS_HZ",
+    "EDGE_CHAIN_BEADS", "DIP_CHAIN_BEADS", "SAGITTAL_GAP_COUNT",
 ]
 
 #: Bead–bead static force [N] (section II.B).
@@ -34,6 +35,16 @@ FITTED_KT_S_N_PER_M = 2.36e6
 HERTZ_GAP_EDGE_HZ = 3880.0
 #: The dip in the measured spectra near the ZGV point [Hz].
 DIP_HZ = 4570.0
+#: The spectrum the 1870 Hz was read from: the 5-bead chain (x drive, x velocity), the figure's middle panel.
+EDGE_CHAIN_BEADS = 5
+#: The text does not say on which chain the dip was seen: the 5- and 15-bead ones are both judged.
+DIP_CHAIN_BEADS = (5, 15)
+#: "Three band gaps ... have been observed" (sagittal, below 15 kHz, the grey areas of the figure).
+SAGITTAL_GAP_COUNT = 3
+#: Those three gaps as the paper's fitted rigid model (K̃_S = 2.36e6 N/m) puts them [Hz]: the paper
+#: shows them as grey areas and says they agree with the measurement; the bounds are that model's
+#: sagittal gaps computed by femgran (tests/test_observables.py recomputes them).
+FITTED_MODEL_GAPS_HZ = ((0.0, 1867.0), (4591.0, 4962.0), (8399.0, 8966.0))
 
 #: First flexural frequency the paper's FEM gives for its tall magnet [Hz].
 TALL_FLEX1_HZ = 3400.0

@@ -18,6 +18,7 @@ from .substrate import (
     effective_setup,
     effective_substrate_stiffness,
     reduced_substrate,
+    self_consistent_edge_Hz,
     series_stiffness,
     series_substrate,
 )
@@ -26,5 +27,5 @@ __all__ = [
     "coupled_cell", "craig_bampton_cell", "magnet_participation",
     "EffectiveSubstrate", "axisymmetric_compliance", "chain_on_magnet", "dynamic_substrate",
     "effective_setup", "effective_substrate_stiffness", "reduced_substrate", "series_stiffness",
-    "series_substrate",
+    "series_substrate", "self_consistent_edge_Hz",
 ]

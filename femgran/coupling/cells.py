@@ -13,6 +13,8 @@ it like any other.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..fem.reduction import CraigBampton, ReducedMagnet
@@ -32,12 +34,17 @@ def _padded(A: np.ndarray, n: int) -> np.ndarray:
     return out
 
 
-def coupled_cell(setup: ChainSetup, magnet: ReducedMagnet | None) -> BlochCell:
+def coupled_cell(setup: ChainSetup, magnet: ReducedMagnet | None, loss_factor: float = 0.0) -> BlochCell:
     """Bloch cell of a bead on a reduced magnet (``magnet=None``: the rigid-substrate cell).
 
     DOFs: the bead's six, then one modal coordinate per retained magnet mode, in
     the plane the reduction assigned to it (``BlochCell.dof_planes``).
+    ``loss_factor`` is the magnet's modal (hysteretic) loss factor: the modal
+    stiffnesses omega_j^2 are the cell's ``structural`` part, damped by it in a
+    finite chain (the bands are those of the undamped cell).
     """
+    if not (math.isfinite(loss_factor) and loss_factor >= 0):
+        raise ValueError(f"magnet loss factor must be >= 0, got {loss_factor!r}")
     base = bead_chain_cell(setup)
     if magnet is None:
         return base
@@ -65,8 +72,11 @@ def coupled_cell(setup: ChainSetup, magnet: ReducedMagnet | None) -> BlochCell:
         for i, q in enumerate(base.dof_planes):
             if q == p:
                 pattern[i, 6 + j] = pattern[6 + j, i] = True
+    S = np.zeros((n, n))
+    S[6:, 6:] = np.diag(magnet.omega**2)
     return BlochCell(K0, _padded(free.K1, n), mass, base.lattice_constant, labels, pattern, base.omega_ref,
-                     planes, _padded(free.K_next, n), _padded(free.K_prev, n))
+                     planes, _padded(free.K_next, n), _padded(free.K_prev, n), structural=S,
+                     structural_loss=float(loss_factor))
 
 
 def magnet_participation(bands, n_bead_dofs: int = 6) -> np.ndarray:

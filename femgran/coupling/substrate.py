@@ -10,6 +10,7 @@ magnet (:func:`reduced_substrate`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -17,11 +18,11 @@ import numpy as np
 from ..errors import UnstableCellError
 from ..fem.compliance import InterfaceCompliance
 from ..fem.reduction import ReducedMagnet
-from ..lattice import ChainSetup, ContactStiffness, SubstrateStiffness
+from ..lattice import ChainSetup, ContactStiffness, SubstrateStiffness, bead_chain_cell
 
 __all__ = ["series_stiffness", "series_substrate", "EffectiveSubstrate", "effective_substrate_stiffness",
            "effective_setup", "chain_on_magnet", "dynamic_substrate", "reduced_substrate",
-           "axisymmetric_compliance"]
+           "axisymmetric_compliance", "self_consistent_edge_Hz"]
 
 
 def series_stiffness(K_contact, compliance):
@@ -184,3 +185,47 @@ def reduced_substrate(setup: ChainSetup, magnet: ReducedMagnet):
     """
     kt = np.array([setup.Kt_S, setup.Kt_N, setup.Kt_S, setup.Kt_T])
     return lambda f_Hz: series_substrate(kt, magnet.flexibility_matrix(f_Hz))
+
+
+def _lowest_sagittal_k0_Hz(cell, substrate: SubstrateStiffness) -> float:
+    """Lowest sagittal frequency [Hz] at k = 0 of a bead chain cell on ``substrate``."""
+    sag = np.array([i for i, p in enumerate(cell.dof_planes) if p == "sagittal"])
+    K = (cell.intra_stiffness(substrate) + cell.K1 + cell.K1.T)[np.ix_(sag, sag)]
+    s = 1.0 / np.sqrt(cell.mass[sag])
+    lam = np.linalg.eigvalsh(s[:, None] * K * s[None, :])
+    return math.sqrt(max(lam[0], 0.0)) / (2 * math.pi)
+
+
+def self_consistent_edge_Hz(setup: ChainSetup, substrate, f_max_Hz: float, n_scan: int = 400) -> float:
+    """The lower sagittal gap edge with a frequency-dependent substrate, solved self-consistently.
+
+    The k = 0 edge f solves f = f_0(K_eff(f)), where f_0(K) is the lowest sagittal
+    k = 0 frequency of the rigid-substrate chain with substrate stiffness K and
+    ``substrate(f) -> SubstrateStiffness`` is e.g. :func:`dynamic_substrate` (the
+    contact in series with a magnet's full dynamic compliance). The lowest root on
+    (0, ``f_max_Hz``] is bracketed on a scan of ``n_scan`` points (a sign change where
+    K_eff has a pole is not a root and is skipped) and refined by Brent's method.
+    This is route 2 to the edge; the coupled cell (:func:`~femgran.coupling.coupled_cell`)
+    is route 1.
+
+    Raises
+    ------
+    ValueError
+        If no root lies below ``f_max_Hz``.
+    """
+    from scipy.optimize import brentq
+
+    if not (math.isfinite(f_max_Hz) and f_max_Hz > 0):
+        raise ValueError(f"f_max_Hz must be > 0, got {f_max_Hz!r}")
+    cell = bead_chain_cell(setup)
+
+    def g(f):
+        return _lowest_sagittal_k0_Hz(cell, substrate(f)) - f
+
+    f = np.linspace(f_max_Hz / n_scan, f_max_Hz, n_scan)
+    vals = np.array([g(x) for x in f])
+    for i in np.flatnonzero(np.sign(vals[:-1]) != np.sign(vals[1:])):
+        root = brentq(g, f[i], f[i + 1], xtol=1e-9, rtol=1e-13)
+        if abs(g(root)) <= 1e-6 * root:  # a true root, not a pole of K_eff
+            return float(root)
+    raise ValueError(f"no self-consistent lower edge below {f_max_Hz:g} Hz")

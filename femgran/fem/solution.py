@@ -22,7 +22,7 @@ from .magnet import MagnetSpec, build_magnet
 from .modes import solve_modes, solve_modes_up_to
 from .reduction import ReducedMagnet, reduce_magnet
 
-__all__ = ["MagnetSolution", "solve_magnet", "magnet_inputs", "coarse_spec", "two_level_error"]
+__all__ = ["MagnetSolution", "solve_magnet", "solve_calibrated", "magnet_inputs", "coarse_spec", "two_level_error"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,6 +144,51 @@ def solve_magnet(spec: MagnetSpec, f_cutoff_Hz: float = 0.0, *, min_modes: int =
                           polarisation=tuple(p or "" for p in modes.polarisation), f_flex1_Hz=f1,
                           compliance=replace(ic, operator=None), reduced=red, f_cutoff_Hz=float(f_cutoff_Hz),
                           wall_s=time.perf_counter() - t0)
+
+
+def solve_calibrated(spec: MagnetSpec, target_f_Hz: float, f_cutoff_Hz: float = 0.0, *, rtol: float = 2e-4,
+                     max_iter: int = 10, slope: float = -2.0, min_modes: int = 4, reduce: bool = True,
+                     backend: str = "auto") -> MagnetSolution:
+    """:func:`solve_magnet` at the height whose first flexural frequency is ``target_f_Hz``.
+
+    Secant iterations on log f against log H from ``spec.height`` (the first step
+    with ``slope``: f ~ H^-2 for a slender cantilever); every step is a full solve,
+    so the last one, within ``rtol`` of the target, is the result (no extra solve).
+    A good start (e.g. a calibrated height at a nearby diameter scaled by sqrt(D),
+    the slender-beam law at fixed f) converges in two or three solves.
+
+    Raises
+    ------
+    ValueError
+        For a non-positive target.
+    ComputationError
+        If it has not converged in ``max_iter`` solves, or a step leaves the
+        heights a magnet can have.
+    """
+    target = float(target_f_Hz)
+    if not (math.isfinite(target) and target > 0):
+        raise ValueError(f"target frequency must be > 0 Hz, got {target_f_Hz!r}")
+
+    def solve(H):
+        return solve_magnet(spec.with_height(H), f_cutoff_Hz, min_modes=min_modes, reduce=reduce, backend=backend)
+
+    H = spec.height
+    sol = solve(H)
+    for _ in range(max_iter):
+        f = sol.f_flex1_Hz
+        if abs(f / target - 1) <= rtol:
+            return sol
+        H_new = H * math.exp(math.log(target / f) / slope)
+        if not (math.isfinite(H_new) and 1e-2 < H_new / H < 1e2):
+            break
+        new = solve(H_new)
+        if new.f_flex1_Hz != f:
+            slope = (math.log(new.f_flex1_Hz) - math.log(f)) / (math.log(H_new) - math.log(H))
+        H, sol = H_new, new
+    if abs(sol.f_flex1_Hz / target - 1) <= rtol:
+        return sol
+    raise ComputationError(f"height calibration to {target:g} Hz did not converge: f_flex1 = "
+                           f"{sol.f_flex1_Hz:.6g} Hz at H = {H * 1e3:.6g} mm (D = {spec.diameter * 1e3:g} mm)")
 
 
 def two_level_error(fine: float, coarse: float, ratio: float, rate: float = 2.0) -> float:

@@ -224,6 +224,12 @@ class BlochCell:
         where a frequency-dependent substrate acts; ``ground`` is the stiffness of that
         contact already in K0.
     ground : SubstrateStiffness, optional
+    structural : ndarray, shape (n, n), optional
+        The part of K0 that is the bodies' own elasticity (a reduced magnet's modal
+        stiffness), not contact springs; a finite chain damps it with
+        ``structural_loss`` instead of the springs' loss factor.
+    structural_loss : float
+        Hysteretic loss factor of ``structural`` (>= 0).
     """
 
     K0: np.ndarray
@@ -238,6 +244,8 @@ class BlochCell:
     K_prev: np.ndarray | None = field(default=None, repr=False)
     ground_map: np.ndarray | None = field(default=None, repr=False)
     ground: SubstrateStiffness | None = None
+    structural: np.ndarray | None = field(default=None, repr=False)
+    structural_loss: float = 0.0
 
     @property
     def ndof(self) -> int:

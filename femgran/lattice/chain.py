@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from .cell import DOF_NAMES, BlochCell
 from .complex import as_cell, cell_dofs, check_frequencies
@@ -96,7 +97,8 @@ def finite_chain_spectrum(chain, n_beads: int, f_Hz, *, drive: str = "x",
     drive : {"x", "y", "z"}
         Direction of the force on bead 1.
     loss_factor : float
-        Hysteretic loss factor eta >= 0 of every spring.
+        Hysteretic loss factor eta >= 0 of every spring (a cell's ``structural``
+        stiffness, e.g. a reduced magnet's modes, has its own ``structural_loss``).
     substrate : callable, optional
         ``substrate(f_Hz) -> SubstrateStiffness``: frequency-dependent substrate contact
         of every bead (bead-chain cells only).
@@ -134,39 +136,75 @@ def finite_chain_spectrum(chain, n_beads: int, f_Hz, *, drive: str = "x",
         K0s = np.broadcast_to(cell.K0[sel], (f.size, d, d))
     else:
         K0s = np.array([cell.intra_stiffness(substrate(fi))[sel] for fi in f])
+    S = None if cell.structural is None else cell.structural[sel]
     out_idx = {a: d * (n - 1) + int(local[a][0]) for a in axes}
     vel = {a: np.empty(f.size) for a in axes}
     # batched dense solves over frequency chunks (LAPACK gesv on a stack): a 15-bead
     # plane is 45 x 45, so a stack of 256 costs a few ms; chunks bound the memory
     chunk = max(1, int(2**22 // (N * N)))
-    for c0 in range(0, f.size, chunk):
-        fc = f[c0:c0 + chunk]
-        w = 2 * math.pi * fc
-        A = np.broadcast_to(base, (fc.size, N, N)).copy()
-        K0c = K0s[c0:c0 + chunk] * (1 + 1j * loss_factor)
-        for b in range(n):
-            sb = s[d * b:d * b + d]
-            A[:, d * b:d * b + d, d * b:d * b + d] += sb[None, :, None] * K0c * sb[None, None, :]
-        A[:, np.arange(N), np.arange(N)] -= (w**2)[:, None]
-        x = _solve_driven(A, s, p_drive, drive_kind)
-        u = s[None, :] * x
-        for a, i in out_idx.items():
-            vel[a][c0:c0 + chunk] = np.abs(w * u[:, i])
+    with threadpool_limits(1, user_api="blas"):  # a stack of small solves: BLAS threads only contend
+        _solve_chunks(f, chunk, base, K0s, S, s, d, n, N, p_drive, drive_kind, loss_factor, cell, out_idx, vel)
     return ChainSpectrum(f, vel, n, drive, float(loss_factor), drive_kind)
 
 
-def _solve_driven(A: np.ndarray, s: np.ndarray, p: int, drive_kind: str) -> np.ndarray:
-    """Scaled responses x (nf, N) to a unit force at DOF p, or to its unit prescribed displacement."""
-    nf, N = A.shape[:2]
-    if drive_kind == "force":
-        rhs = np.zeros(N, dtype=complex)
-        rhs[p] = s[p]
-        return np.linalg.solve(A, np.broadcast_to(rhs, (nf, N))[..., None])[..., 0]
-    # u_p = 1 prescribed: A_ff x_f = -A_fp x_p, x_p = 1 / s_p in the scaled DOFs
-    free = np.flatnonzero(np.arange(N) != p)
-    xp = 1.0 / s[p]
-    x = np.empty((nf, N), dtype=complex)
-    x[:, p] = xp
-    if free.size:
-        x[:, free] = np.linalg.solve(A[:, free][:, :, free], -(A[:, free, p] * xp)[..., None])[..., 0]
+def _solve_chunks(f, chunk, base, K0s, S, s, d, n, N, p_drive, drive_kind, loss_factor, cell, out_idx, vel):
+    """Fill ``vel`` chunk by chunk of frequencies.
+
+    The chain's dynamic stiffness is block tridiagonal (one d x d block per bead): it
+    is solved by block elimination, batched over the frequencies, in O(n d^3) per
+    frequency instead of O((n d)^3) dense. The dynamic stiffness of a damped chain
+    is never singular at a real frequency, so no pivoting across blocks is needed
+    (tests compare against the dense solve).
+    """
+    blocks = [slice(d * b, d * b + d) for b in range(n)]
+    Dbase = np.array([base[bl, bl] for bl in blocks])
+    U = [base[blocks[b], blocks[b + 1]] for b in range(n - 1)]
+    L = [base[blocks[b + 1], blocks[b]] for b in range(n - 1)]
+    for c0 in range(0, f.size, chunk):
+        fc = f[c0:c0 + chunk]
+        w = 2 * math.pi * fc
+        K0c = K0s[c0:c0 + chunk] * (1 + 1j * loss_factor)
+        if S is not None:  # the bodies' own elasticity carries its own loss, not the springs'
+            K0c = K0c + 1j * (cell.structural_loss - loss_factor) * S
+        D = np.empty((fc.size, n, d, d), dtype=complex)
+        for b, bl in enumerate(blocks):
+            sb = s[bl]
+            D[:, b] = Dbase[b][None] + sb[None, :, None] * K0c * sb[None, None, :]
+        D[:, :, np.arange(d), np.arange(d)] -= (w**2)[:, None, None]
+        r = np.zeros((fc.size, n, d), dtype=complex)
+        U0 = U[0] if n > 1 else None
+        if drive_kind == "force":
+            r[:, 0, p_drive] = s[p_drive]
+        else:  # u_p = 1 prescribed: row p of the first block becomes the equation x_p = 1 / s_p
+            D[:, 0, p_drive, :] = 0.0
+            D[:, 0, p_drive, p_drive] = 1.0
+            r[:, 0, p_drive] = 1.0 / s[p_drive]
+            if n > 1:
+                U0 = U[0].copy()
+                U0[p_drive, :] = 0.0
+        x = _block_tridiagonal_solve(D, [U0] + U[1:], L, r)
+        u = s[None, :] * x.reshape(fc.size, N)
+        for a, i in out_idx.items():
+            vel[a][c0:c0 + chunk] = np.abs(w * u[:, i])
+
+
+def _block_tridiagonal_solve(D: np.ndarray, U: list, L: list, r: np.ndarray) -> np.ndarray:
+    """x of the block tridiagonal systems D_i x_i + U_i x_{i+1} + L_{i-1} x_{i-1} = r_i, batched over axis 0.
+
+    D (nf, n, d, d); U, L lists of n - 1 (d, d) blocks (the same for every frequency); r (nf, n, d).
+    """
+    nf, n, d, _ = D.shape
+    XU, Xy = [], []
+    C, y = D[:, 0], r[:, 0]
+    for i in range(n - 1):
+        rhs = np.concatenate([np.broadcast_to(U[i], (nf, d, d)), y[..., None]], axis=-1)
+        sol = np.linalg.solve(C, rhs)
+        XU.append(sol[..., :d])
+        Xy.append(sol[..., d])
+        C = D[:, i + 1] - L[i] @ sol[..., :d]
+        y = r[:, i + 1] - np.einsum("ab,fb->fa", L[i], sol[..., d])
+    x = np.empty((nf, n, d), dtype=complex)
+    x[:, n - 1] = np.linalg.solve(C, y[..., None])[..., 0]
+    for i in range(n - 2, -1, -1):
+        x[:, i] = Xy[i] - np.einsum("fab,fb->fa", XU[i], x[:, i + 1])
     return x

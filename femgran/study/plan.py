@@ -29,7 +29,10 @@ from ..lattice import ChainSetup, paper_setup, solve_frequencies
 from ..materials import NDFEB
 from .scene import COMPUTE_ITEMS, MagnetEntry, Scene
 
-__all__ = ["FemJob", "Plan", "plan_scene", "setup_for"]
+__all__ = ["FemJob", "Plan", "plan_scene", "setup_for", "sweep_specs", "sweep_label", "CALIBRATION_RTOL"]
+
+#: Relative tolerance of a sweep magnet's f_flex1 calibration.
+CALIBRATION_RTOL = 2e-4
 
 
 # ----------------------------------------------------------------------------- the plan
@@ -41,7 +44,9 @@ class FemJob:
 
     ``role`` is ``magnet`` (the solved magnet), ``error`` (the same magnet on a
     coarser mesh), ``map`` (a point of the (D, H) map), ``map-check`` (a scene
-    magnet on the map's mesh, giving the map's error) or ``table`` (a table geometry).
+    magnet on the map's mesh, giving the map's error), ``sweep`` (a scene magnet at
+    one diameter and support of the hypotheses' sweep, its height recalibrated when
+    ``calibrate_Hz`` > 0) or ``table`` (a table geometry).
     """
 
     role: str
@@ -52,12 +57,15 @@ class FemJob:
     reduce: bool
     key: str
     cached: bool
+    calibrate_Hz: float = 0.0  # > 0: the height is recalibrated to this f_flex1 (spec.height is the start)
 
     def describe(self) -> str:
         s = self.spec
         what = f"modes to {self.f_cutoff_Hz / 1e3:.1f} kHz" if self.f_cutoff_Hz > 0 else f"{self.min_modes} modes"
+        height = (f"H calibrated to f_flex1 = {self.calibrate_Hz:g} Hz from {s.height * 1e3:.4g} mm"
+                  if self.calibrate_Hz > 0 else f"H {s.height * 1e3:g} mm")
         return (f"{'reuse  ' if self.cached else 'compute'}  {self.role:<9} {self.label:<18} "
-                f"D {s.diameter * 1e3:g} mm, H {s.height * 1e3:g} mm, h {s.cylinder().mesh_size * 1e3:.3g} mm, "
+                f"D {s.diameter * 1e3:g} mm, {height}, h {s.cylinder().mesh_size * 1e3:.3g} mm, "
                 f"{what}{', reduction' if self.reduce else ''}")
 
 
@@ -175,9 +183,13 @@ def plan_scene(scene: Scene, cache=None) -> Plan:
     cutoff = scene.mesh.cutoff_factor * f_need
     jobs = []
 
-    def job(role, label, spec, f_cut, min_modes, reduce):
-        key = result_key("magnet-solution", magnet_inputs(spec, f_cut, min_modes, reduce))
-        jobs.append(FemJob(role, label, spec, f_cut, min_modes, reduce, key, cache.has("magnet-solution", key)))
+    def job(role, label, spec, f_cut, min_modes, reduce, calibrate_Hz=0.0):
+        inputs = magnet_inputs(spec, f_cut, min_modes, reduce)
+        if calibrate_Hz > 0:
+            inputs.update(calibrate_Hz=float(calibrate_Hz), calibrate_rtol=CALIBRATION_RTOL)
+        key = result_key("magnet-solution", inputs)
+        jobs.append(FemJob(role, label, spec, f_cut, min_modes, reduce, key, cache.has("magnet-solution", key),
+                           float(calibrate_Hz)))
 
     uses_magnets = scene.uses_fem and scene.magnets
     if uses_magnets:
@@ -197,6 +209,9 @@ def plan_scene(scene: Scene, cache=None) -> Plan:
             spec = _magnet_spec(scene, m)
             h = fac * default_mesh_size(spec.diameter, spec.height, scene.mesh.resolution == "fine")
             job("map-check", m.name, _magnet_spec(scene, m, mesh_size=h), 0.0, 4, False)
+    if "hypothesis" in items and uses_magnets:
+        for m, D, support, spec, target in sweep_specs(scene):
+            job("sweep", sweep_label(m.name, D, support), spec, cutoff, 4, True, target)
     if "substrate-table" in items and scene.table.diameters_mm is not None:
         base = scene.magnets[0] if scene.magnets else None
         for D in scene.table.diameters_mm:
@@ -232,7 +247,38 @@ def plan_scene(scene: Scene, cache=None) -> Plan:
     return Plan(scene, items, tuple(jobs), tuple(steps), cutoff if uses_magnets else 0.0, planes)
 
 
+def sweep_label(name: str, D_mm: float, support: str) -> str:
+    """The label of a sweep job: magnet, diameter, support."""
+    return f"{name}-D{D_mm:g}-{support}"
+
+
+def sweep_specs(scene: Scene) -> list:
+    """(magnet entry, D [mm], support, MagnetSpec, calibration target [Hz] or 0) of the hypotheses' D sweep.
+
+    A magnet with ``sweep_height = "calibrated"`` starts from its scene height scaled by
+    sqrt(D / D_scene) (a slender cantilever keeps f_flex1 so) and is recalibrated to its
+    ``paper_f_flex1_Hz``; a fixed-height magnet keeps its height, meshed
+    ``short_mesh_factor`` times coarser than the default (its compliance matters little:
+    it is the stiff one).
+    """
+    hs = scene.hypotheses
+    out = []
+    for m in scene.magnets:
+        for support in hs.supports:
+            for D in hs.diameters_mm:
+                if m.sweep_height == "calibrated":
+                    H = m.height_mm * math.sqrt(D / m.diameter_mm)
+                    spec = _magnet_spec(scene, m, diameter=D * 1e-3, height=H * 1e-3, support=support)
+                    out.append((m, D, support, spec, m.paper_f_flex1_Hz))
+                else:
+                    h = hs.short_mesh_factor * default_mesh_size(D * 1e-3, m.height_mm * 1e-3,
+                                                                 scene.mesh.resolution == "fine")
+                    spec = _magnet_spec(scene, m, diameter=D * 1e-3, support=support, mesh_size=h)
+                    out.append((m, D, support, spec, 0.0))
+    return out
+
+
 def _cost(job: FemJob) -> float:
     s = job.spec
     h = s.cylinder().mesh_size
-    return s.diameter**2 * s.height / h**3 * (3 if job.f_cutoff_Hz > 0 else 1)
+    return s.diameter**2 * s.height / h**3 * (3 if job.f_cutoff_Hz > 0 else 1) * (3 if job.calibrate_Hz else 1)

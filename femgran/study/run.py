@@ -19,7 +19,7 @@ from .._cache import ResultCache
 from .._parallel import run_on_processes
 from ..coupling import coupled_cell, dynamic_substrate, magnet_participation
 from ..coupling.tables import TABLE_COLUMNS, SweepSpec, table_rows
-from ..fem.solution import MagnetSolution, solve_magnet, two_level_error
+from ..fem.solution import MagnetSolution, solve_calibrated, solve_magnet, two_level_error
 from ..lattice import (
     ChainSetup,
     Dispersion,
@@ -30,8 +30,9 @@ from ..lattice import (
 )
 from ..materials import NDFEB
 from .forces import MagnetForce, force_of, magnet_force
+from .competing import CompetingExplanations, competing_explanations
 from .hypothesis import Hypothesis, hypothesis
-from .plan import Plan, setup_for
+from .plan import CALIBRATION_RTOL, Plan, setup_for
 from .scene import MagnetEntry, Scene
 
 __all__ = ["MagnetResult", "CoupledDispersion", "SubstrateTable", "StudyResult", "run_study"]
@@ -96,6 +97,9 @@ class StudyResult:
     spectra : dict of str to list of ChainSpectrum (one per bead count)
     table : SubstrateTable or None
     hypothesis : Hypothesis or None
+        Per-magnet numbers (static diagnostic, dynamic edge, forces) and the (D, H) map.
+    explanations : CompetingExplanations or None
+        The hypothesis test: H0-H3 fitted and judged on every observable, over the unknowns.
     timings_s : dict
     reused : int
         FEM solves taken from the cache.
@@ -112,6 +116,7 @@ class StudyResult:
     hypothesis: Hypothesis | None
     timings_s: dict = field(default_factory=dict)
     reused: int = 0
+    explanations: CompetingExplanations | None = None
 
     def magnet(self, name: str) -> MagnetResult:
         return next(m for m in self.magnets if m.name == name)
@@ -122,7 +127,10 @@ def _progress(msg: str, enabled: bool) -> None:
         print(f"femgran: {msg}", file=sys.stderr, flush=True)
 
 
-def _solve_job(spec, f_cutoff_Hz, min_modes, reduce, backend):
+def _solve_job(spec, f_cutoff_Hz, min_modes, reduce, backend, calibrate_Hz=0.0):
+    if calibrate_Hz > 0:
+        return solve_calibrated(spec, calibrate_Hz, f_cutoff_Hz, rtol=CALIBRATION_RTOL, min_modes=min_modes,
+                                reduce=reduce, backend=backend)
     return solve_magnet(spec, f_cutoff_Hz, min_modes=min_modes, reduce=reduce, backend=backend)
 
 
@@ -186,7 +194,7 @@ def _solve_all(jobs: list, plan: Plan, cache, claims: dict, out: dict, workers: 
         bar.update()
 
     try:
-        run_on_processes(_solve_job, [(j.spec, j.f_cutoff_Hz, j.min_modes, j.reduce, backend) for j in jobs], n,
+        run_on_processes(_solve_job, [(j.spec, j.f_cutoff_Hz, j.min_modes, j.reduce, backend, j.calibrate_Hz) for j in jobs], n,
                          done)
     finally:
         bar.close()
@@ -276,11 +284,15 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
         hyp = None
         if "hypothesis" in items:
             hyp = hypothesis(scene, magnets, by_role, {n: c.lower_edge_Hz for n, c in coupled.items()}, cache)
+    with _timed(timings, "explanations"):
+        expl = None
+        if "hypothesis" in items:
+            expl = competing_explanations(scene, magnets, by_role, cache, lambda m: _progress(m, progress))
     cbands, spectra = _waves(scene, items, planes, setup, magnets, timings, progress)
     with _timed(timings, "table"):
         table = _table(scene, magnets, by_role.get("table", {})) if "substrate-table" in items else None
     return StudyResult(plan, setup, magnets, dispersion, coupled, cbands, spectra, table, hyp, timings,
-                       reused=plan.n_solves - n_solved)
+                       reused=plan.n_solves - n_solved, explanations=expl)
 
 
 def _magnet_results(scene: Scene, items, by_role: dict, cache, progress: bool) -> list:

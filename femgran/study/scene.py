@@ -37,10 +37,11 @@ from pathlib import Path
 from .. import paper
 from ..materials import NDFEB, STEEL_440C, Material
 from ._toml import SceneError, _key_lines, _known, _load, _Reader, _table_reader
+from .observables import HypothesesSettings, Observable, parse_hypotheses, parse_observed
 
 __all__ = [
     "SceneError", "Scene", "StudySpec", "BeadsSpec", "ContactsSpec", "MagnetEntry", "MeshSettings",
-    "ChainSettings", "MapSettings", "TableSettings", "COMPUTE_ITEMS", "FEM_ITEMS", "load_scene",
+    "ChainSettings", "MapSettings", "TableSettings", "Observable", "HypothesesSettings", "COMPUTE_ITEMS", "FEM_ITEMS", "load_scene",
     "parse_scene", "default_scene_path", "scenes_dir",
 ]
 
@@ -105,6 +106,8 @@ class MagnetEntry:
     F_N: float | str | None = None
     #: Remanence [T] for the magnetic force.
     Br_T: float = 1.37
+    #: In the hypotheses' D sweep: "calibrated" (H recalibrated to paper_f_flex1_Hz at each D) or "fixed".
+    sweep_height: str = "fixed"
 
 
 @dataclass(frozen=True)
@@ -160,6 +163,8 @@ class Scene:
     chain: ChainSettings = field(default_factory=ChainSettings)
     map: MapSettings = field(default_factory=MapSettings)
     table: TableSettings = field(default_factory=TableSettings)
+    observed: tuple = ()
+    hypotheses: HypothesesSettings = field(default_factory=HypothesesSettings)
     source: str = "<scene>"
 
     def wants(self, item: str) -> bool:
@@ -177,7 +182,7 @@ class Scene:
 
 
 _MATERIAL_KEYS = ("material", "E_GPa", "nu", "rho_kg_m3")
-_TABLES = ("study", "beads", "contacts", "magnets", "mesh", "chain", "map", "table")
+_TABLES = ("study", "beads", "contacts", "magnets", "mesh", "chain", "map", "table", "observed", "hypotheses")
 
 
 def parse_scene(text: str, name: str = "scene", source: str = "<scene>") -> Scene:
@@ -209,8 +214,11 @@ def parse_scene(text: str, name: str = "scene", source: str = "<scene>") -> Scen
     mp = _map(table("map"), study)
     tb = _table(table("table"), contacts)
     _check_magnets_given(source, study, magnets, tb)
+    observed = parse_observed(data.get("observed", []), source, lines)
+    hyp = parse_hypotheses(table("hypotheses"))
+    _check_observed(source, study, magnets, observed)
     return Scene(study=study, beads=beads, contacts=contacts, magnets=magnets, mesh=mesh, chain=chain,
-                 map=mp, table=tb, source=source)
+                 map=mp, table=tb, observed=observed, hypotheses=hyp, source=source)
 
 
 def _study(r: _Reader, name: str) -> StudySpec:
@@ -274,7 +282,10 @@ def _magnets(raw, source: str, lines: dict) -> tuple:
             support=r.string("support", "clamped", choices=("clamped", "glue")),
             glue_thickness_um=r.number("glue_thickness_um", 100.0, lo=0),
             paper_f_flex1_Hz=r.number("paper_f_flex1_Hz", None, lo=0),
-            F_N=_force(r), Br_T=r.number("Br_T", 1.37, lo=0, hi=10))
+            F_N=_force(r), Br_T=r.number("Br_T", 1.37, lo=0, hi=10),
+            sweep_height=r.string("sweep_height", "fixed", choices=("fixed", "calibrated")))
+        if mag.sweep_height == "calibrated" and mag.paper_f_flex1_Hz is None:
+            r.fail("sweep_height", "'calibrated' needs paper_f_flex1_Hz (the frequency to calibrate to)")
         if not re.fullmatch(r"[A-Za-z0-9_\-]{1,64}", mag.name):
             r.fail("name", f"must be 1 to 64 letters, digits, '_' or '-' (it names files), got {mag.name!r}")
         if any(x.name == mag.name for x in magnets):
@@ -348,6 +359,20 @@ def _check_magnets_given(source: str, study: StudySpec, magnets: tuple, tb: Tabl
     if needs_magnets and not magnets:
         raise SceneError(f"{source}: missing table [[magnets]]: {', '.join(needs_magnets)} "
                          "need at least one magnet")
+
+def _check_observed(source: str, study: StudySpec, magnets: tuple, observed: tuple) -> None:
+    """The hypothesis test needs every observable's magnet among the scene's, and one lower edge to fit."""
+    if "hypothesis" not in study.compute:
+        return
+    names = {m.name for m in magnets}
+    for o in observed:
+        if o.magnet not in names:
+            raise SceneError(f"{source}: observable {o.name!r} is on magnet {o.magnet!r}, which [[magnets]] "
+                             f"does not have (it has {', '.join(sorted(names)) or 'none'})")
+    if not any(o.kind == "gap_edge" for o in observed):
+        raise SceneError(f"{source}: the hypotheses are fitted to a lower gap edge: [[observed]] needs one "
+                         "entry with kind = \"gap_edge\"")
+
 
 def load_scene(path: str | Path) -> Scene:
     """Read and validate a scene file (see :func:`parse_scene`)."""

@@ -1,0 +1,219 @@
+"""The study's hypothesis test: H0–H3 (:mod:`femgran.study.explanations`) on the scene's magnets and sweep.
+
+:func:`competing_explanations` builds each hypothesis's magnet models from the
+scene (contact at each magnet's force; the FEM magnets of the D sweep for H1 and
+H3), sweeps the unknowns (drive, support, force, D), fits and judges, and
+returns a :class:`CompetingExplanations`: the verdicts, the calibrated sweep
+magnets with their static and dynamic edges, and the finite-chain bias of the
+paper's fitted rigid model.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..coupling import chain_on_magnet, coupled_cell
+from ..lattice import ChainSetup, ContactStiffness, bead_chain_cell, fit_substrate_shear, paper_setup
+from ..lattice.features import ExtractorSettings
+from .explanations import (
+    Context,
+    HypothesisVerdict,
+    MagnetModel,
+    Variant,
+    VariantFit,
+    all_consistent,
+    chain_first_resonance_Hz,
+    fit_continuous,
+    fit_on_grid,
+    k0_edge_Hz,
+    predict,
+    verdict_of,
+)
+from .forces import MAP_FORCE_LEVEL, force_of, magnet_force
+from .plan import sweep_label
+from .scene import Scene
+
+__all__ = ["SweepMagnet", "ChainBias", "CompetingExplanations", "competing_explanations"]
+
+#: Where the rough contact's lambda is searched [µm] (wider than any plausible range).
+LAMBDA_BRACKET_UM = (1e-3, 1e4)
+
+
+@dataclass(frozen=True, eq=False)
+class SweepMagnet:
+    """One magnet of the D sweep: its calibrated height and its lower edge, static and dynamic (Hertz, scene F)."""
+
+    magnet: str
+    D_mm: float
+    support: str
+    H_mm: float
+    f_flex1_Hz: float
+    calibrated_to_Hz: float | None
+    edge_static_Hz: float
+    edge_dynamic_Hz: float
+    F_magnetic_N: float | None
+    solution: object
+
+
+@dataclass(frozen=True)
+class ChainBias:
+    """A model's finite-chain lower edge (first resonance) against its infinite-lattice k = 0 edge."""
+
+    model: str
+    n_beads: int
+    drive_kind: str
+    chain_edge_Hz: float | None
+    lattice_edge_Hz: float
+
+    @property
+    def bias_rel(self) -> float | None:
+        return None if self.chain_edge_Hz is None else self.chain_edge_Hz / self.lattice_edge_Hz - 1
+
+
+@dataclass(frozen=True, eq=False)
+class CompetingExplanations:
+    """The hypothesis test's results."""
+
+    observables: tuple
+    verdicts: tuple
+    sweep: tuple
+    bias: tuple
+    magnet_loss_factor: float
+
+    def verdict(self, name: str) -> HypothesisVerdict:
+        return next(v for v in self.verdicts if v.name == name)
+
+
+def _setup(scene: Scene, material, F: float, shear: str = "hertz", lam_um: float = 3.0) -> ChainSetup:
+    c = scene.contacts
+    return paper_setup(F0=c.F0_N, F=F, bead_diameter=scene.beads.diameter_mm * 1e-3, bead=scene.beads.material,
+                       magnet=material, p=scene.beads.p, shear_model=shear, elastic_length=lam_um * 1e-6)
+
+
+def _hertz_edge(scene, material, F, _memo={}) -> float:
+    key = (id(scene), material, F)
+    if key not in _memo:
+        _memo[key] = k0_edge_Hz(bead_chain_cell(_setup(scene, material, F)))
+    return _memo[key]
+
+
+def _forces(scene: Scene) -> tuple:
+    hs = scene.hypotheses
+    return ("scene",) + tuple(f"{F:g} N" for F in hs.forces_N) + (("magnetic",) if hs.magnetic_force else ())
+
+
+def competing_explanations(scene: Scene, magnets: list, by_role: dict, cache=None,
+                           progress=lambda msg: None) -> CompetingExplanations:
+    """H0–H3 fitted and judged over every variant of the scene's unknowns (DESIGN §6)."""
+    hs = scene.hypotheses
+    obs = scene.observed
+    ctx = Context(scene.study.f_range_Hz, scene.chain.loss_factor,
+                  ExtractorSettings(prominence_dB=hs.prominence_dB, depth_dB=hs.depth_dB), nk=scene.study.nk)
+    edge_obs = next(o for o in obs if o.kind == "gap_edge")
+    entries = {m.name: m for m in scene.magnets}
+    nominal = {mr.name: mr for mr in magnets}
+    pull_cache = {}
+
+    def pull(name, D_mm, H_mm):
+        key = (name, round(D_mm, 9), round(H_mm, 9))
+        if key not in pull_cache:
+            m = entries[name]
+            pull_cache[key] = magnet_force(D_mm, H_mm, m.Br_T, scene.beads.diameter_mm, level=MAP_FORCE_LEVEL,
+                                           cache=cache).F_N
+        return pull_cache[key]
+
+    def F_of(name, force, D_mm=None, H_mm=None):
+        m = entries[name]
+        if force == "scene":
+            return force_of(scene, m, nominal[name].force if name in nominal else None)
+        if force == "magnetic":
+            return pull(name, D_mm or m.diameter_mm, H_mm or m.height_mm)
+        return float(force.split()[0])
+
+    # the sweep magnets, by (name, D, support)
+    sweep = {}
+    for m in scene.magnets:
+        for support in hs.supports:
+            for D in hs.diameters_mm:
+                sol = by_role.get("sweep", {}).get(sweep_label(m.name, D, support))
+                if sol is not None:
+                    sweep[(m.name, D, support)] = sol
+    sweep_rows = []
+    for (name, D, support), sol in sweep.items():
+        s = _setup(scene, entries[name].material, F_of(name, "scene"))
+        contact = ContactStiffness(s.Kt_N, s.Kt_S, s.Kt_T)
+        static = k0_edge_Hz(bead_chain_cell(chain_on_magnet(s, contact, sol.compliance)[1]))
+        dyn = k0_edge_Hz(coupled_cell(s, sol.reduced))
+        cal = entries[name].paper_f_flex1_Hz if entries[name].sweep_height == "calibrated" else None
+        sweep_rows.append(SweepMagnet(name, D, support, sol.spec.height * 1e3, sol.f_flex1_Hz, cal, static, dyn,
+                                      pull(name, D, sol.spec.height * 1e3) if hs.magnetic_force else None, sol))
+
+    def rigid_models(force, shear="hertz", lam_um=3.0, only=None):
+        out = {}
+        for name, m in entries.items():
+            if only is not None and name != only:
+                continue
+            F = F_of(name, force)
+            out[name] = MagnetModel(name, bead_chain_cell(_setup(scene, m.material, F, shear, lam_um)),
+                                    _hertz_edge(scene, m.material, F))
+        return out
+
+    def fem_models(force, D, support, shear="hertz", lam_um=3.0, only=None):
+        out = {}
+        for name, m in entries.items():
+            if only is not None and name != only:
+                continue
+            sol = sweep[(name, D, support)]
+            F = F_of(name, force, D, sol.spec.height * 1e3)
+            s = _setup(scene, m.material, F, shear, lam_um)
+            out[name] = MagnetModel(name, coupled_cell(s, sol.reduced, hs.magnet_loss_factor),
+                                    _hertz_edge(scene, m.material, F))
+        return out
+
+    lam_range = hs.lambda_range_um
+    verdicts = []
+    progress("hypotheses: H0 (Hertz, rigid magnets)")
+    fits = []
+    for force in _forces(scene):
+        for dk in hs.drive_kinds:
+            checks = predict(obs, rigid_models(force), dk, ctx)
+            fits.append(VariantFit(Variant(dk, force), None, True, checks, all_consistent(checks)))
+    verdicts.append(verdict_of("H0", None, None, fits))
+
+    progress("hypotheses: H2 (rough contact, rigid magnets; lambda fitted)")
+    fits = [fit_continuous(edge_obs, lambda lam, only=None, f=force: rigid_models(f, "rough", lam, only), obs, dk, ctx,
+                           LAMBDA_BRACKET_UM, lam_range, Variant(dk, force))
+            for force in _forces(scene) for dk in hs.drive_kinds]
+    verdicts.append(verdict_of("H2", "lambda_um", lam_range, fits))
+
+    D_grid = np.array(hs.diameters_mm)
+    have_fem = all((n, D, sup) in sweep for n in entries for D in hs.diameters_mm for sup in hs.supports)
+    if have_fem:
+        progress("hypotheses: H1 (magnet compliance, dynamic; D fitted)")
+        fits = []
+        for support in hs.supports:
+            for force in _forces(scene):
+                for dk in hs.drive_kinds:
+                    at = [predict(obs, fem_models(force, D, support), dk, ctx) for D in hs.diameters_mm]
+                    fits.append(fit_on_grid(edge_obs, D_grid, at, (D_grid[0], D_grid[-1]),
+                                            Variant(dk, force, support)))
+        verdicts.insert(1, verdict_of("H1", "D_mm", (float(D_grid[0]), float(D_grid[-1])), fits))
+        progress("hypotheses: H3 (rough contact on the FEM magnet; lambda fitted, D swept)")
+        fits = [fit_continuous(edge_obs, lambda lam, only=None, f=force, d=D, s=support:
+                               fem_models(f, d, s, "rough", lam, only),
+                               obs, dk, ctx, LAMBDA_BRACKET_UM, lam_range, Variant(dk, force, support, D))
+                for support in hs.supports for D in hs.diameters_mm for force in _forces(scene)
+                for dk in hs.drive_kinds]
+        verdicts.append(verdict_of("H3", "lambda_um", lam_range, fits))
+    # the finite-chain bias of the paper's own fitted rigid model
+    bias = []
+    tall = entries[edge_obs.magnet]
+    base = _setup(scene, tall.material, F_of(tall.name, "scene"))
+    fitted = bead_chain_cell(base.with_substrate(Kt_S=fit_substrate_shear(edge_obs.value_Hz, base)))
+    for n in sorted({n for o in obs for n in o.beads} | {edge_obs.beads[0]}):
+        for dk in hs.drive_kinds:
+            bias.append(ChainBias("rigid, K̃_S fitted to the lattice edge", n, dk,
+                                  chain_first_resonance_Hz(fitted, n, edge_obs, dk, ctx), k0_edge_Hz(fitted)))
+    return CompetingExplanations(obs, tuple(verdicts), tuple(sweep_rows), tuple(bias), hs.magnet_loss_factor)
