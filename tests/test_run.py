@@ -196,8 +196,29 @@ def test_paper_study(tmp_path, cache, capsys):
     assert short["Kt_S_eff"] == pytest.approx(short["Kt_S_contact"]["hertz"], rel=0.03)
     assert short["gap_edge_Hz"]["hertz_fem"] == pytest.approx(short["gap_edge_Hz"]["hertz_rigid"], rel=0.01)
     assert f"{tall['gap_edge_Hz']['hertz_fem']:.0f} Hz" in tall["verdict"]
-    assert tall["explains"] == (abs(tall["gap_edge_Hz"]["hertz_fem"] / 1870 - 1) <= 0.05)
+    # the verdict rests on the dynamic edge (the coupled cell), the static one is a diagnostic
+    assert tall["gap_edge_dynamic_Hz"] == pytest.approx(tall["gap_edge_coupled_Hz"], rel=1e-6)
+    assert tall["gap_edge_dynamic_Hz"] < 0.93 * tall["gap_edge_Hz"]["hertz_fem"]
+    assert tall["explains"] == (abs(tall["gap_edge_dynamic_Hz"] / 1870 - 1) <= 0.05)
     assert short["explains"] is False
+    # the hypothesis test (issue 14's keys)
+    hyps = {h["name"]: h for h in res["hypotheses"]}
+    assert set(hyps) == {"H0", "H1", "H2", "H3"}
+    for h in hyps.values():
+        assert {"name", "free_parameter", "observables", "consistent"} <= set(h)
+        assert {"name", "value", "range", "in_range"} <= set(h["free_parameter"])
+        for o in h["observables"]:
+            assert {"name", "measured", "predicted", "residual_rel", "consistent"} <= set(o)
+    # H2's fitted lambda is F / K̃_S of the 5-bead edge: of the order of the paper's 10 N / 2.37e6 N/m
+    lam = hyps["H2"]["free_parameter"]["value"]
+    assert 2.5 < lam < 5.0 and hyps["H2"]["free_parameter"]["in_range"]
+    # H1: the edge fit D lies where the calibrated magnets' dynamic edges cross 1870 Hz
+    sweep = [s for s in res["sweep"] if s["magnet"] == "tall" and s["support"] == "clamped"]
+    assert all(abs(s["f_flex1_Hz"] / 3400 - 1) < 3e-4 for s in sweep)
+    edges = [s["gap_edge_dynamic_Hz"] for s in sorted(sweep, key=lambda s: s["D_mm"])]
+    assert all(a < b for a, b in zip(edges, edges[1:]))  # a wider calibrated magnet is stiffer
+    assert 6 < hyps["H1"]["free_parameter"]["value"] < 16
+    assert hyps["H0"]["consistent"] is False  # Hertz on rigid magnets misses the edge by far
     # the map: a taller magnet is more compliant (lower edge, lower f_flex1); every point finite
     import csv
 
@@ -207,7 +228,7 @@ def test_paper_study(tmp_path, cache, capsys):
         col = sorted((r for r in rows if r["D_mm"] == D), key=lambda r: r["H_mm"])
         assert all(a["gap_edge_Hz"] > b["gap_edge_Hz"] for a, b in zip(col, col[1:]))
         assert all(a["f_flex1_Hz"] > b["f_flex1_Hz"] for a, b in zip(col, col[1:]))
-    figures = ["hypothesis_map.png", "gap_edges.png", "dispersion.png", "coupled_tall.png", "coupled_short.png",
+    figures = ["explanations.png", "hypothesis_map.png", "gap_edges.png", "dispersion.png", "coupled_tall.png", "coupled_short.png",
                "complex_bands.png", "chain_rigid.png", "chain_tall.png", "chain_short.png"]
     for f in figures:
         assert _png_ok(out / f), f

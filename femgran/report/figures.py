@@ -18,7 +18,7 @@ from . import plots
 from .plots import save_figure
 
 __all__ = ["FigureRenderer", "BUILDERS", "gap_edge_figure", "map_figure", "coupled_figure", "complex_figure",
-           "percent"]
+           "percent", "explanations_figure"]
 
 
 def percent(x) -> str:
@@ -78,6 +78,48 @@ def complex_figure(cbs, rigid_gaps, f_flex1_errors=None):
     return fig
 
 
+def explanations_figure(shows, edge_Hz, dip_Hz, measured_gaps, f_range_Hz):
+    """Each hypothesis's predicted spectra (one panel per chain length) and lattice gaps on the measured features.
+
+    ``shows``: (label, gaps, f, {beads: |v|}) per hypothesis; measured edge and dip as
+    vertical lines, the measured gaps shaded grey; each hypothesis's lattice gaps as a
+    bar of its colour above the spectra.
+    """
+    import numpy as np
+    from matplotlib.figure import Figure
+
+    beads = sorted({n for _, _, _, sp in shows for n in sp})
+    fig = Figure(figsize=(7.5, 2.9 * max(len(beads), 1) + 0.9), layout="constrained")
+    axes = fig.subplots(max(len(beads), 1), 1, squeeze=False, sharex=True)[:, 0]
+    colors = ["0.25", "tab:red", "tab:blue", "tab:green", "tab:purple"]
+    for ax, n in zip(axes, beads):
+        for lo, hi in measured_gaps:
+            ax.axvspan(lo, hi, color="0.88", zorder=0)
+        top = []
+        for i, (label, gaps, f, sp) in enumerate(shows):
+            if n not in sp:
+                continue
+            L = 20 * np.log10(np.maximum(sp[n], 1e-300))
+            ax.plot(f, L, color=colors[i % len(colors)], lw=0.9, label=label)
+            top.append(L.max())
+        ymax = max(top, default=0.0) + 6
+        for i, (label, gaps, f, sp) in enumerate(shows):
+            for lo, hi in gaps:
+                ax.plot([lo, min(hi, f_range_Hz[1])], [ymax + 4 * i] * 2, color=colors[i % len(colors)], lw=3,
+                        solid_capstyle="butt")
+        if edge_Hz:
+            ax.axvline(edge_Hz, color="k", ls="--", lw=0.8)
+        if dip_Hz:
+            ax.axvline(dip_Hz, color="k", ls=":", lw=0.8)
+        ax.set_ylabel(f"{n} beads: |v_x| (dB)", fontsize=9)
+        ax.set_xlim(*f_range_Hz)
+    axes[0].legend(fontsize=7, loc="lower right")
+    axes[-1].set_xlabel("frequency (Hz)")
+    fig.suptitle("predicted spectra and lattice gaps (bars) per hypothesis; grey: measured gaps, dashed: "
+                 "edge, dotted: dip", fontsize=9)
+    return fig
+
+
 #: The builders a figure job may name, with their fixed margins (fractions of the figure),
 #: checked by eye on the paper's study.
 BUILDERS = {
@@ -88,6 +130,7 @@ BUILDERS = {
     "complex_figure": (complex_figure, dict(left=0.09, right=0.98, bottom=0.05, top=0.97, wspace=0.08, hspace=0.4)),
     "map_figure": (map_figure, dict(left=0.1, right=0.97, bottom=0.1, top=0.93)),
     "gap_edge_figure": (gap_edge_figure, dict(left=0.12, right=0.98, bottom=0.08, top=0.91)),
+    "explanations_figure": (explanations_figure, dict(left=0.1, right=0.98, bottom=0.08, top=0.92)),
 }
 
 

@@ -106,7 +106,7 @@ def write_report(result, out: Path, *, total_s: float | None = None, renderer=No
     r.md += [f"Scene `{scene.source}`; computed: {', '.join(plan.items)}. "
              f"{plan.n_solves} finite-element solves, {result.reused} reused from the cache"
              + (f"; study time before the report {total_s:.1f} s." if total_s is not None else "."), ""]
-    for section in (_chain, _magnets, _hypothesis, _dispersion, _coupled, _complex, _chains, _table):
+    for section in (_answer, _chain, _magnets, _hypothesis, _dispersion, _coupled, _complex, _chains, _table):
         section(r, result)
     # figures last, then the report and provenance
     t = time.perf_counter()
@@ -124,6 +124,118 @@ def write_report(result, out: Path, *, total_s: float | None = None, renderer=No
         hypothesis=hypothesis_json(result)))
     r.written.append("provenance.json")
     return r.written
+
+
+def _cell(c) -> str:
+    """One table cell: predicted value, residual, ✓/✗."""
+    if c.predicted is None:
+        return "not found ✗"
+    mark = "✓" if c.consistent else "✗"
+    if c.kind == "weaker_than_hertz":
+        return f"{100 * c.predicted:+.1f} % vs Hertz {mark}"
+    if c.kind == "gap_count":
+        res = "" if c.residual_rel is None else f", bounds {100 * c.residual_rel:.1f} %"
+        return f"{c.predicted} gaps{res} {mark}"
+    return f"{c.predicted:.0f} Hz ({100 * c.residual_rel:+.1f} %) {mark}"
+
+
+def _answer(r: _Report, result) -> None:
+    """The first section: which explanation fits what was measured (DESIGN §6)."""
+    ex = result.explanations
+    if ex is None:
+        return
+    scene = result.plan.scene
+    hs = scene.hypotheses
+    r.md += ["## The answer: which explanation fits everything measured?", "",
+             "Each hypothesis is fitted to the lower edge alone (read as the measurement was: the first "
+             "resonance of the 5-bead spectrum, x drive, x velocity) and judged on every other observable. "
+             "The unknowns no fit fixes are swept: the drive (" + ", ".join(hs.drive_kinds) + "), the magnet "
+             "support (" + ", ".join(hs.supports) + "), the force and, for H3, D; a hypothesis is consistent "
+             "if one combination fits with its parameter in range and every observable within tolerance. "
+             "The table shows the nominal combination (the first of each list that fits; for H3 the swept D "
+             "nearest the scene's).", ""]
+    names = []
+    for v in ex.verdicts:
+        for c in v.nominal.checks:
+            if c.name not in names:
+                names.append(c.name)
+    rows = []
+    for v in ex.verdicts:
+        nom = v.nominal
+        by = {c.name: c for c in nom.checks}
+        if v.parameter_name is None:
+            par = "–"
+        elif nom.parameter is None:
+            par = "no fit"
+        else:
+            unit = "mm" if v.parameter_name == "D_mm" else "µm"
+            lo, hi = v.plausible_range
+            par = (f"{'D' if unit == 'mm' else 'λ'} = {nom.parameter:.3g} {unit} "
+                   f"({'in' if nom.in_range else 'outside'} {lo:g}–{hi:g})")
+        n_ok = len({c.observable for c in nom.checks if c.consistent})
+        rows.append([f"**{v.name}** {v.title}", par, nom.variant.describe()]
+                    + [_cell(by[n]) if n in by else "–" for n in names]
+                    + [f"{n_ok}/{len({c.observable for c in nom.checks})}", "**yes**" if v.consistent else "no"])
+    r.md += _md_table(["hypothesis", "fitted parameter", "variant shown"] + names
+                      + ["observables met", "consistent (any variant)"],
+                      rows)
+    r.md += ["Verdicts over every variant:", ""]
+    r.md += [f"- {v.summary()}" for v in ex.verdicts]
+    for v in ex.verdicts:
+        spans = sorted({sp for f in v.fits for sp in f.consistent_over})
+        if v.parameter_name == "D_mm":
+            if spans:
+                txt = ", ".join(f"[{a:.2f}, {b:.2f}] mm" for a, b in spans)
+                r.md.append(f"- {v.name}: every observable holds for D in {txt} (some variant).")
+            else:
+                r.md.append(f"- {v.name}: no D in {hs.diameters_mm[0]:g}–{hs.diameters_mm[-1]:g} mm meets every "
+                            "observable under any variant.")
+    zgv = [(v.name, c) for v in ex.verdicts for c in v.nominal.checks if c.kind == "dip" and c.lattice_Hz]
+    if zgv:
+        seen = {}
+        for name, c in zgv:
+            seen.setdefault(name, c)
+        r.md.append("- Not judged, for comparison: on the infinite lattice (how the paper compared its dip) "
+                    "the ZGV nearest the dip lies at " + ", ".join(
+                        f"{c.lattice_Hz:.0f} Hz ({100 * (c.lattice_Hz / c.measured - 1):+.1f} %) for {n}"
+                        for n, c in seen.items()) + ".")
+    r.md += ["", "Observables (`[[observed]]`; the paper's by default):", ""]
+    r.md += [f"- **{o.name}**: {o.describe()}" for o in ex.observables]
+    r.md += ["", "Reading the table: a dip read on two chains (`dip[5]`, `dip[15]`) is met if one shows it (the "
+             "paper does not say which); the gap count comes from the infinite lattice (gaps narrower than twice "
+             "the chain's loss factor dropped), its bound residual leaves out the first gap's top (that is the "
+             "lower-edge observable, judged where it was read); \"short-weaker\" is the short magnet's k = 0 edge "
+             "against Hertz on a rigid magnet at the same force. Extractor: `femgran.lattice.features`.", ""]
+    if ex.showcases:
+        edge = next((o.value_Hz for o in ex.observables if o.kind == "gap_edge"), None)
+        dip = next((o.value_Hz for o in ex.observables if o.kind == "dip"), None)
+        gaps = next((o.bounds_Hz for o in ex.observables if o.kind == "gap_count"), ())
+        shows = [(s.label, s.gaps_Hz, s.f_Hz, s.spectra) for s in ex.showcases]
+        r.figure(("explanations.png", "explanations_figure", (shows, edge, dip, gaps, scene.study.f_range_Hz), 2))
+        r.md += ["![hypotheses against the measured features](explanations.png)", ""]
+    # the sweep and the finite-chain bias
+    srows = [(s.magnet, f"{s.D_mm:g}", s.support, f"{s.H_mm:.2f}", f"{s.f_flex1_Hz:.1f}",
+              "–" if s.calibrated_to_Hz is None else f"{s.calibrated_to_Hz:g}", f"{s.edge_static_Hz:.0f}",
+              f"{s.edge_dynamic_Hz:.0f}") for s in ex.sweep]
+    r.csv("sweep.csv", ["magnet", "D_mm", "support", "H_mm", "f_flex1_Hz", "calibrated_to_Hz",
+                        "edge_static_Hz", "edge_dynamic_Hz"],
+          [(s.magnet, s.D_mm, s.support, s.H_mm, s.f_flex1_Hz, s.calibrated_to_Hz or "", s.edge_static_Hz,
+            s.edge_dynamic_Hz) for s in ex.sweep])
+    r.md += ["### The magnets of the D sweep", "",
+             "A magnet with `sweep_height = \"calibrated\"` has its H recalibrated at each D so that its first "
+             "flexural mode is at its paper value (the tall one's 3400 Hz is so by construction: it is an input, "
+             "not a validation). Edges with Hertz contact at the scene's F: static compliance in series (a "
+             "diagnostic) and the dynamic bead + reduced-magnet cell (what H1 uses). `sweep.csv`.", ""]
+    r.md += _md_table(["magnet", "D (mm)", "support", "H (mm)", "f_flex1 (Hz)", "calibrated to (Hz)",
+                       "edge static (Hz)", "edge dynamic (Hz)"], srows)
+    brows = [(b.model, b.n_beads, b.drive_kind, "–" if b.chain_edge_Hz is None else f"{b.chain_edge_Hz:.0f}",
+              f"{b.lattice_edge_Hz:.0f}", percent(b.bias_rel)) for b in ex.bias]
+    r.md += ["### Finite chain against infinite lattice", "",
+             "The same model read two ways: the first resonance of a finite chain and the k = 0 edge of the "
+             "infinite lattice. The paper fitted its K̃_S on the lattice; the measurement is a finite chain.", ""]
+    r.md += _md_table(["model", "beads", "drive", "chain edge (Hz)", "lattice edge (Hz)", "bias"], brows)
+    r.md += [f"Magnet modal loss factor {ex.magnet_loss_factor:g}, chain springs {scene.chain.loss_factor:g}. "
+             "η1…η5, p and f0 are defined in `docs/physics.md`.", ""]
 
 
 def _chain(r: _Report, result) -> None:

@@ -15,7 +15,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..coupling import chain_on_magnet, coupled_cell
-from ..lattice import ChainSetup, ContactStiffness, bead_chain_cell, fit_substrate_shear, paper_setup
+from ..lattice import (
+    ChainSetup,
+    ContactStiffness,
+    bead_chain_cell,
+    finite_chain_spectrum,
+    fit_substrate_shear,
+    paper_setup,
+)
 from ..lattice.features import ExtractorSettings
 from .explanations import (
     Context,
@@ -35,7 +42,7 @@ from .forces import MAP_FORCE_LEVEL, force_of, magnet_force
 from .plan import sweep_label
 from .scene import Scene
 
-__all__ = ["SweepMagnet", "ChainBias", "CompetingExplanations", "competing_explanations"]
+__all__ = ["SweepMagnet", "ChainBias", "Showcase", "CompetingExplanations", "competing_explanations"]
 
 #: Where the rough contact's lambda is searched [µm] (wider than any plausible range).
 LAMBDA_BRACKET_UM = (1e-3, 1e4)
@@ -73,6 +80,17 @@ class ChainBias:
 
 
 @dataclass(frozen=True, eq=False)
+class Showcase:
+    """One hypothesis at its nominal fit, for the figure: lattice gaps and chain spectra (x velocity) [Hz, m/s/N]."""
+
+    hypothesis: str
+    label: str
+    gaps_Hz: tuple
+    f_Hz: np.ndarray
+    spectra: dict  # beads -> |v| of the last bead
+
+
+@dataclass(frozen=True, eq=False)
 class CompetingExplanations:
     """The hypothesis test's results."""
 
@@ -81,6 +99,7 @@ class CompetingExplanations:
     sweep: tuple
     bias: tuple
     magnet_loss_factor: float
+    showcases: tuple = ()
 
     def verdict(self, name: str) -> HypothesisVerdict:
         return next(v for v in self.verdicts if v.name == name)
@@ -201,10 +220,11 @@ def competing_explanations(scene: Scene, magnets: list, by_role: dict, cache=Non
                                             Variant(dk, force, support)))
         verdicts.insert(1, verdict_of("H1", "D_mm", (float(D_grid[0]), float(D_grid[-1])), fits))
         progress("hypotheses: H3 (rough contact on the FEM magnet; lambda fitted, D swept)")
+        D_near = sorted(hs.diameters_mm, key=lambda d: abs(d - entries[edge_obs.magnet].diameter_mm))
         fits = [fit_continuous(edge_obs, lambda lam, only=None, f=force, d=D, s=support:
                                fem_models(f, d, s, "rough", lam, only),
                                obs, dk, ctx, LAMBDA_BRACKET_UM, lam_range, Variant(dk, force, support, D))
-                for support in hs.supports for D in hs.diameters_mm for force in _forces(scene)
+                for D in D_near for support in hs.supports for force in _forces(scene)
                 for dk in hs.drive_kinds]
         verdicts.append(verdict_of("H3", "lambda_um", lam_range, fits))
     # the finite-chain bias of the paper's own fitted rigid model
@@ -216,4 +236,38 @@ def competing_explanations(scene: Scene, magnets: list, by_role: dict, cache=Non
         for dk in hs.drive_kinds:
             bias.append(ChainBias("rigid, K̃_S fitted to the lattice edge", n, dk,
                                   chain_first_resonance_Hz(fitted, n, edge_obs, dk, ctx), k0_edge_Hz(fitted)))
-    return CompetingExplanations(obs, tuple(verdicts), tuple(sweep_rows), tuple(bias), hs.magnet_loss_factor)
+    # each hypothesis at its nominal fit, for the figure (H1: the swept D nearest its fitted one)
+    shows = []
+    f = np.linspace(*scene.study.f_range_Hz, 600)
+    beads = sorted({n for o in obs for n in o.beads})
+    for v in verdicts:
+        nf = v.nominal
+        var, p = nf.variant, nf.parameter
+        if v.name == "H0":
+            mm, label = rigid_models(var.force), "H0 Hertz, rigid"
+        elif v.name == "H2" and p is not None:
+            mm, label = rigid_models(var.force, "rough", p), f"H2 rough, λ = {p:.2f} µm"
+        elif v.name == "H1" and p is not None:
+            D = float(D_grid[np.argmin(np.abs(D_grid - p))])
+            mm, label = fem_models(var.force, D, var.support), f"H1 FEM magnet, D = {D:g} mm (fit {p:.2f})"
+        elif v.name == "H3" and p is not None:
+            mm = fem_models(var.force, var.D_mm, var.support, "rough", p)
+            label = f"H3 rough on FEM magnet, D = {var.D_mm:g} mm, λ = {p:.2f} µm"
+        else:
+            continue
+        cell = mm[edge_obs.magnet].cell
+        gaps = lattice_gaps(cell, ctx)
+        sp = {n: finite_chain_spectrum(cell, n, f, drive=edge_obs.drive, loss_factor=ctx.chain_loss,
+                                       planes=["sagittal"], drive_kind=var.drive_kind).velocity[edge_obs.velocity]
+              for n in beads}
+        shows.append(Showcase(v.name, label, gaps, f, sp))
+    return CompetingExplanations(obs, tuple(verdicts), tuple(sweep_rows), tuple(bias), hs.magnet_loss_factor,
+                                 tuple(shows))
+
+
+def lattice_gaps(cell, ctx: Context) -> tuple:
+    """The sagittal gaps below the scene's top frequency, as the gap-count observable reads them."""
+    from ..lattice.features import lattice_features
+
+    lf = lattice_features(cell, "sagittal", ctx.nk, f_max_Hz=ctx.f_range_Hz[1], min_width_rel=2 * ctx.chain_loss)
+    return lf.gaps_Hz

@@ -58,7 +58,7 @@ class Context:
     chain_loss: float
     settings: ExtractorSettings
     nk: int = 201
-    n_points: int = 300  # frequencies per spectrum window
+    n_points: int = 160  # frequencies of a spectrum window (a resonance is then refined on finer grids)
 
 
 @dataclass(frozen=True, eq=False)
@@ -138,8 +138,9 @@ class HypothesisVerdict:
 
     @property
     def nominal(self) -> VariantFit:
-        """The fit under the first value of every unknown (the scene's first support, drive, force)."""
-        return self.fits[0]
+        """The first variant that fits (the scene's first support, drive and force when it does; H3: the
+        swept D nearest the scene's), else the first."""
+        return next((f for f in self.fits if f.parameter is not None or self.parameter_name is None), self.fits[0])
 
     @property
     def consistent(self) -> bool:
@@ -188,17 +189,23 @@ def _spectrum(cell, n, f, obs: Observable, drive_kind, ctx) -> np.ndarray:
 
 def chain_first_resonance_Hz(cell: BlochCell, n: int, obs: Observable, drive_kind: str, ctx: Context) -> float | None:
     """The first resonance of the n-bead chain's spectrum [Hz]: searched up to 2.5x the lattice's k = 0
-    edge on ``n_points`` frequencies, then refined on a fine grid around it."""
+    edge on ``n_points`` frequencies, then refined on two finer grids around it."""
     lo = ctx.f_range_Hz[0]
     hi = min(ctx.f_range_Hz[1], max(2.5 * k0_edge_Hz(cell), 4 * lo))
     f = np.linspace(lo, hi, ctx.n_points)
     res = resonances(f, _spectrum(cell, n, f, obs, drive_kind, ctx), ctx.settings.prominence_dB)
     if not res:
         return None
-    df = f[1] - f[0]
-    ff = np.linspace(max(lo, res[0] - 2 * df), min(hi, res[0] + 2 * df), 41)
-    fine = resonances(ff, _spectrum(cell, n, ff, obs, drive_kind, ctx), 0.0)
-    return min(fine, key=lambda x: abs(x - res[0])) if fine else res[0]
+    # two refinements, each on 21 points over +-1 step of the previous grid: the parabola's vertex is then
+    # exact to ~1e-7 relative (a resonance's top is parabolic in dB well inside its half-power width)
+    peak, df = res[0], f[1] - f[0]
+    for _ in range(2):
+        ff = np.linspace(max(lo, peak - df), min(hi, peak + df), 21)
+        fine = resonances(ff, _spectrum(cell, n, ff, obs, drive_kind, ctx), 0.0)
+        if not fine:
+            break
+        peak, df = min(fine, key=lambda x: abs(x - peak)), ff[1] - ff[0]
+    return peak
 
 
 def _chain_dip_Hz(cell, n, obs, drive_kind, ctx) -> float | None:
@@ -275,11 +282,11 @@ def fit_continuous(edge_obs: Observable, make_models, observables, drive_kind: s
                    bracket: tuple, plausible: tuple, variant: Variant, rtol: float = 1e-5) -> VariantFit:
     """Fit one continuous parameter (e.g. lambda) so the predicted lower edge equals the measured one.
 
-    ``make_models(p, only=None) -> {name: MagnetModel}`` (``only``: just that magnet). The chain's first resonance E(p) is
-    matched through the lattice's k = 0 edge e(p), cheap to evaluate: p solves
-    e(p) b = target by Brent's method on log p over ``bracket``, with the
-    finite-chain bias b = E / e updated at each new p until E is within ``rtol``
-    of the target (two or three chain spectra, as the bias varies slowly).
+    ``make_models(p, only=None) -> {name: MagnetModel}`` (``only``: just that magnet).
+    The first guess matches the lattice's cheap k = 0 edge e(p), scaled by the
+    finite-chain bias E / e at mid-range, to the target (Brent's method on log p over
+    ``bracket``); then secant steps on log E(log p) bring the chain's first resonance
+    E within ``rtol`` of the target (three to five chain spectra).
     """
     from scipy.optimize import brentq
 
@@ -295,20 +302,32 @@ def fit_continuous(edge_obs: Observable, make_models, observables, drive_kind: s
         return k0_edge_Hz(cell(math.exp(logp)))
 
     lo, hi = math.log(bracket[0]), math.log(bracket[1])
-    p = math.sqrt(plausible[0] * plausible[1])
     fail = VariantFit(variant, None, False, (), False,
                       note=f"no value in [{bracket[0]:g}, {bracket[1]:g}] reproduces the edge")
-    for _ in range(8):
-        E = chain_edge(p)
+    # a first guess from the lattice with the bias at mid-range, then secant steps on log E(log p)
+    pa = math.sqrt(plausible[0] * plausible[1])
+    Ea = chain_edge(pa)
+    if Ea is None:
+        return fail
+    b = Ea / lattice_edge(math.log(pa))
+    g_lo, g_hi = lattice_edge(lo) * b - target, lattice_edge(hi) * b - target
+    if g_lo * g_hi > 0:
+        return fail
+    p = math.exp(brentq(lambda x: lattice_edge(x) * b - target, lo, hi, xtol=1e-12))
+    E = chain_edge(p)
+    for _ in range(12):
         if E is None:
             return fail
-        if abs(E / target - 1) <= rtol:
+        if abs(E / target - 1) <= rtol or p == pa:
             break
-        b = E / lattice_edge(math.log(p))
-        g_lo, g_hi = lattice_edge(lo) * b - target, lattice_edge(hi) * b - target
-        if g_lo * g_hi > 0:
-            return fail
-        p = math.exp(brentq(lambda x: lattice_edge(x) * b - target, lo, hi, xtol=1e-10))
+        slope = (math.log(E) - math.log(Ea)) / (math.log(p) - math.log(pa))
+        if slope == 0 or not math.isfinite(slope):
+            break
+        p_new = min(max(math.log(p) + (math.log(target) - math.log(E)) / slope, lo), hi)
+        pa, Ea, p = p, E, math.exp(p_new)
+        E = chain_edge(p)
+    if E is None or abs(E / target - 1) > 100 * rtol:
+        return replace(fail, note=f"the edge fit did not converge (edge {E} Hz for the target {target:g} Hz)")
     checks = predict(observables, make_models(p), drive_kind, ctx)
     in_range = plausible[0] <= p <= plausible[1]
     return VariantFit(variant, p, in_range, checks, in_range and all_consistent(checks))

@@ -14,16 +14,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import paper
-from ..coupling import chain_on_magnet
+from ..coupling import chain_on_magnet, coupled_cell
 from ..fem.compliance import InterfaceCompliance
 from ..fem.solution import MagnetSolution, two_level_error
 from ..lattice import ChainSetup, ContactStiffness, fit_substrate_shear, lower_gap_edge_Hz, substrate_contact
+from .explanations import k0_edge_Hz
 from .forces import PaperMagnet, paper_magnet
 from .plan import setup_for
 from .scene import Scene
 
 __all__ = ["CONTACT_MODELS", "ContactEdges", "MagnetHypothesis", "MapCheck", "HypothesisMap", "Hypothesis",
-           "hypothesis", "hypothesis_json", "contact_of"]
+           "hypothesis", "hypothesis_json", "contact_of", "explanations_json"]
 
 #: The contact models the study compares: Mindlin, rough contact (F / lambda), fitted to the measurement.
 CONTACT_MODELS = ("hertz", "rough", "fitted")
@@ -62,6 +63,7 @@ class MagnetHypothesis:
     explains: bool
     gap_edge_coupled_Hz: float | None = None
     F_N: float | None = None  # the bead-magnet force used [N]
+    gap_edge_dynamic_Hz: float | None = None  # Hertz contact on the reduced magnet, the k = 0 edge: the verdict's
     F_magnetic_N: float | None = None  # the magnet's computed pull (None if not computed)
     F_magnetic_error_rel: float | None = None
 
@@ -152,14 +154,18 @@ def magnet_hypothesis(scene: Scene, mr, coupled_edge_Hz: float | None = None) ->
         contacts.append(ContactEdges(model, shear[model], keff, rigid, fem, err))
     sol = mr.solution
     hertz = contacts[0]
-    verdict, explains = _verdict(mr, sol.f_flex1_Hz, hertz, measured, scene.study.verdict_tolerance)
+    dynamic = None
+    if sol.reduced is not None:
+        dynamic = k0_edge_Hz(coupled_cell(s.with_substrate(Kt_S=c.shear, Kt_N=c.normal, Kt_T=c.torsion),
+                                          sol.reduced))
+    verdict, explains = _verdict(mr, sol.f_flex1_Hz, hertz, dynamic, measured, scene.study.verdict_tolerance)
     return MagnetHypothesis(
         name=mr.name, D_mm=mr.entry.diameter_mm, H_mm=mr.entry.height_mm, f_flex1_Hz=sol.f_flex1_Hz,
         f_flex1_error_rel=mr.f_flex1_error_rel, paper_f_flex1_Hz=mr.entry.paper_f_flex1_Hz,
         C_lat_m_per_N=sol.lateral_compliance,
         C_lat_error_rel=_err(sol.lateral_compliance, mr.coarse, lambda x: x.lateral_compliance, fac),
         contacts=tuple(contacts), verdict=verdict, explains=explains, gap_edge_coupled_Hz=coupled_edge_Hz,
-        F_N=mr.F_N, F_magnetic_N=None if mr.force is None else mr.force.F_N,
+        F_N=mr.F_N, gap_edge_dynamic_Hz=dynamic, F_magnetic_N=None if mr.force is None else mr.force.F_N,
         F_magnetic_error_rel=None if mr.force is None else mr.force.F_error_estimate_rel,
     ), fitted
 
@@ -179,20 +185,28 @@ def hypothesis(scene: Scene, magnets: list, by_role: dict, coupled_edges: dict |
     return Hypothesis(scene.study.measured_gap_edge_Hz, fitted, tuple(recs), hmap, pm)
 
 
-def _verdict(mr, f_flex1_Hz: float, hertz: ContactEdges, measured: float, tol: float) -> tuple[str, bool]:
-    e_fem, e_rigid = hertz.edge_fem_Hz, hertz.edge_rigid_Hz
+def _verdict(mr, f_flex1_Hz: float, hertz: ContactEdges, dynamic_Hz: float | None, measured: float,
+             tol: float) -> tuple[str, bool]:
+    """The per-magnet verdict: from the dynamic edge (the static one is a diagnostic, DESIGN §6)."""
+    e_static, e_rigid = hertz.edge_fem_Hz, hertz.edge_rigid_Hz
     drop = 1 - hertz.Kt_S_eff / hertz.Kt_S_contact
-    dev = e_fem / measured - 1
+    e = dynamic_Hz if dynamic_Hz is not None else e_static
+    dev = e / measured - 1
     explains = abs(dev) <= tol
     head = (f"Magnet {mr.name} (D = {mr.entry.diameter_mm:g} mm, H = {mr.entry.height_mm:g} mm, "
-            f"f_flex1 = {f_flex1_Hz:.0f} Hz): its compliance lowers the Hertz K̃_S by {100 * drop:.1f} % "
-            f"and moves the predicted gap edge from {e_rigid:.0f} Hz (rigid magnet) to {e_fem:.0f} Hz, ")
-    if explains:
-        tail = (f"{100 * abs(dev):.1f} % from the measured {measured:.0f} Hz: within {100 * tol:g} %, "
-                "magnet compliance explains the measured gap.")
+            f"f_flex1 = {f_flex1_Hz:.0f} Hz): with Hertz contact its compliance moves the predicted gap edge "
+            f"from {e_rigid:.0f} Hz (rigid magnet) to ")
+    if dynamic_Hz is not None:
+        head += (f"{dynamic_Hz:.0f} Hz with the magnet's dynamics (the static compliance, a diagnostic "
+                 f"only, would give {e_static:.0f} Hz and lowers K̃_S by {100 * drop:.1f} %): ")
     else:
-        tail = (f"{100 * dev:+.1f} % from the measured {measured:.0f} Hz: outside {100 * tol:g} %, "
-                "magnet compliance does not explain the measured gap.")
+        head += f"{e_static:.0f} Hz (static compliance: no reduced magnet to give the dynamic edge): "
+    if explains:
+        tail = (f"{100 * abs(dev):.1f} % from the measured {measured:.0f} Hz, within {100 * tol:g} % at this "
+                "assumed D (the hypothesis test below sweeps it).")
+    else:
+        tail = (f"{100 * dev:+.1f} % from the measured {measured:.0f} Hz, outside {100 * tol:g} % at this "
+                "assumed D (the hypothesis test below sweeps it).")
     return head + tail, explains
 
 
@@ -257,9 +271,12 @@ def hypothesis_json(result) -> dict:
             "gap_edge_error_rel": {f"{m}_fem": c.edge_fem_error_rel for m, c in by.items()
                                    if c.edge_fem_error_rel is not None},
             "F_N": r.F_N, "F_magnetic_N": r.F_magnetic_N, "F_magnetic_error_rel": r.F_magnetic_error_rel,
+            "gap_edge_dynamic_Hz": r.gap_edge_dynamic_Hz, "gap_edge_static_Hz": by["hertz"].edge_fem_Hz,
         })
     out = {"magnets": mags, "measured_gap_edge_Hz": hyp.measured_gap_edge_Hz, "fitted_Kt_S": hyp.fitted_Kt_S,
            "scene": scene.study.name}
+    if result.explanations is not None:
+        out.update(explanations_json(result.explanations))
     pm = hyp.paper_magnet
     if pm is not None:
         out["paper_magnet"] = {"f_flex1_Hz": pm.f_target_Hz, "F_N": pm.F_target_N, "D_mm": pm.D_at_target_mm,
@@ -267,3 +284,51 @@ def hypothesis_json(result) -> dict:
                                "contour": [{"D_mm": d, "H_mm": h, "F_N": f} for d, h, f in zip(
                                    pm.D_mm.tolist(), pm.H_mm.tolist(), pm.F_N.tolist())]}
     return out
+
+
+def _json_value(x):
+    if isinstance(x, (bool, int, str)) or x is None:
+        return x
+    return float(x)
+
+
+def _checks_json(checks) -> list:
+    return [{"name": c.name, "measured": _json_value(c.measured), "predicted": _json_value(c.predicted),
+             "residual_rel": _json_value(c.residual_rel), "consistent": bool(c.consistent),
+             # additions
+             "observable": c.observable, "kind": c.kind, "where": c.where, "tolerance": c.tolerance,
+             "lattice_Hz": _json_value(c.lattice_Hz)} for c in checks]
+
+
+def explanations_json(ex) -> dict:
+    """The ``hypotheses`` list (keys fixed by issue 14) and the sweep, observables and chain bias (additions)."""
+    hyps = []
+    for v in ex.verdicts:
+        nom = v.nominal
+        hyps.append({
+            "name": v.name,
+            "free_parameter": {"name": v.parameter_name, "value": nom.parameter,
+                               "range": None if v.plausible_range is None else list(v.plausible_range),
+                               "in_range": bool(nom.in_range)},
+            "observables": _checks_json(nom.checks),
+            "consistent": bool(v.consistent),
+            # additions
+            "title": v.title, "summary": v.summary(), "nominal_variant": nom.variant.describe(),
+            "fitted_range": None if v.fitted_range() is None else list(v.fitted_range()),
+            "variants": [{"drive_kind": f.variant.drive_kind, "force": f.variant.force, "support": f.variant.support,
+                          "D_mm": f.variant.D_mm, "parameter": f.parameter, "in_range": bool(f.in_range),
+                          "consistent": bool(f.consistent), "consistent_over": [list(i) for i in f.consistent_over],
+                          "note": f.note, "observables": _checks_json(f.checks)} for f in v.fits],
+        })
+    return {"hypotheses": hyps,
+            "observed": [{"name": o.name, "kind": o.kind, "measured": _json_value(o.measured),
+                          "tolerance": o.tolerance, "magnet": o.magnet, "beads": list(o.beads),
+                          "description": o.describe()} for o in ex.observables],
+            "sweep": [{"magnet": s.magnet, "D_mm": s.D_mm, "support": s.support, "H_mm": s.H_mm,
+                       "f_flex1_Hz": s.f_flex1_Hz, "calibrated_to_Hz": s.calibrated_to_Hz,
+                       "gap_edge_static_Hz": s.edge_static_Hz, "gap_edge_dynamic_Hz": s.edge_dynamic_Hz,
+                       "F_magnetic_N": s.F_magnetic_N} for s in ex.sweep],
+            "finite_chain_bias": [{"model": b.model, "beads": b.n_beads, "drive_kind": b.drive_kind,
+                                   "chain_edge_Hz": b.chain_edge_Hz, "lattice_edge_Hz": b.lattice_edge_Hz,
+                                   "bias_rel": b.bias_rel} for b in ex.bias],
+            "magnet_loss_factor": ex.magnet_loss_factor}

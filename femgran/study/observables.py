@@ -59,12 +59,15 @@ class Observable:
         """One line: what was measured and where."""
         where = (f"{'/'.join(str(n) for n in self.beads)}-bead chain, {self.drive} drive, "
                  f"{self.velocity} velocity" if self.beads else "infinite lattice")
-        what = {"gap_edge": f"lower sagittal gap edge {self.value_Hz:g} Hz",
-                "dip": f"dip at {self.value_Hz:g} Hz",
-                "gap_count": f"{self.count} sagittal gaps" + (
-                    " at " + ", ".join(f"[{lo:g}, {hi:g}]" for lo, hi in self.bounds_Hz) + " Hz"
-                    if self.bounds_Hz else ""),
-                "weaker_than_hertz": "K̃_S weaker than Hertz (edge below the Hertzian one)"}[self.kind]
+        if self.kind == "gap_edge":
+            what = f"lower sagittal gap edge {self.value_Hz:g} Hz"
+        elif self.kind == "dip":
+            what = f"dip at {self.value_Hz:g} Hz"
+        elif self.kind == "gap_count":
+            what = f"{self.count} sagittal gaps" + (
+                " at " + ", ".join(f"[{lo:g}, {hi:g}]" for lo, hi in self.bounds_Hz) + " Hz" if self.bounds_Hz else "")
+        else:
+            what = "K̃_S weaker than Hertz (edge below the Hertzian one)"
         return f"{what} on magnet {self.magnet} ({where}; tolerance {100 * self.tolerance:g} %)"
 
 
