@@ -343,7 +343,6 @@ def fit_on_grid(edge_obs: Observable, grid: np.ndarray, checks_at: list, plausib
     """
     from scipy.interpolate import PchipInterpolator
 
-    names = [c.name for c in checks_at[0]]
     edge_name = next(c.name for c in checks_at[0] if c.name == edge_obs.name)
 
     def series(name, attr):
@@ -406,16 +405,18 @@ def _interp(x, y, x0) -> float | None:
 
 
 def _intervals(x: np.ndarray, ok: np.ndarray) -> tuple:
-    out, start = [], None
-    for xi, o in zip(x, ok):
-        if o and start is None:
-            start = xi
-        if not o and start is not None:
-            out.append((float(start), float(prev)))
-            start = None
-        prev = xi
-    if start is not None:
-        out.append((float(start), float(x[-1])))
+    """The (lo, hi) runs of x where ok holds."""
+    out = []
+    i = 0
+    while i < x.size:
+        if not ok[i]:
+            i += 1
+            continue
+        j = i
+        while j + 1 < x.size and ok[j + 1]:
+            j += 1
+        out.append((float(x[i]), float(x[j])))
+        i = j + 1
     return tuple(out)
 
 
