@@ -75,7 +75,11 @@ import scipy.sparse as sp
 from ..materials import Material, lame_parameters
 from .geometry import TetMesh, to_skfem
 
-__all__ = ["ElasticModel", "to_skfem", "assemble_elasticity", "QUADRATURE_ORDER", "NU_LOCK", "FORMULATIONS"]
+__all__ = ["ElasticModel", "to_skfem", "assemble_elasticity", "check_supports", "parse_fix", "QUADRATURE_ORDER",
+           "NU_LOCK", "FORMULATIONS", "COMPONENTS"]
+
+#: Displacement components a support can fix, by name (DOF 3 s + c).
+COMPONENTS = {"x": 0, "y": 1, "z": 2}
 
 logger = logging.getLogger(__name__)
 
@@ -121,6 +125,8 @@ class ElasticModel:
         ``"displacement+P2-P0"`` (some groups each; see ``formulations``).
     formulations : dict of str to str
         ``"displacement"`` or ``"P2-P0"`` per volume group.
+    supports : dict of str to str
+        The supported surface groups and the components each fixes (``"xyz"`` = clamped).
     """
 
     mesh: TetMesh
@@ -134,6 +140,7 @@ class ElasticModel:
     timings_s: dict
     formulation: str = "displacement"
     formulations: dict = field(default_factory=dict)
+    supports: dict = field(default_factory=dict)
 
     @property
     def ndof(self) -> int:
@@ -160,10 +167,11 @@ class ElasticModel:
         """scikit-fem facet indices of a named surface group."""
         return group_facets(self.basis.mesh, self.mesh, group)
 
-    def facet_dofs(self, group: str) -> np.ndarray:
-        """All vector DOFs on the named surface group."""
+    def facet_dofs(self, group: str, components: str = "xyz") -> np.ndarray:
+        """The vector DOFs of ``components`` (a subset of ``"xyz"``) on the named surface group."""
         s = np.unique(self.basis.get_dofs(self.facets(group)).flatten())
-        return (3 * s[:, None] + np.arange(3)[None, :]).ravel()
+        comps = np.array(sorted(COMPONENTS[c] for c in set(components)))
+        return (3 * s[:, None] + comps[None, :]).ravel()
 
     def nodal_displacement(self, u: np.ndarray) -> np.ndarray:
         """Displacement (npoints, 3, ...) at the mesh nodes, from a full DOF vector (or columns)."""
@@ -224,12 +232,49 @@ def _nodal_values(model: ElasticModel, u: np.ndarray) -> np.ndarray:
     return out
 
 
+def parse_fix(text: str) -> tuple[str, str]:
+    """``"GROUP:COMPONENTS"`` (e.g. ``"side_x:yz"``) -> ``("side_x", "yz")``; ValueError if malformed.
+
+    The group is everything before the last colon (group names may hold colons); the
+    components a non-empty subset of ``xyz``, each at most once.
+    """
+    group, sep, comps = str(text).rpartition(":")
+    if not sep or not group:
+        raise ValueError(f"a support must be GROUP:COMPONENTS (e.g. side_x:yz), got {text!r}")
+    _check_components(group, comps)
+    return group, comps
+
+
+def _check_components(group: str, comps) -> None:
+    if not isinstance(comps, str) or not comps or set(comps) - set(COMPONENTS) or len(set(comps)) != len(comps):
+        raise ValueError(f"the components fixed on {group!r} must be a non-empty subset of 'xyz' "
+                         f"(each letter once), got {comps!r}")
+
+
+def check_supports(mesh: TetMesh, clamp=(), fix=None) -> dict:
+    """The supports as one ``{group: components}`` dict, checked against the mesh's surface groups.
+
+    ``clamp`` groups fix ``"xyz"``; ``fix`` maps a group to the components it fixes (a
+    group in both fixes the union). Raises ValueError naming an unknown group (with the
+    groups the mesh has) or bad components, before any assembly work.
+    """
+    out: dict[str, set] = {}
+    items = [(g, "xyz") for g in (clamp or ())] + list((fix or {}).items())
+    for group, comps in items:
+        _check_components(group, comps)
+        if group not in mesh.facets:
+            raise ValueError(f"the mesh has no surface group {group!r}; it has {sorted(mesh.facets)}")
+        out.setdefault(group, set()).update(comps)
+    return {g: "".join(sorted(c)) for g, c in out.items()}
+
+
 def assemble_elasticity(
     mesh: TetMesh,
     materials: Material | dict,
     *,
     element_order: int = 2,
     clamp: tuple[str, ...] = ("base",),
+    fix: dict | None = None,
     formulation: str = "auto",
 ) -> ElasticModel:
     """Assemble stiffness and consistent mass of a linear-elastic body.
@@ -248,7 +293,13 @@ def assemble_elasticity(
     element_order : {1, 2}
         P1 or P2 (default; P1 locks in bending and near nu = 0.5 and warns).
     clamp : tuple of str
-        Surface groups held at zero displacement; ``()`` for a free body.
+        Surface groups held at zero displacement; ``()`` for a free body (and for a mesh
+        without a ``base`` group).
+    fix : dict of str to str, optional
+        Per-component supports: surface group -> the components held at zero, a non-empty
+        subset of ``"xyz"`` (global axes). A simple support of the side face x = 0 of a plate
+        is ``{"side_x0": "yz"}`` (u_z and the tangential u_y zero, u_x free). Combined with
+        ``clamp`` (a group in both fixes the union).
     formulation : {"auto", "displacement", "P2-P0"}
         Volumetric term: ``"auto"`` projects it (P2-P0) in the volume groups whose
         nu > :data:`NU_LOCK` and keeps the displacement form elsewhere; the other
@@ -257,9 +308,24 @@ def assemble_elasticity(
     Returns
     -------
     ElasticModel
+
+    Raises
+    ------
+    ValueError
+        For an unknown group or component, a group without material, a bad order or
+        formulation -- all before any assembly.
+
+    Examples
+    --------
+    >>> from femgran.fem import read_mesh, assemble_elasticity        # doctest: +SKIP
+    >>> from femgran.materials import Material
+    >>> steel = Material(E=200e9, nu=0.3, rho=8000.0)
+    >>> model = assemble_elasticity(read_mesh("plate.msh"), steel, clamp=(),
+    ...                             fix={"x0": "yz", "x1": "yz", "y0": "xz", "y1": "xz"})
     """
     from skfem import Basis, ElementTetP1, ElementTetP2
 
+    supports = check_supports(mesh, clamp, fix)
     if element_order not in (1, 2):
         raise ValueError(f"element order must be 1 or 2, got {element_order!r}")
     if isinstance(materials, Material):
@@ -293,7 +359,7 @@ def assemble_elasticity(
     model = ElasticModel(mesh=mesh, basis=bk, K=K, M=M, fixed=np.zeros(0, int), free=np.arange(n),
                          element_order=element_order, materials=dict(materials), timings_s={},
                          formulation=label, formulations=forms)
-    fixed = (np.unique(np.concatenate([model.facet_dofs(g) for g in clamp])) if clamp
+    fixed = (np.unique(np.concatenate([model.facet_dofs(g, c) for g, c in supports.items()])) if supports
              else np.zeros(0, dtype=int))
     free = np.setdiff1d(np.arange(n), fixed)
     dt = time.perf_counter() - t0
@@ -301,7 +367,8 @@ def assemble_elasticity(
                 label, dt)
     timings = {"assemble": dt, "projection": t_proj} if proj_e.any() else {"assemble": dt}
     return ElasticModel(mesh=mesh, basis=bk, K=K, M=M, fixed=fixed, free=free, element_order=element_order,
-                        materials=dict(materials), timings_s=timings, formulation=label, formulations=forms)
+                        materials=dict(materials), timings_s=timings, formulation=label, formulations=forms,
+                        supports=supports)
 
 
 def _group_formulations(formulation: str, element_order: int, materials: dict) -> dict:

@@ -25,7 +25,10 @@ from .._io import atomic_write_text
 from ..errors import ComputationError
 from .geometry import CylinderSpec, TetMesh
 
-__all__ = ["build_cylinder_mesh", "mesh_cylinder", "save_mesh", "load_mesh", "cache_dir"]
+__all__ = ["build_cylinder_mesh", "mesh_cylinder", "save_mesh", "load_mesh", "read_mesh", "cache_dir", "MESH_UNITS"]
+
+#: Length units accepted by :func:`read_mesh`, with their factor to metres.
+MESH_UNITS = {"m": 1.0, "mm": 1e-3}
 
 _GMSH_LOCK = threading.Lock()  # gmsh keeps global state: one model at a time per process
 _GMSH_TO_VTK = {11: [0, 1, 2, 3, 4, 5, 6, 7, 9, 8], 4: [0, 1, 2, 3], 9: [0, 1, 2, 3, 4, 5], 2: [0, 1, 2]}
@@ -196,8 +199,13 @@ def _threshold_field(field, kind: str, tags, size_min: float, size_max: float,
     return f_thr
 
 
-def _extract(gmsh) -> TetMesh:
-    """Nodes, tetrahedra and named groups of the current gmsh model, in VTK order."""
+def _extract(gmsh, *, unnamed: bool = False) -> TetMesh:
+    """Nodes, tetrahedra and named groups of the current gmsh model, in VTK order.
+
+    ``unnamed``: a physical group without a name is called ``"<tag>"`` (its number), and a
+    model without any physical volume group keeps all its tetrahedra as one group ``volume``
+    (files read by :func:`read_mesh`); the cylinder builder names every group.
+    """
     tags, coords, _ = gmsh.model.mesh.getNodes()
     points = coords.reshape(-1, 3)
     index = np.full(int(tags.max()) + 1, -1, dtype=np.int64)
@@ -214,18 +222,39 @@ def _extract(gmsh) -> TetMesh:
             out.append(conn[:, perm])
         return np.vstack(out) if out else np.zeros((0, 3), dtype=np.int64)
 
+    def name_of(dim, ptag):
+        name = gmsh.model.getPhysicalName(dim, ptag)
+        return name if name or not unnamed else str(ptag)
+
     tets, volumes, facets = [], {}, {}
     start = 0
     for dim, ptag in gmsh.model.getPhysicalGroups(3):
-        name = gmsh.model.getPhysicalName(dim, ptag)
+        name = name_of(dim, ptag)
         blocks = [elements(3, e) for e in gmsh.model.getEntitiesForPhysicalGroup(dim, ptag)]
         t = np.vstack(blocks)
+        if t.shape[0] == 0:
+            continue
+        if name in volumes:
+            raise ValueError(f"two physical volume groups are named {name!r}")
         tets.append(t)
         volumes[name] = np.arange(start, start + t.shape[0])
         start += t.shape[0]
+    if not tets and unnamed:
+        blocks = [elements(3, e) for _, e in gmsh.model.getEntities(3)]
+        blocks = [b for b in blocks if b.shape[0]]
+        if blocks:
+            tets.append(np.vstack(blocks))
+            volumes["volume"] = np.arange(tets[0].shape[0])
+    if not tets:
+        raise ValueError("the mesh has no tetrahedra")
+    if len({t.shape[1] for t in tets}) != 1:
+        raise ValueError("the mesh mixes first- and second-order tetrahedra")
     for dim, ptag in gmsh.model.getPhysicalGroups(2):
-        name = gmsh.model.getPhysicalName(dim, ptag)
-        facets[name] = np.vstack([elements(2, e) for e in gmsh.model.getEntitiesForPhysicalGroup(dim, ptag)])
+        name = name_of(dim, ptag)
+        blocks = [elements(2, e) for e in gmsh.model.getEntitiesForPhysicalGroup(dim, ptag)]
+        blocks = [b for b in blocks if b.shape[0]]
+        if blocks:
+            facets[name] = np.vstack(blocks)
     tets = np.vstack(tets)
     # drop nodes that belong to no element (the geometry's construction points)
     used = np.unique(np.concatenate([tets.ravel()] + [f.ravel() for f in facets.values()]))
@@ -304,6 +333,132 @@ def load_mesh(path: str | os.PathLike) -> TetMesh:
         raise ValueError(f"mesh {path} has no tetrahedra")
     volumes = {n: np.flatnonzero(vol_tag == names.index(n) + 1) for n in groups["volumes"]}
     return TetMesh(points=np.asarray(m.points, dtype=float), tets=tets, facets=facets, volumes=volumes)
+
+
+def read_mesh(path: str | os.PathLike, *, units: str = "m") -> TetMesh:
+    """Read a user's tetrahedral mesh with its physical groups: gmsh ``.msh``, or any file meshio reads.
+
+    Volume groups become the mesh's volumes (one material each, by name), surface groups its
+    named faces (supports, interfaces, loaded faces). A group without a name is called by its
+    number (``"3"``); a file without physical volume groups keeps all its tetrahedra as one
+    volume ``"volume"``.
+
+    Parameters
+    ----------
+    path : path-like
+        A gmsh ``.msh`` file (read with gmsh itself: physical names, any format version, first
+        or second order), or a file meshio reads (``.vtu``, ``.med``, ``.mesh``, ``.inp``, ...;
+        groups from the integer cell data ``gmsh:physical``, ``medit:ref``, ``cell_tags`` or
+        ``group``, names from meshio's ``field_data``).
+    units : {"m", "mm"}
+        Length unit of the file's coordinates; the mesh returned is in metres.
+
+    Returns
+    -------
+    TetMesh
+        tetra4, or tetra10 when the file is second order. Second-order nodes are kept where
+        the file puts them: a gmsh mesh made with ``Mesh.SecondOrderLinear = 0`` carries the
+        curved geometry, and P2 elements on it are isoparametric (curved). Triangles are
+        kept only where they are in a surface group (tri3 or tri6, matching the tetrahedra).
+
+    Raises
+    ------
+    ValueError
+        If the file cannot be read, holds no tetrahedra, mixes element orders, names a group
+        twice, or ``units`` is not one of :data:`MESH_UNITS`.
+
+    Examples
+    --------
+    >>> mesh = read_mesh("bracket.msh", units="mm")          # doctest: +SKIP
+    >>> sorted(mesh.facets), sorted(mesh.volumes)            # doctest: +SKIP
+    (['bolt_holes', 'top'], ['steel'])
+    """
+    if units not in MESH_UNITS:
+        raise ValueError(f"mesh units must be one of {sorted(MESH_UNITS)}, got {units!r}")
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"cannot read mesh {path}: no such file")
+    if path.suffix.lower() == ".msh":
+        mesh = _read_gmsh(path)
+    else:
+        mesh = _read_meshio(path)
+    scale = MESH_UNITS[units]
+    points = mesh.points * scale if scale != 1.0 else mesh.points
+    if not np.all(np.isfinite(points)):
+        raise ValueError(f"mesh {path} has non-finite node coordinates")
+    return TetMesh(points=np.ascontiguousarray(points, dtype=float), tets=mesh.tets, facets=mesh.facets,
+                   volumes=mesh.volumes)
+
+
+def _read_gmsh(path: Path) -> TetMesh:
+    """A ``.msh`` file through gmsh (physical names, v2 and v4 formats, any order)."""
+    with _gmsh_session() as gmsh:
+        try:
+            gmsh.open(str(path))
+        except Exception as exc:
+            raise ValueError(f"cannot read mesh {path}: {exc}") from exc
+        try:
+            return _extract(gmsh, unnamed=True)
+        except ValueError as exc:
+            raise ValueError(f"mesh {path}: {exc}") from exc
+
+
+_TAG_KEYS = ("gmsh:physical", "medit:ref", "cell_tags", "group", "CellEntityIds")
+
+
+def _read_meshio(path: Path) -> TetMesh:
+    """Any meshio-readable file: tetrahedra, triangles, integer group tags, names from field_data."""
+    import meshio
+
+    try:
+        m = meshio.read(path)
+    except Exception as exc:
+        raise ValueError(f"cannot read mesh {path}: {exc}") from exc
+    key = next((k for k in _TAG_KEYS if k in m.cell_data), None)
+    names = {}
+    for name, data in (m.field_data or {}).items():
+        arr = np.atleast_1d(data)
+        dim = int(arr[1]) if arr.size > 1 else None
+        names[(int(arr[0]), dim)] = name
+    vol_types = {"tetra": 4, "tetra10": 10}
+    tri_types = {"triangle": 3, "triangle6": 6}
+    tets, vtags, facets = [], [], {}
+    for i, block in enumerate(m.cells):
+        tag = np.asarray(m.cell_data[key][i]).astype(np.int64).ravel() if key else None
+        if block.type in vol_types:
+            tets.append(np.asarray(block.data, dtype=np.int64))
+            vtags.append(tag if tag is not None else np.zeros(block.data.shape[0], dtype=np.int64))
+        elif block.type in tri_types and tag is not None:
+            for t in np.unique(tag):
+                name = names.get((int(t), 2), names.get((int(t), None), str(int(t))))
+                tri = np.asarray(block.data, dtype=np.int64)[tag == t]
+                facets[name] = np.vstack([facets[name], tri]) if name in facets else tri
+    if not tets:
+        raise ValueError(f"mesh {path} has no tetrahedra")
+    if len({t.shape[1] for t in tets}) != 1:
+        raise ValueError(f"mesh {path} mixes first- and second-order tetrahedra")
+    tets = np.vstack(tets)
+    vtag = np.concatenate(vtags)
+    volumes = {}
+    if key is None:
+        volumes["volume"] = np.arange(tets.shape[0])
+    else:
+        for t in np.unique(vtag):
+            name = names.get((int(t), 3), names.get((int(t), None), str(int(t))))
+            if name in volumes:
+                raise ValueError(f"mesh {path}: two volume groups are named {name!r}")
+            volumes[name] = np.flatnonzero(vtag == t)
+    if tets.shape[1] == 4:
+        facets = {k: v[:, :3] for k, v in facets.items()}
+    # keep only the nodes the elements use
+    used = np.unique(np.concatenate([tets.ravel()] + [f.ravel() for f in facets.values()]))
+    renum = np.full(m.points.shape[0], -1, dtype=np.int64)
+    renum[used] = np.arange(used.size)
+    pts = np.asarray(m.points, dtype=float)
+    if pts.shape[1] != 3:
+        raise ValueError(f"mesh {path} is not three-dimensional")
+    return TetMesh(points=pts[used].copy(), tets=renum[tets], facets={k: renum[v] for k, v in facets.items()},
+                   volumes=volumes)
 
 
 def _file_digest(path: Path) -> str:
