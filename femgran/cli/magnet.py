@@ -10,23 +10,32 @@ import numpy as np
 from .. import paper
 from .._io import provenance, write_csv, write_json
 from ..fem.compliance import interface_compliance
+from ..fem.elasticity import assemble_elasticity, check_supports, parse_fix
+from ..fem.meshing import MESH_UNITS, read_mesh
 from ..fem.convergence import convergence_study
 from ..fem.export import write_mode_vtu
 from ..fem.magnet import build_magnet, calibrate_height
-from ..fem.modes import solve_modes, solve_modes_up_to
+from ..fem.modes import CLASSIFY, solve_modes, solve_modes_up_to
+from ..materials import NDFEB, PRESETS, Material
 from ..fem.solution import two_level_error
 from ..report.modeshapes import render_mode_png
 from ..report.plots import convergence_figure, save_figure
-from ._options import add_common, add_magnet_options, assumption_note, magnet_from_args, magnet_inputs, require
+from ._options import (add_common, add_magnet_options, assumption_note, magnet_from_args, magnet_inputs, positive,
+                       require)
 
 __all__ = ["register", "compliance_of"]
 
 
 def register(sub) -> None:
     """Add this group's commands to the ``femgran`` subparsers."""
-    p = sub.add_parser("modes", help="elastic eigenmodes of a magnet (gmsh + scikit-fem)")
+    p = sub.add_parser("modes", help="elastic eigenmodes of a magnet, or of any body given as a mesh (gmsh + scikit-fem)")
     add_magnet_options(p)
+    add_mesh_options(p)
     p.add_argument("--n", type=int, default=10, help="number of modes (%(default)s)")
+    p.add_argument("--classify", choices=CLASSIFY, default="auto",
+                   help="mode labels: 'auto' (beam labels for a body axisymmetric about one axis -- the "
+                        "magnets -- else energy shares: in-plane/out-of-plane for plates), 'beam' (along y), "
+                        "'none'; rigid modes are always 'rigid' (%(default)s)")
     p.add_argument("--no-error-estimate", dest="error_estimate", action="store_false",
                    help="skip the coarser second solve that estimates f1's discretisation error")
     add_common(p)
@@ -50,11 +59,122 @@ def register(sub) -> None:
 
     p = sub.add_parser("compliance", help="magnet compliance at the contact point (static and C(f))")
     add_magnet_options(p)
+    add_mesh_options(p)
+    p.add_argument("--interface", metavar="GROUP", default=None,
+                   help="with --mesh: the surface group (a flat face y = const) whose average motion is the "
+                        "interface (u_x, u_y, u_z, theta_y)")
     p.add_argument("--definition", choices=("face", "patch"), default="face")
     p.add_argument("--patch-radius-mm", type=float, default=None, help="patch radius a_p [mm] for 'patch'")
     p.add_argument("--f-Hz", type=float, nargs="+", default=None, help="frequencies for C(f) [Hz]")
     add_common(p)
     p.set_defaults(func=cmd_compliance)
+
+
+def add_mesh_options(p) -> None:
+    """--mesh FILE and what a user's mesh needs: its units, supports, one material."""
+    g = p.add_argument_group("a body of your own (--mesh): the magnet geometry options are then unused")
+    g.add_argument("--mesh", metavar="FILE", default=None,
+                   help="a tetrahedral mesh with physical groups (gmsh .msh, or any file meshio reads); "
+                        "first or second order (curved P2 kept)")
+    g.add_argument("--mesh-units", choices=tuple(MESH_UNITS), default="m",
+                   help="length unit of the mesh file's coordinates (%(default)s)")
+    g.add_argument("--fix", metavar="GROUP:COMPONENTS", action="append", default=None,
+                   help="hold the components (a subset of xyz) of a surface group at zero, e.g. side_x0:yz; "
+                        "repeatable; none = a free body")
+    g.add_argument("--material", choices=sorted(PRESETS), default=None,
+                   help="a named material for every volume group (else --E-GPa, --nu, --rho-kg-m3)")
+
+
+def _mesh_material(args) -> Material:
+    """The one material of a --mesh body: --material, or --E-GPa/--nu/--rho-kg-m3 (not both)."""
+    given = [k for k, d in (("E_GPa", NDFEB.E / 1e9), ("nu", NDFEB.nu), ("rho_kg_m3", NDFEB.rho))
+             if getattr(args, k) != d]
+    if args.material is not None:
+        if given:
+            raise ValueError(f"--material {args.material} and --{given[0].replace('_', '-')} both set the "
+                             "material: give one")
+        return PRESETS[args.material]
+    positive(args, "E_GPa", "rho_kg_m3")
+    require(args, "nu", lambda v: -1 < v < 0.5, "in (-1, 0.5)")
+    return Material(E=args.E_GPa * 1e9, nu=args.nu, rho=args.rho_kg_m3, name="material")
+
+
+def mesh_model(args):
+    """The model of --mesh FILE with its --fix supports, every option checked before the assembly.
+
+    Returns (model, timings_s, supports) with supports the checked ``{group: components}``.
+    """
+    fixes = [parse_fix(t) for t in (args.fix or [])]  # syntax first: before reading the file
+    material = _mesh_material(args)
+    fix: dict = {}
+    for group, comps in fixes:
+        fix[group] = "".join(sorted(set(fix.get(group, "")) | set(comps)))
+    t0 = time.perf_counter()
+    mesh = read_mesh(args.mesh, units=args.mesh_units)
+    t1 = time.perf_counter()
+    supports = check_supports(mesh, (), fix)
+    model = assemble_elasticity(mesh, material, element_order=args.order, clamp=(), fix=fix)
+    return model, {"mesh": t1 - t0, "assemble": model.timings_s["assemble"]}, supports
+
+
+def _mesh_only(args, *names) -> None:
+    """Options that only make sense with --mesh."""
+    for n in names:
+        if getattr(args, n, None) is not None and args.mesh is None:
+            raise ValueError(f"--{n.replace('_', '-')} needs --mesh (the magnet presets use --support)")
+
+
+def _mesh_summary(model, args, supports) -> dict:
+    m = model.mesh
+    return dict(m.summary(), file=str(args.mesh), units=args.mesh_units,
+                volume_groups=sorted(m.volumes), surface_groups=sorted(m.facets), supports=supports)
+
+
+def cmd_modes_mesh(args) -> dict:
+    """``femgran modes --mesh FILE``: the modes of a user's body."""
+    model, timings, supports = mesh_model(args)
+    t = time.perf_counter()
+    modes = solve_modes(model, args.n, backend=args.backend, classify=args.classify)
+    timings["solve"] = time.perf_counter() - t
+    timings.update({f"solve_{k}": v for k, v in modes.timings_s.items()})
+    result = {
+        "modes": [{"f_Hz": r["f_Hz"], "kind": r["kind"], "polarisation": r["polarisation"],
+                   "residual": r["residual"], "rotation_residual": rr}
+                  for r, rr in zip(modes.records(), _rotation_residuals(modes))],
+        "ndof": model.ndof,
+        "mesh": _mesh_summary(model, args, supports),
+        "material": {"E_GPa": next(iter(model.materials.values())).E / 1e9,
+                     "nu": next(iter(model.materials.values())).nu,
+                     "rho_kg_m3": next(iter(model.materials.values())).rho},
+        "classification": modes.classification, "axis": modes.axis,
+        "sigma_rad2_per_s2": modes.sigma,
+        "timings_s": timings,
+        "backend": modes.backend,
+        "orthogonality_error": modes.orthogonality_error,
+    }
+    if "flexural" in modes.kinds:
+        result["f_flex1_Hz"] = modes.first_flexural_Hz()
+    if args.out:
+        _write_modes_out(args, model, modes, result, dict(mesh=str(args.mesh), mesh_units=args.mesh_units,
+                                                          fix=args.fix, order=args.order), timings)
+    if not args.json:
+        print(f"{args.mesh}: {model.mesh.summary()['elements']} tetrahedra (order {model.mesh.order}), "
+              f"P{args.order}, {model.ndof} DOF, supports {supports or 'none (free body)'}; "
+              f"classification {modes.classification}")
+        for i, r in enumerate(result["modes"]):
+            print(f"  {i:2d}  {r['f_Hz']:12.4f} Hz  {r['kind']:<12} {r['polarisation'] or '':<6} "
+                  f"residual {r['residual']:.1e}")
+    return result
+
+
+def _write_modes_out(args, model, modes, result, inputs, timings) -> None:
+    rows = [(i, r["f_Hz"], r["kind"], r["polarisation"] or "", r["residual"]) for i, r in enumerate(result["modes"])]
+    write_csv(args.out / "modes.csv", ["mode", "f_Hz", "kind", "polarisation", "residual"], rows)
+    for i, r in enumerate(result["modes"]):
+        write_mode_vtu(model, modes.shapes[:, i], args.out / f"mode_{i:02d}.vtu")
+        render_mode_png(model, modes.shapes[:, i], args.out / f"mode_{i:02d}.png",
+                        title=f"mode {i}: {r['f_Hz']:.1f} Hz, {r['kind']} {r['polarisation'] or ''}")
+    write_json(args.out / "provenance.json", provenance("modes", inputs, timings, result=result))
 
 
 def _f1_error(spec, f1: float, n: int, backend: str) -> float | None:
@@ -78,10 +198,14 @@ def _rotation_residuals(modes) -> list:
 def cmd_modes(args) -> dict:
     if args.n < 1:
         raise ValueError(f"--n must be >= 1, got {args.n}")
+    if args.mesh is not None:
+        return cmd_modes_mesh(args)
+    _mesh_only(args, "fix", "material")
     spec = magnet_from_args(args)
     model, timings = build_magnet(spec)
     t = time.perf_counter()
-    modes = solve_modes(model, args.n, backend=args.backend)
+    # a magnet preset is a cylinder along y: "auto" is the beam classification, exactly
+    modes = solve_modes(model, args.n, backend=args.backend, classify="beam" if args.classify == "auto" else args.classify)
     timings["solve"] = time.perf_counter() - t
     h = spec.cylinder().mesh_size
     result = {
@@ -193,7 +317,50 @@ def compliance_of(args, spec, f_max: float):
     return model, modes, ic, timings
 
 
+def cmd_compliance_mesh(args) -> dict:
+    """``femgran compliance --mesh FILE --interface GROUP --fix ...``: the face compliance of a user's body."""
+    if args.interface is None:
+        raise ValueError("--mesh needs --interface GROUP (the face whose compliance is wanted)")
+    if args.definition != "face":
+        raise ValueError("with --mesh only --definition face is available")
+    if not args.fix:
+        raise ValueError("a static compliance needs a supported body: give --fix GROUP:xyz")
+    freqs = list(args.f_Hz or [])
+    if any(not (f >= 0) for f in freqs):
+        raise ValueError("--f-Hz values must be >= 0")
+    model, timings, supports = mesh_model(args)
+    if args.interface not in model.mesh.facets:
+        raise ValueError(f"--interface: the mesh has no surface group {args.interface!r}; "
+                         f"it has {sorted(model.mesh.facets)}")
+    t = time.perf_counter()
+    f_max = max(freqs, default=0.0)
+    modes = solve_modes_up_to(model, 2.5 * f_max, classify=False, backend=args.backend) if f_max > 0 else None
+    ic = interface_compliance(model, modes, group=args.interface, backend=args.backend)
+    timings["solve"] = time.perf_counter() - t
+    C = ic.matrix
+    result = {"definition": "face", "interface": args.interface,
+              **{k: float(v) for k, v in ic.diagonal(C).items()}, "matrix": C.tolist(),
+              "offdiagonal_rel": ic.offdiagonal_rel(), "interface_dofs": ["u_x", "u_y", "u_z", "theta_y"],
+              "ndof": model.ndof, "mesh": _mesh_summary(model, args, supports), "timings_s": timings}
+    if freqs:
+        result["dynamic"] = [dict(f_Hz=f, **{k: float(v) for k, v in ic.diagonal(c).items()})
+                             for f, c in zip(freqs, ic.dynamic(freqs))]
+        result["dynamic_valid_below_Hz"] = ic.valid_below_Hz
+        result["n_modes"] = int(ic.omega.size)
+    if args.out:
+        write_json(args.out / "compliance.json", result)
+        write_json(args.out / "provenance.json", provenance("compliance", {"mesh": str(args.mesh),
+                                                                          "fix": args.fix}, timings))
+    if not args.json:
+        print(f"face compliance of {args.interface!r} on {args.mesh}: lateral {result['lateral_m_per_N']:.4e} m/N, "
+              f"axial {result['axial_m_per_N']:.4e} m/N, twist {result['twist_rad_per_Nm']:.4e} rad/(N m)")
+    return result
+
+
 def cmd_compliance(args) -> dict:
+    if args.mesh is not None:
+        return cmd_compliance_mesh(args)
+    _mesh_only(args, "fix", "material", "interface")
     spec = magnet_from_args(args)
     freqs = list(args.f_Hz or [])
     if any(not (f >= 0) for f in freqs):

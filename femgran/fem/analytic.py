@@ -15,6 +15,12 @@ __all__ = [
     "timoshenko_cantilever_frequencies",
     "timoshenko_tip_compliance",
     "axial_compliance",
+    "rayleigh_lamb_antisymmetric",
+    "simply_supported_plate_frequencies",
+    "sphere_spheroidal_determinant",
+    "sphere_torsional_function",
+    "sphere_frequencies",
+    "NAFEMS_FV12_HZ",
 ]
 
 
@@ -104,3 +110,164 @@ def timoshenko_tip_compliance(D: float, H: float, material: Material) -> float:
 def axial_compliance(D: float, H: float, material: Material) -> float:
     """Axial compliance [m/N] of a bar, H / (E A)."""
     return H / (material.E * math.pi * (D / 2) ** 2)
+
+
+# ----------------------------------------------------------------------------- public 3D benchmarks
+
+
+def _even_sin(x2: np.ndarray, d: float) -> np.ndarray:
+    """sin(x d) / x as a (real) function of x^2 of either sign."""
+    x = np.sqrt(np.asarray(x2, dtype=complex))
+    safe = np.where(np.abs(x) < 1e-300, 1.0, x)
+    return np.real(np.where(np.abs(x) < 1e-300, d, np.sin(x * d) / safe))
+
+
+def _even_cos(x2: np.ndarray, d: float) -> np.ndarray:
+    """cos(x d) as a (real) function of x^2 of either sign."""
+    return np.real(np.cos(np.sqrt(np.asarray(x2, dtype=complex)) * d))
+
+
+def rayleigh_lamb_antisymmetric(omega, kappa: float, thickness: float, material: Material):
+    """The antisymmetric Rayleigh–Lamb function of an elastic plate; its roots in omega are the flexural waves.
+
+    4 k^2 q^2 S(q) C(p) + (q^2 - k^2)^2 S(p) C(q), with p^2 = omega^2/c_L^2 - k^2,
+    q^2 = omega^2/c_T^2 - k^2, S(x) = sin(x d)/x, C(x) = cos(x d), d = thickness / 2: the
+    equation tan(q d)/tan(p d) = -(q^2 - k^2)^2 / (4 k^2 p q) multiplied out, real for real
+    omega (p, q real or imaginary). omega = 0 is a trivial root.
+    """
+    w = np.asarray(omega, dtype=float)
+    cT = material.shear_wave_speed
+    cL = cT * math.sqrt(2 * (1 - material.nu) / (1 - 2 * material.nu))
+    k2 = kappa * kappa
+    p2, q2 = w * w / cL**2 - k2, w * w / cT**2 - k2
+    d = 0.5 * thickness
+    return 4 * k2 * q2 * _even_sin(q2, d) * _even_cos(p2, d) + (q2 - k2) ** 2 * _even_sin(p2, d) * _even_cos(q2, d)
+
+
+def _first_root(f, lo: float, hi: float, n: int = 4000) -> float:
+    """The first sign change of f on a log grid in [lo, hi], refined by brentq."""
+    from scipy.optimize import brentq
+
+    x = np.geomspace(lo, hi, n)
+    y = f(x)
+    idx = np.flatnonzero(np.sign(y[:-1]) * np.sign(y[1:]) < 0)
+    if idx.size == 0:
+        raise ValueError("no root in the bracket")
+    i = idx[0]
+    return brentq(lambda t: float(f(np.array([t]))[0]), x[i], x[i + 1], xtol=1e-14 * x[i], rtol=1e-15)
+
+
+def simply_supported_plate_frequencies(a: float, thickness: float, material: Material,
+                                       n: int = 9, pmax: int = 6) -> list[tuple[float, str, tuple]]:
+    """Exact 3D frequencies [Hz] of a square plate a x a x t with the "hard" simple support.
+
+    On each side face the normal-to-plate displacement u_z and the tangential in-plane
+    component are zero, the normal in-plane component and its traction free. The fields
+    sin/cos(p pi x / a) sin/cos(q pi y / a) times a through-thickness profile then satisfy
+    every side condition exactly, so the plate's modes are the infinite plate's guided
+    waves at kappa = pi sqrt(p^2 + q^2) / a:
+
+    * flexural (p, q >= 1): the lowest antisymmetric Rayleigh–Lamb root
+      (:func:`rayleigh_lamb_antisymmetric`);
+    * in-plane shear (SH0; p, q >= 0, not both 0): omega = c_T kappa.
+
+    Higher branches (S0 in-plane extension, higher Lamb and SH branches) start above the
+    first several of these for a/t = 10 and are not listed.
+
+    Returns
+    -------
+    list of (f_Hz, kind, (p, q)), ascending, the first ``n``; kind ``"flexural"`` or ``"shear"``.
+    """
+    cT = material.shear_wave_speed
+    out = []
+    for p in range(0, pmax + 1):
+        for q in range(0, pmax + 1):
+            if p == 0 and q == 0:
+                continue
+            kap = math.pi * math.hypot(p, q) / a
+            out.append((cT * kap / (2 * math.pi), "shear", (p, q)))
+            if p >= 1 and q >= 1:
+                w = _first_root(lambda w: rayleigh_lamb_antisymmetric(w, kap, thickness, material),
+                                1e-4 * cT * kap, 0.9999 * cT * kap)
+                out.append((w / (2 * math.pi), "flexural", (p, q)))
+    out.sort(key=lambda r: r[0])
+    return out[:n]
+
+
+def _sph_jn(n: int, x: np.ndarray, derivative: int = 0) -> np.ndarray:
+    """Spherical Bessel j_n and its first two derivatives (the second from Bessel's equation)."""
+    from scipy.special import spherical_jn
+
+    if derivative < 2:
+        return spherical_jn(n, x, derivative=bool(derivative))
+    j, dj = spherical_jn(n, x), spherical_jn(n, x, derivative=True)
+    return -2.0 / x * dj - (1.0 - n * (n + 1) / x**2) * j
+
+
+def sphere_spheroidal_determinant(eta, n: int, nu: float) -> np.ndarray:
+    """Lamb's frequency function of the spheroidal modes of a free sphere (radius 1), eta = omega R / c_T.
+
+    u = grad phi + curl curl (r chi), phi = A j_n(h r) Y_n, chi = B j_n(k r) Y_n,
+    h = omega / c_L, k = omega / c_T; the traction-free conditions sigma_rr = sigma_rtheta = 0
+    at r = R are a 2 x 2 system in (A, B) whose determinant is returned (n = 0: sigma_rr alone,
+    the breathing modes). Its roots are the spheroidal frequencies (Lamb 1882).
+    """
+    eta = np.asarray(eta, dtype=float)
+    k = eta  # R = 1, c_T = 1
+    ratio2 = (1 - 2 * nu) / (2 * (1 - nu))  # (c_T / c_L)^2
+    h = eta * math.sqrt(ratio2)
+    mu, lam = 1.0, 2 * nu / (1 - 2 * nu)  # lam / mu
+    f, f1, f2 = _sph_jn(n, h), h * _sph_jn(n, h, 1), h * h * _sph_jn(n, h, 2)
+    g, g1, g2 = _sph_jn(n, k), k * _sph_jn(n, k, 1), k * k * _sph_jn(n, k, 2)
+    L = n * (n + 1)
+    a11 = -lam * h * h * f + 2 * mu * f2
+    if n == 0:
+        return a11
+    a12 = 2 * mu * L * (g1 - g)
+    a21 = 2 * (f1 - f)
+    a22 = g2 + (L - 2) * g
+    return a11 * a22 - a12 * a21
+
+
+def sphere_torsional_function(eta, n: int) -> np.ndarray:
+    """Lamb's torsional frequency function of a free sphere: eta j_n'(eta) - j_n(eta) (eta = omega R / c_T)."""
+    eta = np.asarray(eta, dtype=float)
+    return eta * _sph_jn(n, eta, 1) - _sph_jn(n, eta)
+
+
+def sphere_frequencies(radius: float, material: Material, f_max_Hz: float, n_max: int = 8):
+    """Exact natural frequencies [Hz] of a free elastic sphere below ``f_max_Hz`` (Lamb 1882).
+
+    Spheroidal multiplets S(n, l) (n >= 0, multiplicity 2 n + 1; n = 1's zero root is the rigid
+    translation) and torsional T(n, l) (n >= 1; n = 1's zero root is the rigid rotation), the
+    roots of :func:`sphere_spheroidal_determinant` and :func:`sphere_torsional_function`.
+
+    Returns
+    -------
+    list of (f_Hz, kind, n, multiplicity), ascending; kind ``"spheroidal"`` or ``"torsional"``.
+    """
+    from scipy.optimize import brentq
+
+    cT = material.shear_wave_speed
+    eta_max = 2 * math.pi * f_max_Hz * radius / cT
+    out = []
+    grid = np.linspace(1e-3, eta_max, max(2000, int(400 * eta_max)))
+    for n in range(0, n_max + 1):
+        funcs = [("spheroidal", lambda e, n=n: sphere_spheroidal_determinant(e, n, material.nu))]
+        if n >= 1:
+            funcs.append(("torsional", lambda e, n=n: sphere_torsional_function(e, n)))
+        for kind, fn in funcs:
+            y = fn(grid)
+            for i in np.flatnonzero(np.sign(y[:-1]) * np.sign(y[1:]) < 0):
+                e = brentq(lambda t: float(fn(np.array([t]))[0]), grid[i], grid[i + 1], xtol=1e-15, rtol=1e-15)
+                out.append((e * cT / (2 * math.pi * radius), kind, n, 2 * n + 1))
+    out.sort(key=lambda r: r[0])
+    return out
+
+
+#: NAFEMS FV12 (free thin square plate 10 x 10 x 0.05 m, E 200 GPa, nu 0.3, rho 8000 kg/m^3): the
+#: published reference frequencies [Hz] of the first six elastic modes (modes 4-9 of the plate-element
+#: model, 7-12 of a 3D solid after its six rigid modes). Source: NAFEMS R0015, "Selected benchmarks
+#: for natural frequency analysis" (1987), test FV12, as tabulated in Altair OptiStruct's verification
+#: problem OS-V:0420 and Dassault's CATIA "Free Thin Square Plate" test. Thin-plate values, 4 digits.
+NAFEMS_FV12_HZ = (1.622, 2.360, 2.922, 4.233, 4.233, 7.416)

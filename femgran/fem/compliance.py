@@ -302,7 +302,8 @@ class InterfaceCompliance:
 
 
 def interface_compliance(model: ElasticModel, modes=None, *, definition: str = "face",
-                         patch_radius: float | None = None, backend: str = "auto") -> InterfaceCompliance:
+                         patch_radius: float | None = None, backend: str = "auto",
+                         group: str = "top") -> InterfaceCompliance:
     """Static compliance and the modal data for C(omega) of a magnet.
 
     Parameters
@@ -315,14 +316,16 @@ def interface_compliance(model: ElasticModel, modes=None, *, definition: str = "
     definition : {"face", "patch"}
     patch_radius : float
         a_p [m] for ``patch``.
+    group : str
+        The surface group of the interface (a flat face y = const; the magnets' ``top``).
     """
     if definition == "face":
-        Gc = face_coupling(model)
+        Gc = face_coupling(model, group)
         half = np.zeros((4, 4))
     elif definition == "patch":
         if patch_radius is None:
             raise ValueError("the patch definition needs a patch radius")
-        Gc = patch_coupling(model, patch_radius)
+        Gc = patch_coupling(model, patch_radius, group=group)
         mat = model.materials.get("magnet") or next(iter(model.materials.values()))
         half = halfspace_patch_compliance(patch_radius, mat.shear_modulus, mat.nu)
     else:
