@@ -2,7 +2,7 @@
 
 The shift is negative, sigma = -(omega_est / 2)^2, with omega_est the lowest
 elastic frequency of the body itself, estimated by a few block inverse-iteration
-steps on K + |sigma0| M (:func:`estimate_shift`; sigma0 = -1e-6 ||K||/||M||, whose
+steps on K + |sigma0| M (:func:`estimate_shift`; sigma0 = -1e-10 ||K||/||M||, whose
 factorisation is reused when it is already that close to zero): K - sigma M is
 positive definite, so a Cholesky-type factorisation applies, and free bodies (six
 zero modes) need no special case. (:func:`estimate_lowest_frequency`, a beam
@@ -188,11 +188,18 @@ def backward_errors(K, M, X, lam) -> np.ndarray:
     return np.abs(R).sum(axis=0) / np.maximum((nK + np.abs(lam) * nM) * xn, 1e-300)
 
 
-def estimate_shift(K, M, *, backend: str = "auto", block: int = 12, steps: int = 4, rng_seed: int = 0):
+#: The first shift of :func:`estimate_shift`, as a fraction of the stiffness scale: below the lowest
+#: elastic eigenvalue of any body meshed with a sane number of elements (a 10 m x 5 cm free plate,
+#: NAFEMS FV12: lambda_1 ~ 2e-11 ||K||/||M||; the magnets ~ 1e-5), so inverse iteration separates the
+#: low modes; K + |sigma0| M stays definite (condition ~1e10 on a free body's rigid modes).
+SHIFT0_RTOL = 1e-10
+
+
+def estimate_shift(K, M, *, backend: str = "auto", block: int = 12, steps: int = 5, rng_seed: int = 0):
     """A negative shift from the body itself: a few block inverse-iteration steps.
 
-    K - sigma0 M with sigma0 = -1e-6 ||K||_1/||M||_1 (definite for a free body, condition
-    ~1e6 on its rigid modes) is factorised; ``steps`` steps of subspace iteration on
+    K - sigma0 M with sigma0 = -:data:`SHIFT0_RTOL` ||K||_1/||M||_1 (definite for a free body) is
+    factorised; ``steps`` steps of subspace iteration on
     ``block`` vectors with Rayleigh-Ritz give the lowest eigenvalues to a few digits, and
     the shift is sigma = -lambda_e / 4 (i.e. -(omega_e / 2)^2) with lambda_e the lowest
     non-rigid Ritz value. When the body has no rigid modes and sigma0 is already as close to
@@ -209,7 +216,7 @@ def estimate_shift(K, M, *, backend: str = "auto", block: int = 12, steps: int =
     """
     n = K.shape[0]
     scale = stiffness_scale(K, M)
-    sigma0 = -1e-6 * scale
+    sigma0 = -SHIFT0_RTOL * scale
     F = factorize((K - sigma0 * M).tocsr(), backend)
     b = int(min(block, max(n - 2, 1)))
     X = np.random.default_rng(rng_seed).standard_normal((n, b))

@@ -1,0 +1,231 @@
+"""The mesh path on public benchmarks, against closed forms computed here (never recorded outputs).
+
+* thick plate 10 x 10 x 1 m, hard simple support, through ``femgran modes --mesh ... --fix ... --json``:
+  the exact 3D frequencies are the antisymmetric Rayleigh-Lamb roots at kappa = pi sqrt(p^2+q^2)/a
+  and omega = c_T kappa (root finding on the frequency function, checked against its thin-plate limit);
+* the free sphere (Lamb 1882): spheroidal and torsional roots, checked against tabulated values;
+* per-component supports, mesh reading (first and second order), the residual check's scale.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from femgran.cli import main
+from femgran.fem import assemble_elasticity, read_mesh
+from femgran.fem.analytic import (rayleigh_lamb_antisymmetric, simply_supported_plate_frequencies,
+                                  sphere_frequencies)
+from femgran.fem.modes import backward_errors, solve_modes
+from femgran.materials import Material
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import public_meshes as pm  # noqa: E402
+
+pytestmark = pytest.mark.gmsh
+STEEL = Material(E=200e9, nu=0.3, rho=8000.0, name="steel")
+MAT = ["--E-GPa", "200", "--nu", "0.3", "--rho-kg-m3", "8000"]
+FIXES = sum([["--fix", f] for f in pm.SIMPLE_SUPPORT], [])
+
+
+def _modes_json(argv):
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        code = main(["modes", *argv, "--json"])
+    assert code == 0
+    return json.loads(buf.getvalue())
+
+
+# ----------------------------------------------------------------------------- the closed forms themselves
+
+
+def test_rayleigh_lamb_thin_limit_and_shear_modes():
+    """The lowest antisymmetric root tends to Kirchhoff's omega = kappa^2 sqrt(D / rho t) for a thin plate."""
+    t, a = 0.01, 10.0
+    D = STEEL.E * t**3 / (12 * (1 - STEEL.nu**2))
+    kirchhoff = 2 * math.pi**2 / a**2 * math.sqrt(D / (STEEL.rho * t)) / (2 * math.pi)
+    f = simply_supported_plate_frequencies(a, t, STEEL, n=1)[0]
+    assert f[1] == "flexural" and f[0] == pytest.approx(kirchhoff, rel=2e-4) and f[0] < kirchhoff
+    exact = simply_supported_plate_frequencies(10.0, 1.0, STEEL, n=9)
+    shear = [r for r in exact if r[1] == "shear"]
+    assert [r[2] for r in shear] == [(0, 1), (1, 0), (1, 1)]
+    cT = STEEL.shear_wave_speed
+    assert shear[0][0] == pytest.approx(cT / 20.0, rel=1e-14)
+    for f_Hz, kind, (p, q) in exact:  # each flexural value is a root of the frequency function
+        if kind == "flexural":
+            kap = math.pi * math.hypot(p, q) / 10.0
+            w = 2 * math.pi * f_Hz
+            lo, hi = rayleigh_lamb_antisymmetric(np.array([0.999 * w, 1.001 * w]), kap, 1.0, STEEL)
+            assert lo * hi < 0
+
+
+def test_lamb_sphere_tabulated_roots():
+    """nu = 1/4: omega R / c_T = 2.501 (T2), 2.640 (S2), 3.425 (S1), 3.865 (T3), 4.440 (S0)."""
+    m = Material(E=1.0, nu=0.25, rho=1.0)
+    eta = {(k, n): f * 2 * math.pi / m.shear_wave_speed for f, k, n, _ in sphere_frequencies(1.0, m, 0.75)}
+    assert eta[("torsional", 2)] == pytest.approx(2.5011, abs=2e-4)
+    assert eta[("spheroidal", 2)] == pytest.approx(2.6399, abs=2e-4)
+    assert eta[("spheroidal", 1)] == pytest.approx(3.4245, abs=2e-4)
+    assert eta[("torsional", 3)] == pytest.approx(3.8647, abs=2e-4)
+    assert eta[("spheroidal", 0)] == pytest.approx(4.4399, abs=2e-4)
+
+
+# ----------------------------------------------------------------------------- the thick plate through the CLI
+
+
+def _plate_errors(tmp_path, h, layers):
+    path = pm.plate(tmp_path / "plate.msh", 10, 10, 1, h, layers=layers)
+    r = _modes_json(["--mesh", str(path), *FIXES, *MAT, "--n", "9"])
+    exact = simply_supported_plate_frequencies(10.0, 1.0, STEEL, n=9)
+    f = np.array([m["f_Hz"] for m in r["modes"]])
+    err = f / np.array([e[0] for e in exact]) - 1
+    kinds = [m["kind"] for m in r["modes"]]
+    want = ["out-of-plane" if e[1] == "flexural" else "in-plane" for e in exact]
+    return r, err, kinds, want
+
+
+def test_thick_plate_first_nine_modes_cli(tmp_path):
+    """16k DOF in a few seconds: 0.4 % (P2 converges from above; the in-plane shear modes to 1e-5)."""
+    r, err, kinds, want = _plate_errors(tmp_path, 0.7, 2)
+    assert r["classification"] == "plate" and r["axis"] == "z"
+    assert kinds == want
+    assert np.all(err > -1e-6) and np.abs(err).max() < 4e-3
+    assert max(m["residual"] for m in r["modes"]) < 1e-12
+
+
+@pytest.mark.slow
+def test_thick_plate_first_nine_modes_cli_to_0p1_percent(tmp_path):
+    r, err, kinds, want = _plate_errors(tmp_path, 0.5, 4)
+    assert kinds == want
+    assert np.abs(err).max() < 1e-3
+
+
+# ----------------------------------------------------------------------------- the free sphere
+
+
+def test_free_sphere_multiplets(tmp_path):
+    """Six rigid modes marked; T2, S2, S1, T3, S3 labelled and within 0.1 % on a coarse curved P2 mesh."""
+    path = pm.sphere(tmp_path / "ball.msh", 1.0, 0.35)
+    exact = sphere_frequencies(1.0, STEEL, 2000.0)[:5]
+    n = 6 + sum(e[3] for e in exact)
+    r = _modes_json(["--mesh", str(path), *MAT, "--n", str(n)])
+    kinds = [m["kind"] for m in r["modes"]]
+    f = np.array([m["f_Hz"] for m in r["modes"]])
+    assert kinds[:6] == ["rigid"] * 6 and r["classification"] == "sphere"
+    i = 6
+    for fe, kind, deg, mult in exact:
+        assert kinds[i:i + mult] == [kind] * mult
+        assert np.abs(f[i:i + mult] / fe - 1).max() < 1e-3, (kind, deg)
+        i += mult
+
+
+# ----------------------------------------------------------------------------- supports and their errors
+
+
+def test_fix_components_python(tmp_path):
+    """fix={"x0": "yz"} holds exactly u_y, u_z on that face; clamp = fix "xyz"."""
+    mesh = read_mesh(pm.plate(tmp_path / "p.msh", 10, 10, 1, 5.0, layers=1, order=1))
+    model = assemble_elasticity(mesh, STEEL, clamp=(), fix={"x0": "yz"})
+    assert model.supports == {"x0": "yz"}
+    comps = np.unique(model.fixed % 3)
+    assert comps.tolist() == [1, 2]
+    nodes = np.unique(model.fixed // 3)
+    assert np.allclose(model.node_coordinates[nodes, 0], 0.0)
+    clamped = assemble_elasticity(mesh, STEEL, clamp=("x0",))
+    both = assemble_elasticity(mesh, STEEL, clamp=(), fix={"x0": "xyz"})
+    assert np.array_equal(clamped.fixed, both.fixed) and clamped.fixed.size == 3 * nodes.size
+
+
+@pytest.mark.parametrize("fix, message", [
+    ("nowhere:xy", "no surface group 'nowhere'"),
+    ("x0:xw", "subset of 'xyz'"),
+    ("x0:", "subset of 'xyz'"),
+    ("x0:xx", "subset of 'xyz'"),
+    ("x0", "GROUP:COMPONENTS"),
+])
+def test_fix_errors_exit_2(tmp_path, capsys, fix, message):
+    path = pm.plate(tmp_path / "p.msh", 10, 10, 1, 5.0, layers=1, order=1)
+    assert main(["modes", "--mesh", str(path), "--fix", fix, "--json"]) == 2
+    assert message in capsys.readouterr().err
+    with pytest.raises(ValueError, match="subset|no surface group|GROUP"):
+        if ":" in fix:
+            group, comps = fix.split(":")
+            assemble_elasticity(read_mesh(path), STEEL, clamp=(), fix={group: comps})
+        else:
+            from femgran.fem.elasticity import parse_fix
+            parse_fix(fix)
+
+
+def test_fix_needs_mesh(capsys):
+    assert main(["modes", "--fix", "base:xyz", "--json"]) == 2
+    assert "--fix needs --mesh" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------------- reading meshes
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_read_plain_gmsh_msh(tmp_path, order):
+    """A plain .msh (no sidecar) with named groups; second order keeps the curved surface."""
+    path = pm.sphere(tmp_path / "ball.msh", 1.0, 0.5, order=order)
+    mesh = read_mesh(path)
+    assert mesh.order == order and set(mesh.volumes) == {"ball"} and set(mesh.facets) == {"surface"}
+    assert mesh.facets["surface"].shape[1] == (6 if order == 2 else 3)
+    r = np.linalg.norm(mesh.points[np.unique(mesh.facets["surface"])], axis=1)
+    assert np.allclose(r, 1.0, atol=1e-6)  # every surface node, mid-edge ones too, on the sphere
+    exact = 4 / 3 * math.pi
+    assert abs(mesh.volume() / exact - 1) < (2e-3 if order == 2 else 8e-2)
+    mm = read_mesh(path, units="mm")
+    assert np.allclose(mm.points, 1e-3 * mesh.points)
+    with pytest.raises(ValueError, match="units"):
+        read_mesh(path, units="inch")
+
+
+def test_read_meshio_file_and_bad_file(tmp_path):
+    import meshio
+
+    src = pm.sphere(tmp_path / "ball.msh", 1.0, 0.6, order=2)
+    meshio.write(tmp_path / "ball.vtu", meshio.read(src))
+    mesh = read_mesh(tmp_path / "ball.vtu")
+    assert mesh.order == 2 and len(mesh.volumes) == 1 and len(mesh.facets) == 1
+    assert mesh.volume() == pytest.approx(read_mesh(src).volume(), rel=1e-12)
+    (tmp_path / "junk.msh").write_text("not a mesh")
+    with pytest.raises(ValueError, match="cannot read mesh"):
+        read_mesh(tmp_path / "junk.msh")
+    with pytest.raises(ValueError, match="no such file"):
+        read_mesh(tmp_path / "missing.msh")
+
+
+# ----------------------------------------------------------------------------- the residual check's scale
+
+
+def test_backward_error_is_scale_free():
+    """Scaling K and M by 1e12 / 1e-9 (units) leaves the backward error alone; a rigid mode scores ~eps."""
+    rng = np.random.default_rng(1)
+    n = 60
+    A = rng.standard_normal((n, n))
+    K = sp.csr_matrix(A @ A.T)
+    K = K - sp.diags(np.asarray(K.sum(axis=1)).ravel() * 0)  # dense SPD
+    M = sp.identity(n, format="csr")
+    lam, X = np.linalg.eigh(K.toarray())
+    e1 = backward_errors(K, M, X[:, :4], lam[:4])
+    e2 = backward_errors(1e12 * K, 1e-9 * M, X[:, :4], 1e21 * lam[:4])
+    assert np.all(e1 < 1e-14) and np.allclose(e1, e2, rtol=1e-6, atol=1e-17)
+
+
+def test_badly_scaled_free_thin_plate_passes_the_check(tmp_path):
+    """NAFEMS FV12's plate (lambda_1 ~ 2e-11 ||K||/||M||) on a coarse mesh: six rigid modes, no false failure."""
+    path = pm.plate(tmp_path / "fv12.msh", 10, 10, 0.05, 1.5, layers=2)
+    model = assemble_elasticity(read_mesh(path), STEEL, clamp=())
+    modes = solve_modes(model, 8, classify="auto")
+    assert modes.kinds[:6] == ("rigid",) * 6 and modes.kinds[6] == "out-of-plane"
+    assert modes.residuals.max() < 1e-12
+    assert 1.5 < modes.frequencies[6] < 1.9  # NAFEMS 1.622 Hz, a coarse mesh is stiff
