@@ -446,36 +446,22 @@ def _boundary_nodes(mesh) -> np.ndarray:
     return np.unique(uniq[counts == 1])
 
 
-def _axisymmetric_about(p: np.ndarray, centre: np.ndarray, a: int, rtol: float = 0.03) -> bool:
+def _axisymmetric_about(p: np.ndarray, centre: np.ndarray, a: int, tol: float = 0.08) -> bool:
     """Whether boundary points ``p`` look the same in every direction around axis ``a`` through ``centre``.
 
-    In slices along the axis, the largest distance from the axis is compared between eight
-    45-degree sectors: a square section differs by 1 - cos(22.5 deg) / cos(45 deg) ~ 0.3, a
-    circle sampled on its boundary not at all.
+    The angular harmonics m = 1..4 of the boundary nodes, weighted by r^2 (the distance from the
+    axis squared), are compared with their sum: |sum r^2 e^{i m theta}| / sum r^2 is ~1/sqrt(N)
+    (<= 0.03 measured on spheres and cylinders) for a surface of revolution, 0.3 (m = 4) for a
+    square plate about its normal, 0.5 (m = 2) for a cylinder about a transverse axis.
     """
     b, c = [i for i in range(3) if i != a]
     u, v = p[:, b] - centre[b], p[:, c] - centre[c]
-    r = np.hypot(u, v)
-    R = r.max()
-    if R <= 0:
+    r2 = u * u + v * v
+    total = r2.sum()
+    if total <= 0:
         return False
-    sector = np.floor((np.arctan2(v, u) + np.pi / 8) / (np.pi / 4)).astype(int) % 8
-    s = p[:, a]
-    nsl = 8
-    which = np.clip(((s - s.min()) / max(np.ptp(s), 1e-300) * nsl).astype(int), 0, nsl - 1)
-    for k in range(nsl):
-        sel = which == k
-        if sel.sum() < 24:  # too few boundary nodes here (a pole of a coarse sphere) to compare sectors
-            continue
-        rmax = np.full(8, -1.0)
-        np.maximum.at(rmax, sector[sel], r[sel])
-        top = rmax.max()
-        if top < 0.05 * R:  # a slice on the axis (a pole, a cap's centre): nothing to compare
-            continue
-        seen = rmax >= 0
-        if seen.sum() < 6 or np.any(rmax[seen] < (1 - rtol) * top):
-            return False
-    return True
+    th = np.arctan2(v, u)
+    return all(abs((r2 * np.exp(1j * m * th)).sum()) / total < tol for m in (1, 2, 3, 4))
 
 
 def body_shape(model: ElasticModel) -> BodyShape:
