@@ -199,3 +199,73 @@ def test_scene_sizes_bounded_before_work(old, new, words):
     with pytest.raises(SceneError) as e:
         parse_scene(text.replace(old, new, 1))
     assert all(w in str(e.value) for w in words)
+
+
+HYP = """\
+[study]
+compute = ["hypothesis"]
+[beads]
+diameter_mm = 15.875
+[contacts]
+F0_N = 4.0
+F_N = 10.0
+[[magnets]]
+name = "tall"
+diameter_mm = 10.0
+height_mm = 42.94
+paper_f_flex1_Hz = 3400.0
+sweep_height = "calibrated"
+[[magnets]]
+name = "short"
+diameter_mm = 10.0
+height_mm = 4.0
+"""
+
+
+def test_hypothesis_scene_defaults_to_the_papers_observables():
+    from femgran import paper
+
+    s = parse_scene(HYP)
+    kinds = {o.kind: o for o in s.observed}
+    assert set(kinds) == {"gap_edge", "dip", "gap_count", "weaker_than_hertz"}
+    assert kinds["gap_edge"].value_Hz == paper.MEASURED_GAP_EDGE_HZ and kinds["gap_edge"].beads == (5,)
+    assert kinds["dip"].beads == (5, 15) and kinds["gap_count"].count == 3
+    assert s.hypotheses.diameters_mm[0] == 6.0 and s.magnets[0].sweep_height == "calibrated"
+
+
+def test_observed_and_hypotheses_tables_are_read_and_checked():
+    s = parse_scene(HYP + """
+[[observed]]
+name = "edge"
+kind = "gap_edge"
+value_Hz = 1900.0
+beads = [15]
+tolerance = 0.05
+[[observed]]
+name = "gaps"
+kind = "gap_count"
+count = 2
+bounds_Hz = [0.0, 1900.0, 4500.0, 5000.0]
+[hypotheses]
+diameters_mm = [8.0, 12.0]
+supports = ["clamped"]
+""")
+    assert [o.name for o in s.observed] == ["edge", "gaps"]
+    assert s.observed[1].bounds_Hz == ((0.0, 1900.0), (4500.0, 5000.0))
+    assert s.hypotheses.diameters_mm == (8.0, 12.0) and s.hypotheses.supports == ("clamped",)
+    bad = [
+        ("[[observed]]\nname = 'e'\nkind = 'edge'\nvalue_Hz = 1.0\n", "observed[0].kind"),
+        ("[[observed]]\nname = 'e'\nkind = 'gap_edge'\n", "value_Hz"),
+        ("[[observed]]\nname = 'e'\nkind = 'dip'\nvalue_Hz = 4570.0\nmagnet = 'x'\n", "'x'"),
+        ("[[observed]]\nname = 'd'\nkind = 'dip'\nvalue_Hz = 4570.0\n", "gap_edge"),
+        ("[[observed]]\nname = 'g'\nkind = 'gap_count'\ncount = 2\nbounds_Hz = [1.0, 2.0]\n"
+         "[[observed]]\nname = 'e'\nkind = 'gap_edge'\nvalue_Hz = 1.0\n", "bounds_Hz"),
+        ("[hypotheses]\ndiameters_mm = [12.0, 8.0]\n", "diameters_mm"),
+        ("[hypotheses]\nlambda_range_um = [5.0, 1.0]\n", "lambda_range_um"),
+        ("[hypotheses]\nmagnet_loss = 0.1\n", "magnet_loss"),
+    ]
+    for extra, words in bad:
+        with pytest.raises(SceneError, match=words.replace("[", r"\[").replace("]", r"\]")):
+            parse_scene(HYP + extra)
+    with pytest.raises(SceneError, match="sweep_height"):
+        parse_scene(HYP.replace('paper_f_flex1_Hz = 3400.0\n', ''))
