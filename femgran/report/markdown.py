@@ -311,10 +311,13 @@ def _hypothesis(r: _Report, result) -> None:
     if hyp is None:
         return
     scene, meas = result.plan.scene, hyp.measured_gap_edge_Hz
-    r.md += ["## Does magnet compliance explain the measured gap?", "",
-             f"Measured lower sagittal gap edge: **{meas:g} Hz**. K̃_S fitted to it on a rigid magnet: "
-             f"**{hyp.fitted_Kt_S:.4g} N/m**. K̃_S,eff = (1/K̃_S + C_lat)⁻¹ on the FEM magnet (static); "
-             "the gap edge is the minimum of the lowest sagittal band with the effective stiffnesses.", ""]
+    r.md += ["## Per magnet at the assumed D: the static diagnostic and the dynamic edge", "",
+             f"Measured lower sagittal gap edge: **{meas:g} Hz**. K̃_S fitted to it on a rigid magnet (on the "
+             f"infinite lattice, as the paper did): **{hyp.fitted_Kt_S:.4g} N/m**. K̃_S,eff = (1/K̃_S + C_lat)⁻¹ "
+             "on the FEM magnet (static compliance in series: a diagnostic only, the edge lies near f_flex1 / 2 "
+             "where the magnet's compliance is amplified); the gap edge is the minimum of the lowest sagittal "
+             "band with the effective stiffnesses. The verdicts below use the dynamic edge (bead + reduced "
+             "magnet), at the scene's D; the answer above sweeps D.", ""]
     rows, crow = [], []
     for m in hyp.magnets:
         for c in m.contacts:
