@@ -246,6 +246,9 @@ def _chain(r: _Report, result) -> None:
              f"Beads {scene.beads.diameter_mm:g} mm ({scene.beads.material.name}), F0 = {scene.contacts.F0_N:g} N, "
              f"F = {scene.contacts.F_N:g} N, bead–magnet shear model `{scene.contacts.shear_model}`.", ""]
     r.md += _md_table(["quantity", "value", "unit"], [(k, f"{v:.4g}", u) for k, v, u in rows])
+    r.md += ["η1 … η5 are the paper's stiffness ratios η1 = K_N/K_S, η2 = K̃_S/K_S, η3 = K̃_N/K_S, "
+             "η4 = K_T/(K_S R²), η5 = K̃_T/(K_S R²) (K bead–bead, K̃ bead–magnet; N normal, S shear, T twist), "
+             "p = m R²/I and f0 = √(K_S/m)/2π (`docs/physics.md`).", ""]
 
 
 def _magnets(r: _Report, result) -> None:
@@ -267,6 +270,10 @@ def _magnets(r: _Report, result) -> None:
                   for i, (f, k, p) in enumerate(zip(sol.frequencies, sol.kinds, sol.polarisation))]
     r.md += _md_table(["magnet", "D (mm)", "H (mm)", "support", "DOF", "h (mm)", "f_flex1 FEM (Hz)",
                        "error", "paper (Hz)", "C_lat (m/N)", "C_ax (m/N)", "C_tw (rad/(N m))"], rows)
+    calibrated = [mr.name for mr in result.magnets if mr.entry.sweep_height == "calibrated"]
+    if calibrated:
+        r.md += [f"The height of {', '.join(calibrated)} was calibrated so that its first flexural mode is at the "
+                 "paper's value: the agreement of those two columns is by construction, not a validation.", ""]
     for mr in result.magnets:
         paper_f = mr.entry.paper_f_flex1_Hz
         if paper_f and abs(mr.solution.f_flex1_Hz / paper_f - 1) > 0.1:
@@ -394,7 +401,9 @@ def _dispersion(r: _Report, result) -> None:
     for p in planes:
         gaps = ", ".join(f"[{lo:.0f}, {hi:.0f}]" for lo, hi in disp.gaps[p]) or "none"
         zgv = ", ".join(f"{z.k_pi_over_a:.3f} π/a at {z.f_Hz:.0f} Hz" for z in disp.zgv[p]) or "none"
-        r.md.append(f"- {p}: gaps (Hz) {gaps}; ZGV {zgv}")
+        top = float(disp.bands.in_plane(p).frequencies.max())
+        r.md.append(f"- {p}: gaps (Hz) {gaps}, and above the top band from {top:.0f} Hz (no wave propagates "
+                    f"there); ZGV {zgv}")
     r.md += ["", "![dispersion](dispersion.png)", ""]
     r.figure(("dispersion.png", "dispersion_figure", (disp, planes, f"rigid substrate, K̃_S = {s.Kt_S:.3g} N/m"),
               len(planes)))

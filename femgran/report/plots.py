@@ -76,8 +76,11 @@ def plot_dispersion(dispersion, plane: str, ax=None, *, gaps: bool = True, zgv: 
     ax.set_xlabel("k (π/a)")
     ax.set_ylabel("f (kHz)")
     ax.set_title(plane)
-    handles = [Line2D([], [], color=c, lw=2, label=("φ" if n == "phi" else n))
-               for n, c in POLARISATION_COLOURS.items()]
+    # the legend names only the motions this plane has, rotations by their axes (φ_z; φ_x, φ_y)
+    rotations = sorted({lbl.split(":")[-1].replace("phi_", "φ_") for lbl in b.dof_labels
+                        if lbl.split(":")[-1].startswith("phi")})
+    handles = [Line2D([], [], color=c, lw=2, label=(", ".join(rotations) if n == "phi" else n))
+               for n, c in POLARISATION_COLOURS.items() if n in cats]
     if dispersion.zgv.get(plane):
         handles.append(Line2D([], [], ls="none", marker="o", mfc="none", mec="tab:orange", label="ZGV"))
     ax.legend(handles=handles, loc="lower right", fontsize=7, framealpha=0.9)
