@@ -62,19 +62,27 @@ def coupled_figure(disp, part, planes, f_flex1_Hz, title, f_max_Hz=None):
     return fig
 
 
-def complex_figure(cbs, rigid_gaps, f_flex1_errors=None):
-    """Re k and Im k per substrate (rigid, each FEM magnet), one row each."""
+def complex_figure(cbs, gaps, f_flex1_errors=None):
+    """Re k and Im k per substrate (rigid, each FEM magnet), one row each, the planes in their colours.
+
+    ``cbs``: substrate -> plane -> ComplexBands; ``gaps``: substrate -> plane -> [(lo, hi)] shaded.
+    """
     from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
 
     fig = Figure(figsize=(7.5, 3.6 * len(cbs)), layout="constrained")
     grid = fig.subplots(len(cbs), 2, squeeze=False, sharey=True)
-    for row, (name, cb) in zip(grid, cbs.items()):
-        plots.plot_complex_bands(cb, row, gaps=rigid_gaps if name == "rigid" else ())
+    for row, (name, by_plane) in zip(grid, cbs.items()):
+        for plane, cb in by_plane.items():
+            plots.plot_complex_bands(cb, row, gaps=(gaps.get(name) or {}).get(plane, ()), plane=plane)
         err = (f_flex1_errors or {}).get(name)
         label = "rigid magnet" if name == "rigid" else f"FEM magnet {name}" + (
             f" (f_flex1 ± {percent(err)})" if err is not None else "")
         row[0].set_title(f"{label}: Re k", fontsize=9)
         row[1].set_title("Im k", fontsize=9)
+    planes = sorted({p for by in cbs.values() for p in by}, key=lambda p: p != "sagittal")
+    grid[0][0].legend(handles=[Line2D([], [], ls="none", marker="o", color=plots.PLANE_COLOURS[p][0], label=p)
+                               for p in planes], fontsize=7, loc="upper right")
     return fig
 
 
@@ -99,7 +107,8 @@ def explanations_figure(shows, edge_Hz, dip_Hz, measured_gaps, f_range_Hz):
         for i, (label, gaps, f, sp) in enumerate(shows):
             if n not in sp:
                 continue
-            L = 20 * np.log10(np.maximum(sp[n], 1e-300))
+            # each relative to its own top: a force and a displacement drive have different units
+            L = 20 * np.log10(np.maximum(sp[n] / sp[n].max(), 1e-300))
             ax.plot(f, L, color=colors[i % len(colors)], lw=0.9, label=label)
             top.append(L.max())
         ymax = max(top, default=0.0) + 6
@@ -111,7 +120,8 @@ def explanations_figure(shows, edge_Hz, dip_Hz, measured_gaps, f_range_Hz):
             ax.axvline(edge_Hz, color="k", ls="--", lw=0.8)
         if dip_Hz:
             ax.axvline(dip_Hz, color="k", ls=":", lw=0.8)
-        ax.set_ylabel(f"{n} beads: |v_x| (dB)", fontsize=9)
+        ax.set_ylabel(f"{n} beads: |v_x| (dB re max)", fontsize=9)
+        ax.set_ylim(max(-120.0, ax.get_ylim()[0]), ymax + 4 * len(shows) + 4)
         ax.set_xlim(*f_range_Hz)
     axes[0].legend(fontsize=7, loc="lower right")
     axes[-1].set_xlabel("frequency (Hz)")

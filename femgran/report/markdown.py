@@ -440,15 +440,22 @@ def _complex(r: _Report, result) -> None:
     if not result.complex_bands:
         return
     rows = []
-    for name, cb in result.complex_bands.items():
-        for fi, kk in zip(cb.f_Hz, cb.k_pi_over_a()):
-            rows += [(name, float(fi), float(z.real), float(z.imag)) for z in kk]
-    r.csv("complex_bands.csv", ["substrate", "f_Hz", "re_k_pi_over_a", "im_k_pi_over_a"], rows)
+    for name, by_plane in result.complex_bands.items():
+        for plane, cb in by_plane.items():
+            for fi, kk in zip(cb.f_Hz, cb.k_pi_over_a()):
+                rows += [(name, float(fi), float(z.real), float(z.imag), plane) for z in kk]
+    r.csv("complex_bands.csv", ["substrate", "f_Hz", "re_k_pi_over_a", "im_k_pi_over_a", "plane"], rows)
     r.md += ["## Complex bands k(f)", "",
-             "Propagating (black) and evanescent (grey: Re k; red: Im k, attenuation per cell = π Im k(π/a)) "
-             "roots, per substrate: rigid magnet and each FEM magnet's dynamic compliance.", "",
+             "Per substrate (rigid magnet, each FEM magnet's dynamic compliance) and plane: propagating roots "
+             "(dark: sagittal black, horizontal blue) and evanescent ones (light: Re k; Im k on the right, "
+             "attenuation per cell = π Im k(π/a)). Shaded: each plane's gaps of that substrate's band structure "
+             "(grey sagittal, blue horizontal).", "",
              "![complex bands](complex_bands.png)", ""]
-    gaps = result.dispersion.gaps_overall if result.dispersion is not None else ()
+    gaps = {}
+    if result.dispersion is not None:
+        gaps["rigid"] = result.dispersion.gaps
+    for name, c in result.coupled.items():
+        gaps[name] = c.dispersion.gaps
     errors = {mr.name: mr.f_flex1_error_rel for mr in result.magnets}
     r.figure(("complex_bands.png", "complex_figure", (result.complex_bands, gaps, errors),
               2 * len(result.complex_bands)))

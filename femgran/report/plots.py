@@ -128,11 +128,16 @@ def plot_participation(dispersion, plane: str, participation, ax=None, *, f_magn
     return ax
 
 
-def plot_complex_bands(cb, axes=None, gaps=()):
+#: Colours of a plane's roots in complex-band plots: (propagating, evanescent, gap shading).
+PLANE_COLOURS = {"sagittal": ("black", "0.65", "0.88"), "horizontal": ("tab:blue", "lightsteelblue", "#dde8f4")}
+
+
+def plot_complex_bands(cb, axes=None, gaps=(), plane=None):
     """Re k and Im k (units of pi/a) against frequency on two Axes; returns them.
 
-    ``cb``: femgran.lattice.ComplexBands. Propagating roots (Im k = 0) are drawn in black on
-    the Re k panel; evanescent ones in grey there and by Im k on the other panel.
+    ``cb``: femgran.lattice.ComplexBands. Propagating roots (Im k = 0) are drawn dark on
+    the Re k panel; evanescent ones light there and by Im k on the other panel, in the
+    colours of ``plane`` (:data:`PLANE_COLOURS`; sagittal's when None); ``gaps`` shaded.
     """
     from matplotlib.figure import Figure
 
@@ -143,12 +148,16 @@ def plot_complex_bands(cb, axes=None, gaps=()):
     f = np.concatenate([np.full(kk.size, fi / 1e3) for fi, kk in zip(cb.f_Hz, cb.k_pi_over_a())])
     k = np.concatenate(cb.k_pi_over_a()) if len(cb.k) else np.zeros(0, complex)
     prop = np.abs(k.imag) < 1e-7
-    ax_re.plot(k.real[prop], f[prop], ".", color="black", ms=2)
-    ax_re.plot(k.real[~prop], f[~prop], ".", color="0.7", ms=1.5)
-    ax_im.plot(k.imag[~prop], f[~prop], ".", color="tab:red", ms=1.5)
+    dark, light, shade = PLANE_COLOURS.get(plane or "sagittal", PLANE_COLOURS["sagittal"])
+    ax_re.plot(k.real[prop], f[prop], ".", color=dark, ms=2)
+    ax_re.plot(k.real[~prop], f[~prop], ".", color=light, ms=1.5)
+    ax_im.plot(k.imag[~prop], f[~prop], ".", color=dark if plane else "tab:red", ms=1.5)
+    top = float(cb.f_Hz.max()) / 1e3 if len(cb.f_Hz) else 1.0
     for ax in axes:
         for lo, hi in gaps:
-            ax.axhspan(lo / 1e3, hi / 1e3, color="0.9", zorder=0)
+            if lo / 1e3 < top:
+                ax.axhspan(lo / 1e3, min(hi / 1e3, top), color=shade, zorder=0, alpha=0.8)
+        ax.set_ylim(0, top)
     ax_re.set_xlim(0, 1)
     ax_re.set_xlabel("Re k (π/a)")
     ax_im.set_xlabel("Im k (π/a)")

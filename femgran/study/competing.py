@@ -255,6 +255,7 @@ def competing_explanations(scene: Scene, magnets: list, by_role: dict, cache=Non
             label = f"H3 rough on FEM magnet, D = {var.D_mm:g} mm, λ = {p:.2f} µm"
         else:
             continue
+        label += f" ({var.drive_kind} drive)"
         cell = mm[edge_obs.magnet].cell
         gaps = lattice_gaps(cell, ctx)
         sp = {n: finite_chain_spectrum(cell, n, f, drive=edge_obs.drive, loss_factor=ctx.chain_loss,

@@ -93,7 +93,8 @@ class StudyResult:
     magnets : list of MagnetResult
     dispersion : Dispersion or None
     coupled : dict of str to CoupledDispersion
-    complex_bands : dict of str to ComplexBands (``rigid`` and each magnet)
+    complex_bands : dict of str to dict of str to ComplexBands
+        Per substrate (``rigid`` and each magnet), per plane.
     spectra : dict of str to list of ChainSpectrum (one per bead count)
     table : SubstrateTable or None
     hypothesis : Hypothesis or None
@@ -324,7 +325,8 @@ def _waves(scene: Scene, items, planes, setup: ChainSetup, magnets: list, timing
     with _timed(timings, "complex_bands"):
         if "complex-bands" in items:
             _progress("complex bands", progress)
-            cbands = {name: complex_bands(s, f_complex, substrate=sub, planes=planes)
+            # per plane, so the report can tell them apart (the planes decouple: nothing is lost)
+            cbands = {name: {p: complex_bands(s, f_complex, substrate=sub, planes=[p]) for p in planes}
                       for name, (s, sub) in chains.items()}
     with _timed(timings, "chain"):
         if "chain-spectrum" in items:
