@@ -15,11 +15,12 @@ from pathlib import Path
 import numpy as np
 
 from .. import paper
-from ..fem.magnet import DEFAULT_DIAMETER_M, TALL_HEIGHT_M, MagnetSpec
+from ..fem.magnet import DEFAULT_DIAMETER_M, TALL_HEIGHT_M, TOPS, MagnetSpec
 from ..lattice import SHEAR_MODELS, ChainSetup, ContactStiffness, paper_setup, substrate_contact
 from ..materials import NDFEB, STEEL_440C, Material
 
-__all__ = ["UsageError", "Parser", "add_common", "add_chain_options", "add_magnet_options", "setup_from_args",
+__all__ = ["UsageError", "Parser", "add_common", "add_chain_options", "add_magnet_options", "add_top_options",
+           "top_from_args", "setup_from_args",
            "magnet_from_args", "contact_from_args", "materials_from_args", "chain_inputs", "magnet_inputs", "assumption_note",
            "frequencies", "planes_of"]
 
@@ -183,6 +184,34 @@ def add_magnet_options(p: argparse.ArgumentParser, geometry: bool = True) -> Non
                    help="sparse factorisation (%(default)s)")
 
 
+def add_top_options(p: argparse.ArgumentParser) -> None:
+    """--top and the bead's options (the bead on the magnet's top face, femgran.fem.attachments)."""
+    g = p.add_argument_group("top face (default: free)")
+    g.add_argument("--top", choices=TOPS, default="free",
+                   help="free top face; the bead bonded as a rigid body (bead-bonded); the bead as a "
+                        "point mass on the face-averaged motion (bead-mass)")
+    g.add_argument("--bond-radius-mm", type=float, default=None,
+                   help="radius [mm] of the bonded disc around the contact point (default: the whole face)")
+    g.add_argument("--bead-diameter-mm", type=float, default=paper.BEAD_DIAMETER_M * 1e3,
+                   help="bead diameter [mm] (%(default)s; steel 440C)")
+
+
+def top_from_args(args, D: float) -> dict:
+    """The MagnetSpec fields of the top options, checked in the user's units (D in m)."""
+    top = getattr(args, "top", "free")
+    r = getattr(args, "bond_radius_mm", None)
+    positive(args, "bead_diameter_mm")
+    if r is not None:
+        if top == "free":
+            raise ValueError("--bond-radius-mm needs --top bead-bonded or bead-mass")
+        require(args, "bond_radius_mm", lambda v: 0 < v <= 0.5 * D * 1e3 * (1 + 1e-9),
+                f"in (0, D/2 = {0.5 * D * 1e3:g} mm] (inside the top face)")
+    if top == "free":
+        return {}
+    return {"top": top, "bond_radius": None if r is None else r * 1e-3,
+            "bead_diameter": args.bead_diameter_mm * 1e-3}
+
+
 #: Aspect ratios H/D the magnet meshes are checked for (DESIGN §8).
 ASPECT_RANGE = (0.05, 30.0)
 #: DOF of a P2 cylinder mesh of element size h: at most about this times V / h^3 (measured 28-59).
@@ -216,7 +245,7 @@ def magnet_from_args(args, height=None, diameter=None) -> MagnetSpec:
                          f"H {H * 1e3:g} mm): it must be smaller than both")
     spec = MagnetSpec(diameter=D, height=H, material=mat, support=args.support,
                       glue_thickness=args.glue_thickness_um * 1e-6, glue=glue, mesh_size=h,
-                      element_order=args.order, resolution=args.resolution)
+                      element_order=args.order, resolution=args.resolution, **top_from_args(args, D))
     if height is None and diameter is None:
         ndof = _DOF_PER_CELL * math.pi * D**2 / 4 * H / spec.cylinder().mesh_size**3
         if ndof > MAX_DOF and not getattr(args, "force", False):
@@ -246,7 +275,8 @@ def one_magnet(args) -> None:
 def magnet_inputs(args) -> dict:
     """The magnet options as given (for provenance)."""
     keys = ("diameter_mm", "height_mm", "order", "mesh_size_mm", "resolution", "E_GPa", "nu", "rho_kg_m3",
-            "support", "glue_thickness_um", "glue_E_GPa", "glue_nu", "glue_rho_kg_m3", "backend")
+            "support", "glue_thickness_um", "glue_E_GPa", "glue_nu", "glue_rho_kg_m3", "backend",
+            "top", "bond_radius_mm", "bead_diameter_mm")
     return {k: getattr(args, k) for k in keys if hasattr(args, k)}
 
 

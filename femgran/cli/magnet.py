@@ -17,7 +17,8 @@ from ..fem.modes import solve_modes, solve_modes_up_to
 from ..fem.solution import two_level_error
 from ..report.modeshapes import render_mode_png
 from ..report.plots import convergence_figure, save_figure
-from ._options import add_common, add_magnet_options, assumption_note, magnet_from_args, magnet_inputs, require
+from ._options import (add_common, add_magnet_options, add_top_options, assumption_note, magnet_from_args,
+                       magnet_inputs, require)
 
 __all__ = ["register", "compliance_of"]
 
@@ -26,6 +27,7 @@ def register(sub) -> None:
     """Add this group's commands to the ``femgran`` subparsers."""
     p = sub.add_parser("modes", help="elastic eigenmodes of a magnet (gmsh + scikit-fem)")
     add_magnet_options(p)
+    add_top_options(p)
     p.add_argument("--n", type=int, default=10, help="number of modes (%(default)s)")
     p.add_argument("--no-error-estimate", dest="error_estimate", action="store_false",
                    help="skip the coarser second solve that estimates f1's discretisation error")
@@ -37,6 +39,7 @@ def register(sub) -> None:
                    help="target frequency [Hz] (%(default)s)")
     p.add_argument("--diameter-mm", type=float, default=10.0, help="magnet diameter [mm] (%(default)s)")
     add_magnet_options(p, geometry=False)
+    add_top_options(p)
     add_common(p)
     p.set_defaults(func=cmd_calibrate)
 
@@ -101,6 +104,12 @@ def cmd_modes(args) -> dict:
             err = _f1_error(spec, f1, args.n, args.backend)
             if err is not None:
                 result["f_flex1_error_estimate_rel"] = err
+    result["top"] = spec.top
+    if spec.top != "free":
+        body = spec.bead_body()
+        result["bead"] = {"diameter_mm": spec.bead_diameter * 1e3, "mass_kg": body.mass,
+                          "bond_radius_mm": None if spec.bond_radius is None else spec.bond_radius * 1e3,
+                          "tie": "rigid" if spec.top == "bead-bonded" else "point mass on the face-averaged translation"}
     note = assumption_note(spec)
     if note:
         result["note"] = note
@@ -114,7 +123,10 @@ def cmd_modes(args) -> dict:
                             title=f"mode {i}: {r['f_Hz']:.1f} Hz, {r['kind']} {r['polarisation'] or ''}")
         write_json(args.out / "provenance.json", provenance("modes", magnet_inputs(args), timings, result=result))
     if not args.json:
-        print(f"magnet D = {spec.diameter * 1e3:g} mm, H = {spec.height * 1e3:g} mm, {spec.support}; "
+        top = "" if spec.top == "free" else (
+            f", top {spec.top} (bead {spec.bead_diameter * 1e3:g} mm, "
+            + ("whole face" if spec.bond_radius is None else f"bond radius {spec.bond_radius * 1e3:g} mm") + ")")
+        print(f"magnet D = {spec.diameter * 1e3:g} mm, H = {spec.height * 1e3:g} mm, {spec.support}{top}; "
               f"P{spec.element_order}, {model.ndof} DOF, h = {h * 1e3:.3g} mm")
         for i, r in enumerate(result["modes"]):
             print(f"  {i:2d}  {r['f_Hz']:12.2f} Hz  {r['kind']:<10} {r['polarisation'] or '':<6} "
@@ -130,7 +142,7 @@ def cmd_modes(args) -> dict:
 def cmd_calibrate(args) -> dict:
     spec = magnet_from_args(args, height=1.0)
     fields = {k: getattr(spec, k) for k in ("material", "support", "glue_thickness", "glue", "element_order",
-                                            "resolution", "mesh_size")}
+                                            "resolution", "mesh_size", "top", "bond_radius", "bead_diameter")}
     H, f = calibrate_height(args.target_f_Hz, spec.diameter, **fields)
     result = {"height_mm": H * 1e3, "f_Hz": f}
     note = assumption_note(spec)

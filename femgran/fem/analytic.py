@@ -15,6 +15,7 @@ __all__ = [
     "timoshenko_cantilever_frequencies",
     "timoshenko_tip_compliance",
     "axial_compliance",
+    "tip_body_cantilever_frequency",
 ]
 
 
@@ -104,3 +105,58 @@ def timoshenko_tip_compliance(D: float, H: float, material: Material) -> float:
 def axial_compliance(D: float, H: float, material: Material) -> float:
     """Axial compliance [m/N] of a bar, H / (E A)."""
     return H / (material.E * math.pi * (D / 2) ** 2)
+
+
+def tip_body_cantilever_frequency(D: float, H: float, material: Material, mass: float, inertia: float = 0.0,
+                                  offset: float = 0.0, *, timoshenko: bool = True) -> float:
+    """First bending frequency [Hz] of a clamped–free beam carrying a rigid body at its tip.
+
+    The body (``mass`` [kg], rotary ``inertia`` [kg m^2] about its centre, which sits
+    ``offset`` [m] beyond the tip on the axis) moves with the tip section: its centre
+    by w + e psi, its rotation psi. The beam is Timoshenko (EI, kappa G A, rho A,
+    rho I; Euler–Bernoulli with ``timoshenko=False``), solved exactly: the state
+    y = (w, psi, M, V) obeys y' = A(omega) y,
+
+        w' = psi + V / (kappa G A),  psi' = M / EI,  M' = -V - rho I omega^2 psi,  V' = -rho A omega^2 w,
+
+    so y(H) = expm(A H) y(0) with w = psi = 0 at the clamp, and the tip conditions
+    (virtual work of the body's inertia)
+
+        V(H) = omega^2 m (w + e psi),   M(H) = omega^2 [m e (w + e psi) + J psi]
+
+    make a 2 x 2 determinant whose first zero (bracketed on a log grid, then
+    ``brentq``) is the frequency. Independent of the 3D FEM and of
+    :func:`timoshenko_cantilever_frequencies` (a 1D FE model).
+    """
+    from scipy.optimize import brentq
+
+    R = D / 2
+    A = math.pi * R**2
+    Iz = math.pi * R**4 / 4
+    E, G, rho = material.E, material.shear_modulus, material.rho
+    kGA = timoshenko_shear_coefficient(material.nu) * G * A if timoshenko else math.inf
+    rI = rho * Iz if timoshenko else 0.0
+    m, J, e = float(mass), float(inertia), float(offset)
+
+    def det(w: float) -> float:
+        w2 = w * w
+        Amat = np.array([[0.0, 1.0, 0.0, 1.0 / kGA],
+                         [0.0, 0.0, 1.0 / (E * Iz), 0.0],
+                         [0.0, -rI * w2, 0.0, -1.0],
+                         [-rho * A * w2, 0.0, 0.0, 0.0]])
+        Y = sla.expm(Amat * H)[:, 2:]  # columns: y(0) = (0, 0, 1, 0) and (0, 0, 0, 1)
+        wt, pt, Mt, Vt = Y
+        g1 = Vt - w2 * m * (wt + e * pt)
+        g2 = Mt - w2 * (m * e * (wt + e * pt) + J * pt)
+        return float(g1[0] * g2[1] - g1[1] * g2[0])
+
+    # the body only lowers the first mode: search below the bare Euler–Bernoulli value
+    w_top = 1.05 * 1.8751**2 * math.sqrt(E * Iz / (rho * A)) / H**2
+    grid = np.geomspace(w_top * 1e-4, w_top, 600)
+    vals = [det(w) for w in grid]
+    for a, b, fa, fb in zip(grid[:-1], grid[1:], vals[:-1], vals[1:]):
+        if fa == 0.0:
+            return a / (2 * math.pi)
+        if fa * fb < 0:
+            return brentq(det, a, b, xtol=1e-14 * b, rtol=1e-13) / (2 * math.pi)
+    raise ValueError("no bending frequency found below the bare beam's (a body of negative mass?)")

@@ -220,7 +220,7 @@ def static_compliance(model: ElasticModel, Gc: sp.spmatrix, backend: str = "auto
     """C0 = G K^-1 G^T on the free DOFs (one factorisation, four solves); with
     ``second_order`` also C1 = X^T M X, X = K^-1 G^T."""
     K, M = model.reduced()
-    Gf = Gc[:, model.free]
+    Gf = model.on_unknowns(Gc)
     F = factorize(K, backend)
     try:
         X = F.solve(np.asarray(Gf.T.todense()))
@@ -343,7 +343,7 @@ def harmonic_compliance(model: ElasticModel, f_Hz, Gc: sp.spmatrix | None = None
     """Direct harmonic solves (K - omega^2 M) u = G^T: C(omega) = G u, shape (nf, 4, 4) (no damping)."""
     Gc = face_coupling(model) if Gc is None else Gc
     K, M = model.reduced()
-    Gf = Gc[:, model.free]
+    Gf = model.on_unknowns(Gc)
     B = np.asarray(Gf.T.todense())
     out = []
     for f in np.atleast_1d(f_Hz):

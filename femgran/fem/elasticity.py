@@ -121,6 +121,11 @@ class ElasticModel:
         ``"displacement+P2-P0"`` (some groups each; see ``formulations``).
     formulations : dict of str to str
         ``"displacement"`` or ``"P2-P0"`` per volume group.
+    attachment : femgran.fem.attachments.Attachment or None
+        A body tied to a face (the bead, :mod:`femgran.fem.attachments`). Without one the
+        unknowns of the eigenproblem are the free DOFs; with a rigid tie they are
+        q (u = T q: the untied free DOFs, then the body's six), and ``reduced()`` adds the
+        body's mass. ``K`` and ``M`` stay the elastic body's own, on all DOFs.
     """
 
     mesh: TetMesh
@@ -134,11 +139,13 @@ class ElasticModel:
     timings_s: dict
     formulation: str = "displacement"
     formulations: dict = field(default_factory=dict)
+    attachment: object = None
 
     @property
     def ndof(self) -> int:
-        """Number of unconstrained DOFs."""
-        return int(self.free.size)
+        """Number of unknowns: the unconstrained DOFs (with a rigid tie: the untied ones + 6)."""
+        T = None if self.attachment is None else self.attachment.T
+        return int(self.free.size) if T is None else int(T.shape[1])
 
     @property
     def node_coordinates(self) -> np.ndarray:
@@ -146,15 +153,37 @@ class ElasticModel:
         return self.basis.doflocs.T
 
     def reduced(self) -> tuple[sp.csr_matrix, sp.csr_matrix]:
-        """K and M restricted to the free DOFs."""
+        """K and M on the unknowns: restricted to the free DOFs (T^T K T, T^T M T + body with a tie)."""
         f = self.free
-        return self.K[f][:, f].tocsr(), self.M[f][:, f].tocsr()
+        att = self.attachment
+        if att is None:
+            return self.K[f][:, f].tocsr(), self.M[f][:, f].tocsr()
+        if att.T is None:
+            return self.K[f][:, f].tocsr(), (self.M[f][:, f] + att.M_add).tocsr()
+        T = att.T
+        K = (T.T @ (self.K @ T)).tocsr()
+        M = (T.T @ (self.M @ T) + att.M_add).tocsr()
+        # exact symmetry (the triple products round differently on the two triangles)
+        return (0.5 * (K + K.T)).tocsr(), (0.5 * (M + M.T)).tocsr()
 
     def expand(self, x: np.ndarray) -> np.ndarray:
-        """Free-DOF vectors (nfree,) or (nfree, m) -> full vectors with zeros on fixed DOFs."""
+        """Unknowns (nq,) or (nq, m) -> full vectors with zeros on fixed DOFs (T x with a rigid tie)."""
+        T = None if self.attachment is None else self.attachment.T
+        if T is not None:
+            return np.asarray(T @ x)
         full = np.zeros((self.K.shape[0],) + x.shape[1:], dtype=x.dtype)
         full[self.free] = x
         return full
+
+    def restrict(self, full: np.ndarray) -> np.ndarray:
+        """Full vectors -> the unknowns (the inverse of :meth:`expand` on its range)."""
+        P = None if self.attachment is None else self.attachment.P
+        return full[self.free] if P is None else np.asarray(P @ full)
+
+    def on_unknowns(self, G: sp.spmatrix) -> sp.csr_matrix:
+        """An operator on full DOF vectors (rows x ndof_full) as one on the unknowns: G[:, free] or G T."""
+        T = None if self.attachment is None else self.attachment.T
+        return G[:, self.free] if T is None else (G @ T).tocsr()
 
     def facets(self, group: str) -> np.ndarray:
         """scikit-fem facet indices of a named surface group."""

@@ -16,7 +16,7 @@ from dataclasses import dataclass, replace
 
 from .. import paper
 from ..errors import ComputationError
-from ..materials import NDFEB, Material
+from ..materials import NDFEB, STEEL_440C, Material
 from .elasticity import ElasticModel, assemble_elasticity
 from .geometry import CylinderSpec, default_edge_grading, default_mesh_size
 from .meshing import mesh_cylinder
@@ -25,6 +25,7 @@ from .modes import solve_modes
 __all__ = [
     "MagnetSpec",
     "EPOXY",
+    "TOPS",
     "DEFAULT_DIAMETER_M",
     "TALL_HEIGHT_M",
     "SHORT_HEIGHT_M",
@@ -33,6 +34,7 @@ __all__ = [
     "tall_magnet",
     "short_magnet",
     "build_magnet",
+    "attach_top",
     "magnet_modes",
     "first_flexural_frequency",
     "calibrate_height",
@@ -49,6 +51,10 @@ TALL_HEIGHT_M = 42.94e-3
 SHORT_HEIGHT_M = paper.SHORT_HEIGHT_M
 #: H/D range a height calibration searches (a cantilever estimate outside it is refused).
 CALIBRATION_ASPECT = (0.3, 30.0)
+#: What the top face carries: nothing, the bead bonded as a rigid body, the bead as a point mass.
+TOPS = ("free", "bead-bonded", "bead-mass")
+#: The top-variant fields of MagnetSpec (left out of a ``top = "free"`` spec's cache key).
+TOP_FIELDS = ("top", "bond_radius", "bead_diameter", "bead")
 #: The paper's FEM values for the two magnets [Hz] (femgran.paper).
 PAPER_TALL_FLEX1_HZ = paper.TALL_FLEX1_HZ
 PAPER_SHORT_FLEX1_HZ = paper.SHORT_FLEX1_HZ
@@ -82,6 +88,19 @@ class MagnetSpec:
         Slope of the size growth beyond the refined zone (see CylinderSpec).
     patch_radius : float
         A circle of this radius [m] imprinted on the top face, for the ``patch`` load.
+    top : {"free", "bead-bonded", "bead-mass"}
+        What the top face carries (:mod:`femgran.fem.attachments`): nothing (default);
+        the bead as a rigid body (mass and rotary inertia (2/5) m R^2 about its centre,
+        R above the face on the axis) tied rigidly to the top face over the bonded disc;
+        the bead as a point mass (no rotary inertia) on the area-average translation of
+        the bonded disc.
+    bond_radius : float or None
+        Radius [m] of the bonded disc around the contact point, imprinted in the mesh as
+        the ``patch`` group; None (or D/2) = the whole top face. Bead tops only.
+    bead_diameter : float
+        [m] (the paper's 15.875 mm).
+    bead : Material
+        The bead's material (only its density enters; steel 440C).
     """
 
     diameter: float = DEFAULT_DIAMETER_M
@@ -98,10 +117,28 @@ class MagnetSpec:
     refine_size: float | None = None
     refine_growth: float | None = None
     patch_radius: float = 0.0
+    top: str = "free"
+    bond_radius: float | None = None
+    bead_diameter: float = paper.BEAD_DIAMETER_M
+    bead: Material = STEEL_440C
 
     def __post_init__(self) -> None:
         if self.support not in ("clamped", "glue"):
             raise ValueError(f"support must be 'clamped' or 'glue', got {self.support!r}")
+        if self.top not in TOPS:
+            raise ValueError(f"top must be one of {', '.join(TOPS)}, got {self.top!r}")
+        b = self.bond_radius
+        if b is not None:
+            if self.top == "free":
+                raise ValueError("a bond radius needs a bead on top (top 'bead-bonded' or 'bead-mass')")
+            if not (isinstance(b, (int, float)) and math.isfinite(b) and 0 < b <= self.diameter / 2 * (1 + 1e-9)):
+                raise ValueError(f"bond radius must be in (0, D/2 = {self.diameter / 2 * 1e3:g} mm], "
+                                 f"got {b * 1e3 if isinstance(b, (int, float)) else b!r} mm")
+            if self._bond_patch() and self.patch_radius not in (0.0, b):
+                raise ValueError("patch radius and bond radius differ: the top face carries one imprinted circle")
+        if not (isinstance(self.bead_diameter, (int, float)) and math.isfinite(self.bead_diameter)
+                and self.bead_diameter > 0):
+            raise ValueError(f"bead diameter must be > 0 m, got {self.bead_diameter!r}")
         if self.resolution not in ("default", "fine"):
             raise ValueError(f"resolution must be 'default' or 'fine', got {self.resolution!r}")
         if self.element_order not in (1, 2):
@@ -131,7 +168,23 @@ class MagnetSpec:
                             glue_thickness=tg, edge_size=edge, edge_distance=dist,
                             refine_radius=self.refine_radius,
                             refine_size=None if self.refine_size is None else min(self.refine_size, h),
-                            refine_growth=self.refine_growth, patch_radius=self.patch_radius)
+                            refine_growth=self.refine_growth,
+                            patch_radius=self.bond_radius if self._bond_patch() else self.patch_radius)
+
+    def _bond_patch(self) -> bool:
+        """Whether the bond is a disc smaller than the face (imprinted as the ``patch`` group)."""
+        return (self.top != "free" and self.bond_radius is not None
+                and self.bond_radius < 0.999 * self.diameter / 2)
+
+    def bead_body(self):
+        """The bead as a rigid body resting on the contact point (0, H, 0): centre (0, H + R, 0)."""
+        from .attachments import sphere
+
+        return sphere(self.bead_diameter, self.bead, (0.0, self.height + self.bead_diameter / 2, 0.0))
+
+    def bond_group(self) -> str:
+        """The face group the bead is tied to: ``patch`` for a partial bond, else ``top``."""
+        return "patch" if self._bond_patch() else "top"
 
     def materials(self) -> dict:
         """Material per volume group."""
@@ -161,7 +214,24 @@ def build_magnet(spec: MagnetSpec, *, cache: bool = True) -> tuple[ElasticModel,
     mesh = mesh_cylinder(spec.cylinder(), cache=cache)
     t1 = time.perf_counter()
     model = assemble_elasticity(mesh, spec.materials(), element_order=spec.element_order, clamp=("base",))
-    return model, {"mesh": t1 - t0, "assemble": model.timings_s["assemble"]}
+    timings = {"mesh": t1 - t0, "assemble": model.timings_s["assemble"]}
+    if spec.top != "free":
+        t2 = time.perf_counter()
+        model = attach_top(model, spec)
+        timings["attach"] = time.perf_counter() - t2
+    return model, timings
+
+
+def attach_top(model: ElasticModel, spec: MagnetSpec) -> ElasticModel:
+    """Tie the spec's top variant to an assembled model of it (free or clamped)."""
+    from .attachments import add_point_mass, tie_rigid_body
+
+    if spec.top == "free":
+        return model
+    body = spec.bead_body()
+    if spec.top == "bead-bonded":
+        return tie_rigid_body(model, spec.bond_group(), body, reference=(0.0, spec.height, 0.0))
+    return add_point_mass(model, spec.bond_group(), body.mass)
 
 
 def magnet_modes(spec: MagnetSpec, n: int = 10, *, cache: bool = True, backend: str = "auto"):
@@ -201,6 +271,7 @@ def calibrate_height(target_f_Hz: float, diameter: float = DEFAULT_DIAMETER_M, *
     mat = base.material
     c = math.sqrt(mat.E / mat.rho) * diameter / 4  # sqrt(EI / rho A) for a circle
     H = math.sqrt(1.8751**2 / (2 * math.pi) * c / target)
+    H_start = H if base.top == "free" else _tip_body_height(target, base, H)
     # the Euler-Bernoulli start tells whether a magnet of this diameter can have that frequency at all
     lo, hi = CALIBRATION_ASPECT
     if not lo <= H / diameter <= hi:
@@ -209,6 +280,7 @@ def calibrate_height(target_f_Hz: float, diameter: float = DEFAULT_DIAMETER_M, *
                          f"a D = {diameter * 1e3:g} mm magnet calibrates between about {f_of(hi):.3g} and "
                          f"{f_of(lo):.3g} Hz")
     slope = -2.0
+    H = H_start
     f = first_flexural_frequency(base.with_height(H))
     for _ in range(max_iter):
         if abs(f / target - 1) <= rtol:
@@ -221,3 +293,24 @@ def calibrate_height(target_f_Hz: float, diameter: float = DEFAULT_DIAMETER_M, *
     if abs(f / target - 1) <= rtol:
         return H, f
     raise ComputationError(f"height calibration did not converge: f = {f:.6g} Hz at H = {H * 1e3:.6g} mm")
+
+
+def _tip_body_height(target: float, base: MagnetSpec, H_bare: float) -> float:
+    """Start height of a calibration with a bead on top: the Timoshenko cantilever with the bead
+    at its tip (rigid body, or point mass for ``bead-mass``) at the target frequency."""
+    from scipy.optimize import brentq
+
+    from .analytic import tip_body_cantilever_frequency
+
+    body = base.bead_body()
+    rigid = base.top == "bead-bonded"
+    J, e = (body.inertia[0, 0], base.bead_diameter / 2) if rigid else (0.0, 0.0)
+
+    def g(logH: float) -> float:
+        return math.log(tip_body_cantilever_frequency(base.diameter, math.exp(logH), base.material, body.mass,
+                                                      J, e) / target)
+
+    lo, hi = math.log(0.05 * H_bare), math.log(H_bare)
+    if g(lo) * g(hi) > 0:
+        return H_bare
+    return math.exp(brentq(g, lo, hi, xtol=1e-6))

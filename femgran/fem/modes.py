@@ -128,7 +128,26 @@ def estimate_lowest_frequency(model: ElasticModel) -> float:
     f_tor = c_T / (4 * L) if clamped else c_T / (2 * L)
     f_ax = c_L / (4 * L) if clamped else c_L / (2 * L)
     f_section = c_T / (4 * R)  # for flat discs the lowest modes are in-plane / plate-like
-    return min(f_b, f_tor, f_ax, f_section)
+    f = min(f_b, f_tor, f_ax, f_section)
+    att = model.attachment
+    if att is not None and att.body.mass > 0:
+        f = min(f, _attached_body_estimate(model, att, L, R, mat))
+    return f
+
+
+def _attached_body_estimate(model, att, L, R, mat) -> float:
+    """Lowest frequency [Hz] of a cantilever with the attached body at its tip (Dunkerley bound).
+
+    Translation: k = (L^3 / 3EI + L / (kappa G A))^-1 against m + 0.24 m_beam; rocking: EI / L
+    against the body's inertia about the tip. Only a shift estimate (a lower bound, roughly).
+    """
+    A, I_ = math.pi * R**2, math.pi * R**4 / 4
+    k = 1.0 / (L**3 / (3 * mat.E * I_) + L / (0.85 * mat.shear_modulus * A))
+    m_beam = mat.rho * A * L
+    w_t2 = k / (att.body.mass + 0.24 * m_beam)
+    J = att.body.inertia_about(att.reference)[2, 2]
+    w_r2 = mat.E * I_ / L / J if J > 0 else math.inf
+    return math.sqrt(1.0 / (1.0 / w_t2 + 1.0 / w_r2)) / (2 * math.pi)
 
 
 def solve_modes(
@@ -209,7 +228,7 @@ def solve_modes(
         return exact
     # a copy: the rotation works in place, and the exact pairs are kept as they are
     full, lam, kinds, pol, frac = _classify_and_clean(model, full.copy(), lam, degenerate_rtol)
-    rotated = _modes(K, M, full[model.free], full, lam, kinds, pol, frac, n_want, sigma, F.backend, timings)
+    rotated = _modes(K, M, model.restrict(full), full, lam, kinds, pol, frac, n_want, sigma, F.backend, timings)
     same = np.array_equal(rotated.shapes, exact.shapes)
     # the residuals reported are the computed pairs'; the rotated vectors' are kept apart (a
     # rotated near-degenerate pair is no longer a pair of eigenvectors: its splitting shows there)
@@ -309,6 +328,13 @@ def classify_modes(model: ElasticModel, shapes: np.ndarray):
     U, W, slices, families = _prepare_classification(model, shapes)
     total = np.einsum("n,ncm,ncm->m", W, U, U)
     grams = [_captured(U, W, B, slices) for B in families]
+    if model.attachment is not None:
+        # the attached body's kinetic energy, per family, in the units of W (the consistent-mass
+        # diagonal carries about half the mass: scale by its share of the body's own mass)
+        scale = W.sum() / model.M[0::3, 0::3].sum()
+        g_body, t_body = model.attachment.family_grams(model.restrict(shapes))
+        total = total + scale * t_body
+        grams = [G + scale * Gb for G, Gb in zip(grams, g_body)]
     fr = np.stack([np.diag(G) / total for G in grams], axis=1)
     return fr, grams
 

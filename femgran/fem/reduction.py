@@ -67,7 +67,7 @@ class CraigBampton:
 def craig_bampton(model: ElasticModel, n_modes: int, backend: str = "auto") -> CraigBampton:
     """Craig–Bampton reduction with the face-coupling averages as the interface."""
     K, M = model.reduced()
-    G = face_coupling(model)[:, model.free].tocsr()
+    G = model.on_unknowns(face_coupling(model)).tocsr()
     n = K.shape[0]
     Z = sp.csr_matrix((4, 4))
     # constraint modes

@@ -18,7 +18,7 @@ import numpy as np
 from ..errors import ComputationError
 from ..materials import Material
 from .compliance import InterfaceCompliance, interface_compliance
-from .magnet import MagnetSpec, build_magnet
+from .magnet import TOP_FIELDS, MagnetSpec, build_magnet
 from .modes import solve_modes, solve_modes_up_to
 from .reduction import ReducedMagnet, reduce_magnet
 
@@ -85,6 +85,8 @@ class MagnetSolution:
         """The solution of :meth:`to_record`'s output (a KeyError or TypeError if it is not one)."""
         spec = dict(meta["spec"])
         spec["material"], spec["glue"] = Material(**spec["material"]), Material(**spec["glue"])
+        if "bead" in spec:
+            spec["bead"] = Material(**spec["bead"])
         ic = InterfaceCompliance(meta["definition"], arrays["static"], arrays["static2"], arrays["omega"],
                                  arrays["gains"], meta["patch_radius"], arrays["halfspace"])
         red = None
@@ -99,7 +101,11 @@ class MagnetSolution:
 
 def magnet_inputs(spec: MagnetSpec, f_cutoff_Hz: float, min_modes: int, reduce: bool) -> dict:
     """The inputs that define a solution (its cache key): mesh key, materials, order, cut-off."""
-    return {"mesh": spec.cylinder().key(), "spec": asdict(spec), "f_cutoff_Hz": float(f_cutoff_Hz),
+    fields = asdict(spec)
+    if spec.top == "free":  # the keys of bare magnets are those from before the top variants existed
+        for k in TOP_FIELDS:
+            fields.pop(k)
+    return {"mesh": spec.cylinder().key(), "spec": fields, "f_cutoff_Hz": float(f_cutoff_Hz),
             "min_modes": int(min_modes), "reduce": bool(reduce)}
 
 
