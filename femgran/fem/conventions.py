@@ -1,0 +1,218 @@
+"""What the paper's FEM may have modelled: the (D, H_tall) reproducing both of its frequencies.
+
+The paper reports FEM first flexural frequencies of 3.4 kHz (tall magnet) and
+22.7 kHz (4 mm magnet, "same magnetization") and gives no diameter. For one
+modelling convention (a *variant*: bare clamped, a glue layer, the bead bonded on
+top, the bead as a point mass), :func:`paper_convention` finds the diameter D at
+which the 4 mm magnet's f_flex1 is 22.7 kHz (in D 4–20 mm), then the tall
+magnet's height at that D with f_flex1 = 3.4 kHz (:func:`~femgran.fem.magnet.calibrate_height`,
+same variant).
+
+Root finding: secant steps on log f against log D (f ~ D^a), started from the
+Timoshenko cantilever with the bead at its tip
+(:func:`~femgran.fem.analytic.tip_body_cantilever_frequency`) and kept inside the
+range; when a step leaves the range, the end of the range is solved and, if the
+target is still beyond it, the answer is "none in range" (f_flex1 is taken to be
+monotonic in D over the range, which the beam model and the solves seen are).
+Each f_flex1 is a cached FEM result (kind ``flex1``), so a repeated search costs
+no solve.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass
+
+from .. import paper
+from .._cache import ResultCache, result_key
+from .magnet import TOP_FIELDS, MagnetSpec, calibrate_height, first_flexural_frequency
+
+__all__ = ["VARIANTS", "PaperConvention", "paper_convention", "variant_spec", "cached_f_flex1"]
+
+#: The conventions searched, as MagnetSpec fields.
+VARIANTS = {
+    "clamped": {},
+    "glue": {"support": "glue", "glue_thickness": 100e-6},
+    "bead-bonded": {"top": "bead-bonded"},
+    "bead-mass": {"top": "bead-mass"},
+}
+#: Diameter range searched [m].
+D_RANGE = (4e-3, 20e-3)
+#: Element size of the 4 mm magnet in the search [m] (H/4: f_flex1 to a few 1e-3; the default
+#: size min(D/5, H/7) would put a D = 20 mm disc at ~4e5 DOF).
+SHORT_MESH_SIZE = 1.0e-3
+
+
+@dataclass(frozen=True)
+class PaperConvention:
+    """The result of :func:`paper_convention` (SI units).
+
+    Attributes
+    ----------
+    variant : str
+    D : float or None
+        Diameter [m] at which the 4 mm magnet has f_flex1 = f_short target (None: none in range).
+    H_tall : float or None
+        Height [m] of the tall magnet at that D with f_flex1 = the tall target.
+    f_short, f_tall : float or None
+        The f_flex1 [Hz] reached (the last solves).
+    found : bool
+    note : str
+        What was found, or why not (the f_flex1 range seen).
+    solves : int
+        FEM solves of the D search (cached ones not counted; the tall calibration not included).
+    wall_s : float
+    """
+
+    variant: str
+    D: float | None
+    H_tall: float | None
+    f_short: float | None
+    f_tall: float | None
+    found: bool
+    note: str
+    solves: int = 0
+    wall_s: float = 0.0
+
+
+def variant_spec(variant: str, diameter: float, height: float, **fields) -> MagnetSpec:
+    """The MagnetSpec of a convention ``variant`` (a key of :data:`VARIANTS`)."""
+    if variant not in VARIANTS:
+        raise ValueError(f"variant must be one of {', '.join(VARIANTS)}, got {variant!r}")
+    return MagnetSpec(diameter=diameter, height=height, **{**VARIANTS[variant], **fields})
+
+
+def cached_f_flex1(spec: MagnetSpec, cache: ResultCache | None = None) -> tuple[float, bool]:
+    """f_flex1 [Hz] of a spec from the result cache (kind ``flex1``), else solved and stored.
+
+    Returns (f, solved): ``solved`` is False when it came from the cache.
+    """
+    cache = cache if cache is not None else ResultCache()
+    fields = asdict(spec)
+    if spec.top == "free":
+        for k in TOP_FIELDS:
+            fields.pop(k)
+    key = result_key("flex1", {"mesh": spec.cylinder().key(), "spec": fields})
+    hit = cache.load("flex1", key)
+    if hit is not None:
+        return float(hit[1]["f_flex1_Hz"]), False
+    f = first_flexural_frequency(spec)
+    cache.store("flex1", key, {}, {"f_flex1_Hz": f})
+    return f, True
+
+
+def _beam_estimate(variant: str, D: float, H: float, spec_fields: dict) -> float:
+    """The Timoshenko tip-body cantilever's f_flex1 [Hz] for a variant (the search's predictor)."""
+    from .analytic import tip_body_cantilever_frequency
+
+    spec = variant_spec(variant, D, H, **spec_fields)
+    if spec.top == "free":
+        return tip_body_cantilever_frequency(D, H, spec.material, 0.0)
+    body = spec.bead_body()
+    rigid = spec.top == "bead-bonded"
+    return tip_body_cantilever_frequency(D, H, spec.material, body.mass, body.inertia[0, 0] if rigid else 0.0,
+                                         spec.bead_diameter / 2 if rigid else 0.0)
+
+
+def paper_convention(variant: str, *, f_short_Hz: float = paper.SHORT_FLEX1_HZ,
+                     f_tall_Hz: float = paper.TALL_FLEX1_HZ, short_height: float = paper.SHORT_HEIGHT_M,
+                     D_range: tuple[float, float] = D_RANGE, rtol: float = 1e-3, max_solves: int = 10,
+                     short_mesh_size: float | None = SHORT_MESH_SIZE, tall_rtol: float = 1e-4,
+                     cache: ResultCache | None = None, **spec_fields) -> PaperConvention:
+    """The (D, H_tall) at which a FEM convention reproduces both paper frequencies, if any.
+
+    Parameters
+    ----------
+    variant : {"clamped", "glue", "bead-bonded", "bead-mass"}
+    f_short_Hz, f_tall_Hz : float
+        Targets (the paper's 22.7 kHz for the 4 mm magnet, 3.4 kHz for the tall one).
+    short_height : float
+        [m].
+    D_range : (float, float)
+        Diameters searched [m].
+    rtol : float
+        Relative tolerance on the short magnet's f_flex1.
+    max_solves : int
+        FEM solves allowed for the D search.
+    short_mesh_size : float or None
+        Element size of the short magnet's solves [m] (None: the default for each D).
+    tall_rtol : float
+        Tolerance of the tall magnet's height calibration.
+    spec_fields
+        Further MagnetSpec fields (element order, material, bond_radius, ...).
+
+    Returns
+    -------
+    PaperConvention
+    """
+    t0 = time.perf_counter()
+    lo, hi = D_range
+    if not (0 < lo < hi):
+        raise ValueError(f"D range must satisfy 0 < lo < hi, got {D_range!r}")
+    cache = cache if cache is not None else ResultCache()
+    solves = 0
+    seen: dict[float, float] = {}
+
+    def f_of(D: float) -> float:
+        nonlocal solves
+        if D not in seen:
+            fields = dict(spec_fields)
+            if short_mesh_size is not None:
+                fields.setdefault("mesh_size", min(short_mesh_size, D / 5))
+            seen[D], solved = cached_f_flex1(variant_spec(variant, D, short_height, **fields), cache)
+            solves += solved
+        return seen[D]
+
+    # predictor: the beam model's D for the target, and its local slope d log f / d log D
+    def beam(D):
+        return _beam_estimate(variant, D, short_height, spec_fields)
+
+    grid = [lo * (hi / lo) ** (i / 24) for i in range(25)]
+    fb = [beam(D) for D in grid]
+    D = min(grid, key=lambda d: abs(math.log(beam(d) / f_short_Hz)))
+    i = grid.index(D)
+    j = min(i + 1, 24) if i < 24 else i - 1
+    slope = math.log(fb[j] / fb[i]) / math.log(grid[j] / grid[i])
+    f = f_of(D)
+    D_prev, f_prev = None, None
+    note = ""
+    found = False
+    for _ in range(max_solves):
+        if abs(f / f_short_Hz - 1) <= rtol:
+            found = True
+            break
+        if D_prev is not None and f != f_prev:
+            slope = math.log(f / f_prev) / math.log(D / D_prev)
+        if not (math.isfinite(slope) and abs(slope) > 1e-3):
+            note = f"f_flex1 does not change with D near D = {D * 1e3:.3g} mm"
+            break
+        D_new = D * math.exp(math.log(f_short_Hz / f) / slope)
+        D_new = min(max(D_new, lo), hi)
+        if D_new == D:  # at an end of the range and the target lies beyond it
+            break
+        D_prev, f_prev = D, f
+        D, f = D_new, f_of(D_new)
+    if not found and not note:
+        # stopped at an end of the range: solve the other end too, so "none" rests on both ends
+        other = hi if D == lo else lo
+        f_other = f_of(other)
+        if (f_other - f_short_Hz) * (f - f_short_Hz) < 0:
+            note = (f"f_flex1 is not monotonic in D over the range ({f / 1e3:.4g} kHz at D = {D * 1e3:.3g} mm, "
+                    f"{f_other / 1e3:.4g} kHz at D = {other * 1e3:.3g} mm): not searched further")
+    if not found:
+        ends = sorted((d, v) for d, v in seen.items())
+        span = ", ".join(f"{v / 1e3:.4g} kHz at D = {d * 1e3:.3g} mm" for d, v in ends)
+        return PaperConvention(variant, None, None, f, None, False,
+                               note or f"no D in {lo * 1e3:g}-{hi * 1e3:g} mm gives {f_short_Hz / 1e3:g} kHz for the "
+                                       f"{short_height * 1e3:g} mm magnet (f_flex1 {span})",
+                               solves, time.perf_counter() - t0)
+    tall_fields = {**VARIANTS[variant], **spec_fields}
+    try:
+        H, f_tall = calibrate_height(f_tall_Hz, D, rtol=tall_rtol, **tall_fields)
+    except ValueError as exc:
+        return PaperConvention(variant, D, None, f, None, False, f"D = {D * 1e3:.4g} mm found, tall magnet: {exc}",
+                               solves, time.perf_counter() - t0)
+    note = (f"D = {D * 1e3:.4g} mm: {short_height * 1e3:g} mm magnet at {f / 1e3:.4g} kHz, "
+            f"tall magnet H = {H * 1e3:.4g} mm at {f_tall:.1f} Hz")
+    return PaperConvention(variant, D, H, f, f_tall, True, note, solves, time.perf_counter() - t0)
