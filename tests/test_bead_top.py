@@ -119,8 +119,8 @@ def test_vanishing_bead_gives_back_the_bare_magnet():
                            4)[1].first_flexural_Hz()
     f_face = magnet_modes(MagnetSpec(**base, top="bead-bonded", bead=ghost), 4)[1].first_flexural_Hz()
     # a constraint can only raise frequencies; a rigid 1 mm disc on a 10 mm face hardly does
-    assert f_bare <= f_small <= f_bare * (1 + 2e-3)
-    assert f_small <= f_face <= f_bare * 1.05
+    assert f_bare <= f_small <= f_bare * (1 + 1e-4)  # measured +2.5e-5
+    assert f_small <= f_face <= f_bare * 1.005  # the rigid cap: measured +6.3e-4
 
 
 @pytest.mark.parametrize("top", ["bead-mass", "bead-bonded"])
@@ -139,22 +139,25 @@ def test_slender_magnet_with_bead_matches_the_tip_body_cantilever(top):
         beam = tip_body_cantilever_frequency(D, H, NDFEB, BEAD.mass, BEAD.inertia[0, 0], R_BEAD)
     else:
         beam = tip_body_cantilever_frequency(D, H, NDFEB, BEAD.mass)
-    assert abs(f_bare / beam_bare - 1) < 1e-2
-    assert f_fem / beam == pytest.approx(1.0, abs=2e-2)
+    assert abs(f_bare / beam_bare - 1) < 5e-3  # measured +2.5e-3
+    assert f_fem / beam == pytest.approx(1.0, abs=5e-3)  # measured +1.7e-3 / +2.0e-3
     assert f_fem < 0.6 * f_bare  # the bead matters here
 
 
 @pytest.mark.slow
 def test_bonded_short_magnet_converges_at_p2_rate():
-    """(d) f_flex1 of the bonded-bead 10 x 4 mm magnet at three mesh sizes (ratio 1.5):
-    monotone, with an observed order between 1 (the clamped edge's singularity) and 3."""
-    hs = [2.25e-3, 1.5e-3, 1.0e-3]
+    """(d) f_flex1 of the bonded-bead 10 x 4 mm magnet at three mesh sizes (ratio 1.5, the finest the
+    default 0.571 mm): monotone, with an observed order between 1 (the clamped edge's and the rigid
+    bond's edge singularities) and 4 (P2 eigenvalues, smooth). Measured 1.41 (bare magnet: 1.72).
+    Coarser levels (2.25/1.5/1.0 mm, h about H/2) are pre-asymptotic: p = 0.15 there."""
+    h0 = MagnetSpec(height=4e-3).cylinder().mesh_size
+    hs = [h0 * 1.5**2, h0 * 1.5, h0]
     f = [magnet_modes(MagnetSpec(height=4e-3, top="bead-bonded", mesh_size=h), 4)[1].first_flexural_Hz()
          for h in hs]
     d1, d2 = f[0] - f[1], f[1] - f[2]
     assert d1 * d2 > 0 and abs(d2) < abs(d1)
     p = math.log(d1 / d2) / math.log(1.5)
-    assert 1.0 < p < 3.5, (f, p)
+    assert 1.0 < p < 4.0, (f, p)
 
 
 def test_bond_radius_patch_is_a_mesh_group_and_softens():
@@ -218,3 +221,20 @@ def test_cli_modes_bead_bonded(capsys, tmp_path, monkeypatch):
     assert r["bead"]["mass_kg"] == pytest.approx(BEAD.mass)
     assert {"modes", "ndof", "mesh", "timings_s", "f_flex1_Hz"} <= set(r)
     assert r["modes"][0]["kind"] == "flexural"
+
+
+def test_convention_search_contract(tmp_path):
+    """The root finder's contract on coarse meshes: when found, the 4 mm magnet is at the target
+    to rtol and the tall one at 3.4 kHz; a range without a root says so, from both of its ends."""
+    from femgran._cache import ResultCache
+    from femgran.fem.conventions import paper_convention
+
+    cache = ResultCache(tmp_path)
+    r = paper_convention("bead-mass", D_range=(4e-3, 10e-3), short_mesh_size=1.5e-3, rtol=1e-3, cache=cache)
+    assert r.found and 4e-3 <= r.D <= 10e-3
+    assert r.f_short == pytest.approx(paper.SHORT_FLEX1_HZ, rel=1e-3)
+    assert r.f_tall == pytest.approx(paper.TALL_FLEX1_HZ, rel=1e-4) and r.H_tall > 4e-3
+    again = paper_convention("bead-mass", D_range=(4e-3, 10e-3), short_mesh_size=1.5e-3, cache=cache)
+    assert again.solves == 0 and again.D == r.D  # all from the cache
+    none = paper_convention("clamped", D_range=(4e-3, 6e-3), short_mesh_size=1.5e-3, cache=cache)
+    assert not none.found and none.D is None and "no D in 4-6 mm" in none.note and "6 mm" in none.note

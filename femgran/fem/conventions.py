@@ -14,8 +14,10 @@ Timoshenko cantilever with the bead at its tip
 range; when a step leaves the range, the end of the range is solved and, if the
 target is still beyond it, the answer is "none in range" (f_flex1 is taken to be
 monotonic in D over the range, which the beam model and the solves seen are).
-Each f_flex1 is a cached FEM result (kind ``flex1``), so a repeated search costs
-no solve.
+Each f_flex1 (short and tall) is a cached FEM result (kind ``flex1``), so a
+repeated search costs no solve. The short magnet is meshed at h = min(1 mm, D/5)
+(:data:`SHORT_MESH_SIZE`): at the D found its f_flex1 is within 4e-4 (bead-bonded)
+and 1.1e-3 (bead-mass) of the default mesh's, i.e. D to < 0.1 %.
 """
 
 from __future__ import annotations
@@ -61,7 +63,7 @@ class PaperConvention:
     note : str
         What was found, or why not (the f_flex1 range seen).
     solves : int
-        FEM solves of the D search (cached ones not counted; the tall calibration not included).
+        FEM solves made, D search and tall calibration (cached ones not counted).
     wall_s : float
     """
 
@@ -208,8 +210,15 @@ def paper_convention(variant: str, *, f_short_Hz: float = paper.SHORT_FLEX1_HZ,
                                        f"{short_height * 1e3:g} mm magnet (f_flex1 {span})",
                                solves, time.perf_counter() - t0)
     tall_fields = {**VARIANTS[variant], **spec_fields}
+
+    def tall_f(spec: MagnetSpec) -> float:
+        nonlocal solves
+        f, solved = cached_f_flex1(spec, cache)
+        solves += solved
+        return f
+
     try:
-        H, f_tall = calibrate_height(f_tall_Hz, D, rtol=tall_rtol, **tall_fields)
+        H, f_tall = calibrate_height(f_tall_Hz, D, rtol=tall_rtol, f_flex1=tall_f, **tall_fields)
     except ValueError as exc:
         return PaperConvention(variant, D, None, f, None, False, f"D = {D * 1e3:.4g} mm found, tall magnet: {exc}",
                                solves, time.perf_counter() - t0)

@@ -250,12 +250,13 @@ def first_flexural_frequency(spec: MagnetSpec, *, cache: bool = True) -> float:
 
 
 def calibrate_height(target_f_Hz: float, diameter: float = DEFAULT_DIAMETER_M, *, rtol: float = 1e-5,
-                     max_iter: int = 12, **spec_fields) -> tuple[float, float]:
+                     max_iter: int = 12, f_flex1=None, **spec_fields) -> tuple[float, float]:
     """The height [m] whose first flexural frequency is ``target_f_Hz``, and that frequency.
 
     Secant iterations on log f against log H (f ~ H^-2 for slender magnets),
-    started from the Euler–Bernoulli cantilever height; each step is a full
-    mesh + FEM solve.
+    started from the Euler–Bernoulli cantilever height (with a bead on top: the
+    Timoshenko cantilever carrying it); each step is a full mesh + FEM solve, by
+    ``f_flex1(spec)`` when given (e.g. a cached one), else :func:`first_flexural_frequency`.
 
     Raises
     ------
@@ -281,12 +282,13 @@ def calibrate_height(target_f_Hz: float, diameter: float = DEFAULT_DIAMETER_M, *
                          f"{f_of(lo):.3g} Hz")
     slope = -2.0
     H = H_start
-    f = first_flexural_frequency(base.with_height(H))
+    solve_f = f_flex1 or first_flexural_frequency
+    f = solve_f(base.with_height(H))
     for _ in range(max_iter):
         if abs(f / target - 1) <= rtol:
             return H, f
         H_new = H * math.exp(math.log(target / f) / slope)
-        f_new = first_flexural_frequency(base.with_height(H_new))
+        f_new = solve_f(base.with_height(H_new))
         if f_new != f and H_new != H:
             slope = (math.log(f_new) - math.log(f)) / (math.log(H_new) - math.log(H))
         H, f = H_new, f_new
