@@ -20,8 +20,8 @@ from ..materials import NDFEB, PRESETS, Material
 from ..fem.solution import two_level_error
 from ..report.modeshapes import render_mode_png
 from ..report.plots import convergence_figure, save_figure
-from ._options import (add_common, add_magnet_options, assumption_note, magnet_from_args, magnet_inputs, positive,
-                       require)
+from ._options import (add_common, add_magnet_options, add_top_options, assumption_note, magnet_from_args,
+                       magnet_inputs, positive, require)
 
 __all__ = ["register", "compliance_of"]
 
@@ -31,6 +31,7 @@ def register(sub) -> None:
     p = sub.add_parser("modes", help="elastic eigenmodes of a magnet, or of any body given as a mesh (gmsh + scikit-fem)")
     add_magnet_options(p)
     add_mesh_options(p)
+    add_top_options(p)
     p.add_argument("--n", type=int, default=10, help="number of modes (%(default)s)")
     p.add_argument("--classify", choices=CLASSIFY, default="auto",
                    help="mode labels: 'auto' (beam labels for a body axisymmetric about one axis -- the "
@@ -46,6 +47,7 @@ def register(sub) -> None:
                    help="target frequency [Hz] (%(default)s)")
     p.add_argument("--diameter-mm", type=float, default=10.0, help="magnet diameter [mm] (%(default)s)")
     add_magnet_options(p, geometry=False)
+    add_top_options(p)
     add_common(p)
     p.set_defaults(func=cmd_calibrate)
 
@@ -225,6 +227,12 @@ def cmd_modes(args) -> dict:
             err = _f1_error(spec, f1, args.n, args.backend)
             if err is not None:
                 result["f_flex1_error_estimate_rel"] = err
+    result["top"] = spec.top
+    if spec.top != "free":
+        body = spec.bead_body()
+        result["bead"] = {"diameter_mm": spec.bead_diameter * 1e3, "mass_kg": body.mass,
+                          "bond_radius_mm": None if spec.bond_radius is None else spec.bond_radius * 1e3,
+                          "tie": "rigid" if spec.top == "bead-bonded" else "point mass on the face-averaged translation"}
     note = assumption_note(spec)
     if note:
         result["note"] = note
@@ -238,7 +246,10 @@ def cmd_modes(args) -> dict:
                             title=f"mode {i}: {r['f_Hz']:.1f} Hz, {r['kind']} {r['polarisation'] or ''}")
         write_json(args.out / "provenance.json", provenance("modes", magnet_inputs(args), timings, result=result))
     if not args.json:
-        print(f"magnet D = {spec.diameter * 1e3:g} mm, H = {spec.height * 1e3:g} mm, {spec.support}; "
+        top = "" if spec.top == "free" else (
+            f", top {spec.top} (bead {spec.bead_diameter * 1e3:g} mm, "
+            + ("whole face" if spec.bond_radius is None else f"bond radius {spec.bond_radius * 1e3:g} mm") + ")")
+        print(f"magnet D = {spec.diameter * 1e3:g} mm, H = {spec.height * 1e3:g} mm, {spec.support}{top}; "
               f"P{spec.element_order}, {model.ndof} DOF, h = {h * 1e3:.3g} mm")
         for i, r in enumerate(result["modes"]):
             print(f"  {i:2d}  {r['f_Hz']:12.2f} Hz  {r['kind']:<10} {r['polarisation'] or '':<6} "
@@ -254,7 +265,7 @@ def cmd_modes(args) -> dict:
 def cmd_calibrate(args) -> dict:
     spec = magnet_from_args(args, height=1.0)
     fields = {k: getattr(spec, k) for k in ("material", "support", "glue_thickness", "glue", "element_order",
-                                            "resolution", "mesh_size")}
+                                            "resolution", "mesh_size", "top", "bond_radius", "bead_diameter")}
     H, f = calibrate_height(args.target_f_Hz, spec.diameter, **fields)
     result = {"height_mm": H * 1e3, "f_Hz": f}
     note = assumption_note(spec)
