@@ -173,3 +173,27 @@ def test_calibrated_solve_hits_its_target():
     assert sol.f_flex1_Hz == pytest.approx(3400.0, rel=2e-4)
     again = solve_magnet(spec.with_height(sol.spec.height), min_modes=4, reduce=False)
     assert again.f_flex1_Hz == pytest.approx(sol.f_flex1_Hz, rel=1e-9)
+
+
+def test_scene_conventions_are_the_fem_variants():
+    from femgran.fem.conventions import VARIANTS
+    from femgran.study.observables import CONVENTIONS
+
+    assert tuple(VARIANTS) == CONVENTIONS
+
+
+def test_convention_solution_record_round_trip():
+    """A convention job's cache record gives back the same convention and magnets (numbers only, no pickle)."""
+    from femgran.fem.conventions import ConventionSolution, PaperConvention
+    from femgran.fem.magnet import MagnetSpec
+    from femgran.fem.solution import solve_magnet
+
+    sol = solve_magnet(MagnetSpec(diameter=8e-3, height=30e-3, mesh_size=3e-3), 20e3, min_modes=4, reduce=True)
+    conv = PaperConvention("bead-mass", 8e-3, 30e-3, 22.7e3, 3400.0, True, "found", 3, 1.0)
+    back = ConventionSolution.from_record(*ConventionSolution(conv, sol, sol).to_record())
+    assert back.convention == conv
+    assert back.tall.f_flex1_Hz == sol.f_flex1_Hz
+    assert np.array_equal(back.short.reduced.gains, sol.reduced.gains)
+    none = ConventionSolution.from_record(*ConventionSolution(PaperConvention("clamped", None, None, 1.0, None,
+                                                                             False, "none")).to_record())
+    assert none.tall is None and not none.convention.found

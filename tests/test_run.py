@@ -203,7 +203,12 @@ def test_paper_study(tmp_path, cache, capsys):
     assert short["explains"] is False
     # the hypothesis test (issue 14's keys)
     hyps = {h["name"]: h for h in res["hypotheses"]}
-    assert set(hyps) == {"H0", "H1", "H2", "H3"}
+    assert set(hyps) >= {"H0", "H1", "H2", "H3", "H1/clamped", "H1/glue", "H1/bead-bonded", "H1/bead-mass"}
+    # the conventions of the paper's FEM: a bare or glued 4 mm magnet never reaches 22.7 kHz; a bonded bead
+    # does near the D the tip-body Timoshenko cantilever puts it at (about 12.4 mm; 23.2 kHz at 12.7 mm)
+    conv = {v["support"]: v for h in res["hypotheses"] if h["name"].startswith("H1/") for v in h["variants"]}
+    assert conv["bead-bonded"]["D_mm"] == pytest.approx(12.4, rel=0.05)
+    assert "no D" in hyps["H1/clamped"]["variants"][0]["note"]
     for h in hyps.values():
         assert {"name", "free_parameter", "observables", "consistent"} <= set(h)
         assert {"name", "value", "range", "in_range"} <= set(h["free_parameter"])

@@ -30,7 +30,8 @@ from .. import paper
 from .._cache import ResultCache, result_key
 from .magnet import TOP_FIELDS, MagnetSpec, calibrate_height, first_flexural_frequency
 
-__all__ = ["VARIANTS", "PaperConvention", "paper_convention", "variant_spec", "cached_f_flex1"]
+__all__ = ["VARIANTS", "PaperConvention", "paper_convention", "variant_spec", "cached_f_flex1", "ConventionSolution",
+           "solve_convention"]
 
 #: The conventions searched, as MagnetSpec fields.
 VARIANTS = {
@@ -225,3 +226,66 @@ def paper_convention(variant: str, *, f_short_Hz: float = paper.SHORT_FLEX1_HZ,
     note = (f"D = {D * 1e3:.4g} mm: {short_height * 1e3:g} mm magnet at {f / 1e3:.4g} kHz, "
             f"tall magnet H = {H * 1e3:.4g} mm at {f_tall:.1f} Hz")
     return PaperConvention(variant, D, H, f, f_tall, True, note, solves, time.perf_counter() - t0)
+
+
+@dataclass(frozen=True, eq=False)
+class ConventionSolution:
+    """A convention's search result and, when found, the bare magnets it implies, solved for the chain.
+
+    In the chain the bead is not part of the magnet (it sits on it through the contact):
+    the convention only fixes the geometry, so ``tall`` and ``short`` are the magnets of
+    that (D, H) with a free top (and the variant's support), solved like the study's.
+    """
+
+    convention: PaperConvention
+    tall: object = None  # MagnetSolution or None
+    short: object = None
+
+    def to_record(self) -> tuple[dict, dict]:
+        """(arrays, JSON-able dict) for the cache."""
+        arrays, meta = {}, {"convention": asdict(self.convention), "parts": []}
+        for name in ("tall", "short"):
+            sol = getattr(self, name)
+            if sol is None:
+                continue
+            a, m = sol.to_record()
+            arrays.update({f"{name}:{k}": v for k, v in a.items()})
+            meta[name] = m
+            meta["parts"].append(name)
+        return arrays, meta
+
+    @classmethod
+    def from_record(cls, arrays: dict, meta: dict) -> "ConventionSolution":
+        """The solution of :meth:`to_record`'s output (KeyError or TypeError if it is not one)."""
+        from .solution import MagnetSolution
+
+        parts = {}
+        for name in meta["parts"]:
+            a = {k.split(":", 1)[1]: v for k, v in arrays.items() if k.startswith(name + ":")}
+            parts[name] = MagnetSolution.from_record(a, meta[name])
+        return cls(PaperConvention(**meta["convention"]), parts.get("tall"), parts.get("short"))
+
+
+def solve_convention(variant: str, f_cutoff_Hz: float, *, short_mesh_factor: float = 2.0, min_modes: int = 4,
+                     backend: str = "auto", cache: ResultCache | None = None, **spec_fields) -> ConventionSolution:
+    """:func:`paper_convention`, then the bare magnets of the (D, H_tall) it finds, solved and reduced.
+
+    ``spec_fields`` (element order, material, ...) apply to the search and to the bare
+    magnets; the bare ones keep the variant's support but have a free top. The short
+    magnet is meshed ``short_mesh_factor`` times coarser than the default, as in the
+    study's D sweep.
+    """
+    from .geometry import default_mesh_size
+    from .solution import solve_magnet
+
+    conv = paper_convention(variant, cache=cache, **spec_fields)
+    if not conv.found or conv.H_tall is None:
+        return ConventionSolution(conv)
+    bare = {k: v for k, v in VARIANTS[variant].items() if k not in TOP_FIELDS}
+    tall = solve_magnet(MagnetSpec(diameter=conv.D, height=conv.H_tall, **{**bare, **spec_fields}), f_cutoff_Hz,
+                        min_modes=min_modes, reduce=True, backend=backend)
+    h = short_mesh_factor * default_mesh_size(conv.D, paper.SHORT_HEIGHT_M, spec_fields.get("resolution") == "fine")
+    short = solve_magnet(MagnetSpec(diameter=conv.D, height=paper.SHORT_HEIGHT_M, mesh_size=h,
+                                    **{**bare, **spec_fields}), f_cutoff_Hz, min_modes=min_modes, reduce=True,
+                         backend=backend)
+    return ConventionSolution(conv, tall, short)

@@ -152,7 +152,9 @@ def _answer(r: _Report, result) -> None:
              "The unknowns no fit fixes are swept: the drive (" + ", ".join(hs.drive_kinds) + "), the magnet "
              "support (" + ", ".join(hs.supports) + "), the force and, for H3, D; a hypothesis is consistent "
              "if one combination fits with its parameter in range and every observable within tolerance. "
-             "The table shows the nominal combination (the first of each list that fits; for H3 the swept D "
+             "H1/<convention>: H1 with the magnets (D, H) at which a convention of the paper's FEM (bare "
+             "clamped, a glue layer, the bead bonded on top, the bead as a point mass) reproduces both its "
+             "frequencies, 3.4 and 22.7 kHz — no free parameter left. The table shows the nominal combination (the first of each list that fits; for H3 the swept D "
              "nearest the scene's).", ""]
     names = []
     for v in ex.verdicts:
@@ -163,7 +165,9 @@ def _answer(r: _Report, result) -> None:
     for v in ex.verdicts:
         nom = v.nominal
         by = {c.name: c for c in nom.checks}
-        if v.parameter_name is None:
+        if v.name.startswith("H1/"):  # D and H fixed by a convention of the paper's FEM
+            par = nom.note or "–"
+        elif v.parameter_name is None:
             par = "–"
         elif nom.parameter is None:
             par = "no fit"
@@ -175,7 +179,8 @@ def _answer(r: _Report, result) -> None:
         n_ok = len({c.observable for c in nom.checks if c.consistent})
         rows.append([f"**{v.name}** {v.title}", par, nom.variant.describe()]
                     + [_cell(by[n]) if n in by else "–" for n in names]
-                    + [f"{n_ok}/{len({c.observable for c in nom.checks})}", "**yes**" if v.consistent else "no"])
+                    + [f"{n_ok}/{len({c.observable for c in nom.checks})}" if nom.checks else "–",
+                       "**yes**" if v.consistent else "no"])
     r.md += _md_table(["hypothesis", "fitted parameter", "variant shown"] + names
                       + ["observables met", "consistent (any variant)"],
                       rows)

@@ -227,6 +227,29 @@ def competing_explanations(scene: Scene, magnets: list, by_role: dict, cache=Non
                 for D in D_near for support in hs.supports for force in _forces(scene)
                 for dk in hs.drive_kinds]
         verdicts.append(verdict_of("H3", "lambda_um", lam_range, fits))
+    # H1 with the magnets each convention of the paper's FEM implies (no free parameter left)
+    for variant, cs in by_role.get("convention", {}).items():
+        conv = cs.convention
+        title = f"H1 with the magnets the paper's FEM implies if it modelled '{variant}'"
+        if cs.tall is None or cs.short is None:
+            fits = [VariantFit(Variant(hs.drive_kinds[0], "scene"), None, False, (), False, note=conv.note)]
+        else:
+            sols = {edge_obs.magnet: cs.tall}
+            sols.update({n: cs.short for n in entries if n != edge_obs.magnet})
+            fits = []
+            for force in _forces(scene):
+                for dk in hs.drive_kinds:
+                    mm = {}
+                    for name, m in entries.items():
+                        sol = sols[name]
+                        F = F_of(name, force, sol.spec.diameter * 1e3, sol.spec.height * 1e3)
+                        mm[name] = MagnetModel(name, coupled_cell(_setup(scene, m.material, F), sol.reduced,
+                                                                  hs.magnet_loss_factor),
+                                               _hertz_edge(scene, m.material, F))
+                    checks = predict(obs, mm, dk, ctx)
+                    fits.append(VariantFit(Variant(dk, force, variant, conv.D * 1e3), None, True, checks,
+                                           all_consistent(checks), note=conv.note))
+        verdicts.append(HypothesisVerdict(f"H1/{variant}", title, None, None, tuple(fits)))
     # the finite-chain bias of the paper's own fitted rigid model
     bias = []
     tall = entries[edge_obs.magnet]

@@ -104,7 +104,7 @@ class Variant:
         if self.support:
             parts.append(self.support)
         if self.D_mm is not None:
-            parts.append(f"D {self.D_mm:g} mm")
+            parts.append(f"D {self.D_mm:.4g} mm")
         return ", ".join(parts)
 
 
@@ -157,6 +157,8 @@ class HypothesisVerdict:
         good = [f for f in self.fits if f.consistent]
         unit = {"D_mm": "mm", "lambda_um": "µm"}.get(self.parameter_name or "", "")
         pname = {"D_mm": "D", "lambda_um": "lambda"}.get(self.parameter_name or "", "")
+        if not good and not any(f.checks for f in self.fits):
+            return f"{self.name}: nothing to judge: {self.fits[0].note or 'no variant fits'}."
         if not good:
             fr = self.fitted_range()
             fitted = (f"; the edge fit puts {pname} in [{fr[0]:.3g}, {fr[1]:.3g}] {unit}" if fr and pname else "")

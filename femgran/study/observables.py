@@ -22,11 +22,13 @@ from dataclasses import dataclass
 from .. import paper
 from ._toml import SceneError, _known, _Reader
 
-__all__ = ["OBSERVABLE_KINDS", "Observable", "PAPER_OBSERVABLES", "HypothesesSettings", "parse_observed",
+__all__ = ["CONVENTIONS", "OBSERVABLE_KINDS", "Observable", "PAPER_OBSERVABLES", "HypothesesSettings", "parse_observed",
            "parse_hypotheses", "DEFAULT_TOLERANCE"]
 
 #: The kinds of measured feature a scene can state.
 OBSERVABLE_KINDS = ("gap_edge", "dip", "gap_count", "weaker_than_hertz")
+#: The conventions of the paper's FEM searched (femgran.fem.conventions.VARIANTS; a test checks they agree).
+CONVENTIONS = ("clamped", "glue", "bead-bonded", "bead-mass")
 #: Relative tolerance of an observable that does not give its own (the issue's 3 %).
 DEFAULT_TOLERANCE = 0.03
 
@@ -107,6 +109,9 @@ class HypothesesSettings:
         Mesh of the fixed-height magnets of the D sweep, x default size.
     prominence_dB, depth_dB : float
         The feature extractor's thresholds (femgran.lattice.features).
+    conventions : tuple
+        What the paper's FEM may have modelled (:data:`CONVENTIONS`): for each, the (D, H)
+        reproducing both its frequencies is searched and carried through H1.
     """
 
     diameters_mm: tuple = (6.0, 8.0, 10.0, 12.0, 14.0, 16.0)
@@ -119,6 +124,7 @@ class HypothesesSettings:
     short_mesh_factor: float = 2.0
     prominence_dB: float = 3.0
     depth_dB: float = 20.0
+    conventions: tuple = CONVENTIONS
 
 
 def parse_observed(raw, source: str, lines: dict) -> tuple:
@@ -177,7 +183,8 @@ def parse_hypotheses(r: _Reader) -> HypothesesSettings:
         magnet_loss_factor=r.number("magnet_loss_factor", 1e-3, lo=0, lo_open=False, hi=1),
         short_mesh_factor=r.number("short_mesh_factor", 2.0, lo=1, lo_open=False, hi=4, hi_open=False),
         prominence_dB=r.number("prominence_dB", 3.0, lo=0, hi=60),
-        depth_dB=r.number("depth_dB", 20.0, lo=0, hi=120))
+        depth_dB=r.number("depth_dB", 20.0, lo=0, hi=120),
+        conventions=r.strings("conventions", CONVENTIONS, choices=CONVENTIONS))
     if len(hs.diameters_mm) > 30:
         r.fail("diameters_mm", f"at most 30 diameters (each is a calibrated FEM solve), got {len(hs.diameters_mm)}")
     r.finish(_known(HypothesesSettings))

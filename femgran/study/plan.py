@@ -29,7 +29,8 @@ from ..lattice import ChainSetup, paper_setup, solve_frequencies
 from ..materials import NDFEB
 from .scene import COMPUTE_ITEMS, MagnetEntry, Scene
 
-__all__ = ["FemJob", "Plan", "plan_scene", "setup_for", "sweep_specs", "sweep_label", "CALIBRATION_RTOL"]
+__all__ = ["FemJob", "Plan", "plan_scene", "setup_for", "sweep_specs", "sweep_label", "CALIBRATION_RTOL",
+           "convention_fields"]
 
 #: Relative tolerance of a sweep magnet's f_flex1 calibration.
 CALIBRATION_RTOL = 2e-4
@@ -58,10 +59,19 @@ class FemJob:
     key: str
     cached: bool
     calibrate_Hz: float = 0.0  # > 0: the height is recalibrated to this f_flex1 (spec.height is the start)
+    convention: str = ""  # a paper-convention search (role "convention"): its variant
+
+    @property
+    def kind(self) -> str:
+        """The cache kind of its result."""
+        return "convention-solution" if self.convention else "magnet-solution"
 
     def describe(self) -> str:
         s = self.spec
         what = f"modes to {self.f_cutoff_Hz / 1e3:.1f} kHz" if self.f_cutoff_Hz > 0 else f"{self.min_modes} modes"
+        if self.convention:
+            return (f"{'reuse  ' if self.cached else 'compute'}  {self.role:<9} {self.label:<18} the (D, H) at which "
+                    f"'{self.convention}' gives both paper frequencies, then its bare magnets ({what})")
         height = (f"H calibrated to f_flex1 = {self.calibrate_Hz:g} Hz from {s.height * 1e3:.4g} mm"
                   if self.calibrate_Hz > 0 else f"H {s.height * 1e3:g} mm")
         return (f"{'reuse  ' if self.cached else 'compute'}  {self.role:<9} {self.label:<18} "
@@ -212,6 +222,12 @@ def plan_scene(scene: Scene, cache=None) -> Plan:
     if "hypothesis" in items and uses_magnets:
         for m, D, support, spec, target in sweep_specs(scene):
             job("sweep", sweep_label(m.name, D, support), spec, cutoff, 4, True, target)
+        for variant in scene.hypotheses.conventions:
+            inputs = {"variant": variant, "f_cutoff_Hz": cutoff, "short_mesh_factor": scene.hypotheses.short_mesh_factor,
+                      "spec": convention_fields(scene), "version": CONVENTION_VERSION}
+            key = result_key("convention-solution", inputs)
+            jobs.append(FemJob("convention", variant, _magnet_spec(scene, scene.magnets[0]), cutoff, 4, True, key,
+                               cache.has("convention-solution", key), 0.0, variant))
     if "substrate-table" in items and scene.table.diameters_mm is not None:
         base = scene.magnets[0] if scene.magnets else None
         for D in scene.table.diameters_mm:
@@ -245,6 +261,17 @@ def plan_scene(scene: Scene, cache=None) -> Plan:
         steps.append(f"finite chains {list(scene.chain.beads)} beads, drive {scene.chain.drive}: {', '.join(subs)}")
     steps.append("report.md, figures, CSVs, provenance.json")
     return Plan(scene, items, tuple(jobs), tuple(steps), cutoff if uses_magnets else 0.0, planes)
+
+
+#: Bumped when what a convention job computes changes (its cache entries are then recomputed).
+CONVENTION_VERSION = 1
+
+
+def convention_fields(scene: Scene) -> dict:
+    """MagnetSpec fields of the scene that the convention search and its bare magnets use."""
+    m = scene.magnets[0]
+    return {"element_order": scene.mesh.order, "resolution": scene.mesh.resolution,
+            "material": m.material}
 
 
 def sweep_label(name: str, D_mm: float, support: str) -> str:
@@ -281,4 +308,6 @@ def sweep_specs(scene: Scene) -> list:
 def _cost(job: FemJob) -> float:
     s = job.spec
     h = s.cylinder().mesh_size
+    if job.convention:  # a search of 2-5 solves of a 4 mm disc up to 20 mm wide, then two magnets
+        return 4e4
     return s.diameter**2 * s.height / h**3 * (3 if job.f_cutoff_Hz > 0 else 1) * (3 if job.calibrate_Hz else 1)

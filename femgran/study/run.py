@@ -32,7 +32,7 @@ from ..materials import NDFEB
 from .forces import MagnetForce, force_of, magnet_force
 from .competing import CompetingExplanations, competing_explanations
 from .hypothesis import Hypothesis, hypothesis
-from .plan import CALIBRATION_RTOL, Plan, setup_for
+from .plan import CALIBRATION_RTOL, Plan, convention_fields, setup_for
 from .scene import MagnetEntry, Scene
 
 __all__ = ["MagnetResult", "CoupledDispersion", "SubstrateTable", "StudyResult", "run_study"]
@@ -128,19 +128,31 @@ def _progress(msg: str, enabled: bool) -> None:
         print(f"femgran: {msg}", file=sys.stderr, flush=True)
 
 
-def _solve_job(spec, f_cutoff_Hz, min_modes, reduce, backend, calibrate_Hz=0.0):
+def _solve_job(spec, f_cutoff_Hz, min_modes, reduce, backend, calibrate_Hz=0.0, convention="",
+               convention_args=None):
+    if convention:
+        from ..fem.conventions import solve_convention
+
+        folder, short_mesh_factor, fields = convention_args
+        return solve_convention(convention, f_cutoff_Hz, short_mesh_factor=short_mesh_factor, min_modes=min_modes,
+                                backend=backend, cache=ResultCache(folder), **fields)
     if calibrate_Hz > 0:
         return solve_calibrated(spec, calibrate_Hz, f_cutoff_Hz, rtol=CALIBRATION_RTOL, min_modes=min_modes,
                                 reduce=reduce, backend=backend)
     return solve_magnet(spec, f_cutoff_Hz, min_modes=min_modes, reduce=reduce, backend=backend)
 
 
-def _load_solution(cache, key: str) -> MagnetSolution | None:
-    """A cached solution, or None if absent or not a readable solution record."""
-    rec = cache.load("magnet-solution", key)
+def _load_solution(cache, key: str, kind: str = "magnet-solution"):
+    """A cached solution (a MagnetSolution, or a ConventionSolution for that kind), or None if absent or
+    not a readable record."""
+    rec = cache.load(kind, key)
     if rec is None:
         return None
     try:
+        if kind == "convention-solution":
+            from ..fem.conventions import ConventionSolution
+
+            return ConventionSolution.from_record(*rec)
         return MagnetSolution.from_record(*rec)
     except (KeyError, TypeError, ValueError):  # a record of another version: solve again
         return None
@@ -152,7 +164,7 @@ def _pending(plan: Plan, cache) -> tuple[dict, list]:
     for j in plan.fem_jobs:
         if j.key in out or any(t.key == j.key for t in todo):
             continue
-        sol = _load_solution(cache, j.key) if j.cached else None
+        sol = _load_solution(cache, j.key, j.kind) if j.cached else None
         if sol is None:
             todo.append(j)
         else:
@@ -164,11 +176,11 @@ def _claim(todo: list, out: dict, cache) -> tuple[list, list, dict]:
     """Split ``todo`` into the jobs this run computes (claimed) and those another run is computing."""
     mine, theirs, claims = [], [], {}
     for j in todo:
-        c = cache.claim("magnet-solution", j.key)
+        c = cache.claim(j.kind, j.key)
         if c is None:
             theirs.append(j)
             continue
-        sol = _load_solution(cache, j.key)  # finished by another run since the plan was made
+        sol = _load_solution(cache, j.key, j.kind)  # finished by another run since the plan was made
         if sol is not None:
             out[j.key] = sol
             c.release()
@@ -190,13 +202,15 @@ def _solve_all(jobs: list, plan: Plan, cache, claims: dict, out: dict, workers: 
 
     def done(i, sol):
         out[jobs[i].key] = sol
-        cache.store("magnet-solution", jobs[i].key, *sol.to_record())
+        cache.store(jobs[i].kind, jobs[i].key, *sol.to_record())
         claims.pop(jobs[i].key).release()
         bar.update()
 
     try:
-        run_on_processes(_solve_job, [(j.spec, j.f_cutoff_Hz, j.min_modes, j.reduce, backend, j.calibrate_Hz) for j in jobs], n,
-                         done)
+        conv = ((str(cache.folder.parent), plan.scene.hypotheses.short_mesh_factor, convention_fields(plan.scene))
+                if any(j.convention for j in jobs) else None)
+        run_on_processes(_solve_job, [(j.spec, j.f_cutoff_Hz, j.min_modes, j.reduce, backend, j.calibrate_Hz,
+                                       j.convention, conv if j.convention else None) for j in jobs], n, done)
     finally:
         bar.close()
 
@@ -221,8 +235,8 @@ def _run_fem_jobs(plan: Plan, cache, workers: int | None, progress: bool) -> tup
         _solve_all(mine, plan, cache, claims, out, workers, progress)
         late = []
         for j in theirs:  # the other run's: wait for its claim, then read its result
-            c = cache.claim("magnet-solution", j.key, wait=True)
-            sol = _load_solution(cache, j.key)
+            c = cache.claim(j.kind, j.key, wait=True)
+            sol = _load_solution(cache, j.key, j.kind)
             if sol is None:  # that run died before storing it
                 late.append(j)
                 claims[j.key] = c
