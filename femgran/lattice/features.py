@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .analysis import band_gaps, find_zgv
+from .analysis import _band_ranges, _gaps_from_ranges, find_zgv
 from .bands import solve_frequencies
 from .cell import BlochCell
 
@@ -184,12 +184,15 @@ def lattice_features(cell: BlochCell, plane: str = "sagittal", nk: int = 201, f_
     and gaps narrower than ``min_width_rel`` times their centre (except the one
     from 0 Hz).
     """
-    gaps = [(float(lo), float(hi)) for lo, hi in band_gaps(cell, plane, nk)]
+    # the band structure and its ZGV points once; the gaps from them as band_gaps finds them
+    zgv_points = find_zgv(cell, plane, nk)
+    k = np.linspace(0.0, math.pi / cell.lattice_constant, nk)
+    f = solve_frequencies(cell, k, planes=[plane])[plane]
+    gaps = [(float(lo), float(hi)) for lo, hi in _gaps_from_ranges(_band_ranges(f, zgv_points))]
     if f_max_Hz is not None:
         gaps = [g for g in gaps if g[0] < f_max_Hz]
     gaps = [g for g in gaps if g[0] == 0 or g[1] - g[0] >= min_width_rel * 0.5 * (g[0] + g[1])]
-    zgv = tuple(sorted(z.f_Hz for z in find_zgv(cell, plane, nk)))
-    k = np.linspace(0.0, math.pi / cell.lattice_constant, nk)
-    lowest = float(solve_frequencies(cell, k, planes=[plane])[plane][:, 0].min())
+    zgv = tuple(sorted(z.f_Hz for z in zgv_points))
+    lowest = float(f[:, 0].min())
     edge = gaps[0][1] if gaps and gaps[0][0] == 0 else lowest
     return LatticeFeatures(plane, float(edge), tuple(gaps), zgv)

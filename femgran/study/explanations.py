@@ -350,18 +350,19 @@ def fit_on_grid(edge_obs: Observable, grid: np.ndarray, checks_at: list, plausib
     def series(name, attr):
         return np.array([_num(next(c for c in cs if c.name == name), attr) for cs in checks_at])
 
+    interp = {(c.name, a): _interpolant(grid, series(c.name, a)) for c in checks_at[0]
+              for a in ("predicted", "residual_rel")}
+
     def at(x):
         """Checks at x: numbers interpolated, counts from the nearest grid point."""
         near = int(np.argmin(np.abs(grid - x)))
         out = []
         for c0 in checks_at[near]:
-            p = series(c0.name, "predicted")
-            r = series(c0.name, "residual_rel")
             if c0.kind == "gap_count":
                 out.append(c0)
                 continue
-            pi = _interp(grid, p, x)
-            ri = _interp(grid, r, x)
+            pi = _evaluate(interp[(c0.name, "predicted")], x)
+            ri = _evaluate(interp[(c0.name, "residual_rel")], x)
             tol = c0.tolerance
             ok = (pi < -tol) if c0.kind == "weaker_than_hertz" else (ri is not None and abs(ri) <= tol)
             out.append(replace(c0, predicted=pi, residual_rel=ri, consistent=bool(ok)))
@@ -395,15 +396,21 @@ def _num(c: ObservableCheck, attr: str) -> float:
     return float("nan") if v is None or isinstance(v, bool) else float(v)
 
 
-def _interp(x, y, x0) -> float | None:
+def _interpolant(x, y):
+    """(PCHIP through the finite values, their span), or None with fewer than two."""
+    from scipy.interpolate import PchipInterpolator
+
     ok = np.isfinite(y)
     if ok.sum() < 2:
         return None
-    from scipy.interpolate import PchipInterpolator
+    return PchipInterpolator(x[ok], y[ok]), (x[ok][0], x[ok][-1])
 
-    if not (x[ok][0] <= x0 <= x[ok][-1]):
+
+def _evaluate(interpolant, x0) -> float | None:
+    if interpolant is None:
         return None
-    return float(PchipInterpolator(x[ok], y[ok])(x0))
+    f, (lo, hi) = interpolant
+    return float(f(x0)) if lo <= x0 <= hi else None
 
 
 def _intervals(x: np.ndarray, ok: np.ndarray) -> tuple:
