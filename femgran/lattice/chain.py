@@ -16,7 +16,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from .cell import DOF_NAMES, BlochCell
 from .complex import as_cell, cell_dofs, check_frequencies
@@ -142,9 +141,22 @@ def finite_chain_spectrum(chain, n_beads: int, f_Hz, *, drive: str = "x",
     # batched dense solves over frequency chunks (LAPACK gesv on a stack): a 15-bead
     # plane is 45 x 45, so a stack of 256 costs a few ms; chunks bound the memory
     chunk = max(1, int(2**22 // (N * N)))
-    with threadpool_limits(1, user_api="blas"):  # a stack of small solves: BLAS threads only contend
+    with _one_blas_thread():  # a stack of small solves: BLAS threads only contend
         _solve_chunks(f, chunk, base, K0s, S, s, d, n, N, p_drive, drive_kind, loss_factor, cell, out_idx, vel)
     return ChainSpectrum(f, vel, n, drive, float(loss_factor), drive_kind)
+
+
+_CONTROLLER = []
+
+
+def _one_blas_thread():
+    """A context with one BLAS thread; the libraries are looked up once per process (that look-up
+    reads /proc and costs milliseconds: a chain spectrum may take less)."""
+    if not _CONTROLLER:
+        from threadpoolctl import ThreadpoolController
+
+        _CONTROLLER.append(ThreadpoolController())
+    return _CONTROLLER[0].limit(limits=1, user_api="blas")
 
 
 def _solve_chunks(f, chunk, base, K0s, S, s, d, n, N, p_drive, drive_kind, loss_factor, cell, out_idx, vel):
