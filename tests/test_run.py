@@ -224,23 +224,20 @@ def test_paper_study(tmp_path, cache, capsys):
     assert all(a < b for a, b in zip(edges, edges[1:]))  # a wider calibrated magnet is stiffer
     assert 6 < hyps["H1"]["free_parameter"]["value"] < 16
     assert hyps["H0"]["consistent"] is False  # Hertz on rigid magnets misses the edge by far
-    # the map: a taller magnet is more compliant (lower edge, lower f_flex1); every point finite
-    import csv
-
-    with open(out / "hypothesis_map.csv") as fh:
-        rows = [{k: float(v) for k, v in r.items()} for r in csv.DictReader(fh)]
-    for D in {r["D_mm"] for r in rows}:
-        col = sorted((r for r in rows if r["D_mm"] == D), key=lambda r: r["H_mm"])
-        assert all(a["gap_edge_Hz"] > b["gap_edge_Hz"] for a, b in zip(col, col[1:]))
-        assert all(a["f_flex1_Hz"] > b["f_flex1_Hz"] for a, b in zip(col, col[1:]))
-    figures = ["explanations.png", "hypothesis_map.png", "gap_edges.png", "dispersion.png", "coupled_tall.png", "coupled_short.png",
+    # without a [map] table the paper magnet search follows the D sweep's calibrated magnets: the pull
+    # grows with the magnet (a wider calibrated magnet is also taller)
+    contour = res["paper_magnet"]["contour"]
+    assert [c["D_mm"] for c in contour] == [6.0, 8.0, 10.0, 12.0, 14.0, 16.0]
+    assert all(a["F_N"] < b["F_N"] for a, b in zip(contour, contour[1:]))
+    assert all(a["H_mm"] < b["H_mm"] for a, b in zip(contour, contour[1:]))
+    figures = ["explanations.png", "gap_edges.png", "dispersion.png", "coupled_tall.png", "coupled_short.png",
                "complex_bands.png", "chain_rigid.png", "chain_tall.png", "chain_short.png"]
     for f in figures:
         assert _png_ok(out / f), f
     report = (out / "report.md").read_text()
     for f in figures:
         assert f"]({f})" in report
-    for csv_name in ("stiffness.csv", "magnet_modes.csv", "hypothesis.csv", "hypothesis_map.csv",
+    for csv_name in ("stiffness.csv", "magnet_modes.csv", "hypothesis.csv", "sweep.csv",
                      "substrate_table.csv", "dispersion.csv", "coupled_tall.csv", "complex_bands.csv",
                      "chain_spectra.csv", "provenance.json"):
         assert (out / csv_name).exists(), csv_name

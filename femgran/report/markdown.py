@@ -359,6 +359,7 @@ def _hypothesis(r: _Report, result) -> None:
     r.md += ["![predicted gap edges](gap_edges.png)", ""]
     mp = hyp.map
     if mp is None:
+        _forces(r, hyp)
         return
     r.csv("hypothesis_map.csv", ["D_mm", "H_mm", "f_flex1_Hz", "gap_edge_Hz"],
           [(float(D), float(H), float(mp.f_flex1_Hz[i, j]), float(mp.gap_edge_Hz[i, j]))
@@ -390,9 +391,10 @@ def _forces(r: _Report, hyp) -> None:
     if pm is None or pm.D_mm.size == 0:
         return
     where = (f"D = {pm.D_at_target_mm:.2f} mm, H = {pm.H_at_target_mm:.2f} mm" if pm.D_at_target_mm is not None
-             else f"no D of the map: along the contour F runs from {pm.F_N.min():.1f} N (D = {pm.D_mm.min():g} mm) "
+             else f"no swept D: along the contour F runs from {pm.F_N.min():.1f} N (D = {pm.D_mm.min():g} mm) "
                   f"to {pm.F_N.max():.1f} N (D = {pm.D_mm.max():g} mm)")
-    r.md += [f"Along the map's contour f_flex1 = {pm.f_target_Hz:g} Hz, the magnet that also pulls with the paper's "
+    along = "the map's contour" if hyp.map is not None else "the contour (the D sweep's calibrated magnets)"
+    r.md += [f"Along {along} f_flex1 = {pm.f_target_Hz:g} Hz, the magnet that also pulls with the paper's "
              f"F = {pm.F_target_N:g} N: {where} (forces on a 2x coarser mesh).", ""]
 
 

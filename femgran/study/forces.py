@@ -23,7 +23,7 @@ from ..fem.magnetostatics import force_table
 from .scene import MagnetEntry, Scene
 
 __all__ = ["FORCE_LEVEL", "MAP_FORCE_LEVEL", "MagnetForce", "PaperMagnet", "magnet_force",
-           "force_of", "paper_magnet"]
+           "force_of", "paper_magnet", "paper_magnet_on_contour"]
 
 #: Mesh level of the scene magnets' forces (F to ~2e-5) and of the map's (2x coarser: ~1e-4).
 FORCE_LEVEL = 1.0
@@ -92,18 +92,24 @@ def _contour_height(H_mm: np.ndarray, f1: np.ndarray, target: float) -> float | 
 def paper_magnet(hmap, scene: Scene, cache=None, f_target_Hz: float = paper.TALL_FLEX1_HZ,
                  F_target_N: float = paper.F_N) -> PaperMagnet:
     """The (D, H) with both f_flex1 = 3.4 kHz and F = 10 N, from the map (a HypothesisMap) and forces."""
-    D_list, H_list, F_list = [], [], []
-    Br = scene.magnets[0].Br_T if scene.magnets else 1.37
+    D_list, H_list = [], []
     for i, D in enumerate(hmap.D_mm):
         H = _contour_height(np.asarray(hmap.H_mm, float), np.asarray(hmap.f_flex1_Hz[i], float), f_target_Hz)
-        if H is None:
-            continue
-        H = round(H, 3)  # a stable cache key
-        F = magnet_force(D, H, Br, scene.beads.diameter_mm, level=MAP_FORCE_LEVEL, cache=cache).F_N
-        D_list.append(float(D))
-        H_list.append(H)
-        F_list.append(F)
-    D, H, F = (np.array(x) for x in (D_list, H_list, F_list))
+        if H is not None:
+            D_list.append(float(D))
+            H_list.append(H)
+    return paper_magnet_on_contour(D_list, H_list, scene, cache, f_target_Hz, F_target_N)
+
+
+def paper_magnet_on_contour(D_mm, H_mm, scene: Scene, cache=None, f_target_Hz: float = paper.TALL_FLEX1_HZ,
+                            F_target_N: float = paper.F_N) -> PaperMagnet:
+    """The pull along a contour f_flex1 = ``f_target_Hz`` given as (D, H) [mm] pairs (ascending D), and the D
+    where it is ``F_target_N`` (the study's D sweep of calibrated magnets is that contour exactly)."""
+    Br = scene.magnets[0].Br_T if scene.magnets else 1.37
+    H_list = [round(float(h), 3) for h in H_mm]  # a stable cache key
+    F_list = [magnet_force(float(d), h, Br, scene.beads.diameter_mm, level=MAP_FORCE_LEVEL, cache=cache).F_N
+              for d, h in zip(D_mm, H_list)]
+    D, H, F = (np.array(x, dtype=float) for x in (list(D_mm), H_list, F_list))
     D_t = H_t = None
     for j in range(len(D) - 1):
         a, b = F[j] - F_target_N, F[j + 1] - F_target_N

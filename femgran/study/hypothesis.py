@@ -19,7 +19,7 @@ from ..fem.compliance import InterfaceCompliance
 from ..fem.solution import MagnetSolution, two_level_error
 from ..lattice import ChainSetup, ContactStiffness, fit_substrate_shear, lower_gap_edge_Hz, substrate_contact
 from .explanations import k0_edge_Hz
-from .forces import PaperMagnet, paper_magnet
+from .forces import PaperMagnet, paper_magnet, paper_magnet_on_contour
 from .plan import setup_for
 from .scene import Scene
 
@@ -181,8 +181,26 @@ def hypothesis(scene: Scene, magnets: list, by_role: dict, coupled_edges: dict |
         recs.append(rec)
         fitted = f if fitted is None else fitted
     hmap = _map(scene, by_role, magnets)
-    pm = paper_magnet(hmap, scene, cache, f_target_Hz=hmap.contour_f_flex1_Hz) if hmap is not None else None
+    if hmap is not None:
+        pm = paper_magnet(hmap, scene, cache, f_target_Hz=hmap.contour_f_flex1_Hz)
+    else:  # the contour f_flex1 = 3.4 kHz is the D sweep's calibrated tall magnets (first support), exactly
+        pm = _paper_magnet_from_sweep(scene, by_role, cache)
     return Hypothesis(scene.study.measured_gap_edge_Hz, fitted, tuple(recs), hmap, pm)
+
+
+def _paper_magnet_from_sweep(scene: Scene, by_role: dict, cache) -> PaperMagnet | None:
+    from .plan import sweep_label
+
+    cal = [m for m in scene.magnets if m.sweep_height == "calibrated"]
+    if not cal or not scene.hypotheses.supports:
+        return None
+    m, support = cal[0], scene.hypotheses.supports[0]
+    sols = [by_role.get("sweep", {}).get(sweep_label(m.name, D, support)) for D in scene.hypotheses.diameters_mm]
+    pairs = [(s.spec.diameter * 1e3, s.spec.height * 1e3) for s in sols if s is not None]
+    if not pairs:
+        return None
+    return paper_magnet_on_contour([d for d, _ in pairs], [h for _, h in pairs], scene, cache,
+                                   f_target_Hz=m.paper_f_flex1_Hz)
 
 
 def _verdict(mr, f_flex1_Hz: float, hertz: ContactEdges, dynamic_Hz: float | None, measured: float,

@@ -208,7 +208,7 @@ def plan_scene(scene: Scene, cache=None) -> Plan:
             job("magnet", m.name, spec, cutoff, 4, "coupled-dispersion" in items)
             if "magnet-modes" in items or "compliance" in items or "hypothesis" in items:
                 job("error", m.name, coarse_spec(spec, scene.mesh.error_factor), 0.0, 4, False)
-    if "hypothesis" in items:
+    if "hypothesis" in items and scene.map.enabled:
         fac = scene.map.mesh_factor
         for D in scene.map.diameters_mm:
             for H in scene.map.heights_mm:
@@ -247,7 +247,9 @@ def plan_scene(scene: Scene, cache=None) -> Plan:
         steps.append(f"rigid-substrate dispersion, {', '.join(planes)} ({scene.study.nk} k-points)")
     if "hypothesis" in items:
         steps.append(f"fit K̃_S to the measured {scene.study.measured_gap_edge_Hz:g} Hz; gap edges Hertz/rough on "
-                     "rigid and FEM magnets; verdicts; (D, H) map")
+                     "rigid and FEM magnets; verdicts" + ("; (D, H) map" if scene.map.enabled else ""))
+        steps.append("hypothesis test: H0-H3 fitted to the lower edge and judged on every observable, over the "
+                     "unknowns; H1 with each convention of the paper's FEM")
     if "substrate-table" in items:
         t = scene.table
         steps.append(f"substrate table ({t.n_frequencies} frequencies x {len(t.shear_models)} shear models)")

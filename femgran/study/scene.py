@@ -138,6 +138,8 @@ class MapSettings:
     diameters_mm: tuple = (6.0, 8.0, 10.0, 12.0, 14.0)
     heights_mm: tuple = (4.0, 8.0, 15.0, 25.0, 35.0, 45.0, 60.0)
     mesh_factor: float = 2.0
+    #: computed only when the scene has a [map] table (the hypothesis test's D sweep is the exact contour)
+    enabled: bool = False
 
 
 @dataclass(frozen=True)
@@ -211,7 +213,7 @@ def parse_scene(text: str, name: str = "scene", source: str = "<scene>") -> Scen
     magnets = _magnets(data.get("magnets", []), source, lines)
     mesh = _mesh(table("mesh"))
     chain = _chain(table("chain"), study)
-    mp = _map(table("map"), study)
+    mp = _map(table("map"), study, "map" in data)
     tb = _table(table("table"), contacts)
     _check_magnets_given(source, study, magnets, tb)
     observed = parse_observed(data.get("observed", []), source, lines)
@@ -325,14 +327,14 @@ def _chain(r: _Reader, study: StudySpec) -> ChainSettings:
     return chain
 
 
-def _map(r: _Reader, study: StudySpec) -> MapSettings:
-    """``[map]``; the hypothesis map needs at least 2 diameters and 2 heights."""
+def _map(r: _Reader, study: StudySpec, given: bool) -> MapSettings:
+    """``[map]`` (computed with the hypothesis when the table is given); at least 2 diameters and 2 heights."""
     mp = MapSettings(diameters_mm=r.numbers("diameters_mm", MapSettings.diameters_mm, lo=0),
                      heights_mm=r.numbers("heights_mm", MapSettings.heights_mm, lo=0),
-                     mesh_factor=r.number("mesh_factor", 2.0, lo=1, lo_open=False))
+                     mesh_factor=r.number("mesh_factor", 2.0, lo=1, lo_open=False), enabled=given)
     if "hypothesis" in study.compute and (len(mp.diameters_mm) < 2 or len(mp.heights_mm) < 2):
         r.fail("diameters_mm" if len(mp.diameters_mm) < 2 else "heights_mm", "the map needs at least 2 values")
-    r.finish(_known(MapSettings))
+    r.finish(tuple(k for k in _known(MapSettings) if k != "enabled"))
     return mp
 
 
