@@ -105,9 +105,14 @@ def test_thick_plate_first_nine_modes_cli(tmp_path):
 
 @pytest.mark.slow
 def test_thick_plate_first_nine_modes_cli_to_0p1_percent(tmp_path):
-    r, err, kinds, want = _plate_errors(tmp_path, 0.5, 4)
+    """The issue's 0.1 % over the first nine modes: h 0.6 m, 4 layers, 36.6k DOF, ~6 s, measured 8.4e-4
+    (F(1,3)/(3,1) the worst; the cheapest level measured that meets it with a margin: h 0.65 / 4 layers
+    gives 1.0e-3, h 0.7 / 5 layers 1.0e-3, h 0.6 / 3 layers 1.2e-3; docs/validation.md, Benchmarks)."""
+    r, err, kinds, want = _plate_errors(tmp_path, 0.6, 4)
+    assert r["ndof"] < 40_000
     assert kinds == want
-    assert np.abs(err).max() < 1e-3
+    assert np.all(err > -1e-6) and np.abs(err).max() < 1e-3
+    assert max(m["residual"] for m in r["modes"]) < 1e-12
 
 
 # ----------------------------------------------------------------------------- the free sphere
