@@ -128,8 +128,8 @@ def main_(argv=None) -> None:
     ap.add_argument("--quick", action="store_true", help="the coarse levels only")
     ap.add_argument("--only", choices=("plate", "sphere", "fv12"), default=None)
     args = ap.parse_args(argv)
-    plate_levels = [(1.0, 3), (0.7, 3), (0.7, 4)] + ([] if args.quick else [(0.5, 4), (0.4, 5)])
-    sphere_levels = [0.5, 0.25] + ([] if args.quick else [0.2, 0.15])
+    plate_levels = [(1.0, 3), (0.7, 3), (0.7, 4)] + ([] if args.quick else [(0.65, 4), (0.6, 4), (0.6, 5), (0.5, 4)])
+    sphere_levels = [0.5, 0.25] + ([] if args.quick else [0.2, 0.18, 0.17, 0.15])
     fv12_levels = [(1.0, 2), (0.7, 2)] + ([] if args.quick else [(0.5, 2), (0.35, 2)])
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)

@@ -135,6 +135,29 @@ def test_free_sphere_multiplets(tmp_path):
         i += mult
 
 
+@pytest.mark.slow
+def test_free_sphere_multiplets_to_0p05_percent(tmp_path):
+    """The issue's 0.05 % on the first five elastic multiplets: curved P2 at h 0.17 m, 21.4k DOF, ~7 s,
+    measured (worst member of each) T2 8.1e-5, S2 5.1e-5, S1 1.7e-4, T3 3.4e-4, S3 4.2e-4.
+    The cheapest level measured that meets it with a margin (h 0.175: 4.8e-4, h 0.18: 5.8e-4)."""
+    path = pm.sphere(tmp_path / "ball.msh", 1.0, 0.17)
+    exact = sphere_frequencies(1.0, STEEL, 2000.0)[:5]
+    n = 6 + sum(e[3] for e in exact)
+    r = _modes_json(["--mesh", str(path), *MAT, "--n", str(n)])
+    assert r["ndof"] < 25_000
+    kinds = [m["kind"] for m in r["modes"]]
+    f = np.array([m["f_Hz"] for m in r["modes"]])
+    assert kinds[:6] == ["rigid"] * 6 and r["classification"] == "sphere"
+    i = 6
+    for fe, kind, deg, mult in exact:
+        err = f[i:i + mult] / fe - 1
+        assert kinds[i:i + mult] == [kind] * mult
+        assert np.all(err > -1e-6) and np.abs(err).max() < 5e-4, (kind, deg, err)
+        i += mult
+    # measured: rigid ~4e-17, the multiplets 1e-12..1e-10 (ARPACK's convergence on degenerate clusters)
+    assert max(m["residual"] for m in r["modes"]) < 1e-9
+
+
 # ----------------------------------------------------------------------------- supports and their errors
 
 
@@ -190,7 +213,15 @@ def test_read_plain_gmsh_msh(tmp_path, order):
     r = np.linalg.norm(mesh.points[np.unique(mesh.facets["surface"])], axis=1)
     assert np.allclose(r, 1.0, atol=1e-6)  # every surface node, mid-edge ones too, on the sphere
     exact = 4 / 3 * math.pi
-    assert abs(mesh.volume() / exact - 1) < (2e-3 if order == 2 else 8e-2)
+    assert abs(mesh.volume() / exact - 1) < (5e-4 if order == 2 else 8e-2)  # measured 1.5e-4 / 3.5e-2
+    # the geometry the assembly integrates on is curved between the nodes, not only at them:
+    # radius at the surface quadrature points of the (isoparametric) scikit-fem mesh
+    from skfem import ElementTetP1, ElementTetP2, FacetBasis
+
+    from femgran.fem.geometry import to_skfem
+    fb = FacetBasis(to_skfem(mesh), ElementTetP2() if order == 2 else ElementTetP1(), intorder=6)
+    dr = np.abs(np.linalg.norm(fb.global_coordinates().value, axis=0) - 1).max()
+    assert (dr < 1e-3) if order == 2 else (dr > 1e-2)  # measured 2.2e-4 (P2, curved) / 2.8e-2 (flat)
     mm = read_mesh(path, units="mm")
     assert np.allclose(mm.points, 1e-3 * mesh.points)
     with pytest.raises(ValueError, match="units"):
