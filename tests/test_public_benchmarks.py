@@ -22,8 +22,8 @@ import scipy.sparse as sp
 
 from femgran.cli import main
 from femgran.fem import assemble_elasticity, read_mesh
-from femgran.fem.analytic import (rayleigh_lamb_antisymmetric, simply_supported_plate_frequencies,
-                                  sphere_frequencies)
+from femgran.fem.analytic import (NAFEMS_FV12_HZ, free_plate_kirchhoff_frequencies, rayleigh_lamb_antisymmetric,
+                                  simply_supported_plate_frequencies, sphere_frequencies)
 from femgran.fem.modes import backward_errors, solve_modes
 from femgran.materials import Material
 
@@ -156,6 +156,47 @@ def test_free_sphere_multiplets_to_0p05_percent(tmp_path):
         i += mult
     # measured: rigid ~4e-17, the multiplets 1e-12..1e-10 (ARPACK's convergence on degenerate clusters)
     assert max(m["residual"] for m in r["modes"]) < 1e-9
+
+
+# ----------------------------------------------------------------------------- the free thin plate (NAFEMS FV12)
+
+
+def test_free_plate_kirchhoff_ritz_and_the_nafems_values():
+    """The Legendre Ritz is converged (12 and 24 terms agree to 2e-6), its square plate has the D4 pairs,
+    its first three FV12 values are NAFEMS's to 2.2e-4, and NAFEMS's 4.233 / 7.416 Hz are 1.0 / 0.8 % above it."""
+    f = free_plate_kirchhoff_frequencies(10, 10, 0.05, STEEL, n=9, terms=24)
+    assert np.allclose(free_plate_kirchhoff_frequencies(10, 10, 0.05, STEEL, n=9, terms=12), f, rtol=2e-6)
+    assert f[3] == pytest.approx(f[4], rel=1e-10) and f[5] == pytest.approx(f[6], rel=1e-10)
+    D = STEEL.E * 0.05**3 / (12 * (1 - STEEL.nu**2))
+    lam = 2 * math.pi * f * 100 * math.sqrt(STEEL.rho * 0.05 / D)
+    assert lam[:7] == pytest.approx([13.468, 19.596, 24.270, 34.801, 34.801, 61.093, 61.093], abs=2e-3)
+    ref = np.array(NAFEMS_FV12_HZ)
+    assert np.abs(ref[:3] / f[:3] - 1).max() < 2.5e-4
+    assert ref[3] / f[3] - 1 == pytest.approx(0.0102, abs=5e-4)
+    assert ref[5] / f[5] - 1 == pytest.approx(0.0082, abs=5e-4)
+    # a rectangle is not a square: no pairs, and the Ritz still holds its three rigid modes at zero
+    g = free_plate_kirchhoff_frequencies(10, 5, 0.05, STEEL, n=4)
+    assert np.all(np.diff(g) > 1e-3 * g[0])
+
+
+@pytest.mark.slow
+def test_fv12_free_thin_plate_to_0p2_percent(tmp_path):
+    """NAFEMS FV12 through the CLI: one layer of P2 tets at h 0.3 m (50.5k DOF, ~6 s), six rigid modes,
+    modes 7-12 within 0.2 % of the converged thin-plate values (measured worst 1.4e-3, mode 12) and
+    modes 7-9 within 0.2 % of NAFEMS's. Modes 10-12 are 0.7-1.0 % below NAFEMS's 4.233 / 7.416 Hz,
+    which are not the thin-plate eigenvalues (docs/validation.md, Benchmarks): checked, not hidden."""
+    path = pm.plate(tmp_path / "fv12.msh", 10, 10, 0.05, 0.3, layers=1)
+    r = _modes_json(["--mesh", str(path), *MAT, "--n", "13"])
+    assert r["ndof"] < 55_000
+    kinds = [m["kind"] for m in r["modes"]]
+    assert kinds[:6] == ["rigid"] * 6 and kinds[6:] == ["out-of-plane"] * 7
+    f = np.array([m["f_Hz"] for m in r["modes"]])[6:12]
+    kir = free_plate_kirchhoff_frequencies(10, 10, 0.05, STEEL, n=6)
+    assert np.abs(f / kir - 1).max() < 2e-3
+    naf = np.array(NAFEMS_FV12_HZ)
+    assert np.abs(f[:3] / naf[:3] - 1).max() < 2e-3
+    assert np.all(f[3:] / naf[3:] - 1 < -5e-3)
+    assert max(m["residual"] for m in r["modes"]) < 1e-12
 
 
 # ----------------------------------------------------------------------------- supports and their errors

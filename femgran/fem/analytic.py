@@ -21,6 +21,7 @@ __all__ = [
     "sphere_torsional_function",
     "sphere_frequencies",
     "NAFEMS_FV12_HZ",
+    "free_plate_kirchhoff_frequencies",
 ]
 
 
@@ -265,9 +266,51 @@ def sphere_frequencies(radius: float, material: Material, f_max_Hz: float, n_max
     return out
 
 
+def free_plate_kirchhoff_frequencies(a: float, b: float, thickness: float, material: Material, n: int = 6,
+                                     terms: int = 20) -> np.ndarray:
+    """The first ``n`` nonzero bending frequencies [Hz] of a free rectangular Kirchhoff plate a x b.
+
+    Rayleigh-Ritz with the products P_i(x) P_j(y) of Legendre polynomials of degree < ``terms``
+    (complete polynomials: the three rigid modes w = 1, x, y are in the space and come out at
+    zero), Gauss quadrature exact for the polynomial integrands. Upper bounds that converge
+    fast: for the square plate with nu = 0.3 the first nine values agree to 6 digits between
+    12 and 30 terms, lambda = omega a^2 sqrt(rho t / D) = 13.468, 19.596, 24.270, 34.801 (x2),
+    61.093 (x2), 63.686, 69.265. The thin-plate limit of a free 3D plate, for NAFEMS FV12.
+    """
+    from numpy.polynomial import legendre as leg
+
+    D = material.E * thickness**3 / (12.0 * (1.0 - material.nu**2))
+    xq, wq = leg.leggauss(terms + 4)
+
+    def gram(length):
+        s = length / 2.0
+        rows = []
+        for k in range(terms):
+            c = np.zeros(terms)
+            c[k] = 1.0
+            rows.append([leg.legval(xq, c), leg.legval(xq, leg.legder(c)) / s,
+                         leg.legval(xq, leg.legder(c, 2)) / s**2])
+        P = np.array(rows)  # (terms, 3 derivatives, quadrature points)
+        w = wq * s
+        return {(p, q): (P[:, p] * w) @ P[:, q].T for p in range(3) for q in range(3)}
+
+    X, Y = gram(a), gram(b)
+    kr = np.kron
+    K = D * (kr(X[2, 2], Y[0, 0]) + kr(X[0, 0], Y[2, 2])
+             + material.nu * (kr(X[2, 0], Y[0, 2]) + kr(X[0, 2], Y[2, 0]))
+             + 2.0 * (1.0 - material.nu) * kr(X[1, 1], Y[1, 1]))
+    M = material.rho * thickness * kr(X[0, 0], Y[0, 0])
+    lam = sla.eigh(K, M, eigvals_only=True, subset_by_index=[0, n + 2])
+    return np.sqrt(np.abs(lam[3:])) / (2.0 * math.pi)
+
+
 #: NAFEMS FV12 (free thin square plate 10 x 10 x 0.05 m, E 200 GPa, nu 0.3, rho 8000 kg/m^3): the
 #: published reference frequencies [Hz] of the first six elastic modes (modes 4-9 of the plate-element
 #: model, 7-12 of a 3D solid after its six rigid modes). Source: NAFEMS R0015, "Selected benchmarks
 #: for natural frequency analysis" (1987), test FV12, as tabulated in Altair OptiStruct's verification
 #: problem OS-V:0420 and Dassault's CATIA "Free Thin Square Plate" test. Thin-plate values, 4 digits.
+#: The first three are the converged Kirchhoff eigenvalues (free_plate_kirchhoff_frequencies: 1.62165,
+#: 2.35950, 2.92228, within 2.2e-4); the 4.233 pair and 7.416 are not: the converged thin-plate values
+#: are 4.19024 (x2) and 7.35600 (x2), 1.02 % and 0.82 % lower, and a converged 3D solid goes there
+#: (docs/validation.md, Benchmarks). 7.416 is the first member of the 7.356 pair.
 NAFEMS_FV12_HZ = (1.622, 2.360, 2.922, 4.233, 4.233, 7.416)
