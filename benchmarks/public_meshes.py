@@ -6,6 +6,7 @@ read them back through :func:`femgran.fem.read_mesh` like any user mesh.
 
     plate(path, a, b, t, h, layers, order)   volume "plate"; faces x0, x1, y0, y1, bottom, top
     sphere(path, R, h, order)                volume "ball"; face "surface"
+    cylinder(path, D, H, h, order)           volume "rod" along y; faces "base" (y 0), "top" (y H), "side"
 """
 
 from __future__ import annotations
@@ -85,6 +86,31 @@ def sphere(path, radius: float, h: float, order: int = 2) -> Path:
         gmsh.option.setNumber("Mesh.MeshSizeMax", h)
         gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", max(12, int(math.ceil(2 * math.pi * radius / h))))
         gmsh.option.setNumber("Mesh.Algorithm3D", 1)
+        gmsh.model.mesh.generate(3)
+        _finish(gmsh, path, order)
+    finally:
+        gmsh.finalize()
+    return Path(path)
+
+
+def cylinder(path, diameter: float, height: float, h: float, order: int = 2) -> Path:
+    """A circular rod along y, base y = 0, top y = ``height``, meshed at size h (curved P2 when ``order`` = 2)."""
+    gmsh = _session()
+    try:
+        occ = gmsh.model.occ
+        gmsh.model.add("cylinder")
+        v = occ.addCylinder(0, 0, 0, 0, height, 0, diameter / 2)
+        occ.synchronize()
+        gmsh.model.addPhysicalGroup(3, [v], name="rod")
+        tol = 1e-9 * height
+        names = {}
+        for _, f in gmsh.model.getEntities(2):
+            y = occ.getCenterOfMass(2, f)[1]
+            names.setdefault("base" if abs(y) < tol else "top" if abs(y - height) < tol else "side", []).append(f)
+        for name, tags in names.items():
+            gmsh.model.addPhysicalGroup(2, tags, name=name)
+        gmsh.option.setNumber("Mesh.MeshSizeMax", h)
+        gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", max(12, int(math.ceil(math.pi * diameter / h))))
         gmsh.model.mesh.generate(3)
         _finish(gmsh, path, order)
     finally:

@@ -22,8 +22,9 @@ import scipy.sparse as sp
 
 from femgran.cli import main
 from femgran.fem import assemble_elasticity, read_mesh
-from femgran.fem.analytic import (NAFEMS_FV12_HZ, free_plate_kirchhoff_frequencies, rayleigh_lamb_antisymmetric,
-                                  simply_supported_plate_frequencies, sphere_frequencies)
+from femgran.fem.analytic import (NAFEMS_FV12_HZ, axial_compliance, free_plate_kirchhoff_frequencies,
+                                  rayleigh_lamb_antisymmetric, simply_supported_plate_frequencies, sphere_frequencies,
+                                  timoshenko_tip_compliance)
 from femgran.fem.modes import backward_errors, solve_modes
 from femgran.materials import Material
 
@@ -197,6 +198,47 @@ def test_fv12_free_thin_plate_to_0p2_percent(tmp_path):
     assert np.abs(f[:3] / naf[:3] - 1).max() < 2e-3
     assert np.all(f[3:] / naf[3:] - 1 < -5e-3)
     assert max(m["residual"] for m in r["modes"]) < 1e-12
+
+
+# ----------------------------------------------------------------------------- compliance --mesh --interface
+
+
+def test_compliance_mesh_interface_clamped_rod(tmp_path):
+    """``femgran compliance --mesh --interface top --fix base:xyz`` on a gmsh rod (D 10 mm, H 100 mm, in mm).
+
+    Twist: a tangential traction proportional to r on a clamped circular shaft is Saint-Venant's exact 3D
+    solution (no warping, so the clamp is exact too) and the face's least-squares rotation is its theta:
+    H / (G J) exactly (measured 5e-5). Lateral: Timoshenko H^3/(3EI) + H/(kappa G A) (Cowper's kappa),
+    measured 0.993 of it, axial H/(EA) 0.997: the 3D clamp's restraint, O(D/H) (at H/D = 6: 0.989, 0.995).
+    16k DOF, under 1 s."""
+    D, H = 10e-3, 100e-3
+    path = pm.cylinder(tmp_path / "rod.msh", 10.0, 100.0, 2.5)
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        code = main(["compliance", "--mesh", str(path), "--mesh-units", "mm", "--interface", "top",
+                     "--fix", "base:xyz", *MAT, "--json"])
+    assert code == 0
+    r = json.loads(buf.getvalue())
+    J = math.pi * (D / 2) ** 4 / 2
+    assert r["twist_rad_per_Nm"] == pytest.approx(H / (STEEL.shear_modulus * J), rel=3e-4)
+    assert r["lateral_m_per_N"] == pytest.approx(timoshenko_tip_compliance(D, H, STEEL), rel=1.5e-2)
+    assert r["lateral_m_per_N"] < timoshenko_tip_compliance(D, H, STEEL)  # the clamp stiffens
+    assert r["axial_m_per_N"] == pytest.approx(axial_compliance(D, H, STEEL), rel=5e-3)
+    C = np.array(r["matrix"])
+    assert np.allclose(C, C.T, rtol=0, atol=1e-12 * np.abs(C).max()) and r["offdiagonal_rel"] < 1e-3
+    assert C[0, 0] == pytest.approx(C[2, 2], rel=1e-3)  # the two lateral directions of a round rod
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--interface", "nowhere", "--fix", "base:xyz"], "no surface group 'nowhere'"),
+    (["--interface", "side", "--fix", "base:xyz"], "not a flat face"),
+    (["--interface", "top"], "needs a supported body"),
+    (["--fix", "base:xyz"], "needs --interface"),
+])
+def test_compliance_mesh_errors_exit_2(tmp_path, capsys, extra, message):
+    path = pm.cylinder(tmp_path / "rod.msh", 10.0, 60.0, 6.0, order=1)
+    assert main(["compliance", "--mesh", str(path), "--mesh-units", "mm", *extra, "--json"]) == 2
+    assert message in capsys.readouterr().err
 
 
 # ----------------------------------------------------------------------------- supports and their errors
