@@ -8,7 +8,8 @@ folder, never committed) and solved through the user's path, ``femgran modes --m
    in-plane component fixed on each side face), first nine modes against the exact 3D solution
    (antisymmetric Rayleigh-Lamb roots at kappa = pi sqrt(p^2 + q^2) / a, and omega = c_T kappa);
 2. the free sphere (R = 1 m, steel), first five elastic multiplets against Lamb's equations;
-3. the free thin plate NAFEMS FV12 (10 x 10 x 0.05 m), six elastic modes against NAFEMS' values.
+3. the free thin plate NAFEMS FV12 (10 x 10 x 0.05 m), six elastic modes against NAFEMS' values and the
+   converged Kirchhoff values (free_plate_kirchhoff_frequencies; NAFEMS's 4.233 / 7.416 Hz are 1 % above them).
 
     python benchmarks/bench_public.py [--quick] [--only plate|sphere|fv12]
 
@@ -36,7 +37,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import public_meshes as pm  # noqa: E402
 
 from femgran.cli import main  # noqa: E402
-from femgran.fem.analytic import NAFEMS_FV12_HZ, simply_supported_plate_frequencies, sphere_frequencies  # noqa: E402
+from femgran.fem.analytic import (NAFEMS_FV12_HZ, free_plate_kirchhoff_frequencies,  # noqa: E402
+                                  simply_supported_plate_frequencies, sphere_frequencies)
 from femgran.materials import Material  # noqa: E402
 
 STEEL = Material(E=200e9, nu=0.3, rho=8000.0, name="steel")
@@ -104,22 +106,26 @@ def free_sphere(levels, folder: Path) -> list[dict]:
 
 def fv12(levels, folder: Path) -> list[dict]:
     ref = np.array(NAFEMS_FV12_HZ)
-    print("\nfree thin plate 10 x 10 x 0.05 m (NAFEMS FV12); reference (Hz): " + ", ".join(f"{f:g}" for f in ref))
+    kir = free_plate_kirchhoff_frequencies(10.0, 10.0, 0.05, STEEL, n=6)
+    print("\nfree thin plate 10 x 10 x 0.05 m (NAFEMS FV12); NAFEMS (Hz): " + ", ".join(f"{f:g}" for f in ref)
+          + "; converged Kirchhoff (Legendre Ritz): " + ", ".join(f"{f:.4f}" for f in kir))
     print(f"{'h_m':>5} {'layers':>6} {'ndof':>7} {'wall_s':>7} {'shift+fact+lanczos_s':>22} {'max_res':>8} "
-          f"{'max_err':>8}  errors of modes 7-12")
+          f"{'vs_kirch':>8}  signed errors of modes 7-12 vs Kirchhoff | vs NAFEMS")
     rows = []
     for h, layers in levels:
         path = pm.plate(folder / f"fv12_{h}_{layers}.msh", 10, 10, 0.05, h, layers=layers)
         r, wall = modes_json(["--mesh", str(path), *MAT, "--n", "12"])
         f = np.array([m["f_Hz"] for m in r["modes"]])
         kinds = [m["kind"] for m in r["modes"]]
-        err = np.abs(f[6:12] / ref - 1)
+        err = f[6:12] / ref - 1
+        err_k = f[6:12] / kir - 1
         t = r["timings_s"]
         parts = f"{t['solve_shift']:.1f}+{t['solve_factorize']:.1f}+{t['solve_lanczos']:.1f}"
-        rows.append(dict(h=h, layers=layers, ndof=r["ndof"], wall=wall, err=err, parts=parts,
+        rows.append(dict(h=h, layers=layers, ndof=r["ndof"], wall=wall, err=err, err_kirchhoff=err_k, parts=parts,
                          rigid=sum(k == "rigid" for k in kinds), res=max(m["residual"] for m in r["modes"])))
         print(f"{h:5.2f} {layers:6d} {r['ndof']:7d} {wall:7.1f} {parts:>22} {rows[-1]['res']:8.1e} "
-              f"{err.max():8.1e}  " + " ".join(f"{e:.1e}" for e in err) + f"  rigid {rows[-1]['rigid']}")
+              f"{np.abs(err_k).max():8.1e}  " + " ".join(f"{e:+.1e}" for e in err_k) + " | "
+              + " ".join(f"{e:+.1e}" for e in err) + f"  rigid {rows[-1]['rigid']}")
     return rows
 
 
@@ -130,7 +136,8 @@ def main_(argv=None) -> None:
     args = ap.parse_args(argv)
     plate_levels = [(1.0, 3), (0.7, 3), (0.7, 4)] + ([] if args.quick else [(0.65, 4), (0.6, 4), (0.6, 5), (0.5, 4)])
     sphere_levels = [0.5, 0.25] + ([] if args.quick else [0.2, 0.18, 0.17, 0.15])
-    fv12_levels = [(1.0, 2), (0.7, 2)] + ([] if args.quick else [(0.5, 2), (0.35, 2)])
+    fv12_levels = [(1.0, 2), (0.7, 2), (0.5, 2), (0.5, 1)] + ([] if args.quick else [(0.35, 2), (0.35, 1), (0.3, 1),
+                                                                      (0.3, 2), (0.25, 1)])
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         if args.only in (None, "plate"):

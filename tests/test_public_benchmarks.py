@@ -155,8 +155,9 @@ def test_free_sphere_multiplets_to_0p05_percent(tmp_path):
         assert kinds[i:i + mult] == [kind] * mult
         assert np.all(err > -1e-6) and np.abs(err).max() < 5e-4, (kind, deg, err)
         i += mult
-    # measured: rigid ~4e-17, the multiplets 1e-12..1e-10 (ARPACK's convergence on degenerate clusters)
-    assert max(m["residual"] for m in r["modes"]) < 1e-9
+    # measured: rigid ~4e-17, the multiplets' worst 1e-10..7e-10 over repeated runs (ARPACK's random start
+    # vector; degenerate clusters): bounded at the solver's own acceptance, BACKWARD_ERROR_MAX = 1e-8
+    assert max(m["residual"] for m in r["modes"]) < 1e-8
 
 
 # ----------------------------------------------------------------------------- the free thin plate (NAFEMS FV12)
@@ -303,7 +304,7 @@ def test_read_plain_gmsh_msh(tmp_path, order):
 
     from femgran.fem.geometry import to_skfem
     fb = FacetBasis(to_skfem(mesh), ElementTetP2() if order == 2 else ElementTetP1(), intorder=6)
-    dr = np.abs(np.linalg.norm(fb.global_coordinates().value, axis=0) - 1).max()
+    dr = np.abs(np.linalg.norm(np.asarray(fb.global_coordinates()), axis=0) - 1).max()
     assert (dr < 1e-3) if order == 2 else (dr > 1e-2)  # measured 2.2e-4 (P2, curved) / 2.8e-2 (flat)
     mm = read_mesh(path, units="mm")
     assert np.allclose(mm.points, 1e-3 * mesh.points)
