@@ -22,8 +22,9 @@ import scipy.sparse as sp
 
 from femgran.cli import main
 from femgran.fem import assemble_elasticity, read_mesh
-from femgran.fem.analytic import (rayleigh_lamb_antisymmetric, simply_supported_plate_frequencies,
-                                  sphere_frequencies)
+from femgran.fem.analytic import (NAFEMS_FV12_HZ, axial_compliance, free_plate_kirchhoff_frequencies,
+                                  rayleigh_lamb_antisymmetric, simply_supported_plate_frequencies, sphere_frequencies,
+                                  timoshenko_tip_compliance)
 from femgran.fem.modes import backward_errors, solve_modes
 from femgran.materials import Material
 
@@ -105,9 +106,14 @@ def test_thick_plate_first_nine_modes_cli(tmp_path):
 
 @pytest.mark.slow
 def test_thick_plate_first_nine_modes_cli_to_0p1_percent(tmp_path):
-    r, err, kinds, want = _plate_errors(tmp_path, 0.5, 4)
+    """The issue's 0.1 % over the first nine modes: h 0.6 m, 4 layers, 36.6k DOF, ~6 s, measured 8.4e-4
+    (F(1,3)/(3,1) the worst; the cheapest level measured that meets it with a margin: h 0.65 / 4 layers
+    gives 1.0e-3, h 0.7 / 5 layers 1.0e-3, h 0.6 / 3 layers 1.2e-3; docs/validation.md, Benchmarks)."""
+    r, err, kinds, want = _plate_errors(tmp_path, 0.6, 4)
+    assert r["ndof"] < 40_000
     assert kinds == want
-    assert np.abs(err).max() < 1e-3
+    assert np.all(err > -1e-6) and np.abs(err).max() < 1e-3
+    assert max(m["residual"] for m in r["modes"]) < 1e-12
 
 
 # ----------------------------------------------------------------------------- the free sphere
@@ -128,6 +134,112 @@ def test_free_sphere_multiplets(tmp_path):
         assert kinds[i:i + mult] == [kind] * mult
         assert np.abs(f[i:i + mult] / fe - 1).max() < 1e-2, (kind, deg)
         i += mult
+
+
+@pytest.mark.slow
+def test_free_sphere_multiplets_to_0p05_percent(tmp_path):
+    """The issue's 0.05 % on the first five elastic multiplets: curved P2 at h 0.17 m, 21.4k DOF, ~7 s,
+    measured (worst member of each) T2 8.1e-5, S2 5.1e-5, S1 1.7e-4, T3 3.4e-4, S3 4.2e-4.
+    The cheapest level measured that meets it with a margin (h 0.175: 4.8e-4, h 0.18: 5.8e-4)."""
+    path = pm.sphere(tmp_path / "ball.msh", 1.0, 0.17)
+    exact = sphere_frequencies(1.0, STEEL, 2000.0)[:5]
+    n = 6 + sum(e[3] for e in exact)
+    r = _modes_json(["--mesh", str(path), *MAT, "--n", str(n)])
+    assert r["ndof"] < 25_000
+    kinds = [m["kind"] for m in r["modes"]]
+    f = np.array([m["f_Hz"] for m in r["modes"]])
+    assert kinds[:6] == ["rigid"] * 6 and r["classification"] == "sphere"
+    i = 6
+    for fe, kind, deg, mult in exact:
+        err = f[i:i + mult] / fe - 1
+        assert kinds[i:i + mult] == [kind] * mult
+        assert np.all(err > -1e-6) and np.abs(err).max() < 5e-4, (kind, deg, err)
+        i += mult
+    # measured: rigid ~4e-17, the multiplets' worst 1e-10..7e-10 over repeated runs (ARPACK's random start
+    # vector; degenerate clusters): bounded at the solver's own acceptance, BACKWARD_ERROR_MAX = 1e-8
+    assert max(m["residual"] for m in r["modes"]) < 1e-8
+
+
+# ----------------------------------------------------------------------------- the free thin plate (NAFEMS FV12)
+
+
+def test_free_plate_kirchhoff_ritz_and_the_nafems_values():
+    """The Legendre Ritz is converged (12 and 24 terms agree to 2e-6), its square plate has the D4 pairs,
+    its first three FV12 values are NAFEMS's to 2.2e-4, and NAFEMS's 4.233 / 7.416 Hz are 1.0 / 0.8 % above it."""
+    f = free_plate_kirchhoff_frequencies(10, 10, 0.05, STEEL, n=9, terms=24)
+    assert np.allclose(free_plate_kirchhoff_frequencies(10, 10, 0.05, STEEL, n=9, terms=12), f, rtol=2e-6)
+    assert f[3] == pytest.approx(f[4], rel=1e-10) and f[5] == pytest.approx(f[6], rel=1e-10)
+    D = STEEL.E * 0.05**3 / (12 * (1 - STEEL.nu**2))
+    lam = 2 * math.pi * f * 100 * math.sqrt(STEEL.rho * 0.05 / D)
+    assert lam[:7] == pytest.approx([13.468, 19.596, 24.270, 34.801, 34.801, 61.093, 61.093], abs=2e-3)
+    ref = np.array(NAFEMS_FV12_HZ)
+    assert np.abs(ref[:3] / f[:3] - 1).max() < 2.5e-4
+    assert ref[3] / f[3] - 1 == pytest.approx(0.0102, abs=5e-4)
+    assert ref[5] / f[5] - 1 == pytest.approx(0.0082, abs=5e-4)
+    # a rectangle is not a square: no pairs, and the Ritz still holds its three rigid modes at zero
+    g = free_plate_kirchhoff_frequencies(10, 5, 0.05, STEEL, n=4)
+    assert np.all(np.diff(g) > 1e-3 * g[0])
+
+
+@pytest.mark.slow
+def test_fv12_free_thin_plate_to_0p2_percent(tmp_path):
+    """NAFEMS FV12 through the CLI: one layer of P2 tets at h 0.3 m (50.5k DOF, ~6 s), six rigid modes,
+    modes 7-12 within 0.2 % of the converged thin-plate values (measured worst 1.4e-3, mode 12) and
+    modes 7-9 within 0.2 % of NAFEMS's. Modes 10-12 are 0.7-1.0 % below NAFEMS's 4.233 / 7.416 Hz,
+    which are not the thin-plate eigenvalues (docs/validation.md, Benchmarks): checked, not hidden."""
+    path = pm.plate(tmp_path / "fv12.msh", 10, 10, 0.05, 0.3, layers=1)
+    r = _modes_json(["--mesh", str(path), *MAT, "--n", "13"])
+    assert r["ndof"] < 55_000
+    kinds = [m["kind"] for m in r["modes"]]
+    assert kinds[:6] == ["rigid"] * 6 and kinds[6:] == ["out-of-plane"] * 7
+    f = np.array([m["f_Hz"] for m in r["modes"]])[6:12]
+    kir = free_plate_kirchhoff_frequencies(10, 10, 0.05, STEEL, n=6)
+    assert np.abs(f / kir - 1).max() < 2e-3
+    naf = np.array(NAFEMS_FV12_HZ)
+    assert np.abs(f[:3] / naf[:3] - 1).max() < 2e-3
+    assert np.all(f[3:] / naf[3:] - 1 < -5e-3)
+    assert max(m["residual"] for m in r["modes"]) < 1e-12
+
+
+# ----------------------------------------------------------------------------- compliance --mesh --interface
+
+
+def test_compliance_mesh_interface_clamped_rod(tmp_path):
+    """``femgran compliance --mesh --interface top --fix base:xyz`` on a gmsh rod (D 10 mm, H 100 mm, in mm).
+
+    Twist: a tangential traction proportional to r on a clamped circular shaft is Saint-Venant's exact 3D
+    solution (no warping, so the clamp is exact too) and the face's least-squares rotation is its theta:
+    H / (G J) exactly (measured 5e-5). Lateral: Timoshenko H^3/(3EI) + H/(kappa G A) (Cowper's kappa),
+    measured 0.993 of it, axial H/(EA) 0.997: the 3D clamp's restraint, O(D/H) (at H/D = 6: 0.989, 0.995).
+    16k DOF, under 1 s."""
+    D, H = 10e-3, 100e-3
+    path = pm.cylinder(tmp_path / "rod.msh", 10.0, 100.0, 2.5)
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        code = main(["compliance", "--mesh", str(path), "--mesh-units", "mm", "--interface", "top",
+                     "--fix", "base:xyz", *MAT, "--json"])
+    assert code == 0
+    r = json.loads(buf.getvalue())
+    J = math.pi * (D / 2) ** 4 / 2
+    assert r["twist_rad_per_Nm"] == pytest.approx(H / (STEEL.shear_modulus * J), rel=3e-4)
+    assert r["lateral_m_per_N"] == pytest.approx(timoshenko_tip_compliance(D, H, STEEL), rel=1.5e-2)
+    assert r["lateral_m_per_N"] < timoshenko_tip_compliance(D, H, STEEL)  # the clamp stiffens
+    assert r["axial_m_per_N"] == pytest.approx(axial_compliance(D, H, STEEL), rel=5e-3)
+    C = np.array(r["matrix"])
+    assert np.allclose(C, C.T, rtol=0, atol=1e-12 * np.abs(C).max()) and r["offdiagonal_rel"] < 1e-3
+    assert C[0, 0] == pytest.approx(C[2, 2], rel=1e-3)  # the two lateral directions of a round rod
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--interface", "nowhere", "--fix", "base:xyz"], "no surface group 'nowhere'"),
+    (["--interface", "side", "--fix", "base:xyz"], "not a flat face"),
+    (["--interface", "top"], "needs a supported body"),
+    (["--fix", "base:xyz"], "needs --interface"),
+])
+def test_compliance_mesh_errors_exit_2(tmp_path, capsys, extra, message):
+    path = pm.cylinder(tmp_path / "rod.msh", 10.0, 60.0, 6.0, order=1)
+    assert main(["compliance", "--mesh", str(path), "--mesh-units", "mm", *extra, "--json"]) == 2
+    assert message in capsys.readouterr().err
 
 
 # ----------------------------------------------------------------------------- supports and their errors
@@ -185,7 +297,15 @@ def test_read_plain_gmsh_msh(tmp_path, order):
     r = np.linalg.norm(mesh.points[np.unique(mesh.facets["surface"])], axis=1)
     assert np.allclose(r, 1.0, atol=1e-6)  # every surface node, mid-edge ones too, on the sphere
     exact = 4 / 3 * math.pi
-    assert abs(mesh.volume() / exact - 1) < (2e-3 if order == 2 else 8e-2)
+    assert abs(mesh.volume() / exact - 1) < (5e-4 if order == 2 else 8e-2)  # measured 1.5e-4 / 3.5e-2
+    # the geometry the assembly integrates on is curved between the nodes, not only at them:
+    # radius at the surface quadrature points of the (isoparametric) scikit-fem mesh
+    from skfem import ElementTetP1, ElementTetP2, FacetBasis
+
+    from femgran.fem.geometry import to_skfem
+    fb = FacetBasis(to_skfem(mesh), ElementTetP2() if order == 2 else ElementTetP1(), intorder=6)
+    dr = np.abs(np.linalg.norm(np.asarray(fb.global_coordinates()), axis=0) - 1).max()
+    assert (dr < 1e-3) if order == 2 else (dr > 1e-2)  # measured 2.2e-4 (P2, curved) / 2.8e-2 (flat)
     mm = read_mesh(path, units="mm")
     assert np.allclose(mm.points, 1e-3 * mesh.points)
     with pytest.raises(ValueError, match="units"):
