@@ -40,6 +40,7 @@ from .explanations import (
 )
 from .forces import MAP_FORCE_LEVEL, force_of, magnet_force
 from .plan import sweep_label
+from .observables import Observable
 from .scene import Scene
 
 __all__ = ["SweepMagnet", "ChainBias", "Showcase", "CompetingExplanations", "competing_explanations"]
@@ -123,6 +124,22 @@ def _forces(scene: Scene) -> tuple:
     return ("scene",) + tuple(f"{F:g} N" for F in hs.forces_N) + (("magnetic",) if hs.magnetic_force else ())
 
 
+def fit_target(observables, ctx: Context) -> Observable:
+    """The observable every hypothesis is fitted to: the first ``gap_edge``, else a measured spectrum's first
+    resonance (read by the extractor, on that spectrum's chain)."""
+    from ..lattice.features import spectrum_features
+
+    edge = next((o for o in observables if o.kind == "gap_edge"), None)
+    if edge is not None:
+        return edge
+    sp = next(o for o in observables if o.kind == "spectrum")
+    first = spectrum_features(np.asarray(sp.spectrum[0]), np.asarray(sp.spectrum[1]), ctx.settings).lower_edge_Hz
+    if first is None:
+        raise ValueError(f"observable {sp.name!r}: the measured spectrum {sp.file} shows no resonance to fit to")
+    return Observable(f"{sp.name}:edge", "gap_edge", value_Hz=first, tolerance=sp.tolerance, magnet=sp.magnet,
+                      beads=sp.beads, drive=sp.drive, velocity=sp.velocity)
+
+
 def competing_explanations(scene: Scene, magnets: list, by_role: dict, cache=None,
                            progress=lambda msg: None) -> CompetingExplanations:
     """H0–H3 fitted and judged over every variant of the scene's unknowns (DESIGN §6)."""
@@ -130,7 +147,7 @@ def competing_explanations(scene: Scene, magnets: list, by_role: dict, cache=Non
     obs = scene.observed
     ctx = Context(scene.study.f_range_Hz, scene.chain.loss_factor,
                   ExtractorSettings(prominence_dB=hs.prominence_dB, depth_dB=hs.depth_dB), nk=scene.study.nk)
-    edge_obs = next(o for o in obs if o.kind == "gap_edge")
+    edge_obs = fit_target(obs, ctx)
     entries = {m.name: m for m in scene.magnets}
     nominal = {mr.name: mr for mr in magnets}
     pull_cache = {}

@@ -34,7 +34,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..lattice import BlochCell, ChainSetup, finite_chain_spectrum
-from ..lattice.features import ExtractorSettings, lattice_features, nearest_dip, resonances
+from ..lattice.features import ExtractorSettings, lattice_features, nearest_dip, resonances, spectrum_features
 from .observables import Observable
 
 __all__ = ["HYPOTHESES", "Context", "MagnetModel", "ObservableCheck", "Variant", "VariantFit",
@@ -262,11 +262,37 @@ def predict(observables, models: dict, drive_kind: str, ctx: Context) -> tuple:
                 r = max((abs(p / q - 1) for p, q in pairs), default=0.0)
                 ok = r <= tol
             out.append(ObservableCheck(o.name, o.kind, o.count, len(gaps), r, ok, "infinite lattice", None, o.name, tol))
+        elif o.kind == "spectrum":
+            out += _spectrum_checks(o, m, drive_kind, ctx)
         elif o.kind == "weaker_than_hertz":
             drop = k0_edge_Hz(m.cell) / m.hertz_rigid_edge_Hz - 1
             out.append(ObservableCheck(o.name, o.kind, True, drop, None, drop < -tol, "infinite lattice, k = 0", None,
                                        o.name, tol))
     return tuple(out)
+
+
+def _spectrum_checks(o: Observable, m: MagnetModel, drive_kind: str, ctx: Context) -> list:
+    """A measured spectrum against the prediction on the same chain and frequencies: first resonance, gaps."""
+    f = np.asarray(o.spectrum[0])
+    n = o.beads[0]
+    meas = spectrum_features(f, np.asarray(o.spectrum[1]), ctx.settings)
+    pred = spectrum_features(f, _spectrum(m.cell, n, f, o, drive_kind, ctx), ctx.settings)
+    where = f"{n} beads, {drive_kind} drive, the measured frequencies"
+    tol = o.tolerance
+    r = None if meas.lower_edge_Hz is None or pred.lower_edge_Hz is None else \
+        pred.lower_edge_Hz / meas.lower_edge_Hz - 1
+    edge = ObservableCheck(f"{o.name}:edge", "gap_edge", meas.lower_edge_Hz, pred.lower_edge_Hz, r,
+                           r is not None and abs(r) <= tol, where, k0_edge_Hz(m.cell), f"{o.name}:edge", tol)
+
+    def inner(gaps):  # the gaps between the first resonance and the top of the measured range
+        return [g for g in gaps if g[0] > f[0] and g[1] < f[-1]]
+
+    gm, gp = inner(meas.gaps_Hz), inner(pred.gaps_Hz)
+    res = max((abs(p / q - 1) for a, b in zip(gp, gm) for p, q in zip(a, b)), default=0.0) if len(gm) == len(gp) \
+        else None
+    gaps = ObservableCheck(f"{o.name}:gaps", "gap_count", len(gm), len(gp), res, res is not None and res <= tol,
+                           where, None, f"{o.name}:gaps", tol)
+    return [edge, gaps]
 
 
 def all_consistent(checks) -> bool:

@@ -9,7 +9,11 @@ read (which magnet's chain, how many beads, drive axis and velocity component):
 - ``gap_count``: ``count`` sagittal gaps below the scene's top frequency, optionally
   with their ``bounds_Hz`` (flat list lo1, hi1, lo2, hi2, ...), judged on the infinite lattice;
 - ``weaker_than_hertz``: the magnet's edge lies below the Hertzian rigid-magnet edge
-  by more than the tolerance (qualitative; the lattice's k = 0 edge).
+  by more than the tolerance (qualitative; the lattice's k = 0 edge);
+- ``spectrum``: a measured spectrum (``file``: a CSV of frequency [Hz] and amplitude, any
+  units, read at scene load), on the chain of ``beads``: its first resonance and its gaps,
+  read by the extractor, are compared with the same features of the predicted spectrum
+  of that chain on the same frequencies.
 
 The paper's four are the default (:data:`PAPER_OBSERVABLES`). This module imports
 only the standard library and the scene reader.
@@ -26,7 +30,7 @@ __all__ = ["CONVENTIONS", "OBSERVABLE_KINDS", "Observable", "PAPER_OBSERVABLES",
            "parse_hypotheses", "DEFAULT_TOLERANCE"]
 
 #: The kinds of measured feature a scene can state.
-OBSERVABLE_KINDS = ("gap_edge", "dip", "gap_count", "weaker_than_hertz")
+OBSERVABLE_KINDS = ("gap_edge", "dip", "gap_count", "weaker_than_hertz", "spectrum")
 #: The conventions of the paper's FEM searched (femgran.fem.conventions.VARIANTS; a test checks they agree).
 CONVENTIONS = ("clamped", "glue", "bead-bonded", "bead-mass")
 #: Relative tolerance of an observable that does not give its own (the issue's 3 %).
@@ -47,6 +51,8 @@ class Observable:
     beads: tuple = ()
     drive: str = "x"
     velocity: str = "x"
+    file: str = ""
+    spectrum: tuple = ()  # ((f_Hz, ...), (amplitude, ...)) of a ``spectrum`` observable
 
     @property
     def measured(self):
@@ -61,7 +67,9 @@ class Observable:
         """One line: what was measured and where."""
         where = (f"{'/'.join(str(n) for n in self.beads)}-bead chain, {self.drive} drive, "
                  f"{self.velocity} velocity" if self.beads else "infinite lattice")
-        if self.kind == "gap_edge":
+        if self.kind == "spectrum":
+            what = f"measured spectrum {self.file} ({len(self.spectrum[0])} frequencies)"
+        elif self.kind == "gap_edge":
             what = f"lower sagittal gap edge {self.value_Hz:g} Hz"
         elif self.kind == "dip":
             what = f"dip at {self.value_Hz:g} Hz"
@@ -144,21 +152,60 @@ def parse_observed(raw, source: str, lines: dict) -> tuple:
         flat = r.numbers("bounds_Hz", (), lo=0, lo_open=False)
         if flat and (len(flat) != 2 * (count or 0) or any(a >= b for a, b in zip(flat[::2], flat[1::2]))):
             r.fail("bounds_Hz", f"needs lo1, hi1, ... with lo < hi for each of the {count} gaps, got {list(flat)}")
-        beads = r.numbers("beads", (5,) if needs_f else (), integer=True, lo=1, lo_open=False)
+        needs_chain = needs_f or kind == "spectrum"
+        beads = r.numbers("beads", (5,) if needs_chain else (), integer=True, lo=1, lo_open=False)
+        if kind == "spectrum" and len(beads) != 1:
+            r.fail("beads", f"a measured spectrum was read on one chain: give one bead count, got {list(beads)}")
+        file = r.string("file", "", required=kind == "spectrum")
+        spectrum = _read_spectrum(r, file, source) if kind == "spectrum" else ()
         if max(beads, default=0) > 200:
             r.fail("beads", f"at most 200 beads, got {max(beads)}")
         obs = Observable(
             name=r.string("name", required=True), kind=kind, value_Hz=value, count=count,
             bounds_Hz=tuple(zip(flat[::2], flat[1::2])), tolerance=r.number("tolerance", DEFAULT_TOLERANCE, lo=0,
                                                                              hi=1),
-            magnet=r.string("magnet", "tall"), beads=beads if needs_f else (),
+            magnet=r.string("magnet", "tall"), beads=beads if needs_chain else (),
             drive=r.string("drive", "x", choices=("x", "y")),
-            velocity=r.string("velocity", "x", choices=("x", "y")))
+            velocity=r.string("velocity", "x", choices=("x", "y")), file=file, spectrum=spectrum)
         if any(o.name == obs.name for o in out):
             r.fail("name", f"two observables are called {obs.name!r}")
-        r.finish(_known(Observable))
+        r.finish(tuple(k for k in _known(Observable) if k != "spectrum"))
         out.append(obs)
     return tuple(out)
+
+
+def _read_spectrum(r: _Reader, file: str, source: str) -> tuple:
+    """((f, ...), (amplitude, ...)) of a CSV beside the scene: two numeric columns, an optional header row."""
+    import csv
+    import math
+    from pathlib import Path
+
+    path = Path(file)
+    if not path.is_absolute() and source not in ("<scene>", ""):
+        path = Path(source).parent / path
+    try:
+        rows = list(csv.reader(path.read_text(encoding="utf-8").splitlines()))
+    except (OSError, UnicodeDecodeError) as exc:
+        r.fail("file", f"cannot read the spectrum {path}: {getattr(exc, 'strerror', None) or exc}")
+    f, a = [], []
+    for n, row in enumerate(rows, 1):
+        if not row or row[0].lstrip().startswith("#"):
+            continue
+        try:
+            x, y = float(row[0]), float(row[1])
+        except (ValueError, IndexError):
+            if not f and n == 1:  # a header
+                continue
+            r.fail("file", f"{path}:{n}: needs two numbers (frequency in Hz, amplitude), got {row!r}")
+        if not (math.isfinite(x) and math.isfinite(y) and x > 0 and y >= 0):
+            r.fail("file", f"{path}:{n}: frequency must be > 0 and amplitude >= 0, finite; got {row!r}")
+        f.append(x)
+        a.append(y)
+    if len(f) < 20 or any(b <= x for x, b in zip(f, f[1:])):
+        r.fail("file", f"{path}: needs at least 20 rows at increasing frequencies, got {len(f)}")
+    if len(f) > 100_000:
+        r.fail("file", f"{path}: at most 100000 frequencies, got {len(f)}")
+    return tuple(f), tuple(a)
 
 
 def parse_hypotheses(r: _Reader) -> HypothesesSettings:

@@ -371,9 +371,9 @@ def _check_observed(source: str, study: StudySpec, magnets: tuple, observed: tup
         if o.magnet not in names:
             raise SceneError(f"{source}: observable {o.name!r} is on magnet {o.magnet!r}, which [[magnets]] "
                              f"does not have (it has {', '.join(sorted(names)) or 'none'})")
-    if not any(o.kind == "gap_edge" for o in observed):
+    if not any(o.kind in ("gap_edge", "spectrum") for o in observed):
         raise SceneError(f"{source}: the hypotheses are fitted to a lower gap edge: [[observed]] needs one "
-                         "entry with kind = \"gap_edge\"")
+                         "entry with kind = \"gap_edge\" (or a measured \"spectrum\", whose first resonance is one)")
 
 
 def load_scene(path: str | Path) -> Scene:
