@@ -238,3 +238,22 @@ beads = [5]
     bad = scene.read_text().replace("measured.csv", "missing.csv")
     with pytest.raises(ValueError, match="cannot read the spectrum"):
         parse_scene(bad, source=str(scene))
+
+
+def test_damped_dynamic_compliance_route_2_equals_the_damped_coupled_cell(tall):
+    """The magnet's modal loss in C(f) (route 2) and in the coupled cell (route 1): the same spectrum."""
+    s = paper_setup()
+    f = np.linspace(500.0, 9000.0, 120)
+    eta_m = 0.01
+    r1 = finite_chain_spectrum(coupled_cell(s, tall.reduced, eta_m), 5, f, loss_factor=0.0,
+                               planes=["sagittal"]).velocity["x"]
+    r2 = finite_chain_spectrum(s, 5, f, loss_factor=0.0, planes=["sagittal"],
+                               substrate=dynamic_substrate(s, tall.compliance, loss_factor=eta_m)).velocity["x"]
+    assert np.all(np.isfinite(r2))
+    d = np.abs(r2 / r1 - 1)
+    # off the resonances to 1e-4; on the sharpest peaks (damped by the magnet alone) the reduction's
+    # residual flexibility shifts the peak a little and the levels there differ more
+    assert np.median(d) < 2e-4 and np.quantile(d, 0.9) < 2e-3
+    # no loss: the damped formula's limit is the undamped mode acceleration
+    C0 = tall.compliance.dynamic(f)
+    assert np.allclose(tall.compliance.dynamic(f, 1e-12), C0, rtol=1e-8, atol=0)

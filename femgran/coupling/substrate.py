@@ -133,20 +133,26 @@ def chain_on_magnet(setup: ChainSetup, contact: ContactStiffness,
     return eff, effective_setup(setup, eff)
 
 
-def dynamic_substrate(setup: ChainSetup, compliance: InterfaceCompliance, f_grid=None):
+def dynamic_substrate(setup: ChainSetup, compliance: InterfaceCompliance, f_grid=None, loss_factor: float = 0.0):
     """f -> SubstrateStiffness: the setup's contact springs in series with a magnet's C(f).
 
     C(f) is the mode-acceleration dynamic compliance of ``compliance``, taken
     axisymmetric (:func:`axisymmetric_compliance`). With ``f_grid`` it is evaluated
     once, vectorised, on those frequencies; other frequencies are computed on demand.
     The result is what :func:`femgran.lattice.complex_bands` and
-    :func:`femgran.lattice.finite_chain_spectrum` take as ``substrate``.
+    :func:`femgran.lattice.finite_chain_spectrum` take as ``substrate``. ``loss_factor``:
+    the magnet's modal loss (complex stiffnesses: for finite-chain spectra, not for the
+    lossless complex bands).
     """
 
     def springs(f):
-        lat, ax, tw = axisymmetric_compliance(compliance.dynamic(f))
-        ks, kn, kt = (series_stiffness(setup.Kt_S, lat), series_stiffness(setup.Kt_N, ax),
-                      series_stiffness(setup.Kt_T, tw))
+        lat, ax, tw = axisymmetric_compliance(compliance.dynamic(f, loss_factor))
+        if loss_factor > 0:  # complex: every contact stiffness > 0 here, so (1/K + C)^-1 directly
+            ks, kn, kt = (1.0 / (1.0 / k + c) if k > 0 else 0.0 * c
+                          for k, c in ((setup.Kt_S, lat), (setup.Kt_N, ax), (setup.Kt_T, tw)))
+        else:
+            ks, kn, kt = (series_stiffness(setup.Kt_S, lat), series_stiffness(setup.Kt_N, ax),
+                          series_stiffness(setup.Kt_T, tw))
         return [SubstrateStiffness.isotropic(a, b, c) for a, b, c in zip(np.atleast_1d(ks), np.atleast_1d(kn),
                                                                           np.atleast_1d(kt))]
 

@@ -271,12 +271,21 @@ class InterfaceCompliance:
         """Half the highest retained mode [Hz]: the stated range of the mode-acceleration C(omega)."""
         return 0.5 * self.omega.max() / (2 * math.pi) if self.omega.size else 0.0
 
-    def dynamic(self, f_Hz) -> np.ndarray:
-        """C(omega) [shape (nf, 4, 4)] at frequencies f_Hz, by mode acceleration."""
+    def dynamic(self, f_Hz, loss_factor: float = 0.0) -> np.ndarray:
+        """C(omega) [shape (nf, 4, 4)] at frequencies f_Hz, by mode acceleration.
+
+        ``loss_factor`` > 0: the retained modes are damped (hysteretic modal stiffness
+        omega_j^2 (1 + i eta)) and C is complex; the residual of the omitted modes stays real.
+        """
+        if not (math.isfinite(loss_factor) and loss_factor >= 0):
+            raise ValueError(f"modal loss factor must be >= 0, got {loss_factor!r}")
         w = 2 * math.pi * np.atleast_1d(np.asarray(f_Hz, dtype=float))
         w2 = w[:, None] ** 2
         wj2 = self.omega[None, :] ** 2
-        coef = w2**2 / (wj2**2 * (wj2 - w2))  # (nf, m)
+        if loss_factor > 0:  # 1/(w_j^2 (1 + i eta) - w^2) - 1/w_j^2 - w^2/w_j^4: the damped modal sum's dynamic part
+            coef = 1.0 / (wj2 * (1 + 1j * loss_factor) - w2) - 1.0 / wj2 - w2 / wj2**2
+        else:
+            coef = w2**2 / (wj2**2 * (wj2 - w2))  # (nf, m)
         corr = np.einsum("fm,ma,mb->fab", coef, self.gains, self.gains)
         return self.static[None] + w2[:, :, None] * self.static2[None] + corr - self.halfspace[None]
 

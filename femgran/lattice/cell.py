@@ -172,13 +172,15 @@ class SubstrateStiffness:
         Symmetric stiffness on (u_x, u_y, u_z, theta_y) of the contact point at -R y
         (the rows of :func:`contact_point_map`): N/m for translations, N m/rad for the
         twist. Any sign is allowed: a contact in series with a magnet's dynamic
-        compliance is negative above the magnet's resonances.
+        compliance is negative above the magnet's resonances; complex (a damped magnet)
+        for finite-chain spectra.
     """
 
     matrix: np.ndarray
 
     def __post_init__(self) -> None:
-        m = np.asarray(self.matrix, dtype=float)
+        m = np.asarray(self.matrix)
+        m = m.astype(complex) if np.iscomplexobj(m) else m.astype(float)
         if m.shape != (4, 4) or not np.all(np.isfinite(m)):
             raise ValueError(f"a substrate stiffness is a finite 4 x 4 matrix, got shape {m.shape}")
         object.__setattr__(self, "matrix", m)
@@ -186,7 +188,7 @@ class SubstrateStiffness:
     @classmethod
     def diagonal(cls, shear_x: float, normal: float, shear_z: float, twist: float) -> "SubstrateStiffness":
         """Independent springs along x, y, z and in twist."""
-        return cls(np.diag([shear_x, normal, shear_z, twist]).astype(float))
+        return cls(np.diag(np.array([shear_x, normal, shear_z, twist])))
 
     @classmethod
     def isotropic(cls, shear: float, normal: float, twist: float) -> "SubstrateStiffness":

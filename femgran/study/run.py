@@ -331,10 +331,12 @@ def _waves(scene: Scene, items, planes, setup: ChainSetup, magnets: list, timing
     f_complex = np.linspace(lo, hi, 150)
     f_chain = np.linspace(lo, hi, scene.study.n_frequencies)
     chains = {"rigid": (setup, None)}
+    damped = {"rigid": None}  # the chain spectra see the magnets' modal loss; the complex bands are lossless
     if "complex-bands" in items or "chain-spectrum" in items:  # C(f) only where it is used
-        grid = np.concatenate([f_complex, f_chain])
+        eta = scene.hypotheses.magnet_loss_factor
         for mr in magnets:
-            chains[mr.name] = (mr.setup, dynamic_substrate(mr.setup, mr.solution.compliance, grid))
+            chains[mr.name] = (mr.setup, dynamic_substrate(mr.setup, mr.solution.compliance, f_complex))
+            damped[mr.name] = dynamic_substrate(mr.setup, mr.solution.compliance, f_chain, loss_factor=eta)
     cbands, spectra = {}, {}
     with _timed(timings, "complex_bands"):
         if "complex-bands" in items:
@@ -349,9 +351,10 @@ def _waves(scene: Scene, items, planes, setup: ChainSetup, magnets: list, timing
             # the drive excites only its own plane (the planes decouple): solve that one alone
             drive_plane = "horizontal" if ch.drive == "z" else "sagittal"
             spectra = {name: [finite_chain_spectrum(s, n, f_chain, drive=ch.drive, loss_factor=ch.loss_factor,
-                                                    substrate=sub, planes=[drive_plane], drive_kind=ch.drive_kind)
+                                                    substrate=damped[name], planes=[drive_plane],
+                                                    drive_kind=ch.drive_kind)
                               for n in ch.beads]
-                       for name, (s, sub) in chains.items()}
+                       for name, (s, _) in chains.items()}
     return cbands, spectra
 
 
