@@ -444,10 +444,10 @@ def _coupled(r: _Report, result) -> None:
 
 
 def _complex(r: _Report, result) -> None:
-    if not result.complex_bands:
+    if not result.complex_bands_by_plane:
         return
     rows = []
-    for name, by_plane in result.complex_bands.items():
+    for name, by_plane in result.complex_bands_by_plane.items():
         for plane, cb in by_plane.items():
             for fi, kk in zip(cb.f_Hz, cb.k_pi_over_a()):
                 rows += [(name, float(fi), float(z.real), float(z.imag), plane) for z in kk]
@@ -464,8 +464,8 @@ def _complex(r: _Report, result) -> None:
     for name, c in result.coupled.items():
         gaps[name] = c.dispersion.gaps
     errors = {mr.name: mr.f_flex1_error_rel for mr in result.magnets}
-    r.figure(("complex_bands.png", "complex_figure", (result.complex_bands, gaps, errors),
-              2 * len(result.complex_bands)))
+    r.figure(("complex_bands.png", "complex_figure", (result.complex_bands_by_plane, gaps, errors),
+              2 * len(result.complex_bands_by_plane)))
 
 
 def _chains(r: _Report, result) -> None:

@@ -22,6 +22,7 @@ from ..coupling.tables import TABLE_COLUMNS, SweepSpec, table_rows
 from ..fem.solution import MagnetSolution, solve_calibrated, solve_magnet, two_level_error
 from ..lattice import (
     ChainSetup,
+    ComplexBands,
     Dispersion,
     analyse_dispersion,
     bead_chain_cell,
@@ -93,8 +94,10 @@ class StudyResult:
     magnets : list of MagnetResult
     dispersion : Dispersion or None
     coupled : dict of str to CoupledDispersion
-    complex_bands : dict of str to dict of str to ComplexBands
-        Per substrate (``rigid`` and each magnet), per plane.
+    complex_bands : dict of str to ComplexBands
+        Per substrate (``rigid`` and each magnet), every plane solved.
+    complex_bands_by_plane : dict of str to dict of str to ComplexBands
+        The same, per plane.
     spectra : dict of str to list of ChainSpectrum (one per bead count)
     table : SubstrateTable or None
     hypothesis : Hypothesis or None
@@ -118,6 +121,7 @@ class StudyResult:
     timings_s: dict = field(default_factory=dict)
     reused: int = 0
     explanations: CompetingExplanations | None = None
+    complex_bands_by_plane: dict = field(default_factory=dict)
 
     def magnet(self, name: str) -> MagnetResult:
         return next(m for m in self.magnets if m.name == name)
@@ -303,11 +307,11 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
         expl = None
         if "hypothesis" in items:
             expl = competing_explanations(scene, magnets, by_role, cache, lambda m: _progress(m, progress))
-    cbands, spectra = _waves(scene, items, planes, setup, magnets, timings, progress)
+    cbands, cbands_by_plane, spectra = _waves(scene, items, planes, setup, magnets, timings, progress)
     with _timed(timings, "table"):
         table = _table(scene, magnets, by_role.get("table", {})) if "substrate-table" in items else None
     return StudyResult(plan, setup, magnets, dispersion, coupled, cbands, spectra, table, hyp, timings,
-                       reused=plan.n_solves - n_solved, explanations=expl)
+                       reused=plan.n_solves - n_solved, explanations=expl, complex_bands_by_plane=cbands_by_plane)
 
 
 def _magnet_results(scene: Scene, items, by_role: dict, cache, progress: bool) -> list:
@@ -325,8 +329,9 @@ def _magnet_results(scene: Scene, items, by_role: dict, cache, progress: bool) -
 
 
 def _waves(scene: Scene, items, planes, setup: ChainSetup, magnets: list, timings: dict,
-           progress: bool) -> tuple[dict, dict]:
-    """Complex bands and finite-chain spectra on the rigid substrate and on each FEM magnet's C(f)."""
+           progress: bool) -> tuple[dict, dict, dict]:
+    """Complex bands (all planes, and per plane) and finite-chain spectra on the rigid substrate and on each
+    FEM magnet's C(f)."""
     lo, hi = scene.study.f_range_Hz
     f_complex = np.linspace(lo, hi, 150)
     f_chain = np.linspace(lo, hi, scene.study.n_frequencies)
@@ -337,13 +342,14 @@ def _waves(scene: Scene, items, planes, setup: ChainSetup, magnets: list, timing
         for mr in magnets:
             chains[mr.name] = (mr.setup, dynamic_substrate(mr.setup, mr.solution.compliance, f_complex))
             damped[mr.name] = dynamic_substrate(mr.setup, mr.solution.compliance, f_chain, loss_factor=eta)
-    cbands, spectra = {}, {}
+    cbands, cbands_by_plane, spectra = {}, {}, {}
     with _timed(timings, "complex_bands"):
         if "complex-bands" in items:
             _progress("complex bands", progress)
             # per plane, so the report can tell them apart (the planes decouple: nothing is lost)
-            cbands = {name: {p: complex_bands(s, f_complex, substrate=sub, planes=[p]) for p in planes}
-                      for name, (s, sub) in chains.items()}
+            cbands_by_plane = {name: {p: complex_bands(s, f_complex, substrate=sub, planes=[p]) for p in planes}
+                               for name, (s, sub) in chains.items()}
+            cbands = {name: _all_planes(by) for name, by in cbands_by_plane.items()}
     with _timed(timings, "chain"):
         if "chain-spectrum" in items:
             _progress("finite-chain spectra", progress)
@@ -355,7 +361,14 @@ def _waves(scene: Scene, items, planes, setup: ChainSetup, magnets: list, timing
                                                     drive_kind=ch.drive_kind)
                               for n in ch.beads]
                        for name, (s, _) in chains.items()}
-    return cbands, spectra
+    return cbands, cbands_by_plane, spectra
+
+
+def _all_planes(by_plane: dict) -> ComplexBands:
+    """The roots of every plane at each frequency, as one ComplexBands (the planes share the grid)."""
+    parts = list(by_plane.values())
+    k = [np.concatenate([p.k[i] for p in parts]) for i in range(parts[0].f_Hz.size)]
+    return ComplexBands(parts[0].f_Hz, k, parts[0].lattice_constant)
 
 
 def _table(scene: Scene, magnets: list, extra: dict) -> SubstrateTable:
