@@ -255,7 +255,7 @@ def test_failure_mid_write_leaves_the_earlier_folder_intact(tmp_path, capsys, mo
     (["calibrate", "--target-f-Hz", "1e12"], ["calibrates between"]),
     (["calibrate", "--target-f-Hz", "1"], ["calibrates between"]),
     (["compliance", "--definition", "patch", "--patch-radius-mm", "100"], ["--patch-radius-mm", "D/2 = 5 mm"]),
-    (["complex-bands", "--f-range-Hz", "100", "1000", "100000000"], ["frequencies", "--force"]),
+    (["complex-bands", "--f-range-Hz", "100", "1000", "100000000"], ["--f-range-Hz", "<= 100000 frequencies"]),
     (["dispersion", "--nk", "10000000"], ["--nk", "GB", "--force"]),
     (["chain", "--beads", "1000000"], ["--beads", "--force"]),
     (["fit-shear", "--Kt-S-N-per-m", "1e6"], ["--Kt-S-N-per-m", "not an input"]),

@@ -15,14 +15,17 @@ from pathlib import Path
 import numpy as np
 
 from .. import paper
+from ..limits import (ASPECT_RANGE, BEAD_DIAMETER_RANGE_MM, HERTZ_RADIUS_MAX, MAX_FREQUENCIES, MAX_MAGNET_MODES,
+                      P_RANGE, P_REASON, SUBSTRATE_RATIO_MAX, modes_below)
 from ..fem.magnet import DEFAULT_DIAMETER_M, TALL_HEIGHT_M, TOPS, MagnetSpec
 from ..lattice import SHEAR_MODELS, ChainSetup, ContactStiffness, paper_setup, substrate_contact
+from ..lattice.contact import contact_radius, effective_modulus
 from ..materials import NDFEB, STEEL_440C, Material
 
 __all__ = ["UsageError", "Parser", "add_common", "add_chain_options", "add_magnet_options", "add_top_options",
            "top_from_args", "setup_from_args",
            "magnet_from_args", "contact_from_args", "materials_from_args", "chain_inputs", "magnet_inputs", "assumption_note",
-           "frequencies", "planes_of"]
+           "frequencies", "planes_of", "check_chain_options", "modal_guard"]
 
 
 class UsageError(Exception):
@@ -127,14 +130,55 @@ def materials_from_args(args) -> tuple[Material, Material]:
     return bead, magnet
 
 
+def check_chain_options(args) -> None:
+    """The chain options' physical ranges, in the user's units (before any stiffness is computed)."""
+    positive(args, "F0_N", "F_N", "bead_E_GPa", "bead_rho_kg_m3", "magnet_E_GPa", "magnet_rho_kg_m3", "lambda_um")
+    lo, hi = BEAD_DIAMETER_RANGE_MM
+    require(args, "bead_diameter_mm", lambda v: lo <= v <= hi, f"in [{lo:g}, {hi:g}] mm (1 um to 1 m)")
+    lo, hi = P_RANGE
+    require(args, "p", lambda v: lo <= v <= hi, f"in [{lo:g}, {hi:g}] {P_REASON}")
+    require(args, "eta2", lambda v: 0 <= v <= SUBSTRATE_RATIO_MAX,
+            f"in [0, {SUBSTRATE_RATIO_MAX:g}] (K̃_S / K_S: beyond, the substrate holds the bead rigidly in shear)")
+    require(args, "Kt_S_N_per_m", lambda v: v >= 0, ">= 0")
+    bead, magnet = materials_from_args(args)
+    R = 0.5 * args.bead_diameter_mm * 1e-3
+    for dest, R_eff, E_star, what in (("F0_N", R / 2, effective_modulus(bead, bead), "bead-bead"),
+                                      ("F_N", R, effective_modulus(bead, magnet), "bead-magnet")):
+        a = contact_radius(getattr(args, dest), R_eff, E_star)
+        if a > HERTZ_RADIUS_MAX * R:
+            raise ValueError(f"{option(dest)} {getattr(args, dest):g}: the {what} Hertz contact radius "
+                             f"{a * 1e3:.3g} mm is more than {HERTZ_RADIUS_MAX:g} x the bead radius "
+                             f"{R * 1e3:.3g} mm (Hertz theory needs a << R): a smaller force or a larger bead")
+
+
+def _check_substrate_ratios(args, setup: ChainSetup) -> None:
+    """The bead-magnet stiffnesses at most SUBSTRATE_RATIO_MAX x the bead-bead K_S, naming what set them."""
+    for name, eta, what in (("eta2", setup.eta2, "shear K̃_S"), ("eta3", setup.eta3, "normal K̃_N"),
+                            ("eta5", setup.eta5, "torsional K̃_T / R^2")):
+        if eta <= SUBSTRATE_RATIO_MAX:
+            continue
+        if name == "eta2" and getattr(args, "Kt_S_N_per_m", None) is not None:
+            cause = f"--Kt-S-N-per-m {args.Kt_S_N_per_m:g}"
+        elif name == "eta2" and args.shear_model == "rough":
+            cause = f"--lambda-um {args.lambda_um:g} (K̃_S = F / lambda)"
+        else:
+            cause = f"--F-N {args.F_N:g} with --F0-N {args.F0_N:g}"
+        raise ValueError(f"{cause}: the bead-magnet {what} is {eta:.3g} x the bead-bead K_S "
+                         f"({setup.K_S:.3g} N/m), more than {SUBSTRATE_RATIO_MAX:g} x (beyond, the substrate "
+                         "holds the bead rigidly and the cell's matrices leave floating point)")
+
+
 def setup_from_args(args) -> ChainSetup:
     """The :class:`~femgran.lattice.ChainSetup` described by the chain options.
 
     For the ``value`` shear model the chain carries the Mindlin K̃_S unless
     --Kt-S-N-per-m is given (the contact itself comes from :func:`contact_from_args`).
+    The options are checked in their units first (:func:`check_chain_options`), and the
+    bead-magnet stiffnesses against the bead-bead ones.
     """
     if args.Kt_S_N_per_m is not None and args.eta2 is not None:
         raise ValueError("give either --Kt-S-N-per-m or --eta2, not both")
+    check_chain_options(args)
     bead, magnet = materials_from_args(args)
     setup = paper_setup(
         F0=args.F0_N, F=args.F_N, bead_diameter=args.bead_diameter_mm * 1e-3, bead=bead, magnet=magnet,
@@ -143,6 +187,7 @@ def setup_from_args(args) -> ChainSetup:
     )
     if args.eta2 is not None:
         setup = setup.with_eta2(args.eta2)
+    _check_substrate_ratios(args, setup)
     return setup
 
 
@@ -212,19 +257,41 @@ def top_from_args(args, D: float) -> dict:
             "bead_diameter": args.bead_diameter_mm * 1e-3}
 
 
-#: Aspect ratios H/D the magnet meshes are checked for (DESIGN §8).
-ASPECT_RANGE = (0.05, 30.0)
 #: DOF of a P2 cylinder mesh of element size h: at most about this times V / h^3 (measured 28-59).
 _DOF_PER_CELL = 60.0
 #: Above this many DOF a solve wants more than a few GB (PARDISO's factor of P2 tetrahedra).
 MAX_DOF = 1.5e6
 
 
+def check_geometry(args, D: float, H: float, *, d_opt: str = "--diameter-mm", h_opt: str = "--height-mm") -> None:
+    """A magnet D x H [m] the meshes are made for: H/D in ASPECT_RANGE, --mesh-size-mm smaller than the body."""
+    lo, hi = ASPECT_RANGE
+    if not lo <= H / D <= hi:
+        raise ValueError(f"{h_opt} {H * 1e3:g} is {H / D:.3g} x {d_opt} {D * 1e3:g}: "
+                         f"magnets are meshed for H/D in [{lo:g}, {hi:g}]")
+    h = getattr(args, "mesh_size_mm", None)
+    if h is not None and h * 1e-3 >= min(D, H):
+        raise ValueError(f"--mesh-size-mm {h:g} is larger than the body (D {D * 1e3:g} mm, "
+                         f"H {H * 1e3:g} mm): it must be smaller than both")
+
+
+def dof_guard(args, spec: MagnetSpec) -> None:
+    """Refuse (unless --force) a magnet mesh estimated beyond MAX_DOF."""
+    D, H = spec.diameter, spec.height
+    ndof = _DOF_PER_CELL * math.pi * D**2 / 4 * H / spec.cylinder().mesh_size**3
+    if ndof > MAX_DOF and not getattr(args, "force", False):
+        raise ValueError(f"the mesh of the magnet D = {D * 1e3:g} mm, H = {H * 1e3:g} mm would have about "
+                         f"{ndof:.2g} DOF (more than {MAX_DOF:.2g}, beyond this machine's memory): "
+                         "a larger --mesh-size-mm, or pass --force")
+
+
 def magnet_from_args(args, height=None, diameter=None) -> MagnetSpec:
     """The :class:`~femgran.fem.magnet.MagnetSpec` described by the magnet options.
 
     Every option is checked in its own unit first (the spec's own checks are in SI),
-    with the size guard on the estimated number of DOF.
+    with the size guard on the estimated number of DOF. ``height``/``diameter`` [m]
+    are placeholders for a command that sets the geometry itself (calibrate, table):
+    it checks each geometry with :func:`check_geometry` and :func:`dof_guard`.
     """
     positive(args, "diameter_mm", "height_mm", "mesh_size_mm", "glue_thickness_um", "E_GPa", "rho_kg_m3",
              "glue_E_GPa", "glue_rho_kg_m3")
@@ -234,24 +301,33 @@ def magnet_from_args(args, height=None, diameter=None) -> MagnetSpec:
     glue = Material(E=args.glue_E_GPa * 1e9, nu=args.glue_nu, rho=args.glue_rho_kg_m3, name="glue")
     H = height if height is not None else args.height_mm * 1e-3
     D = diameter if diameter is not None else args.diameter_mm * 1e-3
-    if height is None and diameter is None:
-        lo, hi = ASPECT_RANGE
-        if not lo <= H / D <= hi:
-            raise ValueError(f"--height-mm {H * 1e3:g} is {H / D:.3g} x --diameter-mm {D * 1e3:g}: "
-                             f"magnets are meshed for H/D in [{lo:g}, {hi:g}]")
+    own = height is None and diameter is None
+    if own:
+        check_geometry(args, D, H)
     h = None if args.mesh_size_mm is None else args.mesh_size_mm * 1e-3
-    if h is not None and height is None and diameter is None and h >= min(D, H):
-        raise ValueError(f"--mesh-size-mm {h * 1e3:g} is larger than the body (D {D * 1e3:g} mm, "
-                         f"H {H * 1e3:g} mm): it must be smaller than both")
     spec = MagnetSpec(diameter=D, height=H, material=mat, support=args.support,
                       glue_thickness=args.glue_thickness_um * 1e-6, glue=glue, mesh_size=h,
                       element_order=args.order, resolution=args.resolution, **top_from_args(args, D))
-    if height is None and diameter is None:
-        ndof = _DOF_PER_CELL * math.pi * D**2 / 4 * H / spec.cylinder().mesh_size**3
-        if ndof > MAX_DOF and not getattr(args, "force", False):
-            raise ValueError(f"the magnet mesh would have about {ndof:.2g} DOF (more than {MAX_DOF:.2g}, "
-                             "beyond this machine's memory): a larger --mesh-size-mm, or pass --force")
+    if own:
+        dof_guard(args, spec)
     return spec
+
+
+def modal_guard(spec: MagnetSpec, cutoff_Hz: float, what: str, limit) -> None:
+    """Refuse a modal cut-off that would need more modes than a modal expansion computes.
+
+    ``what`` names the option that set the cut-off; ``limit(f_Hz)`` turns the highest
+    allowed cut-off [Hz] into the bound on that option (a sentence in its unit).
+    The count is Weyl's estimate for the magnet's volume and material (a lower estimate).
+    """
+    m = spec.material
+    V = math.pi * spec.diameter**2 / 4 * spec.height
+    n = modes_below(cutoff_Hz, V, m.E, m.nu, m.rho)
+    if n > MAX_MAGNET_MODES:
+        f_lim = cutoff_Hz * (MAX_MAGNET_MODES / n) ** (1 / 3)
+        raise ValueError(f"{what}: the modal cut-off {cutoff_Hz:.3g} Hz leaves about {n:.2g} modes of the magnet "
+                         f"D = {spec.diameter * 1e3:g} mm, H = {spec.height * 1e3:g} mm, more than the "
+                         f"{MAX_MAGNET_MODES} a modal expansion computes: {limit(f_lim)}")
 
 
 def one_magnet(args) -> None:
@@ -288,13 +364,17 @@ def assumption_note(spec: MagnetSpec) -> str | None:
 
 
 def frequencies(args, default) -> np.ndarray:
-    """--f-range-Hz LO HI N, else --f-Hz, else ``default`` [Hz]."""
+    """--f-range-Hz LO HI N, else --f-Hz, else ``default`` [Hz]; at most MAX_FREQUENCIES of them."""
     if getattr(args, "f_range_Hz", None):
         lo, hi, n = args.f_range_Hz
         if not (0 < lo < hi) or n < 1 or n != int(n):
             raise ValueError(f"--f-range-Hz needs 0 < LO < HI and a whole N >= 1, got {lo:g} {hi:g} {n:g}")
+        if n > MAX_FREQUENCIES:
+            raise ValueError(f"--f-range-Hz: N must be <= {MAX_FREQUENCIES:d} frequencies, got {n:g}")
         return np.linspace(lo, hi, int(n))
     if getattr(args, "f_Hz", None):
+        if len(args.f_Hz) > MAX_FREQUENCIES:
+            raise ValueError(f"--f-Hz: at most {MAX_FREQUENCIES:d} frequencies, got {len(args.f_Hz)}")
         return np.asarray(args.f_Hz, dtype=float)
     return np.asarray(default, dtype=float)
 

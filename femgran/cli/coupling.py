@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -15,6 +16,7 @@ from ..fem.solution import solve_magnet
 from ..report import COUPLED_COLUMNS, coupled_rows
 from ..report.figures import coupled_figure
 from ..report.plots import chain_spectrum_figure, paper_layout_figure, plot_complex_bands, save_figure
+from ..limits import LOSS_FACTOR_MAX, LOSS_FACTOR_REASON, MAX_FREQUENCIES
 from ..lattice import (
     SHEAR_MODELS,
     analyse_dispersion,
@@ -25,6 +27,9 @@ from ..lattice import (
     solve_frequencies,
 )
 from ._options import (
+    check_geometry,
+    dof_guard,
+    modal_guard,
     materials_from_args,
     one_magnet,
     option,
@@ -44,7 +49,7 @@ from ._options import (
     setup_from_args,
 )
 from .lattice import dispersion_json
-from .magnet import compliance_of
+from .magnet import CUTOFF_FACTOR, check_cutoff, compliance_of
 
 __all__ = ["register"]
 
@@ -143,7 +148,13 @@ def _table_frequencies(args) -> tuple:
         lo, hi, n = args.f_range_Hz
         if not (0 <= lo < hi) or int(n) < 2:
             raise ValueError("--f-range-Hz needs 0 <= LO < HI and N >= 2")
+        if n > MAX_FREQUENCIES:
+            raise ValueError(f"--f-range-Hz: N must be <= {MAX_FREQUENCIES:d} frequencies, got {n:g}")
         return tuple(np.linspace(lo, hi, int(n)).tolist())
+    if len(args.f_Hz) > MAX_FREQUENCIES:
+        raise ValueError(f"--f-Hz: at most {MAX_FREQUENCIES:d} frequencies, got {len(args.f_Hz)}")
+    if any(not f >= 0 for f in args.f_Hz):
+        raise ValueError(f"--f-Hz values must be >= 0, got {min(args.f_Hz):g}")
     return tuple(args.f_Hz)
 
 
@@ -160,7 +171,13 @@ def cmd_table(args) -> dict:
     _, magnet = materials_from_args(args)
     setup = setup_from_args(args)
     freqs = _table_frequencies(args)
-    spec = magnet_from_args(args, height=1.0, diameter=1.0)  # validates the magnet options
+    spec = magnet_from_args(args, height=1.0, diameter=1.0)  # the magnet options; the geometries next
+    for D in args.diameters_mm:  # each geometry of the sweep as modes/compliance check theirs
+        for H in args.heights_mm:
+            check_geometry(args, D * 1e-3, H * 1e-3, d_opt="--diameters-mm", h_opt="--heights-mm")
+            g = replace(spec, diameter=D * 1e-3, height=H * 1e-3)
+            dof_guard(args, g)
+            check_cutoff(g, max(freqs, default=0.0), f"the highest frequency {max(freqs, default=0.0):g} Hz")
     fields = {k: getattr(spec, k) for k in ("material", "support", "glue_thickness", "glue", "element_order",
                                             "resolution", "mesh_size")}
     sweep = SweepSpec(diameters=tuple(d * 1e-3 for d in args.diameters_mm),
@@ -195,7 +212,9 @@ def _substrate_of(args, setup, f_max: float):
     """None for the rigid magnet, else f -> SubstrateStiffness of the contact on the FEM magnet's C(f)."""
     if args.substrate == "rigid":
         return None, {}
-    model, _, ic, _ = compliance_of(args, magnet_from_args(args), f_max)
+    spec = magnet_from_args(args)
+    check_cutoff(spec, f_max, f"--substrate fem at {f_max:g} Hz")
+    model, _, ic, _ = compliance_of(args, spec, f_max)
     return dynamic_substrate(setup, ic), {"magnet_ndof": model.ndof, "magnet_modes": int(ic.omega.size),
                                           "valid_below_Hz": ic.valid_below_Hz}
 
@@ -213,6 +232,8 @@ def cmd_coupled(args) -> dict:
     k = np.linspace(0.0, math.pi / setup.lattice_constant, args.nk)
     f_top = max(float(f.max()) for f in solve_frequencies(bead_chain_cell(setup), k).values())
     cutoff = args.cutoff_factor * f_top
+    modal_guard(spec, cutoff, f"--cutoff-factor {args.cutoff_factor:g} x the top band {f_top:.4g} Hz",
+                lambda f: f"--cutoff-factor must stay below {f / f_top:.3g} here")
     sol = solve_magnet(spec, cutoff, n_modes=args.n_modes, reduce_cutoff_Hz=None if args.n_modes else cutoff,
                        backend=args.backend)
     red = sol.reduced
@@ -271,8 +292,8 @@ def cmd_complex_bands(args) -> dict:
 def cmd_chain(args) -> dict:
     if args.beads < 1:
         raise ValueError(f"--beads must be >= 1, got {args.beads}")
-    if args.loss_factor < 0:
-        raise ValueError(f"--loss-factor must be >= 0, got {args.loss_factor}")
+    require(args, "loss_factor", lambda v: 0 <= v <= LOSS_FACTOR_MAX,
+            f"in [0, {LOSS_FACTOR_MAX:g}] {LOSS_FACTOR_REASON}")
     one_magnet(args)
     setup = setup_from_args(args)
     f = frequencies(args, np.linspace(100.0, 15000.0, 1500))

@@ -21,7 +21,7 @@ from ..fem.solution import two_level_error
 from ..report.modeshapes import render_mode_png
 from ..report.plots import convergence_figure, save_figure
 from ._options import (add_common, add_magnet_options, add_top_options, assumption_note, magnet_from_args,
-                       magnet_inputs, positive, require)
+                       magnet_inputs, modal_guard, positive, require)
 
 __all__ = ["register", "compliance_of"]
 
@@ -310,8 +310,20 @@ def cmd_convergence(args) -> dict:
     return result
 
 
+#: The modal expansion of C(f) keeps the modes up to this multiple of the highest frequency asked for.
+CUTOFF_FACTOR = 2.5
+
+
+def check_cutoff(spec, f_max: float, what: str) -> None:
+    """Refuse (before any work) an f_max whose modal cut-off CUTOFF_FACTOR x f_max needs too many modes."""
+    if f_max > 0:
+        modal_guard(spec, CUTOFF_FACTOR * f_max, f"{what} (modes to {CUTOFF_FACTOR:g} x {f_max:g} Hz)",
+                    lambda f: f"the frequencies must stay below {f / CUTOFF_FACTOR:.3g} Hz")
+
+
 def compliance_of(args, spec, f_max: float):
     """Model, exact modes up to 2.5 f_max and the interface compliance of the options' definition."""
+    check_cutoff(spec, f_max, "the highest frequency")
     definition = getattr(args, "definition", "face")
     a_p = getattr(args, "patch_radius_mm", None)
     if definition == "patch":
@@ -321,7 +333,8 @@ def compliance_of(args, spec, f_max: float):
                        patch_radius=a_p * 1e-3)
     model, timings = build_magnet(spec)
     t = time.perf_counter()
-    modes = solve_modes_up_to(model, 2.5 * f_max, classify=False, backend=args.backend) if f_max > 0 else None
+    modes = (solve_modes_up_to(model, CUTOFF_FACTOR * f_max, classify=False, backend=args.backend)
+             if f_max > 0 else None)
     ic = interface_compliance(model, modes, definition=definition,
                               patch_radius=None if a_p is None else a_p * 1e-3, backend=args.backend)
     timings["solve"] = time.perf_counter() - t
@@ -376,6 +389,7 @@ def cmd_compliance(args) -> dict:
     freqs = list(args.f_Hz or [])
     if any(not (f >= 0) for f in freqs):
         raise ValueError("--f-Hz values must be >= 0")
+    check_cutoff(spec, max(freqs, default=0.0), f"--f-Hz {max(freqs, default=0.0):g}")
     if args.definition == "patch" and args.patch_radius_mm is None:
         raise ValueError("--definition patch needs --patch-radius-mm")
     require(args, "patch_radius_mm", lambda v: 0 < v < 0.5 * args.diameter_mm,

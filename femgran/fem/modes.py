@@ -23,6 +23,7 @@ import numpy as np
 import scipy.sparse.linalg as sla
 
 from ..errors import ComputationError
+from ..limits import MAX_MAGNET_MODES
 from .elasticity import ElasticModel
 from .solvers import factorize
 
@@ -419,7 +420,7 @@ def _residuals(K, M, X, lam):
     return np.linalg.norm(KX - MX * lam[None, :], axis=0) / scale
 
 
-def solve_modes_up_to(model: ElasticModel, f_cutoff_Hz: float, *, start: int = 8, max_modes: int = 240,
+def solve_modes_up_to(model: ElasticModel, f_cutoff_Hz: float, *, start: int = 8, max_modes: int = MAX_MAGNET_MODES,
                       **kwargs) -> Modes:
     """Modes until the highest computed one reaches ``f_cutoff_Hz`` (doubling the count; at most
     ``max_modes`` or a quarter of the DOFs). Other keywords go to :func:`solve_modes`."""

@@ -8,7 +8,7 @@ when something is computed on the FEM magnets) and the optional ``[mesh]``,
 a wrong type, an impossible value or a missing table raises :class:`SceneError`
 with the file, the line and the key. ``scenes/paper.toml`` is the paper's study.
 
-This module imports only the standard library and femgran's materials: reading a
+This module imports only the standard library and femgran's base (materials, paper, limits): reading a
 scene never imports the finite-element stack. The generic TOML reading (key lines,
 typed values, the wording of errors) is in :mod:`femgran.study._toml`.
 
@@ -35,6 +35,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .. import paper
+from ..limits import (ASPECT_RANGE, BEAD_DIAMETER_RANGE_MM, LOSS_FACTOR_MAX, LOSS_FACTOR_REASON, MAX_FREQUENCIES,
+                      P_RANGE, P_REASON)
 from ..materials import NDFEB, STEEL_440C, Material
 from ._toml import SceneError, _key_lines, _known, _load, _Reader, _table_reader
 from .observables import HypothesesSettings, Observable, parse_hypotheses, parse_observed
@@ -231,7 +233,8 @@ def _study(r: _Reader, name: str) -> StudySpec:
     study = StudySpec(
         compute=compute, name=r.string("name", name), title=r.string("title", ""),
         planes=tuple(p for p in PLANES if p in planes), f_range_Hz=f_range,
-        n_frequencies=r.number("n_frequencies", 1500, lo=2, lo_open=False, hi=100_000, hi_open=False, integer=True),
+        n_frequencies=r.number("n_frequencies", 1500, lo=2, lo_open=False, hi=MAX_FREQUENCIES, hi_open=False,
+                               integer=True),
         nk=r.number("nk", 201, lo=3, lo_open=False, hi=100_000, hi_open=False, integer=True),
         measured_gap_edge_Hz=r.number("measured_gap_edge_Hz", paper.MEASURED_GAP_EDGE_HZ, lo=0),
         verdict_tolerance=r.number("verdict_tolerance", 0.05, lo=0, hi=1),
@@ -246,6 +249,12 @@ def _beads(r: _Reader) -> BeadsSpec:
     """``[beads]``."""
     beads = BeadsSpec(diameter_mm=r.number("diameter_mm", required=True, lo=0), material=r.material(STEEL_440C),
                       p=r.number("p", paper.P_MASS_RATIO, lo=0))
+    lo, hi = BEAD_DIAMETER_RANGE_MM
+    if not lo <= beads.diameter_mm <= hi:
+        r.fail("diameter_mm", f"must be in [{lo:g}, {hi:g}] mm (1 um to 1 m), got {beads.diameter_mm!r}")
+    lo, hi = P_RANGE
+    if not lo <= beads.p <= hi:
+        r.fail("p", f"must be in [{lo:g}, {hi:g}] {P_REASON}, got {beads.p!r}")
     r.finish(_known(BeadsSpec, _MATERIAL_KEYS))
     return beads
 
@@ -284,6 +293,10 @@ def _magnets(raw, source: str, lines: dict) -> tuple:
             paper_f_flex1_Hz=r.number("paper_f_flex1_Hz", None, lo=0),
             F_N=_force(r), Br_T=r.number("Br_T", 1.37, lo=0, hi=10),
             sweep_height=r.string("sweep_height", "fixed", choices=("fixed", "calibrated")))
+        lo, hi = ASPECT_RANGE
+        if not lo <= mag.height_mm / mag.diameter_mm <= hi:
+            r.fail("height_mm", f"{mag.height_mm:g} mm is {mag.height_mm / mag.diameter_mm:.3g} x diameter_mm "
+                                f"{mag.diameter_mm:g}: magnets are meshed for H/D in [{lo:g}, {hi:g}]")
         if mag.sweep_height == "calibrated" and mag.paper_f_flex1_Hz is None:
             r.fail("sweep_height", "'calibrated' needs paper_f_flex1_Hz (the frequency to calibrate to)")
         if not re.fullmatch(r"[A-Za-z0-9_\-]{1,64}", mag.name):
@@ -317,6 +330,8 @@ def _chain(r: _Reader, study: StudySpec) -> ChainSettings:
                           loss_factor=r.number("loss_factor", 0.01, lo=0, lo_open=False),
                           drive_kind=r.string("drive_kind", "force", choices=("force", "displacement")))
     drive_plane = "horizontal" if chain.drive == "z" else "sagittal"
+    if chain.loss_factor > LOSS_FACTOR_MAX:
+        r.fail("loss_factor", f"must be in [0, {LOSS_FACTOR_MAX:g}] {LOSS_FACTOR_REASON}, got {chain.loss_factor!r}")
     if max(chain.beads) > MAX_BEADS:  # a dense solve of 6 N unknowns per frequency
         r.fail("beads", f"at most {MAX_BEADS} beads (a dense solve per frequency), got {max(chain.beads)}")
     if "chain-spectrum" in study.compute and drive_plane not in study.planes:
@@ -330,6 +345,12 @@ def _map(r: _Reader, study: StudySpec) -> MapSettings:
     mp = MapSettings(diameters_mm=r.numbers("diameters_mm", MapSettings.diameters_mm, lo=0),
                      heights_mm=r.numbers("heights_mm", MapSettings.heights_mm, lo=0),
                      mesh_factor=r.number("mesh_factor", 2.0, lo=1, lo_open=False))
+    lo, hi = ASPECT_RANGE
+    for D in mp.diameters_mm:
+        for H in mp.heights_mm:
+            if not lo <= H / D <= hi:
+                r.fail("heights_mm", f"{H:g} mm is {H / D:.3g} x diameters_mm {D:g}: magnets are meshed for "
+                                     f"H/D in [{lo:g}, {hi:g}]")
     if "hypothesis" in study.compute and (len(mp.diameters_mm) < 2 or len(mp.heights_mm) < 2):
         r.fail("diameters_mm" if len(mp.diameters_mm) < 2 else "heights_mm", "the map needs at least 2 values")
     r.finish(_known(MapSettings))
@@ -340,7 +361,8 @@ def _table(r: _Reader, contacts: ContactsSpec) -> TableSettings:
     """``[table]``; 'value' needs [contacts] Kt_S_N_per_m; geometries come as both lists or neither."""
     tb = TableSettings(forces_N=r.numbers("forces_N", None, lo=0),
                        shear_models=r.strings("shear_models", ("hertz", "rough"), choices=("hertz", "rough", "value")),
-                       n_frequencies=r.number("n_frequencies", 301, lo=1, lo_open=False, hi=100_000, hi_open=False, integer=True),
+                       n_frequencies=r.number("n_frequencies", 301, lo=1, lo_open=False, hi=MAX_FREQUENCIES, hi_open=False,
+                                              integer=True),
                        diameters_mm=r.numbers("diameters_mm", None, lo=0),
                        heights_mm=r.numbers("heights_mm", None, lo=0))
     if "value" in tb.shear_models and contacts.Kt_S_N_per_m is None:
@@ -348,6 +370,12 @@ def _table(r: _Reader, contacts: ContactsSpec) -> TableSettings:
     if (tb.diameters_mm is None) != (tb.heights_mm is None):
         r.fail("diameters_mm" if tb.heights_mm is not None else "heights_mm",
                "give both diameters_mm and heights_mm, or neither (then the scene's magnets)")
+    lo, hi = ASPECT_RANGE
+    for D in tb.diameters_mm or ():
+        for H in tb.heights_mm or ():
+            if not lo <= H / D <= hi:
+                r.fail("heights_mm", f"{H:g} mm is {H / D:.3g} x diameters_mm {D:g}: magnets are meshed for "
+                                     f"H/D in [{lo:g}, {hi:g}]")
     r.finish(_known(TableSettings))
     return tb
 
