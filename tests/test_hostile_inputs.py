@@ -104,6 +104,8 @@ REFUSED_UP_FRONT = [
     ("compliance-f-inf", ["compliance", "--f-Hz", "inf"], ["--f-Hz", "finite"]),
     ("compliance-f-1e12", ["compliance", "--f-Hz", "1e12"], ["--f-Hz", "240", "below"]),
     ("compliance-f-1e6", ["compliance", "--f-Hz", "1e6"], ["--f-Hz", "modes", "Hz"]),
+    ("compliance-mesh-f-1e12", ["compliance", "--mesh", str(_SCRIPT.parents[1] / "meshes" / "tall_D10mm_H42.94mm.vtu"),
+                                "--interface", "3", "--fix", "2:xyz", "--f-Hz", "1e12"], ["--f-Hz", "240", "cm^3"]),
     ("coupled-cutoff-1e12", ["coupled", "--nk", "5", "--cutoff-factor", "1e12"], ["--cutoff-factor", "240"]),
     ("chain-fem-f-1e12", ["chain", "--substrate", "fem", "--beads", "3", "--f-Hz", "1e12"], ["--substrate fem", "240"]),
     ("complex-bands-fem-f-1e12", ["complex-bands", "--substrate", "fem", "--f-Hz", "1e12"], ["240"]),

@@ -25,7 +25,7 @@ from ..materials import NDFEB, STEEL_440C, Material
 __all__ = ["UsageError", "Parser", "add_common", "add_chain_options", "add_magnet_options", "add_top_options",
            "top_from_args", "setup_from_args",
            "magnet_from_args", "contact_from_args", "materials_from_args", "chain_inputs", "magnet_inputs", "assumption_note",
-           "frequencies", "planes_of", "check_chain_options", "modal_guard"]
+           "frequencies", "planes_of", "check_chain_options", "modal_guard", "body_modal_guard"]
 
 
 class UsageError(Exception):
@@ -320,14 +320,19 @@ def modal_guard(spec: MagnetSpec, cutoff_Hz: float, what: str, limit) -> None:
     allowed cut-off [Hz] into the bound on that option (a sentence in its unit).
     The count is Weyl's estimate for the magnet's volume and material (a lower estimate).
     """
-    m = spec.material
     V = math.pi * spec.diameter**2 / 4 * spec.height
-    n = modes_below(cutoff_Hz, V, m.E, m.nu, m.rho)
+    body = f"the magnet D = {spec.diameter * 1e3:g} mm, H = {spec.height * 1e3:g} mm"
+    body_modal_guard(V, spec.material, body, cutoff_Hz, what, limit)
+
+
+def body_modal_guard(volume: float, material: Material, body: str, cutoff_Hz: float, what: str, limit) -> None:
+    """:func:`modal_guard` for any body of ``volume`` [m^3] and ``material``, named ``body`` in the message."""
+    m = material
+    n = modes_below(cutoff_Hz, volume, m.E, m.nu, m.rho)
     if n > MAX_MAGNET_MODES:
         f_lim = cutoff_Hz * (MAX_MAGNET_MODES / n) ** (1 / 3)
-        raise ValueError(f"{what}: the modal cut-off {cutoff_Hz:.3g} Hz leaves about {n:.2g} modes of the magnet "
-                         f"D = {spec.diameter * 1e3:g} mm, H = {spec.height * 1e3:g} mm, more than the "
-                         f"{MAX_MAGNET_MODES} a modal expansion computes: {limit(f_lim)}")
+        raise ValueError(f"{what}: the modal cut-off {cutoff_Hz:.3g} Hz leaves about {n:.2g} modes of {body}, "
+                         f"more than the {MAX_MAGNET_MODES} a modal expansion computes: {limit(f_lim)}")
 
 
 def one_magnet(args) -> None:

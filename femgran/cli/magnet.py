@@ -21,7 +21,7 @@ from ..fem.solution import two_level_error
 from ..report.modeshapes import render_mode_png
 from ..report.plots import convergence_figure, save_figure
 from ._options import (add_common, add_magnet_options, add_top_options, assumption_note, magnet_from_args,
-                       magnet_inputs, modal_guard, positive, require)
+                       magnet_inputs, body_modal_guard, modal_guard, positive, require)
 
 __all__ = ["register", "compliance_of"]
 
@@ -356,9 +356,16 @@ def cmd_compliance_mesh(args) -> dict:
     if args.interface not in model.mesh.facets:
         raise ValueError(f"--interface: the mesh has no surface group {args.interface!r}; "
                          f"it has {sorted(model.mesh.facets)}")
-    t = time.perf_counter()
     f_max = max(freqs, default=0.0)
-    modes = solve_modes_up_to(model, 2.5 * f_max, classify=False, backend=args.backend) if f_max > 0 else None
+    if f_max > 0:  # the body's volume and stiffest-wave material bound the modes below the cut-off
+        x = model.mesh.points[model.mesh.tets[:, :4]]
+        volume = float(np.abs(np.linalg.det(x[:, 1:] - x[:, :1])).sum() / 6)
+        body_modal_guard(volume, next(iter(model.materials.values())), f"{args.mesh} ({volume * 1e6:.3g} cm^3)",
+                         CUTOFF_FACTOR * f_max, f"--f-Hz {f_max:g} (modes to {CUTOFF_FACTOR:g} x {f_max:g} Hz)",
+                         lambda f: f"the frequencies must stay below {f / CUTOFF_FACTOR:.3g} Hz")
+    t = time.perf_counter()
+    modes = (solve_modes_up_to(model, CUTOFF_FACTOR * f_max, classify=False, backend=args.backend)
+             if f_max > 0 else None)
     ic = interface_compliance(model, modes, group=args.interface, backend=args.backend)
     timings["solve"] = time.perf_counter() - t
     C = ic.matrix
