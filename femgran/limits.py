@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 
 __all__ = ["ASPECT_RANGE", "BEAD_DIAMETER_RANGE_MM", "P_RANGE", "P_REASON", "LOSS_FACTOR_MAX",
-           "LOSS_FACTOR_REASON", "MAX_FREQUENCIES", "SUBSTRATE_RATIO_MAX", "HERTZ_RADIUS_MAX",
+           "LOSS_FACTOR_REASON", "MAX_FREQUENCIES", "MAX_FREQUENCY_HZ", "SUBSTRATE_RATIO_MAX", "HERTZ_RADIUS_MAX",
            "MAX_MAGNET_MODES", "modes_below"]
 
 #: Aspect ratios H/D the magnet meshes are checked for (DESIGN §8).
@@ -26,6 +26,9 @@ P_REASON = "(m R^2 / I: 1.5 for a thin shell, 2.5 for a homogeneous sphere)"
 #: Hysteretic loss factor: 0 (lossless) to 1 (the most damped elastomers; steel contacts ~1e-3).
 LOSS_FACTOR_MAX = 1.0
 LOSS_FACTOR_REASON = "(a hysteretic loss factor: 1e-3 for steel contacts, up to 1 for damped elastomers)"
+#: Highest frequency [Hz] a chain computation takes: the contacts are quasi-static springs, and at 1 GHz
+#: the shear wavelength in steel (3 um) is smaller than any bead (ω^2 stays far inside floating point).
+MAX_FREQUENCY_HZ = 1e9
 #: Frequencies one command or scene may ask for (a scene's n_frequencies has the same cap).
 MAX_FREQUENCIES = 100_000
 #: The bead–magnet stiffnesses K̃ at most this multiple of the bead–bead shear stiffness K_S (eta2, eta3,

@@ -107,8 +107,9 @@ REFUSED_UP_FRONT = [
     ("compliance-mesh-f-1e12", ["compliance", "--mesh", str(_SCRIPT.parents[1] / "meshes" / "tall_D10mm_H42.94mm.vtu"),
                                 "--interface", "3", "--fix", "2:xyz", "--f-Hz", "1e12"], ["--f-Hz", "240", "cm^3"]),
     ("coupled-cutoff-1e12", ["coupled", "--nk", "5", "--cutoff-factor", "1e12"], ["--cutoff-factor", "240"]),
-    ("chain-fem-f-1e12", ["chain", "--substrate", "fem", "--beads", "3", "--f-Hz", "1e12"], ["--substrate fem", "240"]),
-    ("complex-bands-fem-f-1e12", ["complex-bands", "--substrate", "fem", "--f-Hz", "1e12"], ["240"]),
+    ("chain-fem-f-1e12", ["chain", "--substrate", "fem", "--beads", "3", "--f-Hz", "1e12"], ["--f-Hz", "1e+09 Hz"]),
+    ("chain-fem-f-1e7", ["chain", "--substrate", "fem", "--beads", "3", "--f-Hz", "1e7"], ["--substrate fem", "240"]),
+    ("complex-bands-fem-f-1e7", ["complex-bands", "--substrate", "fem", "--f-Hz", "1e7"], ["240", "below"]),
     ("table-f-1e12", ["table", "--workers", "1", "--f-Hz", "1e12"], ["1e+12", "240"]),
     ("table-heights-aspect", ["table", "--workers", "1", "--heights-mm", "1e9"], ["--heights-mm", "H/D"]),
     ("table-diameters-aspect", ["table", "--workers", "1", "--diameters-mm", "1e-3"], ["--heights-mm", "H/D"]),
@@ -118,6 +119,11 @@ REFUSED_UP_FRONT = [
     ("table-f-range-1e8", ["table", "--workers", "1", "--f-range-Hz", "0", "1000", "1e8"], ["--f-range-Hz", "100000"]),
     ("chain-f-range-1e8", ["chain", "--f-range-Hz", "100", "1000", "1e8"], ["--f-range-Hz", "100000"]),
     ("chain-f-list-1e5", ["chain", *_MANY_F], ["--f-Hz", "100000"]),
+    ("complex-bands-f-huge", ["complex-bands", "--f-Hz", "1e300"], ["--f-Hz", "1e+09 Hz"]),
+    ("complex-bands-f-range-hi-huge", ["complex-bands", "--f-range-Hz", "100", "1e300", "5"], ["--f-range-Hz", "HI"]),
+    ("chain-f-huge", ["chain", "--beads", "3", "--f-Hz", "1e300"], ["--f-Hz", "1e+09 Hz"]),
+    ("complex-bands-rigid-bad-height", ["complex-bands", "--height-mm", "-1", "--f-Hz", "1000"],
+     ["--height-mm must be > 0"]),
     ("complex-bands-f-range-1e8", ["complex-bands", "--f-range-Hz", "100", "1000", "1e8"], ["--f-range-Hz"]),
 ]
 

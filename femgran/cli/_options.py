@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from .. import paper
-from ..limits import (ASPECT_RANGE, BEAD_DIAMETER_RANGE_MM, HERTZ_RADIUS_MAX, MAX_FREQUENCIES, MAX_MAGNET_MODES,
+from ..limits import (ASPECT_RANGE, BEAD_DIAMETER_RANGE_MM, HERTZ_RADIUS_MAX, MAX_FREQUENCIES, MAX_FREQUENCY_HZ,
+                      MAX_MAGNET_MODES,
                       P_RANGE, P_REASON, SUBSTRATE_RATIO_MAX, modes_below)
 from ..fem.magnet import DEFAULT_DIAMETER_M, TALL_HEIGHT_M, TOPS, MagnetSpec
 from ..lattice import SHEAR_MODELS, ChainSetup, ContactStiffness, paper_setup, substrate_contact
@@ -376,10 +377,16 @@ def frequencies(args, default) -> np.ndarray:
             raise ValueError(f"--f-range-Hz needs 0 < LO < HI and a whole N >= 1, got {lo:g} {hi:g} {n:g}")
         if n > MAX_FREQUENCIES:
             raise ValueError(f"--f-range-Hz: N must be <= {MAX_FREQUENCIES:d} frequencies, got {n:g}")
+        if hi > MAX_FREQUENCY_HZ:
+            raise ValueError(f"--f-range-Hz: HI must be <= {MAX_FREQUENCY_HZ:g} Hz (quasi-static contacts: the "
+                             f"shear wavelength in steel is 3 um there), got {hi:g}")
         return np.linspace(lo, hi, int(n))
     if getattr(args, "f_Hz", None):
         if len(args.f_Hz) > MAX_FREQUENCIES:
             raise ValueError(f"--f-Hz: at most {MAX_FREQUENCIES:d} frequencies, got {len(args.f_Hz)}")
+        if max(args.f_Hz) > MAX_FREQUENCY_HZ:
+            raise ValueError(f"--f-Hz values must be <= {MAX_FREQUENCY_HZ:g} Hz (quasi-static contacts: the "
+                             f"shear wavelength in steel is 3 um there), got {max(args.f_Hz):g}")
         return np.asarray(args.f_Hz, dtype=float)
     return np.asarray(default, dtype=float)
 

@@ -210,9 +210,9 @@ def cmd_table(args) -> dict:
 
 def _substrate_of(args, setup, f_max: float):
     """None for the rigid magnet, else f -> SubstrateStiffness of the contact on the FEM magnet's C(f)."""
+    spec = magnet_from_args(args)  # the magnet options are checked even when the rigid substrate leaves them unused
     if args.substrate == "rigid":
         return None, {}
-    spec = magnet_from_args(args)
     check_cutoff(spec, f_max, f"--substrate fem at {f_max:g} Hz")
     model, _, ic, _ = compliance_of(args, spec, f_max)
     return dynamic_substrate(setup, ic), {"magnet_ndof": model.ndof, "magnet_modes": int(ic.omega.size),
