@@ -97,12 +97,16 @@ def _parabola(f: np.ndarray, L: np.ndarray, i: int) -> float:
     """Vertex frequency of the parabola through samples i-1, i, i+1 (i itself at the ends)."""
     if i <= 0 or i >= f.size - 1:
         return float(f[i])
-    x, y = f[i - 1:i + 2], L[i - 1:i + 2]
-    c2, c1, _ = np.polyfit(x - x[1], y, 2)
+    # the vertex of the interpolating parabola, in closed form (relative to the middle sample)
+    a, b = float(f[i - 1] - f[i]), float(f[i + 1] - f[i])
+    ya, yb = float(L[i - 1] - L[i]), float(L[i + 1] - L[i])
+    den = a * b * (a - b)
+    c2 = (b * ya - a * yb) / den
+    c1 = (a * a * yb - b * b * ya) / den
     if c2 == 0:
         return float(f[i])
     v = -c1 / (2 * c2)
-    return float(x[1] + np.clip(v, x[0] - x[1], x[2] - x[1]))
+    return float(f[i] + min(max(v, a), b))
 
 
 def resonances(f_Hz, response, prominence_dB: float = 3.0) -> tuple:

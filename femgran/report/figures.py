@@ -180,6 +180,11 @@ class FigureRenderer:
             self._mine.append((out, job))
             self._load[0] += job[3]
 
+    def reserve(self, cost: float) -> None:
+        """This process will be busy with other work worth about ``cost`` figure units: the helper gets
+        the next jobs until the loads even out."""
+        self._load[0] += cost
+
     def finish(self) -> None:
         """Render this process's share, then wait for the helper's; a failure raises."""
         mine, futs = self._mine, self._futures

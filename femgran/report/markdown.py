@@ -106,8 +106,17 @@ def write_report(result, out: Path, *, total_s: float | None = None, renderer=No
     r.md += [f"Scene `{scene.source}`; computed: {', '.join(plan.items)}. "
              f"{plan.n_solves} finite-element solves, {result.reused} reused from the cache"
              + (f"; study time before the report {total_s:.1f} s." if total_s is not None else "."), ""]
-    for section in (_answer, _chain, _magnets, _hypothesis, _dispersion, _coupled, _complex, _chains, _table):
+    head = r.md
+    r.md = []
+    if result.explanations is None and result.explain is not None:
+        r.renderer.reserve(25)  # the deferred test takes about as long as 25 figure units here: helper first
+    for section in (_chain, _magnets, _hypothesis, _dispersion, _coupled, _complex, _chains, _table):
         section(r, result)
+    # the answer comes first in report.md but last here: its figures' helper is drawing the others
+    # while a deferred hypothesis test is computed (StudyResult.competing)
+    rest, r.md = r.md, []
+    _answer(r, result)
+    r.md = head + r.md + rest
     # figures last, then the report and provenance
     t = time.perf_counter()
     r.renderer.finish()
@@ -141,7 +150,7 @@ def _cell(c) -> str:
 
 def _answer(r: _Report, result) -> None:
     """The first section: which explanation fits what was measured (DESIGN §6)."""
-    ex = result.explanations
+    ex = result.competing()
     if ex is None:
         return
     scene = result.plan.scene

@@ -191,23 +191,19 @@ def _spectrum(cell, n, f, obs: Observable, drive_kind, ctx) -> np.ndarray:
 
 def chain_first_resonance_Hz(cell: BlochCell, n: int, obs: Observable, drive_kind: str, ctx: Context) -> float | None:
     """The first resonance of the n-bead chain's spectrum [Hz]: searched up to 2.5x the lattice's k = 0
-    edge on ``n_points`` frequencies, then refined on two finer grids around it."""
+    edge on ``n_points`` frequencies, then refined on a 20x finer grid around it."""
     lo = ctx.f_range_Hz[0]
     hi = min(ctx.f_range_Hz[1], max(2.5 * k0_edge_Hz(cell), 4 * lo))
     f = np.linspace(lo, hi, ctx.n_points)
     res = resonances(f, _spectrum(cell, n, f, obs, drive_kind, ctx), ctx.settings.prominence_dB)
     if not res:
         return None
-    # two refinements, each on 21 points over +-1 step of the previous grid: the parabola's vertex is then
-    # exact to ~1e-7 relative (a resonance's top is parabolic in dB well inside its half-power width)
+    # one refinement on 41 points over +-1 coarse step: the parabola through the finest samples then
+    # locates the vertex to ~1e-6 relative (a resonance's top is parabolic in dB inside its half-power width)
     peak, df = res[0], f[1] - f[0]
-    for _ in range(2):
-        ff = np.linspace(max(lo, peak - df), min(hi, peak + df), 21)
-        fine = resonances(ff, _spectrum(cell, n, ff, obs, drive_kind, ctx), 0.0)
-        if not fine:
-            break
-        peak, df = min(fine, key=lambda x: abs(x - peak)), ff[1] - ff[0]
-    return peak
+    ff = np.linspace(max(lo, peak - df), min(hi, peak + df), 41)
+    fine = resonances(ff, _spectrum(cell, n, ff, obs, drive_kind, ctx), 0.0)
+    return min(fine, key=lambda x: abs(x - peak)) if fine else peak
 
 
 def _chain_dip_Hz(cell, n, obs, drive_kind, ctx) -> float | None:

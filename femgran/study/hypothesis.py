@@ -293,8 +293,9 @@ def hypothesis_json(result) -> dict:
         })
     out = {"magnets": mags, "measured_gap_edge_Hz": hyp.measured_gap_edge_Hz, "fitted_Kt_S": hyp.fitted_Kt_S,
            "scene": scene.study.name}
-    if result.explanations is not None:
-        out.update(explanations_json(result.explanations))
+    ex = result.competing()
+    if ex is not None:
+        out.update(explanations_json(ex))
     pm = hyp.paper_magnet
     if pm is not None:
         out["paper_magnet"] = {"f_flex1_Hz": pm.f_target_Hz, "F_N": pm.F_target_N, "D_mm": pm.D_at_target_mm,

@@ -122,6 +122,18 @@ class StudyResult:
     reused: int = 0
     explanations: CompetingExplanations | None = None
     complex_bands_by_plane: dict = field(default_factory=dict)
+    #: with ``run_study(defer_explanations=True)``: computes the explanations on first use (:meth:`competing`)
+    explain: object = field(default=None, repr=False)
+    _deferred: dict = field(default_factory=dict, repr=False)
+
+    def competing(self) -> CompetingExplanations | None:
+        """The hypothesis test's results: computed by the run, or now if it was deferred (timed, once)."""
+        if self.explanations is not None or self.explain is None:
+            return self.explanations
+        if "result" not in self._deferred:
+            with _timed(self.timings_s, "explanations"):
+                self._deferred["result"] = self.explain()
+        return self._deferred["result"]
 
     def magnet(self, name: str) -> MagnetResult:
         return next(m for m in self.magnets if m.name == name)
@@ -266,11 +278,15 @@ def _timed(timings: dict, name: str):
         timings[name] = time.perf_counter() - t
 
 
-def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: bool = True) -> StudyResult:
+def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: bool = True,
+              defer_explanations: bool = False) -> StudyResult:
     """Execute a plan; returns the :class:`StudyResult`.
 
     FEM jobs not in the cache run on ``workers`` local processes (default: the CPU
-    count) and are stored in the cache as each finishes.
+    count) and are stored in the cache as each finishes. ``defer_explanations``: the
+    hypothesis test runs when first asked for (:meth:`StudyResult.competing`), so a
+    report can hand its other figures to the renderer's helper process first and
+    compute the test while they are drawn.
     """
     cache = cache if cache is not None else ResultCache()
     if cache.problem and plan.fem_jobs:
@@ -303,15 +319,20 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
         hyp = None
         if "hypothesis" in items:
             hyp = hypothesis(scene, magnets, by_role, {n: c.lower_edge_Hz for n, c in coupled.items()}, cache)
-    with _timed(timings, "explanations"):
-        expl = None
-        if "hypothesis" in items:
-            expl = competing_explanations(scene, magnets, by_role, cache, lambda m: _progress(m, progress))
+    expl, explain = None, None
+    if "hypothesis" in items:
+        def explain():
+            return competing_explanations(scene, magnets, by_role, cache, lambda m: _progress(m, progress))
+
+        if not defer_explanations:
+            with _timed(timings, "explanations"):
+                expl, explain = explain(), None
     cbands, cbands_by_plane, spectra = _waves(scene, items, planes, setup, magnets, timings, progress)
     with _timed(timings, "table"):
         table = _table(scene, magnets, by_role.get("table", {})) if "substrate-table" in items else None
     return StudyResult(plan, setup, magnets, dispersion, coupled, cbands, spectra, table, hyp, timings,
-                       reused=plan.n_solves - n_solved, explanations=expl, complex_bands_by_plane=cbands_by_plane)
+                       reused=plan.n_solves - n_solved, explanations=expl, complex_bands_by_plane=cbands_by_plane,
+                       explain=explain)
 
 
 def _magnet_results(scene: Scene, items, by_role: dict, cache, progress: bool) -> list:
