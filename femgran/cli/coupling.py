@@ -49,7 +49,7 @@ from ._options import (
     setup_from_args,
 )
 from .lattice import dispersion_json
-from .magnet import CUTOFF_FACTOR, check_cutoff, compliance_of
+from .magnet import check_cutoff, compliance_of
 
 __all__ = ["register"]
 

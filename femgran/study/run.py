@@ -319,20 +319,22 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
         hyp = None
         if "hypothesis" in items:
             hyp = hypothesis(scene, magnets, by_role, {n: c.lower_edge_Hz for n, c in coupled.items()}, cache)
-    expl, explain = None, None
+    expl, deferred = None, None
     if "hypothesis" in items:
         def explain():
             return competing_explanations(scene, magnets, by_role, cache, lambda m: _progress(m, progress))
 
-        if not defer_explanations:
+        if defer_explanations:
+            deferred = explain
+        else:
             with _timed(timings, "explanations"):
-                expl, explain = explain(), None
+                expl = explain()
     cbands, cbands_by_plane, spectra = _waves(scene, items, planes, setup, magnets, timings, progress)
     with _timed(timings, "table"):
         table = _table(scene, magnets, by_role.get("table", {})) if "substrate-table" in items else None
     return StudyResult(plan, setup, magnets, dispersion, coupled, cbands, spectra, table, hyp, timings,
                        reused=plan.n_solves - n_solved, explanations=expl, complex_bands_by_plane=cbands_by_plane,
-                       explain=explain)
+                       explain=deferred)
 
 
 def _magnet_results(scene: Scene, items, by_role: dict, cache, progress: bool) -> list:
