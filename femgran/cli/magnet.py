@@ -374,10 +374,7 @@ def cmd_compliance_mesh(args) -> dict:
               "offdiagonal_rel": ic.offdiagonal_rel(), "interface_dofs": ["u_x", "u_y", "u_z", "theta_y"],
               "ndof": model.ndof, "mesh": _mesh_summary(model, args, supports), "timings_s": timings}
     if freqs:
-        result["dynamic"] = [dict(f_Hz=f, **{k: float(v) for k, v in ic.diagonal(c).items()})
-                             for f, c in zip(freqs, ic.dynamic(freqs))]
-        result["dynamic_valid_below_Hz"] = ic.valid_below_Hz
-        result["n_modes"] = int(ic.omega.size)
+        result.update(_dynamic_json(ic, freqs))
     if args.out:
         write_json(args.out / "compliance.json", result)
         write_json(args.out / "provenance.json", provenance("compliance", {"mesh": str(args.mesh),
@@ -386,6 +383,13 @@ def cmd_compliance_mesh(args) -> dict:
         print(f"face compliance of {args.interface!r} on {args.mesh}: lateral {result['lateral_m_per_N']:.4e} m/N, "
               f"axial {result['axial_m_per_N']:.4e} m/N, twist {result['twist_rad_per_Nm']:.4e} rad/(N m)")
     return result
+
+
+def _dynamic_json(ic, freqs) -> dict:
+    """The ``dynamic`` part of ``compliance --json``: C(f) at each --f-Hz, its validity, the modes used."""
+    return {"dynamic": [dict(f_Hz=f, **{k: float(v) for k, v in ic.diagonal(c).items()})
+                        for f, c in zip(freqs, ic.dynamic(freqs))],
+            "dynamic_valid_below_Hz": ic.valid_below_Hz, "n_modes": int(ic.omega.size)}
 
 
 def cmd_compliance(args) -> dict:
@@ -409,10 +413,7 @@ def cmd_compliance(args) -> dict:
     if args.definition == "patch":
         result["patch_radius_mm"] = args.patch_radius_mm
     if freqs:
-        result["dynamic"] = [dict(f_Hz=f, **{k: float(v) for k, v in ic.diagonal(c).items()})
-                             for f, c in zip(freqs, ic.dynamic(freqs))]
-        result["dynamic_valid_below_Hz"] = ic.valid_below_Hz
-        result["n_modes"] = int(ic.omega.size)
+        result.update(_dynamic_json(ic, freqs))
     if args.out:
         write_json(args.out / "compliance.json", result)
         write_json(args.out / "provenance.json", provenance("compliance", magnet_inputs(args), timings))

@@ -33,7 +33,7 @@ from .bands import solve_frequencies
 from .cell import BlochCell
 
 __all__ = ["ExtractorSettings", "SpectrumFeatures", "LatticeFeatures", "spectrum_features", "level_dB",
-           "resonances", "spectrum_gaps", "nearest_dip", "lattice_features"]
+           "resonances", "spectrum_gaps", "nearest_dip", "lattice_features", "runs"]
 
 
 @dataclass(frozen=True)
@@ -128,22 +128,29 @@ def spectrum_gaps(f_Hz, response, settings: ExtractorSettings = ExtractorSetting
     return _below(f, L, ref - settings.depth_dB, settings.min_width_rel)
 
 
-def _below(f: np.ndarray, L: np.ndarray, threshold: float, min_width_rel: float) -> tuple:
-    low = L < threshold
-    out = []
-    i = 0
-    while i < f.size:
-        if not low[i]:
+def runs(mask) -> list:
+    """The (first, last) indices of each maximal run of True in a boolean array."""
+    m = np.asarray(mask, dtype=bool)
+    out, i = [], 0
+    while i < m.size:
+        if not m[i]:
             i += 1
             continue
         j = i
-        while j + 1 < f.size and low[j + 1]:
+        while j + 1 < m.size and m[j + 1]:
             j += 1
+        out.append((i, j))
+        i = j + 1
+    return out
+
+
+def _below(f: np.ndarray, L: np.ndarray, threshold: float, min_width_rel: float) -> tuple:
+    out = []
+    for i, j in runs(L < threshold):
         lo = f[0] if i == 0 else _crossing(f, L, i - 1, i, threshold)
         hi = f[-1] if j == f.size - 1 else _crossing(f, L, j, j + 1, threshold)
         if i == 0 or hi - lo >= min_width_rel * 0.5 * (lo + hi):
             out.append((float(lo), float(hi)))
-        i = j + 1
     return tuple(out)
 
 

@@ -34,7 +34,14 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..lattice import BlochCell, ChainSetup, finite_chain_spectrum
-from ..lattice.features import ExtractorSettings, lattice_features, nearest_dip, resonances, spectrum_features
+from ..lattice.features import (
+    ExtractorSettings,
+    lattice_features,
+    nearest_dip,
+    resonances,
+    runs,
+    spectrum_features,
+)
 from .observables import Observable
 
 __all__ = ["HYPOTHESES", "Context", "MagnetModel", "ObservableCheck", "Variant", "VariantFit",
@@ -437,18 +444,7 @@ def _evaluate(interpolant, x0) -> float | None:
 
 def _intervals(x: np.ndarray, ok: np.ndarray) -> tuple:
     """The (lo, hi) runs of x where ok holds."""
-    out = []
-    i = 0
-    while i < x.size:
-        if not ok[i]:
-            i += 1
-            continue
-        j = i
-        while j + 1 < x.size and ok[j + 1]:
-            j += 1
-        out.append((float(x[i]), float(x[j])))
-        i = j + 1
-    return tuple(out)
+    return tuple((float(x[i]), float(x[j])) for i, j in runs(ok))
 
 
 def verdict_of(name: str, parameter_name, plausible, fits) -> HypothesisVerdict:
