@@ -146,6 +146,10 @@ def check_output_folder(out: Path, option: str = "--out") -> None:
     base = out.parent if out.parent.exists() else next(a for a in out.parents if a.exists())
     if not os.access(base, os.W_OK | os.X_OK):
         raise ValueError(f"{option} {out}: cannot write in {base}")
+    try:  # the permission bits can say yes where nothing can be created (/proc, a read-only mount for root)
+        os.rmdir(tempfile.mkdtemp(prefix=".femgran-probe-", dir=base))
+    except OSError as exc:
+        raise ValueError(f"{option} {out}: cannot create a folder in {base} ({exc.strerror or exc})") from None
 
 
 def _add_manifest(stage: Path) -> list:

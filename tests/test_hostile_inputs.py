@@ -197,3 +197,21 @@ def test_scene_table_geometries_get_the_aspect_check():
             "F0_N = 4.0\nF_N = 10.0\n[table]\ndiameters_mm = [10.0]\nheights_mm = [4.0, 400.0]\n")
     with pytest.raises(SceneError, match=r"t\.toml:\d+: key 'table\.heights_mm': 400 mm is 40 x"):
         parse_scene(text, source="t.toml")
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc")
+def test_out_where_nothing_can_be_created_is_refused_before_work(tmp_path, capsys):
+    """/proc passes the permission bits for root but takes no folder: refused with the user's path, exit 2."""
+    from femgran.cli import main
+
+    code = main(["stiffness", "--out", "/proc/femgran-x"])
+    err = capsys.readouterr().err
+    assert code == 2 and "--out /proc/femgran-x" in err and ".stage-" not in err
+
+
+def test_patch_radius_below_what_can_be_meshed_is_refused(capsys):
+    from femgran.cli import main
+
+    assert main(["compliance", "--definition", "patch", "--patch-radius-mm", "1e-9"]) == 2
+    err = capsys.readouterr().err
+    assert "--patch-radius-mm" in err and "D/1000" in err and len(err.strip().splitlines()) == 1
