@@ -405,8 +405,8 @@ def cmd_compliance(args) -> dict:
         raise ValueError("--definition patch needs --patch-radius-mm")
     # below D/1000 gmsh cannot imprint the circle on the face, and it is far below any Hertz contact radius
     require(args, "patch_radius_mm", lambda v: 1e-3 * args.diameter_mm <= v < 0.5 * args.diameter_mm,
-            f"in [D/1000, D/2) = [{1e-3 * args.diameter_mm:g}, {0.5 * args.diameter_mm:g}) mm (inside the top face, "
-            "and meshable)")
+            f"in [D/1000 = {1e-3 * args.diameter_mm:g} mm, D/2 = {0.5 * args.diameter_mm:g} mm) (inside the top "
+            "face, and meshable)")
     model, modes, ic, timings = compliance_of(args, spec, max(freqs, default=0.0))
     C = ic.matrix
     result = {"definition": args.definition, **{k: float(v) for k, v in ic.diagonal(C).items()},
