@@ -238,13 +238,7 @@ def cmd_modes(args) -> dict:
         result["note"] = note
     result["paper_f_flex1_Hz"] = {"tall": paper.TALL_FLEX1_HZ, "short_4mm": paper.SHORT_FLEX1_HZ}
     if args.out:
-        rows = [(i, r["f_Hz"], r["kind"], r["polarisation"] or "", r["residual"]) for i, r in enumerate(result["modes"])]
-        write_csv(args.out / "modes.csv", ["mode", "f_Hz", "kind", "polarisation", "residual"], rows)
-        for i, r in enumerate(result["modes"]):
-            write_mode_vtu(model, modes.shapes[:, i], args.out / f"mode_{i:02d}.vtu")
-            render_mode_png(model, modes.shapes[:, i], args.out / f"mode_{i:02d}.png",
-                            title=f"mode {i}: {r['f_Hz']:.1f} Hz, {r['kind']} {r['polarisation'] or ''}")
-        write_json(args.out / "provenance.json", provenance("modes", magnet_inputs(args), timings, result=result))
+        _write_modes_out(args, model, modes, result, magnet_inputs(args), timings)
     if not args.json:
         top = "" if spec.top == "free" else (
             f", top {spec.top} (bead {spec.bead_diameter * 1e3:g} mm, "
