@@ -45,14 +45,17 @@ def f_flex(mesh, nu, formulation="auto"):
 
 @pytest.mark.parametrize("nu", [0.49, 0.499])
 def test_default_settings_near_converged_and_locking_removed(nu):
-    mesh = clamped_mesh()
+    """Default settings of a magnet of that material: P2-P0 on a 0.7x finer mesh, within 1e-3 of converged."""
+    spec = MagnetSpec(diameter=D, height=H, material=material(nu))
+    assert spec.cylinder().mesh_size == pytest.approx(0.7 * MagnetSpec(diameter=D, height=H).cylinder().mesh_size)
+    mesh = mesh_cylinder(spec.cylinder())
     f, model = f_flex(mesh, nu)
     assert model.formulation == "P2-P0"
     f_disp, _ = f_flex(mesh, nu, "displacement")
     err, err_disp = f / REFERENCE_HZ[nu] - 1, f_disp / REFERENCE_HZ[nu] - 1
-    # measured: P2-P0 -1.15e-3 (0.49) / -1.09e-3 (0.499): the P0 pressure's O(h) error at h = D/5;
-    # displacement P2 +3.6e-3 / +6.8e-3 (locking, too stiff)
-    assert abs(err) < 1.5e-3
+    # measured: P2-P0 -7.8e-4 (0.49) / -7.7e-4 (0.499) at 0.7x (-1.15e-3 / -1.09e-3 at the standard size);
+    # displacement P2 on the same mesh is too stiff (locking)
+    assert abs(err) < 1e-3
     assert err_disp > 2 * abs(err)
 
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass, replace
 from .. import paper
 from ..errors import ComputationError
 from ..materials import NDFEB, STEEL_440C, Material
-from .elasticity import ElasticModel, assemble_elasticity
+from .elasticity import NU_LOCK, ElasticModel, assemble_elasticity
 from .geometry import CylinderSpec, default_edge_grading, default_mesh_size
 from .meshing import mesh_cylinder
 from .modes import solve_modes
@@ -49,6 +49,8 @@ DEFAULT_DIAMETER_M = 10e-3
 TALL_HEIGHT_M = 42.94e-3
 #: Height of the short preset [m].
 SHORT_HEIGHT_M = paper.SHORT_HEIGHT_M
+#: Default element size factor for a magnet with a nearly incompressible material (nu > NU_LOCK).
+NEAR_INCOMPRESSIBLE_MESH_FACTOR = 0.7
 #: H/D range a height calibration searches (a cantilever estimate outside it is refused).
 CALIBRATION_ASPECT = (0.3, 30.0)
 #: What the top face carries: nothing, the bead bonded as a rigid body, the bead as a point mass.
@@ -154,6 +156,10 @@ class MagnetSpec:
             raise ValueError(f"magnet height must be > 0 m, got {H!r}")
         fine = self.resolution == "fine"
         h = self.mesh_size if self.mesh_size is not None else default_mesh_size(D, H, fine)
+        if self.mesh_size is None and any(m.nu > NU_LOCK for m in self.materials().values()):
+            # P2-P0 (nu > NU_LOCK) carries the P0 pressure's error: -1.1e-3 in f_flex1 at the standard size,
+            # -7.7e-4 at 0.7x (measured, benchmarks/bench_locking.py)
+            h *= NEAR_INCOMPRESSIBLE_MESH_FACTOR
         if not (math.isfinite(h) and h > 0):
             raise ValueError(f"mesh size must be > 0 m, got {h!r}")
         if self.edge_size == 0:
