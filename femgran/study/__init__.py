@@ -3,14 +3,20 @@
 :func:`~femgran.study.scene.load_scene` -> :func:`~femgran.study.plan.plan_scene`
 -> :func:`~femgran.study.run.run_study` -> a typed
 :class:`~femgran.study.run.StudyResult` (its ``hypothesis`` a
-:class:`~femgran.study.hypothesis.Hypothesis`), which :mod:`femgran.report` writes.
+:class:`~femgran.study.hypothesis.Hypothesis`, its ``competing()`` the hypothesis test's
+:class:`~femgran.study.competing.CompetingExplanations`), which :mod:`femgran.report` writes.
 """
 
+from .competing import CompetingExplanations, competing_explanations
+from .explanations import HypothesisVerdict, ObservableCheck, Variant, VariantFit
 from .hypothesis import Hypothesis, MagnetHypothesis, hypothesis_json
+from .observables import PAPER_OBSERVABLES, HypothesesSettings, Observable
 from .plan import FemJob, Plan, plan_scene, setup_for
 from .run import MagnetResult, StudyResult, run_study
 from .scene import Scene, SceneError, default_scene_path, load_scene, parse_scene
 
 __all__ = ["Scene", "SceneError", "load_scene", "parse_scene", "default_scene_path", "FemJob", "Plan",
            "plan_scene", "setup_for", "MagnetResult", "StudyResult", "run_study", "Hypothesis",
-           "MagnetHypothesis", "hypothesis_json"]
+           "MagnetHypothesis", "hypothesis_json", "CompetingExplanations", "competing_explanations",
+           "HypothesisVerdict", "ObservableCheck", "Variant", "VariantFit", "Observable", "HypothesesSettings",
+           "PAPER_OBSERVABLES"]
