@@ -18,7 +18,7 @@ import numpy as np
 from ..errors import UnstableCellError
 from ..fem.compliance import InterfaceCompliance
 from ..fem.reduction import ReducedMagnet
-from ..lattice import ChainSetup, ContactStiffness, SubstrateStiffness, bead_chain_cell
+from ..lattice import ChainSetup, ContactStiffness, SubstrateStiffness, bead_chain_cell, lowest_k0_Hz
 
 __all__ = ["series_stiffness", "series_substrate", "EffectiveSubstrate", "effective_substrate_stiffness",
            "effective_setup", "chain_on_magnet", "dynamic_substrate", "reduced_substrate",
@@ -193,15 +193,6 @@ def reduced_substrate(setup: ChainSetup, magnet: ReducedMagnet):
     return lambda f_Hz: series_substrate(kt, magnet.flexibility_matrix(f_Hz))
 
 
-def _lowest_sagittal_k0_Hz(cell, substrate: SubstrateStiffness) -> float:
-    """Lowest sagittal frequency [Hz] at k = 0 of a bead chain cell on ``substrate``."""
-    sag = np.array([i for i, p in enumerate(cell.dof_planes) if p == "sagittal"])
-    K = (cell.intra_stiffness(substrate) + cell.K1 + cell.K1.T)[np.ix_(sag, sag)]
-    s = 1.0 / np.sqrt(cell.mass[sag])
-    lam = np.linalg.eigvalsh(s[:, None] * K * s[None, :])
-    return math.sqrt(max(lam[0], 0.0)) / (2 * math.pi)
-
-
 def self_consistent_edge_Hz(setup: ChainSetup, substrate, f_max_Hz: float, n_scan: int = 400) -> float:
     """The lower sagittal gap edge with a frequency-dependent substrate, solved self-consistently.
 
@@ -226,7 +217,7 @@ def self_consistent_edge_Hz(setup: ChainSetup, substrate, f_max_Hz: float, n_sca
     cell = bead_chain_cell(setup)
 
     def g(f):
-        return _lowest_sagittal_k0_Hz(cell, substrate(f)) - f
+        return lowest_k0_Hz(cell, "sagittal", substrate(f)) - f
 
     f = np.linspace(f_max_Hz / n_scan, f_max_Hz, n_scan)
     vals = np.array([g(x) for x in f])

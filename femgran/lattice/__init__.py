@@ -20,6 +20,7 @@ from .analysis import (
     find_zgv,
     fit_substrate_shear,
     lower_gap_edge_Hz,
+    lowest_k0_Hz,
 )
 from .bands import Bands, solve_bands, solve_frequencies
 from .cell import (
@@ -61,7 +62,7 @@ __all__ = [
     "contact_stiffness_matrix", "assemble_cell", "bead_chain_cell", "contact_point_map",
     "substrate_stiffness_matrix", "plane_dofs",
     "Bands", "solve_bands", "solve_frequencies",
-    "ZGVPoint", "Dispersion", "find_zgv", "band_gaps", "analyse_dispersion", "lower_gap_edge_Hz",
+    "ZGVPoint", "Dispersion", "find_zgv", "band_gaps", "analyse_dispersion", "lower_gap_edge_Hz", "lowest_k0_Hz",
     "fit_substrate_shear",
     "ComplexBands", "complex_bands", "ChainSpectrum", "finite_chain_spectrum", "chain_stiffness", "AXES",
 ]

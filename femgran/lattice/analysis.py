@@ -17,7 +17,7 @@ from .cell import BlochCell, bead_chain_cell
 from .contact import ChainSetup, paper_setup
 
 __all__ = ["ZGVPoint", "Dispersion", "find_zgv", "band_gaps", "analyse_dispersion", "lower_gap_edge_Hz",
-           "fit_substrate_shear"]
+           "fit_substrate_shear", "lowest_k0_Hz"]
 
 
 @dataclass(frozen=True)
@@ -173,6 +173,18 @@ def analyse_dispersion(cell: BlochCell, nk: int = 201, planes: list[str] | None 
         gaps[p] = _gaps_from_ranges(r)
         ranges += r
     return Dispersion(bands=bands, gaps=gaps, gaps_overall=_gaps_from_ranges(ranges), zgv=zgv)
+
+
+def lowest_k0_Hz(cell: BlochCell, plane: str = "sagittal", substrate=None) -> float:
+    """Lowest frequency [Hz] at k = 0 of one plane's DOFs, the bead's substrate contact replaced by
+    ``substrate`` if given (a SubstrateStiffness): the lower gap edge of a chain whose band bottom is at k = 0."""
+    idx = np.array([i for i, p in enumerate(cell.dof_planes) if p == plane])
+    if idx.size == 0:
+        raise ValueError(f"this cell has no {plane} DOFs")
+    K = (cell.intra_stiffness(substrate) + cell.K1 + cell.K1.T)[np.ix_(idx, idx)]
+    s = 1.0 / np.sqrt(cell.mass[idx])
+    lam = np.linalg.eigvalsh(s[:, None] * K * s[None, :])
+    return math.sqrt(max(lam[0], 0.0)) / _TWO_PI
 
 
 def lower_gap_edge_Hz(setup: ChainSetup, nk: int = 129) -> float:

@@ -15,14 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..coupling import chain_on_magnet, coupled_cell
-from ..lattice import (
-    ChainSetup,
-    ContactStiffness,
-    bead_chain_cell,
-    finite_chain_spectrum,
-    fit_substrate_shear,
-    paper_setup,
-)
+from ..lattice import ChainSetup, ContactStiffness, bead_chain_cell, finite_chain_spectrum, fit_substrate_shear
 from ..lattice.features import ExtractorSettings
 from .explanations import (
     Context,
@@ -39,7 +32,7 @@ from .explanations import (
     verdict_of,
 )
 from .forces import MAP_FORCE_LEVEL, force_of, magnet_force
-from .plan import sweep_label
+from .plan import setup_for, sweep_label
 from .observables import Observable
 from .scene import Scene
 
@@ -106,17 +99,9 @@ class CompetingExplanations:
         return next(v for v in self.verdicts if v.name == name)
 
 
-def _setup(scene: Scene, material, F: float, shear: str = "hertz", lam_um: float = 3.0) -> ChainSetup:
-    c = scene.contacts
-    return paper_setup(F0=c.F0_N, F=F, bead_diameter=scene.beads.diameter_mm * 1e-3, bead=scene.beads.material,
-                       magnet=material, p=scene.beads.p, shear_model=shear, elastic_length=lam_um * 1e-6)
-
-
-def _hertz_edge(scene, material, F, _memo={}) -> float:
-    key = (id(scene), material, F)
-    if key not in _memo:
-        _memo[key] = k0_edge_Hz(bead_chain_cell(_setup(scene, material, F)))
-    return _memo[key]
+def _setup(scene: Scene, material, F: float, shear: str = "hertz", lam_um: float | None = None) -> ChainSetup:
+    """The scene's chain with an explicit bead–magnet contact (the hypotheses choose it, not [contacts])."""
+    return setup_for(scene, material, F, shear_model=shear, lambda_um=lam_um)
 
 
 def _forces(scene: Scene) -> tuple:
@@ -150,7 +135,14 @@ def competing_explanations(scene: Scene, magnets: list, by_role: dict, cache=Non
     edge_obs = fit_target(obs, ctx)
     entries = {m.name: m for m in scene.magnets}
     nominal = {mr.name: mr for mr in magnets}
-    pull_cache = {}
+    pull_cache, hertz_memo = {}, {}
+
+    def hertz_edge(material, F):
+        """H0's k = 0 edge for a magnet material at F (the weaker-than-Hertz reference), once per (material, F)."""
+        key = (material, F)
+        if key not in hertz_memo:
+            hertz_memo[key] = k0_edge_Hz(bead_chain_cell(_setup(scene, material, F)))
+        return hertz_memo[key]
 
     def pull(name, D_mm, H_mm):
         key = (name, round(D_mm, 9), round(H_mm, 9))
@@ -193,7 +185,7 @@ def competing_explanations(scene: Scene, magnets: list, by_role: dict, cache=Non
                 continue
             F = F_of(name, force)
             out[name] = MagnetModel(name, bead_chain_cell(_setup(scene, m.material, F, shear, lam_um)),
-                                    _hertz_edge(scene, m.material, F))
+                                    hertz_edge(m.material, F))
         return out
 
     def fem_models(force, D, support, shear="hertz", lam_um=3.0, only=None):
@@ -205,7 +197,7 @@ def competing_explanations(scene: Scene, magnets: list, by_role: dict, cache=Non
             F = F_of(name, force, D, sol.spec.height * 1e3)
             s = _setup(scene, m.material, F, shear, lam_um)
             out[name] = MagnetModel(name, coupled_cell(s, sol.reduced, hs.magnet_loss_factor),
-                                    _hertz_edge(scene, m.material, F))
+                                    hertz_edge(m.material, F))
         return out
 
     lam_range = hs.lambda_range_um
@@ -262,7 +254,7 @@ def competing_explanations(scene: Scene, magnets: list, by_role: dict, cache=Non
                         F = F_of(name, force, sol.spec.diameter * 1e3, sol.spec.height * 1e3)
                         mm[name] = MagnetModel(name, coupled_cell(_setup(scene, m.material, F), sol.reduced,
                                                                   hs.magnet_loss_factor),
-                                               _hertz_edge(scene, m.material, F))
+                                               hertz_edge(m.material, F))
                     checks = predict(obs, mm, dk, ctx)
                     fits.append(VariantFit(Variant(dk, force, variant, conv.D * 1e3), None, True, checks,
                                            all_consistent(checks), note=conv.note))

@@ -33,7 +33,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..lattice import BlochCell, ChainSetup, finite_chain_spectrum
+from ..lattice import BlochCell, ChainSetup, finite_chain_spectrum, lowest_k0_Hz
 from ..lattice.features import (
     ExtractorSettings,
     lattice_features,
@@ -182,12 +182,8 @@ class HypothesisVerdict:
 
 
 def k0_edge_Hz(cell: BlochCell) -> float:
-    """Lowest sagittal frequency at k = 0 [Hz] (the lower edge of a chain whose band bottom is at k = 0)."""
-    sag = np.array([i for i, p in enumerate(cell.dof_planes) if p == "sagittal"])
-    K = (cell.K0 + cell.K1 + cell.K1.T)[np.ix_(sag, sag)]
-    s = 1.0 / np.sqrt(cell.mass[sag])
-    lam = np.linalg.eigvalsh(s[:, None] * K * s[None, :])
-    return math.sqrt(max(lam[0], 0.0)) / (2 * math.pi)
+    """Lowest sagittal frequency at k = 0 [Hz] (:func:`femgran.lattice.lowest_k0_Hz`)."""
+    return lowest_k0_Hz(cell, "sagittal")
 
 
 def _spectrum(cell, n, f, obs: Observable, drive_kind, ctx) -> np.ndarray:

@@ -145,15 +145,17 @@ class Plan:
                 "lattice_steps": list(self.lattice_steps)}
 
 
-def setup_for(scene: Scene, magnet_material=None, F_N: float | None = None) -> ChainSetup:
-    """The rigid-substrate chain of a scene (contact shear model of ``[contacts]``; bead-magnet force
-    ``F_N``, default [contacts] F_N)."""
+def setup_for(scene: Scene, magnet_material=None, F_N: float | None = None, shear_model: str | None = None,
+              lambda_um: float | None = None) -> ChainSetup:
+    """The rigid-substrate chain of a scene: bead-magnet force ``F_N`` (default [contacts] F_N), shear model
+    ``shear_model`` (``hertz`` or ``rough``, with ``lambda_um``; default the ``[contacts]`` ones)."""
     c = scene.contacts
+    given = shear_model is not None
+    model = shear_model if given else ("hertz" if c.shear_model == "value" else c.shear_model)
     return paper_setup(F0=c.F0_N, F=c.F_N if F_N is None else F_N, bead_diameter=scene.beads.diameter_mm * 1e-3,
                        bead=scene.beads.material, magnet=magnet_material or NDFEB, p=scene.beads.p,
-                       shear_model="hertz" if c.shear_model == "value" else c.shear_model,
-                       elastic_length=c.lambda_um * 1e-6,
-                       Kt_S=c.Kt_S_N_per_m if c.shear_model == "value" else None)
+                       shear_model=model, elastic_length=(c.lambda_um if lambda_um is None else lambda_um) * 1e-6,
+                       Kt_S=c.Kt_S_N_per_m if not given and c.shear_model == "value" else None)
 
 
 def _items(scene: Scene) -> tuple:
