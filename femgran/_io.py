@@ -20,7 +20,68 @@ import scipy
 from ._version import __version__
 
 __all__ = ["atomic_write_bytes", "atomic_write_text", "write_json", "write_csv", "provenance", "staged_output",
-           "check_output_folder", "is_femgran_output"]
+           "check_output_folder", "is_femgran_output", "check_user_file", "read_user_bytes", "read_user_text",
+           "USER_TEXT_MAX_BYTES"]
+
+#: Largest text file (scene, spectrum CSV) femgran reads from a user: 64 MiB is ~2 million CSV rows,
+#: twenty times what a scene may use, and bounded where /dev/zero is not.
+USER_TEXT_MAX_BYTES = 64 * 2**20
+
+
+def check_user_file(path: str | os.PathLike, what: str, max_bytes: int) -> Path:
+    """``path`` if it is a regular file of at most ``max_bytes``; else a ValueError naming it.
+
+    Checked with ``stat`` before anything opens the file, so a FIFO (which would block the
+    open), a device (``/dev/zero``, unbounded) or a folder is refused without reading.
+    """
+    path = Path(path)
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        raise ValueError(f"{what} {_shown(path)}: no such file") from None
+    except OSError as exc:
+        raise ValueError(f"{what} {_shown(path)}: cannot read it ({exc.strerror or type(exc).__name__})") from None
+    import stat as _stat
+    if not _stat.S_ISREG(st.st_mode):
+        kind = ("a folder" if _stat.S_ISDIR(st.st_mode) else "a FIFO" if _stat.S_ISFIFO(st.st_mode)
+                else "a device" if _stat.S_ISCHR(st.st_mode) or _stat.S_ISBLK(st.st_mode)
+                else "a socket" if _stat.S_ISSOCK(st.st_mode) else "not a regular file")
+        raise ValueError(f"{what} {_shown(path)} is {kind}: give a regular file")
+    if st.st_size > max_bytes:
+        raise ValueError(f"{what} {_shown(path)} is {st.st_size / 2**20:.1f} MiB: at most "
+                         f"{max_bytes / 2**20:g} MiB are read")
+    return path
+
+
+def read_user_bytes(path: str | os.PathLike, what: str, max_bytes: int = USER_TEXT_MAX_BYTES) -> bytes:
+    """The bytes of a user's regular file of at most ``max_bytes`` (see :func:`check_user_file`).
+
+    The read itself is bounded too: a file that grows after the check is cut off and refused.
+    """
+    path = check_user_file(path, what, max_bytes)
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(max_bytes + 1)
+    except OSError as exc:
+        raise ValueError(f"{what} {_shown(path)}: cannot read it ({exc.strerror or type(exc).__name__})") from None
+    if len(data) > max_bytes:
+        raise ValueError(f"{what} {_shown(path)}: more than {max_bytes / 2**20:g} MiB")
+    return data
+
+
+def read_user_text(path: str | os.PathLike, what: str, max_bytes: int = USER_TEXT_MAX_BYTES) -> str:
+    """:func:`read_user_bytes` decoded as UTF-8 (a ValueError naming the file if it is not text)."""
+    data = read_user_bytes(path, what, max_bytes)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{what} {_shown(path)}: not UTF-8 text (byte {exc.start})") from None
+
+
+def _shown(path) -> str:
+    """A path as one printable line: control characters (a newline in a name) escaped."""
+    text = str(path)
+    return text if text.isprintable() else text.encode("unicode_escape").decode("ascii")
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:

@@ -321,7 +321,7 @@ def test_read_meshio_file_and_bad_file(tmp_path):
     assert mesh.order == 2 and len(mesh.volumes) == 1 and len(mesh.facets) == 1
     assert mesh.volume() == pytest.approx(read_mesh(src).volume(), rel=1e-12)
     (tmp_path / "junk.msh").write_text("not a mesh")
-    with pytest.raises(ValueError, match="cannot read mesh"):
+    with pytest.raises(ValueError, match="is not a gmsh mesh file"):
         read_mesh(tmp_path / "junk.msh")
     with pytest.raises(ValueError, match="no such file"):
         read_mesh(tmp_path / "missing.msh")

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import io
 import json
 import math
 import os
@@ -21,11 +22,12 @@ from pathlib import Path
 import numpy as np
 
 from .._cache import cache_dir
-from .._io import atomic_write_text
+from .._io import _shown, atomic_write_text, check_user_file
 from ..errors import ComputationError
 from .geometry import CylinderSpec, TetMesh
 
-__all__ = ["build_cylinder_mesh", "mesh_cylinder", "save_mesh", "load_mesh", "read_mesh", "cache_dir", "MESH_UNITS"]
+__all__ = ["build_cylinder_mesh", "mesh_cylinder", "save_mesh", "load_mesh", "read_mesh", "check_mesh", "cache_dir",
+           "MESH_UNITS"]
 
 #: Length units accepted by :func:`read_mesh`, with their factor to metres.
 MESH_UNITS = {"m": 1.0, "mm": 1e-3}
@@ -375,19 +377,79 @@ def read_mesh(path: str | os.PathLike, *, units: str = "m") -> TetMesh:
     """
     if units not in MESH_UNITS:
         raise ValueError(f"mesh units must be one of {sorted(MESH_UNITS)}, got {units!r}")
-    path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"cannot read mesh {path}: no such file")
+    path = check_user_file(path, "mesh", MESH_FILE_MAX_BYTES)
     if path.suffix.lower() == ".msh":
+        _check_msh_header(path)  # before gmsh sees it: gmsh runs anything else as a .geo script
         mesh = _read_gmsh(path)
     else:
         mesh = _read_meshio(path)
     scale = MESH_UNITS[units]
     points = mesh.points * scale if scale != 1.0 else mesh.points
-    if not np.all(np.isfinite(points)):
-        raise ValueError(f"mesh {path} has non-finite node coordinates")
-    return TetMesh(points=np.ascontiguousarray(points, dtype=float), tets=mesh.tets, facets=mesh.facets,
+    mesh = TetMesh(points=np.ascontiguousarray(points, dtype=float), tets=mesh.tets, facets=mesh.facets,
                    volumes=mesh.volumes)
+    check_mesh(mesh, f"mesh {_shown(path)}")
+    return mesh
+
+
+#: Largest mesh file read (4 GiB: ~20 million tetrahedra, past any DOF a 24 GB machine solves).
+MESH_FILE_MAX_BYTES = 4 * 2**30
+#: Extent of a mesh [m] femgran solves: 1 um to 1 km (outside, --mesh-units is wrong or the file is).
+MESH_EXTENT_RANGE_M = (1e-6, 1e3)
+
+
+def _check_msh_header(path: Path) -> None:
+    """A ValueError unless ``path`` starts as a gmsh mesh does (``$MeshFormat``, ASCII or binary).
+
+    gmsh decides how to read a file from its first bytes, not its name: a ``.msh`` that is not a
+    mesh is parsed as a ``.geo`` script, whose ``System`` command runs shell commands. So only a
+    file whose first line is ``$MeshFormat`` (every format version since 2.0) is handed to gmsh.
+    """
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(64)
+    except OSError as exc:
+        raise ValueError(f"mesh {_shown(path)}: cannot read it ({exc.strerror or type(exc).__name__})") from None
+    first = head.split(b"\n", 1)[0].strip()
+    if first != b"$MeshFormat":
+        raise ValueError(f"mesh {_shown(path)} is not a gmsh mesh file: its first line must be $MeshFormat "
+                         "(gmsh format 2 or 4); scripts (.geo) are never run")
+
+
+def check_mesh(mesh: TetMesh, what: str = "mesh") -> None:
+    """A ValueError naming the first defect of ``mesh`` that assembly would trip over.
+
+    Checked: finite coordinates, an extent within :data:`MESH_EXTENT_RANGE_M`, element and
+    face node indices in range, no two nodes at one place (a mesh whose parts are not joined),
+    and no element of (near-)zero volume (a flat mesh, a repeated node in one element).
+    """
+    p, t = mesh.points, mesh.tets
+    n = p.shape[0]
+    if p.ndim != 2 or p.shape[1] != 3 or n < 4:
+        raise ValueError(f"{what} needs at least 4 nodes in 3D, got an array of shape {p.shape}")
+    if not np.all(np.isfinite(p)):
+        raise ValueError(f"{what} has non-finite node coordinates")
+    if t.ndim != 2 or t.shape[0] == 0:
+        raise ValueError(f"{what} has no tetrahedra")
+    for name, conn in [("tetrahedra", t)] + [(f"face group {k!r}", f) for k, f in mesh.facets.items()]:
+        if conn.size and (conn.min() < 0 or conn.max() >= n):
+            bad = int(conn.min()) if conn.min() < 0 else int(conn.max())
+            raise ValueError(f"{what}: its {name} use node index {bad}, outside 0..{n - 1}")
+    extent = float(np.linalg.norm(p.max(axis=0) - p.min(axis=0)))
+    lo, hi = MESH_EXTENT_RANGE_M
+    if not lo <= extent <= hi:
+        raise ValueError(f"{what} spans {extent:.3g} m, outside [{lo:g}, {hi:g}] m (check --mesh-units)")
+    used = np.unique(t[:, :4])
+    q = np.round((p[used] - p.min(axis=0)) / (extent * 1e-9)).astype(np.int64)
+    if np.unique(q, axis=0).shape[0] != used.size:
+        raise ValueError(f"{what} has two or more vertices at one place (within 1e-9 of its size): "
+                         "merge duplicate nodes (parts not joined)")
+    a, b, c, d = (p[t[:, i]] for i in range(4))
+    vol = np.abs(np.einsum("ij,ij->i", np.cross(b - a, c - a), d - a)) / 6.0
+    edge = np.linalg.norm(b - a, axis=1) + np.linalg.norm(c - a, axis=1) + np.linalg.norm(d - a, axis=1)
+    flat = vol < 1e-9 * (edge / 3.0) ** 3
+    if flat.any():
+        raise ValueError(f"{what}: {int(flat.sum())} of {t.shape[0]} tetrahedra have (near) zero volume "
+                         f"(the first is element {int(np.flatnonzero(flat)[0])}): a flat or degenerate mesh")
 
 
 def _read_gmsh(path: Path) -> TetMesh:
@@ -408,12 +470,21 @@ _TAG_KEYS = ("gmsh:physical", "medit:ref", "cell_tags", "group", "CellEntityIds"
 
 def _read_meshio(path: Path) -> TetMesh:
     """Any meshio-readable file: tetrahedra, triangles, integer group tags, names from field_data."""
+    import warnings
+
     import meshio
 
     try:
-        m = meshio.read(path)
+        # meshio's readers warn and print on what they then fail on: quiet, and said in one line below
+        with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()), \
+                contextlib.redirect_stderr(io.StringIO()):
+            warnings.simplefilter("ignore")
+            m = meshio.read(path)
+    except SystemExit:  # some meshio readers call sys.exit on a file they cannot parse
+        raise ValueError(f"cannot read mesh {_shown(path)}: meshio could not parse it") from None
     except Exception as exc:
-        raise ValueError(f"cannot read mesh {path}: {exc}") from exc
+        msg = " ".join(str(exc).split())[:200] or type(exc).__name__
+        raise ValueError(f"cannot read mesh {_shown(path)}: {msg}") from None
     key = next((k for k in _TAG_KEYS if k in m.cell_data), None)
     names = {}
     for name, data in (m.field_data or {}).items():
@@ -438,6 +509,11 @@ def _read_meshio(path: Path) -> TetMesh:
     if len({t.shape[1] for t in tets}) != 1:
         raise ValueError(f"mesh {path} mixes first- and second-order tetrahedra")
     tets = np.vstack(tets)
+    n_points = m.points.shape[0]
+    for conn in [tets] + list(facets.values()):  # before renumbering: a negative index would wrap around
+        if conn.size and (conn.min() < 0 or conn.max() >= n_points):
+            bad = int(conn.min()) if conn.min() < 0 else int(conn.max())
+            raise ValueError(f"mesh {_shown(path)}: an element uses node index {bad}, outside 0..{n_points - 1}")
     vtag = np.concatenate(vtags)
     volumes = {}
     if key is None:
