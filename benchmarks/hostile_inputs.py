@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures as cf
+import hashlib
 import json
 import math
 import os
@@ -720,7 +721,8 @@ def prepare(case: Case, cwd: Path) -> Path | None:
             p.mkdir(parents=True)
             (p / "old.csv").write_text("a\n1\n")
             (p / "provenance.json").write_text(json.dumps(
-                {"femgran_version": "0", "command": "stiffness", "files": ["old.csv", "provenance.json"]}))
+                {"femgran_version": "0", "command": "stiffness", "files": ["old.csv", "provenance.json"],
+                 "sha256": {"old.csv": hashlib.sha256(b"a\n1\n").hexdigest()}}))
         else:
             raise ValueError(f"unknown prep {item!r}")
     if case.scene is None:

@@ -157,9 +157,9 @@ def provenance(command: str, inputs: dict, timings_s: dict | None = None, **extr
     return rec
 
 
-def _remove_stale_stages(out: Path) -> None:
-    """Delete staging (and replaced) folders of ``out`` whose process no longer runs."""
-    for d in list(out.parent.glob(f".{out.name}.stage-*")) + list(out.parent.glob(f".{out.name}.old-*")):
+def _remove_stale_stages(out: Path, where: Path) -> None:
+    """Delete staging (and replaced) folders of ``out`` in ``where`` whose process no longer runs."""
+    for d in list(where.glob(f".{out.name}.stage-*")) + list(where.glob(f".{out.name}.old-*")):
         try:
             pid = int(d.name.split(".stage-" if ".stage-" in d.name else ".old-", 1)[1].split("-", 1)[0])
         except (ValueError, IndexError):
@@ -167,7 +167,10 @@ def _remove_stale_stages(out: Path) -> None:
         try:
             os.kill(pid, 0)
         except ProcessLookupError:
-            shutil.rmtree(d, ignore_errors=True)
+            if d.is_symlink():
+                d.unlink()
+            else:
+                shutil.rmtree(d, ignore_errors=True)
         except (PermissionError, OSError):
             pass  # alive (another user's) or unknowable: leave it
 
@@ -178,77 +181,197 @@ def _umask() -> int:
     return mask
 
 
-def is_femgran_output(folder: Path) -> bool:
-    """Whether ``folder`` is an output folder femgran wrote (its provenance.json has a manifest)."""
+def _sha256(path: Path) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _manifest(folder: Path) -> dict | None:
+    """``{relative path: sha256}`` of the files femgran's provenance.json in ``folder`` says it wrote.
+
+    None unless provenance.json is femgran's, with a ``sha256`` entry for each of its ``files``.
+    """
+    prov = folder / "provenance.json"
     try:
-        rec = json.loads((folder / "provenance.json").read_text())
+        if prov.is_symlink() or not prov.is_file() or prov.stat().st_size > USER_TEXT_MAX_BYTES:
+            return None
+        rec = json.loads(prov.read_text(encoding="utf-8"))
     except (OSError, ValueError):
-        return False
-    return isinstance(rec, dict) and "femgran_version" in rec and isinstance(rec.get("files"), list)
+        return None
+    if not (isinstance(rec, dict) and "femgran_version" in rec and isinstance(rec.get("files"), list)
+            and isinstance(rec.get("sha256"), dict)):
+        return None
+    hashes = rec["sha256"]
+    files = [f for f in rec["files"] if f != "provenance.json"]
+    if not all(isinstance(f, str) and isinstance(hashes.get(f), str) for f in files):
+        return None
+    return {f: hashes[f] for f in files}
 
 
-def check_output_folder(out: Path, option: str = "--out") -> None:
-    """A ValueError naming ``out`` unless a command may write its folder there (checked before any work).
+def _proven_files(folder: Path) -> tuple[set, list]:
+    """(the files of ``folder`` femgran wrote and can prove it: listed, same content; the other files)."""
+    manifest = _manifest(folder) or {}
+    proven, foreign = set(), []
+    for p in sorted(folder.rglob("*")):
+        if p.is_dir() and not p.is_symlink():
+            continue
+        rel = str(p.relative_to(folder))
+        if rel == "provenance.json" and manifest:
+            proven.add(rel)
+        elif rel in manifest and not p.is_symlink() and p.is_file() and _sha256(p) == manifest[rel]:
+            proven.add(rel)
+        else:
+            foreign.append(rel)
+    return proven, foreign
 
-    ``out`` may be absent (its parent must be creatable and writable), empty, or an
-    earlier femgran output (replaced whole); anything else is refused.
+
+def is_femgran_output(folder: Path) -> bool:
+    """Whether ``folder`` holds only files femgran wrote (a valid manifest, every file's hash matching)."""
+    folder = Path(folder)
+    return folder.is_dir() and _manifest(folder) is not None and not _proven_files(folder)[1]
+
+
+#: Longest path the output folder may have (Linux's PATH_MAX less room for the files inside).
+_OUT_PATH_MAX = 3800
+
+
+def _resolve_out(out: Path, option: str) -> Path:
+    """``out`` with a symbolic link at it followed (a dangling or looping link is refused)."""
+    if len(os.fsencode(str(out))) > _OUT_PATH_MAX:
+        raise ValueError(f"{option} is a path of {len(str(out))} characters: at most {_OUT_PATH_MAX}")
+    for part in out.parts:
+        if len(os.fsencode(part)) > 240:  # NAME_MAX 255, less the staging suffix
+            raise ValueError(f"{option}: the name {_shown(part)[:40]}... has {len(part)} characters: at most 240")
+    if out.is_symlink():
+        try:
+            target = out.resolve(strict=True)
+        except (OSError, RuntimeError):
+            raise ValueError(f"{option} {_shown(out)} is a symbolic link to nothing (dangling or a loop)") from None
+        if not target.is_dir():
+            raise ValueError(f"{option} {_shown(out)} links to {_shown(target)}, which is not a folder")
+        return target
+    return out
+
+
+def check_output_folder(out: Path, option: str = "--out", force: bool = False) -> Path:
+    """The folder a command will write for ``out`` (a link followed); a ValueError unless it may (before any work).
+
+    ``out`` may be absent (its nearest existing parent must be writable), empty, or an earlier
+    femgran output. femgran replaces or removes only the files it wrote and can prove it wrote
+    (listed in that output's provenance.json with their SHA-256); any other file there stays. A
+    non-empty folder without femgran's manifest, or with a listed file changed since, is refused
+    unless ``force`` (then femgran's files are written beside the others, same names replaced).
     """
     if str(out) in ("", "."):
-        raise ValueError(f"{option} must name a new or femgran-written folder, got {str(out)!r}")
+        raise ValueError(f"{option} must name a new or femgran-written folder, got {_shown(out)!r}")
+    out = _resolve_out(Path(out), option)
     for a in [out, *out.parents]:
+        if a.is_symlink() and not a.exists():
+            raise ValueError(f"{option} {_shown(out)} is under {_shown(a)}, a symbolic link to nothing")
         if a.exists() and not a.is_dir():
-            what = "is a file" if a == out else f"is under {a}, which is a file"
-            raise ValueError(f"{option} {out} {what}: give a folder")
+            what = "is a file" if a == out else f"is under {_shown(a)}, which is a file"
+            raise ValueError(f"{option} {_shown(out)} {what}: give a folder")
         if a.exists():
             break
-    if out.is_dir() and any(out.iterdir()) and not is_femgran_output(out):
-        raise ValueError(f"{option} {out} is a folder that femgran did not write (no provenance.json "
-                         "manifest): give a new or empty folder")
-    base = out.parent if out.parent.exists() else next(a for a in out.parents if a.exists())
+    if out.is_dir() and any(out.iterdir()) and not force:
+        manifest = _manifest(out)
+        if manifest is None:
+            raise ValueError(f"{option} {_shown(out)} is a folder that femgran did not write (no valid "
+                             "provenance.json manifest): give a new or empty folder, or --force to write beside "
+                             "its files")
+        changed = [f for f in manifest if (out / f).is_file() and _sha256(out / f) != manifest[f]]
+        if changed:
+            raise ValueError(f"{option} {_shown(out)}: {_shown(changed[0])} was changed since femgran wrote it; "
+                             "move it or give --force to replace it")
+    base = _existing_ancestor(out)
     if not os.access(base, os.W_OK | os.X_OK):
-        raise ValueError(f"{option} {out}: cannot write in {base}")
+        raise ValueError(f"{option} {_shown(out)}: cannot write in {_shown(base)}")
     try:  # the permission bits can say yes where nothing can be created (/proc, a read-only mount for root)
         os.rmdir(tempfile.mkdtemp(prefix=".femgran-probe-", dir=base))
     except OSError as exc:
-        raise ValueError(f"{option} {out}: cannot create a folder in {base} ({exc.strerror or exc})") from None
+        raise ValueError(f"{option} {_shown(out)}: cannot create a folder in {_shown(base)} "
+                         f"({exc.strerror or exc})") from None
+    return out
+
+
+def _existing_ancestor(out: Path) -> Path:
+    """``out``'s parent if it exists, else its nearest existing ancestor (the same file system)."""
+    return out.parent if out.parent.exists() else next(a for a in out.parents if a.exists())
 
 
 def _add_manifest(stage: Path) -> list:
-    """List the files of ``stage`` in its provenance.json (``files``, relative paths); returns them."""
+    """List the files of ``stage`` in its provenance.json (``files``, and ``sha256`` of each); returns them."""
     prov = stage / "provenance.json"
     rec = json.loads(prov.read_text()) if prov.is_file() else {"femgran_version": __version__}
-    files = sorted({str(f.relative_to(stage)) for f in stage.rglob("*") if f.is_file()} | {"provenance.json"})
-    rec["files"] = files
+    written = sorted(r for r in (str(f.relative_to(stage)) for f in stage.rglob("*") if f.is_file())
+                     if r != "provenance.json")
+    rec["files"] = sorted(set(written) | {"provenance.json"})
+    rec["sha256"] = {f: _sha256(stage / f) for f in written}
     write_json(prov, rec)
-    return files
+    return rec["files"]
+
+
+def _merge_into(stage: Path, out: Path, force: bool) -> None:
+    """Move ``stage``'s files into the existing ``out``: femgran's earlier files removed, the others kept.
+
+    Each file is moved with one rename (a reader never sees it half-written); provenance.json goes
+    last, so the folder's manifest always describes files that are there.
+    """
+    proven, foreign = _proven_files(out)
+    new = sorted(str(f.relative_to(stage)) for f in stage.rglob("*") if f.is_file())
+    clash = [f for f in new if f in foreign]
+    if clash and not force:
+        raise ValueError(f"--out {_shown(out)}: {_shown(clash[0])} is there and femgran did not write it: "
+                         "move it or give --force to replace it")
+    for rel in sorted(proven - set(new)):
+        (out / rel).unlink(missing_ok=True)
+    for rel in [f for f in new if f != "provenance.json"] + ["provenance.json"]:
+        dest = out / rel
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(stage / rel, dest)
+    for d in sorted((p for p in out.rglob("*") if p.is_dir() and not p.is_symlink()), key=lambda p: -len(p.parts)):
+        try:
+            d.rmdir()  # folders left empty by removed femgran files (a user's empty folder goes too: it held nothing)
+        except OSError:
+            pass
 
 
 @contextmanager
-def staged_output(out: str | os.PathLike, option: str = "--out"):
-    """Yield a staging folder; on success it becomes ``out`` whole (one rename), on error it is deleted.
+def staged_output(out: str | os.PathLike, option: str = "--out", force: bool = False):
+    """Yield a staging folder; on success its files land in ``out``, on error it is deleted.
 
-    The folder is checked first (:func:`check_output_folder`, before any work). A
-    command that fails half-way (a solver error, Ctrl-C, SIGTERM) leaves ``out`` as
-    it was; on success ``out`` holds exactly this run's files, listed in its
-    provenance.json (an earlier femgran output there is replaced, not merged). The
-    staging folder's name carries the process id; one left by a killed process
-    (SIGKILL) is removed by the next run. Files and folders honour the umask.
+    The folder is checked first (:func:`check_output_folder`, before any work). A command that
+    fails half-way (a solver error, Ctrl-C, SIGTERM) leaves ``out`` as it was and creates no
+    folder: the stage lives in ``out``'s nearest existing ancestor, and missing parents are made
+    only when the output is written. On success ``out`` holds this run's files, listed with their
+    SHA-256 in its provenance.json; femgran's earlier files there are replaced (the whole folder
+    in one rename when it holds nothing else), any other file is kept. A symbolic link at ``out``
+    is followed: the folder it points to is written. The staging folder's name carries the process
+    id; one left by a killed process (SIGKILL) is removed by the next run. Files and folders honour
+    the umask.
     """
-    out = Path(out)
-    check_output_folder(out, option)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    _remove_stale_stages(out)
-    stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.stage-{os.getpid()}-", dir=out.parent))
+    out = check_output_folder(Path(out), option, force)
+    base = _existing_ancestor(out)
+    _remove_stale_stages(out, base)
+    stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.stage-{os.getpid()}-", dir=base))
     try:
         yield stage
         _add_manifest(stage)
         os.chmod(stage, 0o777 & ~_umask())
-        old = None
-        if out.exists():  # an earlier output (checked above): moved aside, then removed
-            old = out.with_name(f".{out.name}.old-{os.getpid()}")
+        if not out.exists():
+            out.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(stage, out)
+        elif not _proven_files(out)[1]:  # only femgran's files (or none): swap the folder whole
+            old = base / f".{out.name}.old-{os.getpid()}"
             os.replace(out, old)
-        os.replace(stage, out)
-        if old is not None:
+            os.replace(stage, out)
             shutil.rmtree(old, ignore_errors=True)
+        else:
+            _merge_into(stage, out, force)
     finally:
         shutil.rmtree(stage, ignore_errors=True)

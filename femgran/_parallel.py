@@ -62,26 +62,60 @@ def _call(job):
     return i, fn(*args)
 
 
-def run_on_processes(fn, calls: list, workers: int, on_result) -> None:
+def _kill_workers(pool) -> None:
+    """Stop a process pool's workers now (the solves still running are not waited for)."""
+    kill = getattr(pool, "kill_workers", None)  # Python >= 3.14
+    if kill is not None:
+        kill()
+    else:
+        for proc in list((getattr(pool, "_processes", None) or {}).values()):
+            proc.kill()
+    pool.shutdown(wait=True, cancel_futures=True)
+
+
+def run_on_processes(fn, calls: list, workers: int, on_result, names: list | None = None) -> None:
     """Run ``fn(*args)`` for every ``args`` in ``calls`` on ``workers`` spawned processes.
 
     ``on_result(index, result)`` is called in this process as each call finishes (in
     completion order), so results can be stored as they arrive. A failed call raises
     here; so does an interrupt, after the workers are terminated. ``workers <= 1`` (or a
     single call) runs the calls in this process, in order.
+
+    A worker that dies (killed, out of memory) never leaves the run waiting: the calls it may
+    have held are run once more on a fresh pool, and if a worker dies again a
+    :class:`~femgran.errors.ComputationError` names them (``names[i]``, else ``job i+1``).
     """
+    import concurrent.futures as cf
+    from concurrent.futures.process import BrokenProcessPool
+
+    from .errors import ComputationError
+
     if workers <= 1 or len(calls) <= 1:
         for i, args in enumerate(calls):
             on_result(i, fn(*args))
         return
-    with single_threaded_children():
-        pool = mp.get_context("spawn").Pool(workers, initializer=die_with_parent, initargs=(os.getpid(),))
-    try:
-        for i, res in pool.imap_unordered(_call, [(i, fn, args) for i, args in enumerate(calls)]):
-            on_result(i, res)
-    except BaseException:
-        pool.terminate()  # do not wait for the solves still running
-        pool.join()
-        raise
-    pool.close()
-    pool.join()
+    todo = list(range(len(calls)))
+    for attempt in (1, 2):
+        with single_threaded_children():
+            pool = cf.ProcessPoolExecutor(min(workers, len(todo)), mp_context=mp.get_context("spawn"),
+                                          initializer=die_with_parent, initargs=(os.getpid(),))
+        futures = {pool.submit(_call, (i, fn, calls[i])): i for i in todo}
+        lost = []
+        try:
+            for fut in cf.as_completed(futures):
+                try:
+                    i, res = fut.result()
+                except BrokenProcessPool:
+                    lost.append(futures[fut])
+                    continue
+                on_result(i, res)
+        except BaseException:
+            _kill_workers(pool)
+            raise
+        pool.shutdown(wait=True)
+        if not lost:
+            return
+        todo = sorted(lost)
+    label = [names[i] if names else f"job {i + 1} of {len(calls)}" for i in todo]
+    raise ComputationError(f"a worker process died twice (killed, or out of memory) while solving "
+                           f"{', '.join(label[:3])}{' and others' if len(label) > 3 else ''}")

@@ -110,3 +110,219 @@ def test_a_mesh_that_is_not_a_regular_file_is_refused_without_reading(kind, tmp_
         path.mkdir()
     line = _refused(["modes", "--mesh", str(path)], capsys)
     assert "regular file" in line
+
+
+# ----------------------------------------------------------------------------- a worker that dies
+
+
+def _square_or_die(x, marker_dir):
+    """x**2; dies by SIGKILL on x == 3 (only the first time when ``marker_dir`` is given)."""
+    import signal
+
+    if x == 3:
+        if marker_dir is None:
+            os.kill(os.getpid(), signal.SIGKILL)
+        marker = Path(marker_dir) / "died-once"
+        if not marker.exists():
+            marker.write_text("")
+            os.kill(os.getpid(), signal.SIGKILL)
+    return x * x
+
+
+def test_a_killed_worker_is_retried_once(tmp_path):
+    from femgran._parallel import run_on_processes
+
+    got = {}
+    run_on_processes(_square_or_die, [(x, str(tmp_path)) for x in range(6)], 2, got.__setitem__)
+    assert got == {x: x * x for x in range(6)}
+
+
+def test_a_worker_that_dies_twice_fails_the_job_by_name():
+    from femgran._parallel import run_on_processes
+    from femgran.errors import ComputationError
+
+    got = {}
+    with pytest.raises(ComputationError, match="died twice.*magnet 3"):
+        run_on_processes(_square_or_die, [(x, None) for x in range(6)], 2, got.__setitem__,
+                         names=[f"magnet {x}" for x in range(6)])
+    assert got.get(5) == 25 or got.get(0) == 0  # the others were solved and handed over
+
+
+# ----------------------------------------------------------------------------- data loss: --out
+
+
+def _stiffness(out, *extra):
+    return main(["stiffness", "--out", str(out), *extra])
+
+
+def test_a_users_file_in_an_earlier_output_is_kept(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert _stiffness(out) == 0
+    (out / "notes.txt").write_text("my notes")
+    assert _stiffness(out, "--F0-N", "5") == 0
+    assert (out / "notes.txt").read_text() == "my notes"
+    prov = json.loads((out / "provenance.json").read_text())
+    assert "notes.txt" not in prov["files"] and set(prov["sha256"]) == set(prov["files"]) - {"provenance.json"}
+    assert "5" in (out / "stiffness.csv").read_text() or prov["inputs"]
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no stage or old folder left
+
+
+def test_a_forged_manifest_does_not_get_a_file_deleted(tmp_path, capsys):
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "thesis.tex").write_text("years of work")
+    (out / "provenance.json").write_text(json.dumps({"femgran_version": "0.1.0", "files": []}))
+    before = _snapshot(tmp_path)
+    line = _refused(["stiffness", "--out", str(out)], capsys)
+    assert str(out) in line and "--force" in line
+    assert _snapshot(tmp_path) == before
+    assert _stiffness(out, "--force") == 0  # written beside it
+    assert (out / "thesis.tex").read_text() == "years of work" and (out / "stiffness.csv").is_file()
+
+
+def test_a_changed_femgran_file_is_not_replaced_without_force(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert _stiffness(out) == 0
+    (out / "stiffness.csv").write_text("edited by hand")
+    before = _snapshot(tmp_path)
+    line = _refused(["stiffness", "--out", str(out)], capsys)
+    assert "stiffness.csv" in line and "changed" in line
+    assert _snapshot(tmp_path) == before
+
+
+def test_out_through_a_symlink_writes_the_target_and_leaves_nothing_behind(tmp_path, capsys):
+    target, link = tmp_path / "real", tmp_path / "lnk"
+    assert _stiffness(target) == 0
+    link.symlink_to(target)
+    assert _stiffness(link, "--F0-N", "5") == 0
+    assert link.is_symlink() and (target / "stiffness.csv").is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["lnk", "real"]
+
+
+@pytest.mark.parametrize("argv", [["stiffness", "--F0-N", "-1"], ["dispersion", "--nk", "1"]])
+def test_a_failed_run_creates_no_parent_folder(argv, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    _refused(argv + ["--out", "x/y/z"], capsys)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_failed_computation_creates_no_parent_folder(tmp_path, monkeypatch, capsys):
+    """The stage lives in the nearest existing folder, so even a run that fails after its checks leaves none."""
+    import femgran.cli.lattice as lattice
+
+    monkeypatch.chdir(tmp_path)
+
+    def boom(args):
+        from femgran.errors import ComputationError
+        raise ComputationError("planted failure")
+
+    parser_func = {}
+    orig = main.__globals__["build_parser"]
+
+    def build():
+        p = orig()
+        for action in p._subparsers._group_actions:
+            action.choices["stiffness"].set_defaults(func=boom)
+        return p
+
+    monkeypatch.setitem(main.__globals__, "build_parser", build)
+    _refused(["stiffness", "--out", "a/b/c"], capsys, code=1)
+    assert list(tmp_path.iterdir()) == []
+    del lattice, parser_func
+
+
+@pytest.mark.parametrize("make", ["dangling", "loop", "long-name", "long-path", "newline"])
+def test_bad_out_paths_are_one_line_and_before_any_work(make, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    if make == "dangling":
+        Path("d").symlink_to("nowhere")
+        out = "d"
+    elif make == "loop":
+        Path("l").symlink_to("l")
+        out = "l"
+    elif make == "long-name":
+        out = "a" * 250
+    elif make == "long-path":
+        out = "a/" * 2100
+    else:
+        out = "a\nb"
+    before = _snapshot(tmp_path)
+    argv = ["stiffness", "--out", out] + (["--F0-N", "-1"] if make == "newline" else [])
+    _refused(argv, capsys)
+    assert _snapshot(tmp_path) == before
+
+
+# ----------------------------------------------------------------------------- scene data files
+
+SCENE = """
+[study]
+compute = ["hypothesis"]
+[beads]
+diameter_mm = 15.875
+[contacts]
+F0_N = 4.0
+F_N = 10.0
+[[magnets]]
+name = "tall"
+diameter_mm = 10
+height_mm = 42.94
+[[observed]]
+kind = "spectrum"
+magnet = "tall"
+beads = [5]
+file = "{file}"
+"""
+
+
+@pytest.mark.parametrize("file", ["../../../../etc/passwd", "/etc/shadow", "/etc/passwd", "link.csv"])
+def test_a_scene_reads_data_only_from_its_folder(file, tmp_path, capsys):
+    from femgran.study import SceneError, load_scene
+
+    scene_dir = tmp_path / "scene"
+    scene_dir.mkdir()
+    (scene_dir / "link.csv").symlink_to("/etc/passwd")
+    path = scene_dir / "s.toml"
+    path.write_text(SCENE.format(file=file))
+    with pytest.raises(SceneError) as err:
+        load_scene(path)
+    msg = str(err.value)
+    assert "outside the scene's folder" in msg or "no such file" in msg
+    assert "root:" not in msg and "\n" not in msg
+    line = _refused(["run", str(path), "--dry-run"], capsys)
+    assert "root:" not in line
+
+
+def test_a_spectrum_error_names_the_line_not_its_content(tmp_path):
+    from femgran.study import SceneError, load_scene
+
+    rows = [f"{100 + 10 * i},{1.0}" for i in range(30)]
+    rows[7] = "secret-token-abc,1"
+    (tmp_path / "m.csv").write_text("f_Hz,amplitude\n" + "\n".join(rows) + "\n")
+    path = tmp_path / "s.toml"
+    path.write_text(SCENE.format(file="m.csv"))
+    with pytest.raises(SceneError, match=r"m.csv:9: needs two numbers") as err:
+        load_scene(path)
+    assert "secret" not in str(err.value)
+    # --data-dir widens where data may come from; the same file then reads (and fails on its content)
+    other = tmp_path / "elsewhere"
+    other.mkdir()
+    (other / "s.toml").write_text(SCENE.format(file=str(tmp_path / "m.csv")))
+    with pytest.raises(SceneError, match="outside the scene's folder"):
+        load_scene(other / "s.toml")
+    with pytest.raises(SceneError, match=r"m.csv:9"):
+        load_scene(other / "s.toml", data_dirs=[tmp_path])
+
+
+@pytest.mark.parametrize("kind", ["fifo", "dev-zero", "dev-urandom"])
+def test_a_scene_or_spectrum_that_is_not_a_regular_file_is_refused(kind, tmp_path, capsys):
+    fifo = tmp_path / "pipe.toml"
+    os.mkfifo(fifo)
+    target = {"fifo": str(fifo), "dev-zero": "/dev/zero", "dev-urandom": "/dev/urandom"}[kind]
+    line = _refused(["run", target, "--dry-run"], capsys)
+    assert "regular file" in line
+    spectrum_fifo = tmp_path / "spec.csv"
+    os.mkfifo(spectrum_fifo)
+    path = tmp_path / "s.toml"
+    path.write_text(SCENE.format(file="spec.csv"))
+    line = _refused(["run", str(path), "--dry-run"], capsys)
+    assert "regular file" in line and "s.toml" in line

@@ -71,10 +71,16 @@ def _terminate_as_interrupt() -> None:
         pass
 
 
+def _one_line(message) -> str:
+    """``message`` on one printable line: a newline in a file name must not split the error."""
+    text = str(message)
+    return text if text.isprintable() else "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 def _run_command(args):
     if args.out is not None and not getattr(args, "dry_run", False):
         args.final_out = args.out
-        with staged_output(args.final_out) as stage:
+        with staged_output(args.final_out, force=getattr(args, "force", False)) as stage:
             args.out = stage
             return args.func(args)
     args.out = None
@@ -95,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
             print(args.epilogue)
         return 0
     except UsageError as exc:
-        print(str(exc), file=sys.stderr)
+        print(_one_line(exc), file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("femgran: interrupted", file=sys.stderr)
@@ -107,17 +113,17 @@ def main(argv: list[str] | None = None) -> int:
     except ComputationError as exc:
         if debug:
             raise
-        print(f"femgran: failed: {exc}", file=sys.stderr)
+        print(f"femgran: failed: {_one_line(exc)}", file=sys.stderr)
         return EXIT_FAILED
     except ValueError as exc:
         if debug:
             raise
-        print(f"femgran: error: {exc}", file=sys.stderr)
+        print(f"femgran: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except Exception as exc:  # a failed computation of another kind
         if debug:
             raise
-        print(f"femgran: failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+        print(f"femgran: failed: {type(exc).__name__}: {_one_line(exc)}", file=sys.stderr)
         return EXIT_FAILED
 
 

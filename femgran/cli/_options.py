@@ -52,7 +52,9 @@ def add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", metavar="DIR", type=output_folder, help="write tables, figures and provenance.json here")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     p.add_argument("--force", action="store_true",
-                   help="run even when the size guard estimates more memory or time than this machine has")
+                   help="run even when the size guard estimates more memory or time than this machine has, "
+                        "and write into an --out folder that holds files femgran did not write (kept; same "
+                        "names replaced)")
 
 
 # ----------------------------------------------------------------------------- checks in the user's units

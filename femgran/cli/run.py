@@ -22,9 +22,15 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the hypothesis numbers as one JSON object")
     p.add_argument("--out", metavar="DIR", type=output_folder, default=Path("femgran-out"),
                    help="output folder (%(default)s)")
+    p.add_argument("--data-dir", metavar="DIR", type=Path, action="append", default=[],
+                   help="a folder the scene's data files (a measured spectrum) may come from, besides the "
+                        "scene's own folder (repeatable)")
     p.add_argument("--dry-run", action="store_true", help="print the plan (what is reused, what computed) and stop")
     p.add_argument("--no-cache", action="store_true", help="neither read nor write the result cache")
     p.add_argument("--workers", type=int, default=None, help="local processes for the FEM solves (default: CPU count)")
+    p.add_argument("--force", action="store_true",
+                   help="run even when the size guard estimates more memory or time than this machine has, "
+                        "and write into an --out folder that holds files femgran did not write (kept)")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     p.set_defaults(func=cmd_run)
 
@@ -34,7 +40,7 @@ def cmd_run(args) -> dict:
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     t0 = time.perf_counter()
-    scene = load_scene(args.scene if args.scene is not None else default_scene_path())
+    scene = load_scene(args.scene if args.scene is not None else default_scene_path(), data_dirs=args.data_dir)
     if args.dry_run:
         plan = plan_scene(scene, ResultCache(enabled=not args.no_cache))
         if not args.json:

@@ -22,8 +22,10 @@ only the standard library and the scene reader.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 from .. import paper
+from .._io import _shown, read_user_text
 from ..fem.conventions import SHORT_MESH_FACTOR
 from ._toml import SceneError, _known, _Reader
 
@@ -136,7 +138,7 @@ class HypothesesSettings:
     conventions: tuple = CONVENTIONS
 
 
-def parse_observed(raw, source: str, lines: dict) -> tuple:
+def parse_observed(raw, source: str, lines: dict, data_dirs=()) -> tuple:
     """``[[observed]]`` entries (an empty list: the paper's)."""
     if isinstance(raw, dict):
         raise SceneError(f"{source}: observed must be an array of tables: write [[observed]] for each feature")
@@ -158,7 +160,7 @@ def parse_observed(raw, source: str, lines: dict) -> tuple:
         if kind == "spectrum" and len(beads) != 1:
             r.fail("beads", f"a measured spectrum was read on one chain: give one bead count, got {list(beads)}")
         file = r.string("file", "", required=kind == "spectrum")
-        spectrum = _read_spectrum(r, file, source) if kind == "spectrum" else ()
+        spectrum = _read_spectrum(r, file, source, data_dirs) if kind == "spectrum" else ()
         if max(beads, default=0) > 200:
             r.fail("beads", f"at most 200 beads, got {max(beads)}")
         obs = Observable(
@@ -175,19 +177,38 @@ def parse_observed(raw, source: str, lines: dict) -> tuple:
     return tuple(out)
 
 
-def _read_spectrum(r: _Reader, file: str, source: str) -> tuple:
-    """((f, ...), (amplitude, ...)) of a CSV beside the scene: two numeric columns, an optional header row."""
+def _data_file(r: _Reader, file: str, source: str, data_dirs=()) -> Path:
+    """The scene's data file ``file``, resolved inside the scene's folder or one of ``data_dirs``."""
+    base = Path(source).parent if source not in ("<scene>", "") else Path.cwd()
+    roots = [base, *map(Path, data_dirs)]
+    path = Path(file) if Path(file).is_absolute() else base / file
+    try:
+        real = path.resolve(strict=True)
+    except (OSError, RuntimeError):  # missing, a symlink loop, a name too long
+        r.fail("file", f"no such file {_shown(file)} (looked in {_shown(base)})")
+    for root in roots:
+        try:
+            if real.is_relative_to(root.resolve()):
+                return real
+        except (OSError, RuntimeError):
+            continue
+    r.fail("file", f"{_shown(file)} lies outside the scene's folder {_shown(base)}: a scene reads data only "
+                   "from its own folder (or a folder given with femgran run --data-dir)")
+
+
+def _read_spectrum(r: _Reader, file: str, source: str, data_dirs=()) -> tuple:
+    """((f, ...), (amplitude, ...)) of a CSV beside the scene: two numeric columns, an optional header row.
+
+    Error messages give the line number and what is wrong, never the line's content.
+    """
     import csv
     import math
-    from pathlib import Path
 
-    path = Path(file)
-    if not path.is_absolute() and source not in ("<scene>", ""):
-        path = Path(source).parent / path
+    path = _data_file(r, file, source, data_dirs)
     try:
-        rows = list(csv.reader(path.read_text(encoding="utf-8").splitlines()))
-    except (OSError, UnicodeDecodeError) as exc:
-        r.fail("file", f"cannot read the spectrum {path}: {getattr(exc, 'strerror', None) or exc}")
+        rows = list(csv.reader(read_user_text(path, "spectrum").splitlines()))
+    except (ValueError, csv.Error) as exc:
+        r.fail("file", str(exc))
     f, a = [], []
     for n, row in enumerate(rows, 1):
         if not row or row[0].lstrip().startswith("#"):
@@ -197,15 +218,16 @@ def _read_spectrum(r: _Reader, file: str, source: str) -> tuple:
         except (ValueError, IndexError):
             if not f and n == 1:  # a header
                 continue
-            r.fail("file", f"{path}:{n}: needs two numbers (frequency in Hz, amplitude), got {row!r}")
+            r.fail("file", f"{_shown(file)}:{n}: needs two numbers (frequency in Hz, amplitude) in its first two "
+                           f"columns ({len(row)} column{'s' if len(row) != 1 else ''} found)")
         if not (math.isfinite(x) and math.isfinite(y) and x > 0 and y >= 0):
-            r.fail("file", f"{path}:{n}: frequency must be > 0 and amplitude >= 0, finite; got {row!r}")
+            r.fail("file", f"{_shown(file)}:{n}: frequency must be > 0 and amplitude >= 0, both finite")
         f.append(x)
         a.append(y)
+        if len(f) > 100_000:
+            r.fail("file", f"{_shown(file)}: at most 100000 frequencies")
     if len(f) < 20 or any(b <= x for x, b in zip(f, f[1:])):
-        r.fail("file", f"{path}: needs at least 20 rows at increasing frequencies, got {len(f)}")
-    if len(f) > 100_000:
-        r.fail("file", f"{path}: at most 100000 frequencies, got {len(f)}")
+        r.fail("file", f"{_shown(file)}: needs at least 20 rows at increasing frequencies, got {len(f)}")
     return tuple(f), tuple(a)
 
 

@@ -226,7 +226,8 @@ def _solve_all(jobs: list, plan: Plan, cache, claims: dict, out: dict, workers: 
         conv = ((str(cache.folder.parent), plan.scene.hypotheses.short_mesh_factor, convention_fields(plan.scene))
                 if any(j.convention for j in jobs) else None)
         run_on_processes(_solve_job, [(j.spec, j.f_cutoff_Hz, j.min_modes, j.reduce, backend, j.calibrate_Hz,
-                                       j.convention, conv if j.convention else None) for j in jobs], n, done)
+                                       j.convention, conv if j.convention else None) for j in jobs], n, done,
+                         names=[f"the {j.role} magnet {j.label}" for j in jobs])
     finally:
         bar.close()
 

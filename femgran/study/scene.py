@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .. import paper
+from .._io import read_user_text
 from ..limits import (ASPECT_RANGE, BEAD_DIAMETER_RANGE_MM, LOSS_FACTOR_MAX, LOSS_FACTOR_REASON, MAX_FREQUENCIES,
                       P_RANGE, P_REASON)
 from ..materials import NDFEB, STEEL_440C, Material
@@ -189,8 +190,12 @@ _MATERIAL_KEYS = ("material", "E_GPa", "nu", "rho_kg_m3")
 _TABLES = ("study", "beads", "contacts", "magnets", "mesh", "chain", "map", "table", "observed", "hypotheses")
 
 
-def parse_scene(text: str, name: str = "scene", source: str = "<scene>") -> Scene:
+def parse_scene(text: str, name: str = "scene", source: str = "<scene>", data_dirs=()) -> Scene:
     """Parse and validate a scene from TOML text.
+
+    A data file the scene names (``[[observed]] file``) is read only from the scene's folder
+    (the current folder for a scene given as text) or one of ``data_dirs``, after symbolic links
+    are resolved: a scene cannot make femgran read ``/etc/passwd``.
 
     Raises
     ------
@@ -218,7 +223,7 @@ def parse_scene(text: str, name: str = "scene", source: str = "<scene>") -> Scen
     mp = _map(table("map"), study, "map" in data)
     tb = _table(table("table"), contacts)
     _check_magnets_given(source, study, magnets, tb)
-    observed = parse_observed(data.get("observed", []), source, lines)
+    observed = parse_observed(data.get("observed", []), source, lines, data_dirs=data_dirs)
     hyp = parse_hypotheses(table("hypotheses"))
     _check_observed(source, study, magnets, observed)
     return Scene(study=study, beads=beads, contacts=contacts, magnets=magnets, mesh=mesh, chain=chain,
@@ -404,16 +409,19 @@ def _check_observed(source: str, study: StudySpec, magnets: tuple, observed: tup
                          "entry with kind = \"gap_edge\" (or a measured \"spectrum\", whose first resonance is one)")
 
 
-def load_scene(path: str | Path) -> Scene:
-    """Read and validate a scene file (see :func:`parse_scene`)."""
+def load_scene(path: str | Path, *, data_dirs=()) -> Scene:
+    """Read and validate a scene file (see :func:`parse_scene`).
+
+    The file must be a regular file of at most :data:`femgran._io.USER_TEXT_MAX_BYTES` (a FIFO or
+    a device is refused before it is opened). Its data files (a measured spectrum) must lie in the
+    scene's folder or one of ``data_dirs`` (``femgran run --data-dir``).
+    """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise SceneError(f"scene file not found: {path}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SceneError(f"cannot read scene {path}: {exc}") from None
-    return parse_scene(text, name=path.stem, source=str(path))
+        text = read_user_text(path, "scene")
+    except ValueError as exc:
+        raise SceneError(str(exc)) from None
+    return parse_scene(text, name=path.stem, source=str(path), data_dirs=data_dirs)
 
 
 def scenes_dir() -> Path:
