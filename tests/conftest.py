@@ -1,38 +1,35 @@
-import math
+"""Fixtures for the whole suite (helpers and tolerances: ``_support.py``)."""
 
-import numpy as np
-import pytest
+import os
+
+# ``pytest -n N`` runs N worker processes, one per core: each gets one BLAS / LAPACK / MKL
+# (PARDISO) thread, or N workers x their default threads oversubscribe the cores (a 5 s FEM test
+# took 21 s that way on 2 shared cores). Set before numpy or MKL is loaded; a value the user set
+# is kept; the subprocesses the tests start inherit it.
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(_var, "1")
+
+import pytest  # noqa: E402
 
 from femgran.lattice.contact import paper_setup
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _isolated_result_cache(tmp_path_factory):
+    """Every test session (each xdist worker) gets its own empty result and mesh cache.
+
+    Nothing reads or writes the user's ``~/.cache/femgran`` (or a ``FEMGRAN_CACHE_DIR`` set
+    outside): a suite run is cold and leaves no trace. Session-scoped so that module-scoped
+    fixtures are covered too; a test that needs a cache of its own (cold-run, reuse or
+    corruption checks) points ``FEMGRAN_CACHE_DIR`` at its ``tmp_path`` itself.
+    """
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("FEMGRAN_CACHE_DIR", str(tmp_path_factory.mktemp("femgran-cache")))
+        yield
 
 
 @pytest.fixture(scope="session")
 def paper():
     """The paper's chain with the Hertzian substrate shear stiffness."""
     return paper_setup()
-
-
-def omega2_sorted(bands, plane, omega0):
-    """Omega^2 = (omega / omega0)^2 of one plane, shape (nk, 3)."""
-    f = bands.in_plane(plane).frequencies
-    return (2 * math.pi * f / omega0) ** 2
-
-
-def paper_Ds(q, eta1, eta2, eta3, p):
-    """The paper's sagittal dynamical matrix D^s (eq. 5), typed as printed."""
-    s, c = np.sin(q), np.cos(q)
-    return np.array([
-        [-4 * eta1 * s**2 - eta2, 0, eta2],
-        [0, -4 * s**2 - eta3, 4j * s * c],
-        [eta2 * p, -4j * p * s * c, -4 * p * c**2 - eta2 * p],
-    ])
-
-
-def paper_DH(q, eta2, eta4, eta5, p):
-    """The paper's horizontal dynamical matrix D^H (eq. 6), typed as printed."""
-    s, c = np.sin(q), np.cos(q)
-    return np.array([
-        [-4 * s**2 - eta2, eta2, 4j * s * c],
-        [eta2 * p, -4 * eta4 * p * s**2 - eta2 * p, 0],
-        [-4j * p * s * c, 0, -4 * p * c**2 - eta5 * p],
-    ])

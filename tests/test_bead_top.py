@@ -210,10 +210,9 @@ def test_cli_bad_top_exit_2_before_any_mesh(tmp_path, capsys, monkeypatch, argv,
     assert not (tmp_path / "cache" / "meshes").exists()
 
 
-def test_cli_modes_bead_bonded(capsys, tmp_path, monkeypatch):
+def test_cli_modes_bead_bonded(capsys):
     import json
 
-    monkeypatch.setenv("FEMGRAN_CACHE_DIR", str(tmp_path / "cache"))
     assert main(["modes", "--height-mm", "20", "--mesh-size-mm", "4", "--n", "4", "--top", "bead-bonded",
                  "--bond-radius-mm", "3", "--no-error-estimate", "--json"]) == 0
     r = json.loads(capsys.readouterr().out)

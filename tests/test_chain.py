@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from _support import LATTICE_RTOL
 
 from femgran.lattice.chain import finite_chain_spectrum
 from femgran.cli import main
@@ -114,7 +115,7 @@ def test_prescribed_displacement_drive(paper):
             np.testing.assert_allclose(disp.velocity[a], force.velocity[a] / u1, rtol=1e-9, atol=1e-300)
     # one bead: its own prescribed motion, v = omega * 1 along the drive
     one = finite_chain_spectrum(paper, 1, f, drive="y", drive_kind="displacement")
-    np.testing.assert_allclose(one.velocity["y"], 2 * np.pi * f, rtol=1e-12)
+    np.testing.assert_allclose(one.velocity["y"], 2 * np.pi * f, rtol=LATTICE_RTOL)
     with pytest.raises(ValueError, match="drive kind"):
         finite_chain_spectrum(paper, 3, f, drive_kind="velocity")
 
@@ -153,6 +154,6 @@ def test_one_plane_chain_equals_full(paper):
         one = finite_chain_spectrum(paper, 7, f, drive=drive, planes=[plane])
         assert set(one.velocity) == ({"x", "y"} if plane == "sagittal" else {"z"})
         for a, v in one.velocity.items():
-            np.testing.assert_allclose(v, full.velocity[a], rtol=1e-10)
+            np.testing.assert_allclose(v, full.velocity[a], rtol=LATTICE_RTOL)
     with pytest.raises(ValueError, match="not in the solved planes"):
         finite_chain_spectrum(paper, 3, f, drive="z", planes=["sagittal"])

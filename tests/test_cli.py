@@ -4,7 +4,6 @@ import json
 import os
 import shutil
 import subprocess
-import time
 import sys
 from pathlib import Path
 
@@ -125,9 +124,7 @@ def test_import_is_light():
 
 
 @pytest.mark.gmsh
-def test_modes_json_contract(capsys, tmp_path, monkeypatch):
-    pytest.importorskip("gmsh")
-    monkeypatch.setenv("FEMGRAN_CACHE_DIR", str(tmp_path / "cache"))
+def test_modes_json_contract(capsys):
     r = run_json(capsys, ["modes", "--height-mm", "20", "--mesh-size-mm", "4", "--n", "4"])
     assert {"modes", "ndof", "mesh", "timings_s"} <= set(r)
     assert set(r["mesh"]) >= {"nodes", "elements", "order", "size_mm"}
@@ -139,9 +136,7 @@ def test_modes_json_contract(capsys, tmp_path, monkeypatch):
 
 
 @pytest.mark.gmsh
-def test_modes_out_writes_vtu_png_csv(tmp_path, monkeypatch, capsys):
-    pytest.importorskip("pyvista")
-    monkeypatch.setenv("FEMGRAN_CACHE_DIR", str(tmp_path / "cache"))
+def test_modes_out_writes_vtu_png_csv(tmp_path, capsys):
     out = tmp_path / "modes"
     assert main(["modes", "--height-mm", "20", "--mesh-size-mm", "4", "--n", "2", "--no-error-estimate",
                  "--out", str(out)]) == 0

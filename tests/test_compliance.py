@@ -4,8 +4,7 @@ import math
 
 import numpy as np
 import pytest
-
-pytest.importorskip("gmsh")
+from _support import FEM_RTOL, ROUNDOFF, SOLVED_ZERO
 
 from femgran.lattice.contact import paper_setup
 from femgran.fem.analytic import axial_compliance, timoshenko_tip_compliance
@@ -18,11 +17,6 @@ from femgran.coupling.substrate import effective_setup, effective_substrate_stif
 
 pytestmark = pytest.mark.gmsh
 D = 10e-3
-
-
-@pytest.fixture(autouse=True)
-def _cache(tmp_path, monkeypatch):
-    monkeypatch.setenv("FEMGRAN_CACHE_DIR", str(tmp_path / "cache"))
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +44,7 @@ def test_slender_static_compliance_matches_beam_theory():
 def test_compliance_symmetric_and_diagonal(tall):
     ic = interface_compliance(tall)
     C = ic.matrix
-    assert np.allclose(C, C.T, rtol=0, atol=1e-14 * np.abs(C).max())
+    assert np.allclose(C, C.T, rtol=0, atol=SOLVED_ZERO * np.abs(C).max())
     assert ic.offdiagonal_rel() < 1e-4
     assert C[0, 0] == pytest.approx(C[2, 2], rel=1e-4)  # lateral x = lateral z
 
@@ -136,7 +130,7 @@ def test_patch_circle_imprinted_and_integrated_exactly():
     u[3 * node_of + 2] = pts[:, 0] * pts[:, 2]
     q = patch_coupling(model, a) @ u
     assert q[0] == pytest.approx(a**2 / 4, rel=1e-4)  # mean of x^2 over the disc
-    assert q[1] == pytest.approx(1.0, rel=1e-12)
+    assert q[1] == pytest.approx(1.0, rel=ROUNDOFF)
     assert abs(q[2]) < 1e-6 * a**2
 
 
@@ -189,7 +183,8 @@ def test_effective_substrate_of_the_paper_magnets():
 
 
 def test_table_with_local_processes_and_dask(tmp_path):
-    distributed = pytest.importorskip("distributed")
+    import distributed
+
     from femgran.coupling.tables import TABLE_COLUMNS, SweepSpec, substrate_table
 
     s = paper_setup()
@@ -202,7 +197,7 @@ def test_table_with_local_processes_and_dask(tmp_path):
                                   dashboard_address=None) as cluster:
         rows_d, _ = substrate_table(sweep, scheduler=cluster.scheduler_address, progress=False)
     assert np.allclose(np.array([r[5:] for r in rows], float), np.array([r[5:] for r in rows_d], float),
-                       rtol=1e-10)
+                       rtol=FEM_RTOL)  # the same solves, scheduled two ways
 
 
 def test_table_cli_bad_inputs(tmp_path, capsys):

@@ -4,8 +4,7 @@ import math
 
 import numpy as np
 import pytest
-
-pytest.importorskip("gmsh")
+from _support import LATTICE_RTOL
 
 from femgran.lattice.contact import paper_setup
 from femgran.coupling.cells import coupled_cell, magnet_participation
@@ -32,7 +31,7 @@ def test_rigid_magnet_limit_is_the_rigid_substrate_cell():
     k = np.linspace(0, math.pi / s.lattice_constant, 41)
     f1 = solve_bands(coupled_cell(s, rigid), k).frequencies
     f0 = solve_bands(bead_chain_cell(s), k).frequencies
-    np.testing.assert_allclose(f1, f0, rtol=1e-10)
+    np.testing.assert_allclose(f1, f0, rtol=LATTICE_RTOL)
 
 
 def test_stiff_magnet_approaches_rigid_bands(tall):
@@ -72,7 +71,7 @@ def test_route1_and_route2_agree_with_the_same_reduced_magnet(tall):
                 # that route 1 at route 2's root gives back the frequency instead
                 kr = roots[np.argmin(np.abs(roots - k))].real
                 f_back = solve_bands(cell, [kr]).frequencies[0]
-                assert np.min(np.abs(f_back - f)) / f < 1e-9
+                assert np.min(np.abs(f_back - f)) / f < LATTICE_RTOL
 
 
 def test_flexible_magnet_lowers_the_gap_edge_and_participates(tall):
@@ -89,12 +88,11 @@ def test_flexible_magnet_lowers_the_gap_edge_and_participates(tall):
     assert sorted(n for n, _ in coupled_cell(s, red).blocks()) == ["horizontal", "sagittal"]
 
 
-def test_coupled_cli_json(capsys, tmp_path, monkeypatch):
+def test_coupled_cli_json(capsys):
     import json
 
     from femgran.cli import main
 
-    monkeypatch.setenv("FEMGRAN_CACHE_DIR", str(tmp_path))
     assert main(["coupled", "--height-mm", "20", "--mesh-size-mm", "3", "--nk", "21", "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
     assert set(r) >= {"f0_Hz", "planes", "magnet"}
@@ -160,4 +158,4 @@ def test_finite_chain_on_coupled_cells(tall):
     lossy = finite_chain_spectrum(coupled_cell(s, rigid), 15, f, loss_factor=0.01)
     ref = finite_chain_spectrum(s, 15, f, loss_factor=0.01)
     for ax in "xyz":
-        np.testing.assert_allclose(lossy.velocity[ax], ref.velocity[ax], rtol=1e-9, atol=1e-14)
+        np.testing.assert_allclose(lossy.velocity[ax], ref.velocity[ax], rtol=LATTICE_RTOL, atol=1e-14)

@@ -23,9 +23,7 @@ def test_ex01_paper_dispersion(capsys):
 
 
 @pytest.mark.gmsh
-def test_ex02_magnet_modes(capsys, tmp_path, monkeypatch):
-    pytest.importorskip("gmsh")
-    monkeypatch.setenv("FEMGRAN_CACHE_DIR", str(tmp_path))
+def test_ex02_magnet_modes(capsys):
     out = run_example("ex02_magnet_modes.py", capsys)
     first = float(out.split()[0])
     assert abs(first / 3400 - 1) < 3e-3  # the tall preset's first flexural mode (coarse mesh)

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from _support import LATTICE_RTOL
 
 from femgran.coupling import coupled_cell, dynamic_substrate, self_consistent_edge_Hz
 from femgran.fem.reduction import ReducedMagnet
@@ -229,7 +230,7 @@ beads = [5]
     assert obs[0].kind == "spectrum" and len(obs[0].spectrum[0]) == 1500
     checks = predict(obs, _rigid(2.5), "force", CTX)
     assert [c.name for c in checks] == ["mine:edge", "mine:gaps"]
-    assert all(c.consistent for c in checks) and abs(checks[0].residual_rel) < 1e-12
+    assert all(c.consistent for c in checks) and abs(checks[0].residual_rel) < LATTICE_RTOL
     assert not predict(obs, _rigid(1.0), "force", CTX)[0].consistent  # a stiffer contact moves the edge
     target = fit_target(obs, CTX)
     fit = fit_continuous(target, lambda lam, only=None: _rigid(lam), obs, "force", CTX, (1e-3, 1e4), (1.0, 5.0),

@@ -1,13 +1,10 @@
 """Magnet FEM: assembly against scikit-fem, closed forms, Timoshenko, convergence, stability, I/O."""
 
 import math
-import warnings
 
 import numpy as np
 import pytest
-
-pytest.importorskip("gmsh")
-pytest.importorskip("skfem")
+from _support import RESIDUAL_MAX, ROUNDOFF
 
 from femgran.fem import CylinderSpec, assemble_elasticity, build_cylinder_mesh, load_mesh, mesh_cylinder, save_mesh
 from femgran.fem.analytic import (
@@ -21,11 +18,6 @@ from femgran.materials import NDFEB, Material
 
 pytestmark = pytest.mark.gmsh
 D = 10e-3
-
-
-@pytest.fixture(autouse=True)
-def _cache(tmp_path, monkeypatch):
-    monkeypatch.setenv("FEMGRAN_CACHE_DIR", str(tmp_path / "cache"))
 
 
 def torsion_error(H, **kw):
@@ -52,8 +44,8 @@ def test_assembly_equals_scikit_fem_forms(order, mesh_order):
     qk, qm = QUADRATURE_ORDER[(order, mesh_order if order == 2 else 1)]
     K = asm(linear_elasticity(*lame_parameters(NDFEB.E, NDFEB.nu)), Basis(skm, e, intorder=qk))
     M = asm(BilinearForm(lambda u, v, w: NDFEB.rho * dot(u, v)), Basis(skm, e, intorder=qm))
-    assert abs(K - model.K).max() <= 1e-13 * abs(K).max()
-    assert abs(M - model.M).max() <= 1e-13 * abs(M).max()
+    assert abs(K - model.K).max() <= ROUNDOFF * abs(K).max()
+    assert abs(M - model.M).max() <= ROUNDOFF * abs(M).max()
 
 
 def test_mass_matrix_gives_mass_and_rigid_translations_are_free():
@@ -188,7 +180,7 @@ def test_timoshenko_reference_limits():
 
 def test_pairs_checked_and_degenerate_pairs_clean():
     _, modes, _ = magnet_modes(MagnetSpec(diameter=D, height=30e-3), 6)
-    assert modes.orthogonality_error < 1e-10
+    assert modes.orthogonality_error < RESIDUAL_MAX
     i = modes.first("flexural")
     assert modes.polarisation[i:i + 2] in (("x", "z"), ("z", "x"))
     fx, fz = modes.fractions[i, :2]
@@ -208,11 +200,27 @@ def test_free_body_six_zero_modes_and_free_free_torsion():
     assert tors == pytest.approx(NDFEB.shear_wave_speed / (2 * H), rel=2.5e-4)  # free-free: m c_T / (2H)
 
 
-@pytest.mark.parametrize("HD", [0.05, 30.0])
-def test_extreme_aspect_ratios_mesh_and_solve(HD):
-    _, modes, _ = magnet_modes(MagnetSpec(diameter=D, height=HD * D), 3)
+def _extreme_aspect_solves(HD, coarsen=None):
+    from femgran.fem.geometry import default_mesh_size
+
+    H = HD * D
+    h = None if coarsen is None else coarsen * default_mesh_size(D, H)  # the edge grading scales with it
+    _, modes, _ = magnet_modes(MagnetSpec(diameter=D, height=H, mesh_size=h), 3)
     assert np.all(np.isfinite(modes.frequencies)) and modes.residuals.max() < 1e-3
     assert modes.kinds[0] == "flexural"
+
+
+@pytest.mark.parametrize("HD, coarsen", [(0.05, 2.0), (30.0, 1.5)])
+def test_extreme_aspect_ratios_mesh_and_solve(HD, coarsen):
+    """A 0.5 mm disc and a 300 mm rod mesh and solve, on meshes coarser than the default
+    (26k / 41k DOF, 2 / 4 s; the default's 102k / 87k DOF: the slow test below)."""
+    _extreme_aspect_solves(HD, coarsen)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("HD", [0.05, 30.0])
+def test_extreme_aspect_ratios_mesh_and_solve_at_default_settings(HD):
+    _extreme_aspect_solves(HD)
 
 
 def test_short_magnet_reported_as_it_is():
@@ -230,9 +238,10 @@ def test_glue_layer_softens():
 # ----------------------------------------------------------------- I/O, cache, pictures
 
 
-def test_mesh_cache_reuses_and_rebuilds_corrupted(tmp_path):
+def test_mesh_cache_reuses_and_rebuilds_corrupted(tmp_path, monkeypatch):
     from femgran.fem.meshing import cache_dir
 
+    monkeypatch.setenv("FEMGRAN_CACHE_DIR", str(tmp_path / "cache"))  # an empty cache of its own
     spec = CylinderSpec(D, 10e-3, mesh_size=4e-3)
     m1 = mesh_cylinder(spec)
     files = sorted((cache_dir() / "meshes").glob("*.vtu"))
@@ -253,23 +262,28 @@ def test_save_load_roundtrip(tmp_path):
     assert all(np.array_equal(back.volumes[k], mesh.volumes[k]) for k in mesh.volumes)
 
 
-def test_preset_mesh_regenerates():
+@pytest.mark.parametrize("name", ["tall", "short"])
+def test_preset_mesh_regenerates(name):
+    """The committed preset meshes (meshes/) are what today's mesh rule builds: same nodes, same volume."""
     import json
     from pathlib import Path
 
+    from femgran.fem.magnet import short_magnet, tall_magnet
+
     folder = Path(__file__).resolve().parents[1] / "meshes"
-    meta = json.loads((folder / "presets.json").read_text())
-    name, entry = next(iter(meta.items()))
+    entry = json.loads((folder / "presets.json").read_text())[name]
     stored = load_mesh(folder / entry["file"])
-    spec = MagnetSpec(diameter=entry["diameter_m"], height=entry["height_m"]).cylinder()
-    fresh = build_cylinder_mesh(spec)
+    spec = {"tall": tall_magnet, "short": short_magnet}[name]()
+    assert (spec.diameter, spec.height) == (entry["diameter_m"], entry["height_m"])
+    fresh = build_cylinder_mesh(spec.cylinder())
     assert fresh.points.shape[0] == stored.points.shape[0] == entry["nodes"]
-    assert fresh.volume() == pytest.approx(stored.volume(), rel=1e-12)
+    assert fresh.tets.shape[0] == stored.tets.shape[0] == entry["elements"]
+    # the same mesh written and read back (VTU keeps float64): its volume to round-off
+    assert fresh.volume() == pytest.approx(stored.volume(), rel=1e-9)
 
 
 @pytest.mark.pyvista
 def test_mode_png_is_not_blank(tmp_path):
-    pytest.importorskip("pyvista")
     from PIL import Image
 
     from femgran.fem.export import write_mode_vtu

@@ -9,9 +9,7 @@ import json
 
 import numpy as np
 import pytest
-
-pytest.importorskip("gmsh")
-pytest.importorskip("skfem")
+from _support import FEM_RTOL  # noqa: E402
 
 from femgran._cache import ResultCache, result_key  # noqa: E402
 from femgran.cli import main  # noqa: E402
@@ -46,9 +44,9 @@ def test_entries_equal_direct_bead_force_calls(serial):
     for i, d in enumerate(D):
         for j, h in enumerate(H):
             r = bead_force(d, h, **KW)
-            assert serial.F_N[i, j] == pytest.approx(r.F_N, rel=1e-12)
+            assert serial.F_N[i, j] == pytest.approx(r.F_N, rel=FEM_RTOL)
             assert serial.F_error_estimate_rel[i, j] == pytest.approx(r.F_error_estimate_rel, rel=1e-9)
-            assert serial.B_face_center_T[i, j] == pytest.approx(r.B_face_center_T, rel=1e-12)
+            assert serial.B_face_center_T[i, j] == pytest.approx(r.B_face_center_T, rel=FEM_RTOL)
             assert serial.ndof[i, j] == r.ndof
     assert np.all(serial.F_error_estimate_rel < 1e-2) and "Frohlich" in serial.method
     with pytest.raises(ValueError):  # frozen arrays
@@ -77,8 +75,8 @@ def test_second_call_reads_every_entry_from_the_cache(serial, cache_dir):
 def test_parallel_and_serial_give_identical_numbers(serial):
     par = force_table(D, H, **KW, workers=2, cache=ResultCache(enabled=False), progress=False)
     assert par.n_cached == 0
-    np.testing.assert_allclose(par.F_N, serial.F_N, rtol=1e-12, atol=0)
-    np.testing.assert_allclose(par.B_face_center_T, serial.B_face_center_T, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(par.F_N, serial.F_N, rtol=FEM_RTOL, atol=0)
+    np.testing.assert_allclose(par.B_face_center_T, serial.B_face_center_T, rtol=FEM_RTOL, atol=0)
     np.testing.assert_allclose(par.F_error_estimate_rel, serial.F_error_estimate_rel, rtol=1e-9, atol=0)
 
 

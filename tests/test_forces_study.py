@@ -69,7 +69,6 @@ def test_paper_magnet_finds_the_diameter_of_the_target_force(monkeypatch):
 
 @pytest.mark.gmsh
 def test_magnetic_force_sets_the_contact(tmp_path):
-    pytest.importorskip("gmsh")
     scene = parse_scene(SCENE)
     cache = ResultCache(tmp_path)
     res = run_study(plan_scene(scene, cache), cache=cache, workers=1, progress=False)

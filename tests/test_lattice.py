@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from conftest import omega2_sorted, paper_DH, paper_Ds
+from _support import LATTICE_RTOL, ROUNDOFF, omega2_sorted, paper_DH, paper_Ds
 from femgran.errors import UnstableCellError
 from femgran.lattice.contact import paper_setup
 from femgran.lattice import (
@@ -66,8 +66,8 @@ def test_eigenvalues_equal_paper_matrices(paper, eta2):
         ref_s = np.sort(np.linalg.eigvals(-paper_Ds(qi, s.eta1, s.eta2, s.eta3, s.p)).real)
         ref_h = np.sort(np.linalg.eigvals(-paper_DH(qi, s.eta2, s.eta4, s.eta5, s.p)).real)
         scale = max(ref_s.max(), ref_h.max())
-        np.testing.assert_allclose(ours_s[i], ref_s, rtol=1e-10, atol=1e-12 * scale)
-        np.testing.assert_allclose(ours_h[i], ref_h, rtol=1e-10, atol=1e-12 * scale)
+        np.testing.assert_allclose(ours_s[i], ref_s, rtol=LATTICE_RTOL, atol=LATTICE_RTOL * scale)
+        np.testing.assert_allclose(ours_h[i], ref_h, rtol=LATTICE_RTOL, atol=LATTICE_RTOL * scale)
 
 
 def _small_root(b, c):
@@ -109,7 +109,7 @@ def assert_closed_forms(s, rtol):
 
 @pytest.mark.parametrize("eta2", [0.0, 0.72, 1.60, 2.86, 4.56])
 def test_closed_forms_paper(paper, eta2):
-    assert_closed_forms(paper.with_eta2(eta2), 1e-12)
+    assert_closed_forms(paper.with_eta2(eta2), LATTICE_RTOL)
 
 
 def test_printed_sagittal_k0_formula_is_the_zone_edge_one(paper):
@@ -125,7 +125,7 @@ def test_printed_sagittal_k0_formula_is_the_zone_edge_one(paper):
 @pytest.mark.parametrize("eta2", [1e-6, 1.60, 1e2, 1e4])
 def test_closed_forms_stiff_and_extreme(paper, eta4, eta2):
     s = paper.with_substrate(K_T=eta4 * paper.K_S * paper.radius**2).with_eta2(eta2)
-    assert_closed_forms(s, 1e-9)
+    assert_closed_forms(s, LATTICE_RTOL)
 
 
 def test_zero_substrate_shear_gives_zero_branch_without_nan(paper):
@@ -137,7 +137,7 @@ def test_zero_substrate_shear_gives_zero_branch_without_nan(paper):
     assert sag.frequencies[0, 0] == 0.0
     # the decoupled longitudinal branch is the monatomic chain: 2 sqrt(K_N/m) |sin(ka/2)|
     f_L = 2 * math.sqrt(s.K_N / s.mass) * np.abs(np.sin(b.k * s.lattice_constant / 2)) / (2 * math.pi)
-    assert np.any(np.isclose(sag.frequencies, f_L[:, None], rtol=1e-12, atol=1e-9), axis=1).all()
+    assert np.any(np.isclose(sag.frequencies, f_L[:, None], rtol=LATTICE_RTOL, atol=1e-9), axis=1).all()
     assert lower_gap_edge_Hz(s) == 0.0
 
 
@@ -164,7 +164,7 @@ def test_fitted_shear_gaps_and_zgv(paper):
 def test_fit_shear_recovers_paper_value(paper):
     kts = fit_substrate_shear(1870.0, paper)
     assert kts == pytest.approx(2.36e6, rel=0.01)
-    assert lower_gap_edge_Hz(paper.with_substrate(Kt_S=kts)) == pytest.approx(1870.0, rel=1e-10)
+    assert lower_gap_edge_Hz(paper.with_substrate(Kt_S=kts)) == pytest.approx(1870.0, rel=LATTICE_RTOL)
 
 
 @pytest.mark.parametrize("eta2, k_lo, k_hi", [(4.56, 0.25, 0.27), (0.72, 0.45, 0.55)])
@@ -179,7 +179,7 @@ def test_zgv_is_a_true_extremum(paper):
     for z in find_zgv(cell, "sagittal"):
         dk = 1e-3 * math.pi / s.lattice_constant
         f = solve_bands(cell, [z.k - dk, z.k, z.k + dk]).in_plane("sagittal").frequencies[:, z.band]
-        assert f[1] == pytest.approx(z.f_Hz, rel=1e-12)
+        assert f[1] == pytest.approx(z.f_Hz, rel=LATTICE_RTOL)
         assert (f[1] - f[0]) * (f[1] - f[2]) > 0  # same side: max or min
         v = solve_bands(cell, [z.k]).in_plane("sagittal").group_velocity[0, z.band]
         assert abs(v) < 1e-6
@@ -212,7 +212,7 @@ def test_bands_even_in_k(paper):
     k = np.linspace(0, 1, 23) * math.pi / paper.lattice_constant
     fp = solve_bands(cell, k).frequencies
     fm = solve_bands(cell, -k).frequencies
-    np.testing.assert_allclose(fp, fm, rtol=1e-13)
+    np.testing.assert_allclose(fp, fm, rtol=LATTICE_RTOL)
     vp = solve_bands(cell, k).group_velocity
     vm = solve_bands(cell, -k).group_velocity
     np.testing.assert_allclose(vp, -vm, atol=1e-9 * np.abs(vp).max())
@@ -226,10 +226,10 @@ def test_eigenvectors_mass_normalised_and_complete(paper):
     K = cell.stiffness(k)
     for i in range(k.size):
         V = b.eigenvectors[i]
-        np.testing.assert_allclose(V.conj().T @ M @ V, np.eye(6), atol=1e-12)
+        np.testing.assert_allclose(V.conj().T @ M @ V, np.eye(6), atol=ROUNDOFF)
         w2 = (2 * math.pi * b.frequencies[i]) ** 2
         np.testing.assert_allclose(V.conj().T @ K[i] @ V, np.diag(w2), atol=1e-9 * w2.max())
-    np.testing.assert_allclose(b.polarisation.sum(axis=1), 1.0, rtol=1e-12)
+    np.testing.assert_allclose(b.polarisation.sum(axis=1), 1.0, rtol=ROUNDOFF)
 
 
 def _doubled_cell(s):
@@ -251,7 +251,7 @@ def test_doubled_cell_folds_bands(paper):
     f1 = one.frequencies
     ref = np.sort(np.concatenate([f1[: K.size], f1[K.size:]], axis=1), axis=1)
     # compare omega^2 (what the eigensolver delivers to round-off of its norm)
-    np.testing.assert_allclose(big**2, ref**2, rtol=1e-11, atol=1e-13 * (ref**2).max())
+    np.testing.assert_allclose(big**2, ref**2, rtol=LATTICE_RTOL, atol=LATTICE_RTOL * (ref**2).max())
 
 
 def test_monatomic_chain_analytic():
@@ -264,7 +264,7 @@ def test_monatomic_chain_analytic():
     col = int(np.argmax(b.polarisation[5, 0]))  # the u_x band
     w0 = math.sqrt(K / m)
     ux = b.frequencies[:, col]
-    np.testing.assert_allclose(2 * math.pi * ux, 2 * w0 * np.sin(k * a / 2), rtol=1e-12)
+    np.testing.assert_allclose(2 * math.pi * ux, 2 * w0 * np.sin(k * a / 2), rtol=LATTICE_RTOL)
     np.testing.assert_allclose(b.group_velocity[:, col], a * w0 * np.cos(k * a / 2), rtol=1e-9, atol=1e-9)
 
 
@@ -281,7 +281,7 @@ def test_general_cell_without_real_gauge_matches_dense_eigh():
     w = 1 / np.sqrt(cell.mass)
     A = w[None, :, None] * cell.stiffness(k) * w[None, None, :]
     ref = np.sqrt(np.clip(np.linalg.eigvalsh(A), 0, None)) / (2 * math.pi)
-    np.testing.assert_allclose(b.sorted_frequencies(), ref, rtol=1e-10, atol=1e-8 * ref.max())
+    np.testing.assert_allclose(b.sorted_frequencies(), ref, rtol=LATTICE_RTOL, atol=LATTICE_RTOL * ref.max())
 
 
 def test_connection_follows_true_crossing(paper):
@@ -291,7 +291,7 @@ def test_connection_follows_true_crossing(paper):
     b = solve_bands(bead_chain_cell(s), np.linspace(0, math.pi / s.lattice_constant, 201)).in_plane("sagittal")
     pol = np.take_along_axis(b.polarisation, b.connection[:, None, :], axis=2)
     ux_band = int(np.argmax(pol[1, 0]))
-    assert np.all(pol[1:, 0, ux_band] > 1 - 1e-12)
+    assert np.all(pol[1:, 0, ux_band] > 1 - ROUNDOFF)  # decoupled: exactly pure
 
 
 def test_unstable_cell_is_an_error(paper):
@@ -339,7 +339,7 @@ def test_property_hermitian_real_nonnegative_closed_forms(params, q):
     b = solve_bands(cell, [k])
     assert np.all(np.isfinite(b.frequencies)) and np.all(b.frequencies >= 0)
     assert np.all(np.isfinite(b.group_velocity))
-    assert_closed_forms(s, 1e-9)
+    assert_closed_forms(s, LATTICE_RTOL)
 
 
 def test_substrate_matrix_equals_general_contact(paper):
@@ -364,7 +364,7 @@ def test_one_plane_solves_equal_the_full_ones(paper):
     for p in ("sagittal", "horizontal"):
         one = solve_bands(bead_chain_cell(s), k, planes=[p])
         assert one.plane_names == (p,)
-        np.testing.assert_allclose(one.frequencies, full.in_plane(p).frequencies, rtol=1e-12)
+        np.testing.assert_allclose(one.frequencies, full.in_plane(p).frequencies, rtol=LATTICE_RTOL)
     f = np.linspace(100.0, 15000.0, 60)
     A = complex_bands(s, f)
     B, C = complex_bands(s, f, planes=["sagittal"]), complex_bands(s, f, planes=["horizontal"])

@@ -5,15 +5,13 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def _lint(cwd: Path) -> subprocess.CompletedProcess:
     exe = shutil.which("lint-imports")
-    if exe is None:
-        pytest.skip("import-linter is not installed (pip install '.[test]')")
+    # import-linter is in the test extra: missing, it fails (a skip would pass silently)
+    assert exe is not None, "lint-imports not found: pip install '.[test]'"
     return subprocess.run([exe], cwd=cwd, capture_output=True, text=True, timeout=120)
 
 

@@ -3,9 +3,6 @@
 import numpy as np
 import pytest
 
-pytest.importorskip("gmsh")
-pytest.importorskip("skfem")
-
 from femgran.fem import CylinderSpec, assemble_elasticity, build_cylinder_mesh, mesh_cylinder
 from femgran.fem.elasticity import NU_LOCK
 from femgran.fem.magnet import MagnetSpec
@@ -22,11 +19,6 @@ D, H = 10e-3, 20e-3
 #: same meshes extrapolates to 14684.98 / 14706.95 Hz (+7e-5 / +9e-5, from above); the 0.499 value
 #: matches an independent p-converged one (displacement P2 at default settings is 0.68 % above it).
 REFERENCE_HZ = {0.49: 14683.97, 0.499: 14705.56}
-
-
-@pytest.fixture(autouse=True)
-def _cache(tmp_path, monkeypatch):
-    monkeypatch.setenv("FEMGRAN_CACHE_DIR", str(tmp_path / "cache"))
 
 
 def material(nu):
@@ -110,9 +102,11 @@ def test_free_body_six_zero_modes_and_semidefinite():
     # the lowest eigenvalues of K x = w^2 M x (shift-invert below zero, plain LU: no definiteness assumed)
     lam = np.sort(sla.eigsh(K, k=10, M=M, sigma=-1e6, which="LM", return_eigenvectors=False))
     scale = (K.diagonal() / M.diagonal()).max()  # Rayleigh quotients: <= the largest eigenvalue
-    zero = np.abs(lam) <= 1e-12 * scale
-    assert zero.sum() == 6 and np.all(zero[:6]) and lam.min() >= -1e-12 * scale
+    # the rigid modes' eigenvalues are zero in exact arithmetic (measured ~2e-18 of the scale): bounded at
+    # 1e-9 of it, an ARPACK/LAPACK-independent bound still 5000x below the first elastic one (5.5e-6)
+    zero = np.abs(lam) <= 1e-9 * scale
+    assert zero.sum() == 6 and np.all(zero[:6]) and lam.min() >= -1e-9 * scale
     assert lam[6] > 1e-8 * scale  # the first elastic mode stands far clear of round-off
     # the projection only removes volumetric energy: K_std - K = lam int ((I - Pi0) div u)^2 >= 0
     diff = np.linalg.eigvalsh((std.K - K).toarray())
-    assert diff.min() >= -1e-12 * np.abs(diff).max()
+    assert diff.min() >= -1e-10 * np.abs(diff).max()  # zero to LAPACK's round-off (measured -1e-16)

@@ -13,9 +13,6 @@ import sys
 import numpy as np
 import pytest
 
-pytest.importorskip("gmsh")
-pytest.importorskip("skfem")
-
 from femgran.cli import force as force_cli  # noqa: E402
 from femgran.cli._options import Parser  # noqa: E402
 from femgran.fem.magnetostatics import (  # noqa: E402
@@ -61,7 +58,8 @@ def test_on_axis_field_matches_the_closed_form(H):
 
 
 def test_off_axis_field_matches_magpylib():
-    magpy = pytest.importorskip("magpylib")
+    import magpylib as magpy
+
     cyl = magpy.magnet.Cylinder(polarization=(0, 0, BR), dimension=(D, H_TALL), position=(0, 0, H_TALL / 2))
     pts = np.array([[0.5 * R, H_TALL + 0.5 * R], [2 * R, H_TALL + R], [2 * R, H_TALL / 2], [1.5 * R, -R],
                     [3 * R, H_TALL + 3 * R], [1.2 * R, 0.9 * H_TALL]])

@@ -13,8 +13,6 @@ import contextlib
 import io
 import json
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -28,8 +26,8 @@ from femgran.fem.analytic import (NAFEMS_FV12_HZ, axial_compliance, free_plate_k
 from femgran.fem.modes import backward_errors, solve_modes
 from femgran.materials import Material
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-import public_meshes as pm  # noqa: E402
+from _support import LATTICE_RTOL, RESIDUAL_MAX, ROUNDOFF, SOLVED_ZERO
+from _support import public_meshes as pm
 
 pytestmark = pytest.mark.gmsh
 STEEL = Material(E=200e9, nu=0.3, rho=8000.0, name="steel")
@@ -101,7 +99,7 @@ def test_thick_plate_first_nine_modes_cli(tmp_path):
     assert r["classification"] == "plate" and r["axis"] == "z"
     assert kinds == want
     assert np.all(err > -1e-6) and np.abs(err).max() < 4e-3
-    assert max(m["residual"] for m in r["modes"]) < 1e-12
+    assert max(m["residual"] for m in r["modes"]) < RESIDUAL_MAX
 
 
 @pytest.mark.slow
@@ -113,7 +111,7 @@ def test_thick_plate_first_nine_modes_cli_to_0p1_percent(tmp_path):
     assert r["ndof"] < 40_000
     assert kinds == want
     assert np.all(err > -1e-6) and np.abs(err).max() < 1e-3
-    assert max(m["residual"] for m in r["modes"]) < 1e-12
+    assert max(m["residual"] for m in r["modes"]) < RESIDUAL_MAX
 
 
 # ----------------------------------------------------------------------------- the free sphere
@@ -168,7 +166,9 @@ def test_free_plate_kirchhoff_ritz_and_the_nafems_values():
     its first three FV12 values are NAFEMS's to 2.2e-4, and NAFEMS's 4.233 / 7.416 Hz are 1.0 / 0.8 % above it."""
     f = free_plate_kirchhoff_frequencies(10, 10, 0.05, STEEL, n=9, terms=24)
     assert np.allclose(free_plate_kirchhoff_frequencies(10, 10, 0.05, STEEL, n=9, terms=12), f, rtol=2e-6)
-    assert f[3] == pytest.approx(f[4], rel=1e-10) and f[5] == pytest.approx(f[6], rel=1e-10)
+    # the D4 pairs are exact in exact arithmetic (a symmetry, at any truncation); the dense Ritz solve
+    # splits them by its round-off (~1e-9 measured, machine-dependent): zero to an absolute bound
+    assert abs(f[4] - f[3]) <= LATTICE_RTOL * f[4] and abs(f[6] - f[5]) <= LATTICE_RTOL * f[6]
     D = STEEL.E * 0.05**3 / (12 * (1 - STEEL.nu**2))
     lam = 2 * math.pi * f * 100 * math.sqrt(STEEL.rho * 0.05 / D)
     assert lam[:7] == pytest.approx([13.468, 19.596, 24.270, 34.801, 34.801, 61.093, 61.093], abs=2e-3)
@@ -198,7 +198,7 @@ def test_fv12_free_thin_plate_to_0p2_percent(tmp_path):
     naf = np.array(NAFEMS_FV12_HZ)
     assert np.abs(f[:3] / naf[:3] - 1).max() < 2e-3
     assert np.all(f[3:] / naf[3:] - 1 < -5e-3)
-    assert max(m["residual"] for m in r["modes"]) < 1e-12
+    assert max(m["residual"] for m in r["modes"]) < RESIDUAL_MAX
 
 
 # ----------------------------------------------------------------------------- compliance --mesh --interface
@@ -226,7 +226,7 @@ def test_compliance_mesh_interface_clamped_rod(tmp_path):
     assert r["lateral_m_per_N"] < timoshenko_tip_compliance(D, H, STEEL)  # the clamp stiffens
     assert r["axial_m_per_N"] == pytest.approx(axial_compliance(D, H, STEEL), rel=5e-3)
     C = np.array(r["matrix"])
-    assert np.allclose(C, C.T, rtol=0, atol=1e-12 * np.abs(C).max()) and r["offdiagonal_rel"] < 1e-3
+    assert np.allclose(C, C.T, rtol=0, atol=SOLVED_ZERO * np.abs(C).max()) and r["offdiagonal_rel"] < 1e-3
     assert C[0, 0] == pytest.approx(C[2, 2], rel=1e-3)  # the two lateral directions of a round rod
 
 
@@ -319,7 +319,7 @@ def test_read_meshio_file_and_bad_file(tmp_path):
     meshio.write(tmp_path / "ball.vtu", meshio.read(src))
     mesh = read_mesh(tmp_path / "ball.vtu")
     assert mesh.order == 2 and len(mesh.volumes) == 1 and len(mesh.facets) == 1
-    assert mesh.volume() == pytest.approx(read_mesh(src).volume(), rel=1e-12)
+    assert mesh.volume() == pytest.approx(read_mesh(src).volume(), rel=ROUNDOFF)
     (tmp_path / "junk.msh").write_text("not a mesh")
     with pytest.raises(ValueError, match="is not a gmsh mesh file"):
         read_mesh(tmp_path / "junk.msh")
@@ -341,7 +341,7 @@ def test_backward_error_is_scale_free():
     lam, X = np.linalg.eigh(K.toarray())
     e1 = backward_errors(K, M, X[:, :4], lam[:4])
     e2 = backward_errors(1e12 * K, 1e-9 * M, X[:, :4], 1e21 * lam[:4])
-    assert np.all(e1 < 1e-14) and np.allclose(e1, e2, rtol=1e-6, atol=1e-17)
+    assert np.all(e1 < ROUNDOFF) and np.allclose(e1, e2, rtol=1e-6, atol=1e-17)  # n eps = 1.3e-14 for n = 60
 
 
 def test_badly_scaled_free_thin_plate_passes_the_check(tmp_path):
@@ -350,5 +350,5 @@ def test_badly_scaled_free_thin_plate_passes_the_check(tmp_path):
     model = assemble_elasticity(read_mesh(path), STEEL, clamp=())
     modes = solve_modes(model, 8, classify="auto")
     assert modes.kinds[:6] == ("rigid",) * 6 and modes.kinds[6] == "out-of-plane"
-    assert modes.residuals.max() < 1e-12
+    assert modes.residuals.max() < RESIDUAL_MAX
     assert 1.5 < modes.frequencies[6] < 1.9  # NAFEMS 1.622 Hz, a coarse mesh is stiff

@@ -4,8 +4,7 @@ import math
 
 import numpy as np
 import pytest
-
-pytest.importorskip("gmsh")
+from _support import SOLVED_ZERO
 
 from femgran.lattice.contact import paper_setup
 from femgran.coupling.cells import coupled_cell, craig_bampton_cell
@@ -18,11 +17,17 @@ from femgran.lattice import solve_bands
 pytestmark = pytest.mark.gmsh
 
 
+# the tall magnet on a 3 mm mesh (11k DOF; the default is 24k): both sides of each comparison are
+# built on the same mesh, so the identities and the reductions' convergence hold on any mesh
+# (Craig-Bampton measured 1.74e-3 / 3.2e-4 / 1.5e-5 here, 1.76e-3 / 3.3e-4 / 1.8e-5 at the default)
+COARSE = 3e-3
+
+
 def test_static_condensation_is_the_face_compliance():
-    model, _ = build_magnet(tall_magnet(), cache=False)
+    model, _ = build_magnet(tall_magnet(mesh_size=COARSE), cache=False)
     cb = craig_bampton(model, 0)
     C0 = interface_compliance(model).matrix
-    np.testing.assert_allclose(np.linalg.inv(cb.K), C0, rtol=1e-8, atol=1e-12 * np.abs(C0).max())
+    np.testing.assert_allclose(np.linalg.inv(cb.K), C0, rtol=1e-8, atol=SOLVED_ZERO * np.abs(C0).max())
 
 
 def test_craig_bampton_and_free_interface_agree():
@@ -31,7 +36,7 @@ def test_craig_bampton_and_free_interface_agree():
     # Craig-Bampton 1.8e-3 (2 modes), 3.3e-4 (6), 6.8e-5 (14), 1.8e-5 (24); below 100 Hz the
     # difference is round-off of a cell spanning 1 Hz to 190 kHz (7e-4 Hz)
     s = paper_setup()
-    model, _ = build_magnet(tall_magnet(), cache=False)
+    model, _ = build_magnet(tall_magnet(mesh_size=COARSE), cache=False)
     modes = solve_modes(model, 30)
     ic = interface_compliance(model)
     k = np.linspace(0, math.pi / s.lattice_constant, 9)

@@ -171,7 +171,6 @@ def test_dry_run_prints_plan_and_writes_nothing(tmp_path, capsys):
 
 
 def test_plan_cutoff_and_items(tmp_path):
-    pytest.importorskip("skfem")
     from femgran._cache import ResultCache
     from femgran.study import plan_scene
 
