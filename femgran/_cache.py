@@ -11,7 +11,11 @@ the planner must know, before anything is imported or computed, what is cached.
 
 An entry holds numbers only — arrays and a JSON record, read with
 ``allow_pickle=False`` — so a cache folder copied from elsewhere cannot run code
-when it is read (a pickle can).
+when it is read (a pickle can). Nor is an entry trusted: it carries the SHA-256 of
+its content (a truncated or edited file fails it), every floating-point array must
+be finite, and each kind's reader checks shapes and physical ranges
+(:class:`EntryRejected`). An entry that fails is computed again, and the cache says
+so once.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ import hashlib
 import io
 import json
 import os
+import sys
 import tempfile
 import zipfile
 from pathlib import Path
@@ -29,11 +34,27 @@ import numpy as np
 
 from ._io import atomic_write_bytes
 
-__all__ = ["cache_dir", "result_key", "ResultCache", "Claim", "SCHEMA"]
+__all__ = ["cache_dir", "result_key", "ResultCache", "Claim", "SCHEMA", "EntryRejected"]
 
 #: Bump when a cached computation changes its meaning (2: npz + JSON entries, no pickles).
 SCHEMA = 2
 _META = "__meta__"
+_DIGEST = "__sha256__"
+
+
+class EntryRejected(ValueError):
+    """A cache entry that reads but fails a check (its digest, a shape, a physical range)."""
+
+
+def _digest(arrays: dict, meta_json: str) -> str:
+    """SHA-256 of an entry's content: each array's name, dtype, shape and bytes, then the meta JSON."""
+    h = hashlib.sha256()
+    for k in sorted(arrays):
+        a = np.ascontiguousarray(arrays[k])
+        h.update(f"{k}|{a.dtype.str}|{a.shape}|".encode())
+        h.update(a.tobytes())
+    h.update(meta_json.encode())
+    return h.hexdigest()
 
 
 def cache_dir() -> Path:
@@ -61,6 +82,8 @@ class ResultCache:
         self.folder = (Path(folder) if folder is not None else cache_dir()) / "results"
         self.enabled = enabled
         self.problem = self._check_writable() if enabled else None
+        #: (kind, key, reason) of each entry that was read and rejected (then computed again).
+        self.rejected: list = []
 
     def _check_writable(self) -> str | None:
         try:
@@ -79,18 +102,46 @@ class ResultCache:
         """Whether a readable entry exists (its file is there and opens as a complete record)."""
         return self.load(kind, key) is not None
 
-    def load(self, kind: str, key: str) -> tuple[dict, dict] | None:
-        """The stored record (arrays, meta), or None when absent or unreadable."""
+    def load(self, kind: str, key: str, check=None) -> tuple[dict, dict] | None:
+        """The stored record (arrays, meta), or None when absent, unreadable or failing a check.
+
+        ``check(arrays, meta)``: the kind's own check (shapes, physical ranges), raising
+        ValueError, KeyError or TypeError on a bad entry. Beyond it, the entry's digest must match
+        and every floating-point array must be finite. A rejected entry is said once on stderr
+        (:attr:`rejected` lists them all) and is computed again by the caller.
+        """
         p = self.path(kind, key)
         if not self.enabled or not p.is_file():
             return None
         try:
             with np.load(p, allow_pickle=False) as z:
-                arrays = {k: z[k] for k in z.files if k != _META}
-                meta = json.loads(str(z[_META]))
+                arrays = {k: z[k] for k in z.files if k not in (_META, _DIGEST)}
+                meta_json = str(z[_META])
+                digest = str(z[_DIGEST]) if _DIGEST in z.files else None
+            meta = json.loads(meta_json)
         except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError):  # corrupted: recompute
             return None
+        try:
+            if digest != _digest(arrays, meta_json):
+                raise EntryRejected("its content does not match its SHA-256" if digest else "it has no digest")
+            for k, a in arrays.items():
+                if a.dtype.kind in "fc" and not np.all(np.isfinite(a)):
+                    raise EntryRejected(f"{k} holds NaN or inf")
+            if not isinstance(meta, dict):
+                raise EntryRejected("its record is not a table")
+            if check is not None:
+                check(arrays, meta)
+        except (EntryRejected, ValueError, KeyError, TypeError, IndexError) as exc:
+            self._reject(kind, key, str(exc) or type(exc).__name__)
+            return None
         return arrays, meta
+
+    def _reject(self, kind: str, key: str, why: str) -> None:
+        self.rejected.append((kind, key, why))
+        if len(self.rejected) == 1:
+            reason = " ".join(why.split())[:120]
+            print(f"femgran: cache entry {kind}/{key[:12]} failed its check ({reason}): computing it again "
+                  "(further rejected entries are not listed)", file=sys.stderr, flush=True)
 
     def claim(self, kind: str, key: str, wait: bool = False) -> "Claim | None":
         """The right to compute an entry, or None while another process holds it (``wait``: block until free).
@@ -119,11 +170,17 @@ class ResultCache:
         if not self.enabled or self.problem is not None:
             return
         buf = io.BytesIO()
-        np.savez(buf, **{k: np.asarray(v) for k, v in arrays.items()}, **{_META: np.array(json.dumps(meta))})
+        arrays = {k: np.asarray(v) for k, v in arrays.items()}
+        meta_json = json.dumps(meta)
+        np.savez(buf, **arrays, **{_META: np.array(meta_json), _DIGEST: np.array(_digest(arrays, meta_json))})
         try:
             atomic_write_bytes(self.path(kind, key), buf.getvalue())
         except OSError as exc:
-            self.problem = f"the result cache {self.folder} cannot be written ({exc.strerror or exc}): nothing is cached"
+            first = self.problem is None
+            self.problem = (f"the result cache {self.folder} cannot be written ({exc.strerror or exc}): "
+                            "results from here on are not cached")
+            if first:  # a full disk mid-run: said once, the computation goes on
+                print(f"femgran: {self.problem}", file=sys.stderr, flush=True)
 
 
 class Claim:

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .errors import ComputationError
+
 __all__ = ["jacobi_eigh"]
 
 _EPS = np.finfo(float).eps
@@ -42,7 +44,7 @@ def jacobi_eigh(
 
     Raises
     ------
-    RuntimeError
+    ComputationError
         If the off-diagonal part has not converged after ``max_sweeps`` sweeps.
     """
     B = np.asarray(B, dtype=float)
@@ -106,6 +108,6 @@ def _jacobi_chunk(B, vectors, max_sweeps):
                 V[:, p] = c * vp - s * vq
                 V[:, q] = s * vp + c * vq
     else:
-        raise RuntimeError(f"Jacobi eigensolver did not converge in {max_sweeps} sweeps")
+        raise ComputationError(f"Jacobi eigensolver did not converge in {max_sweeps} sweeps")
     w = np.stack(diag, axis=1)
     return w, (np.moveaxis(V, -1, 0) if vectors else None)

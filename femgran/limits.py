@@ -10,12 +10,20 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["ASPECT_RANGE", "BEAD_DIAMETER_RANGE_MM", "P_RANGE", "P_REASON", "LOSS_FACTOR_MAX",
+__all__ = ["ASPECT_RANGE", "MAGNET_SIZE_RANGE_MM", "FORCE_LEVEL_MIN", "BEAD_DIAMETER_RANGE_MM", "P_RANGE", "P_REASON", "LOSS_FACTOR_MAX",
            "LOSS_FACTOR_REASON", "MAX_FREQUENCIES", "MAX_FREQUENCY_HZ", "SUBSTRATE_RATIO_MAX", "HERTZ_RADIUS_MAX",
-           "MAX_MAGNET_MODES", "MAX_SOLVED_MODES", "FORCE_LEVEL_MAX", "modes_below"]
+           "MAX_MAGNET_MODES", "MAX_SOLVED_MODES", "FORCE_LEVEL_MAX", "modes_below", "TIME_BUDGET_S", "DOF_PER_CELL",
+           "MAX_DOF", "BYTES_PER_DOF", "MAX_SCENE_MAGNETS", "SECONDS_PER_FEM_SOLVE", "memory_budget_bytes",
+           "estimated_p2_dofs", "check_budget"]
 
 #: Aspect ratios H/D the magnet meshes are checked for (DESIGN §8).
 ASPECT_RANGE = (0.05, 30.0)
+#: Magnet diameters and heights [mm]: 10 um to 1 m (the meshes and the modal cut-offs are built for
+#: bodies of the bead's scale; beyond, frequencies leave floating point or the size guard's reach).
+MAGNET_SIZE_RANGE_MM = (1e-2, 1e3)
+#: Finest magnetostatic mesh level (``--level``) accepted at all (1e6 times level 1's elements in the
+#: (r, z) plane; the size guard refuses far less without --force): below, mesh sizes underflow.
+FORCE_LEVEL_MIN = 1e-3
 #: Bead diameters [mm]: 1 um to 1 m (granular chains, not atoms or boulders; the stiffnesses scale as
 #: powers of the radius and leave floating point beyond).
 BEAD_DIAMETER_RANGE_MM = (1e-3, 1e3)
@@ -56,3 +64,59 @@ def modes_below(f_Hz: float, volume_m3: float, E: float, nu: float, rho: float) 
     c_t = math.sqrt(G / rho)
     c_l = math.sqrt(E * (1 - nu) / ((1 + nu) * (1 - 2 * nu) * rho))
     return 4 * math.pi / 3 * volume_m3 * f_Hz**3 * (1 / c_l**3 + 2 / c_t**3)
+
+
+# ----------------------------------------------------------------------------- the size guard: one home
+# The command line, the scenes and the planner all ask these before any work (unless --force).
+
+#: Wall time one command or study may be estimated to take without --force [s].
+TIME_BUDGET_S = 600.0
+#: DOF of a P2 tetrahedral mesh of element size h: at most about this times V / h^3 (measured 28-59 on
+#: the cylinder meshes).
+DOF_PER_CELL = 60.0
+#: Above this many DOF a sparse factorisation of P2 tetrahedra wants more than a few GB (PARDISO).
+MAX_DOF = 1.5e6
+#: Bytes one DOF of an elasticity solve costs, factor and Lanczos basis together (measured ~1.5 kB at
+#: 60k DOF with 40 modes; P2 factors fill in as n^(4/3), so this grows: used up to MAX_DOF).
+BYTES_PER_DOF = 3.0e3
+#: [[magnets]] a scene may have (each is one or two FEM solves, and the hypothesis test sweeps).
+MAX_SCENE_MAGNETS = 50
+#: Seconds of one default-mesh magnet solve on one core (modes to the cut-off; measured 3-9 s).
+SECONDS_PER_FEM_SOLVE = 8.0
+
+
+def memory_budget_bytes() -> float:
+    """The memory one run may use without --force: a quarter of this machine's RAM (4 GB if unknown)."""
+    import os
+
+    try:
+        return 0.25 * os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return 4e9
+
+
+def estimated_p2_dofs(volume_m3: float, mesh_size_m: float) -> float:
+    """DOF of a P2 mesh of a body of volume V with elements of size h, before meshing (DOF_PER_CELL V/h^3)."""
+    cell = mesh_size_m**3
+    return DOF_PER_CELL * volume_m3 / cell if cell > 0 else float("inf")
+
+
+def check_budget(what: str, *, nbytes: float = 0.0, seconds: float = 0.0, dofs: float = 0.0,
+                 force: bool = False, hint: str = "reduce it") -> None:
+    """A ValueError (bad input: exit 2) when ``what`` is estimated beyond this machine, unless ``force``.
+
+    ``nbytes`` against :func:`memory_budget_bytes`, ``seconds`` against :data:`TIME_BUDGET_S`,
+    ``dofs`` against :data:`MAX_DOF`. The message says what to change and names ``--force``.
+    """
+    if force:
+        return
+    if dofs > MAX_DOF:
+        raise ValueError(f"{what} has about {dofs:.3g} DOF, more than {MAX_DOF:.2g} (beyond this machine's "
+                         f"memory): {hint}, or pass --force")
+    mem = memory_budget_bytes()
+    if nbytes > mem:
+        raise ValueError(f"{what} needs about {nbytes / 1e9:.3g} GB, more than this machine's budget "
+                         f"({mem / 1e9:.3g} GB): {hint}, or pass --force")
+    if seconds > TIME_BUDGET_S:
+        raise ValueError(f"{what} takes about {seconds / 60:.3g} min (more than {TIME_BUDGET_S / 60:g} min): "
+                         f"{hint}, or pass --force")

@@ -326,3 +326,195 @@ def test_a_scene_or_spectrum_that_is_not_a_regular_file_is_refused(kind, tmp_pat
     path.write_text(SCENE.format(file="spec.csv"))
     line = _refused(["run", str(path), "--dry-run"], capsys)
     assert "regular file" in line and "s.toml" in line
+
+
+# ----------------------------------------------------------------------------- size guards, one home (femgran.limits)
+
+
+def _box_mesh(path, n):
+    """A structured tetrahedral mesh of a 10 mm cube, n cells a side (5 tetrahedra per cell)."""
+    import meshio
+    import numpy as np
+
+    x = np.linspace(0, 0.01, n + 1)
+    X, Y, Z = np.meshgrid(x, x, x, indexing="ij")
+    idx = np.arange((n + 1) ** 3).reshape(n + 1, n + 1, n + 1)
+    c = [a.ravel() for a in (idx[:-1, :-1, :-1], idx[1:, :-1, :-1], idx[1:, 1:, :-1], idx[:-1, 1:, :-1],
+                             idx[:-1, :-1, 1:], idx[1:, :-1, 1:], idx[1:, 1:, 1:], idx[:-1, 1:, 1:])]
+    tets = np.vstack([np.c_[c[a], c[b], c[d], c[e]] for a, b, d, e in
+                      [(0, 1, 3, 4), (1, 2, 3, 6), (1, 4, 5, 6), (3, 4, 6, 7), (1, 3, 4, 6)]])
+    meshio.write(path, meshio.Mesh(np.c_[X.ravel(), Y.ravel(), Z.ravel()], [("tetra", tets)]))
+
+
+def test_count_dofs_is_exact_on_a_small_mesh(tmp_path):
+    """P2 on tetra4: 3 (vertices + edges); the structured cube has (n+1)^3 vertices and a known edge count."""
+    from femgran.fem import read_mesh
+    from femgran.fem.elasticity import assemble_elasticity, count_dofs
+    from femgran.materials import NDFEB
+
+    _box_mesh(tmp_path / "box.vtu", 3)
+    mesh = read_mesh(tmp_path / "box.vtu")
+    for order in (1, 2):
+        model = assemble_elasticity(mesh, NDFEB, element_order=order, clamp=(), fix={})
+        assert count_dofs(mesh, order) == model.ndof
+
+
+def test_a_mesh_beyond_the_machine_is_refused_before_assembly(tmp_path, monkeypatch, capsys):
+    import femgran.limits as limits
+
+    _box_mesh(tmp_path / "big.vtu", 12)  # 20k DOF at P2: the limit is lowered to it rather than the mesh raised
+    monkeypatch.setattr(limits, "MAX_DOF", 1e4)
+    line = _refused(["modes", "--mesh", str(tmp_path / "big.vtu")], capsys)
+    assert "DOF" in line and "--force" in line
+
+
+@pytest.mark.parametrize("name, text, words", [
+    ("f-range", "[study]\ncompute = [\"dispersion\"]\nf_range_Hz = [100, 2e9]\n", ["f_range_Hz", "1e+09"]),
+    ("magnets", "[study]\ncompute = [\"magnet-modes\"]\n" + "".join(
+        f"[[magnets]]\nname = \"m{i}\"\ndiameter_mm = 10\nheight_mm = 4\n" for i in range(500)),
+     ["at most 50", "500"]),
+])
+def test_scene_size_guards(name, text, words, tmp_path, capsys):
+    path = tmp_path / "s.toml"
+    path.write_text(text + "[beads]\ndiameter_mm = 15.875\n[contacts]\nF0_N = 4\nF_N = 10\n")
+    line = _refused(["run", str(path), "--dry-run"], capsys)
+    assert all(w in line for w in words), line
+
+
+def test_the_planner_refuses_a_study_beyond_the_time_budget_unless_forced(monkeypatch):
+    import femgran.limits as limits
+    import femgran.study.plan as plan_module
+    from femgran._cache import ResultCache
+    from femgran.study import default_scene_path, load_scene, plan_scene
+
+    plan = plan_scene(load_scene(default_scene_path()), ResultCache(enabled=False))
+    plan_module.check_plan_budget(plan, workers=2)  # the paper's study fits
+    monkeypatch.setattr(plan_module, "SECONDS_PER_FEM_SOLVE", limits.TIME_BUDGET_S)
+    with pytest.raises(ValueError, match="FEM solves.*--force"):
+        plan_module.check_plan_budget(plan, workers=2)
+    plan_module.check_plan_budget(plan, workers=2, force=True)
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["table", "--out", "t", "--heights-mm"] + [f"{10 + 0.1 * i:.1f}" for i in range(300)], ["300 geometries", "--force"]),
+    (["compliance", "--f-Hz"] + ["1000"] * 100_001, ["--f-Hz", "100000"]),
+    (["calibrate", "--diameter-mm", "1e300"], ["--diameter-mm"]),
+    (["calibrate", "--target-f-Hz", "1e-320"], ["--target-f-Hz"]),
+    (["convergence", "--factors", "1e-300"], ["--factors"]),
+    (["convergence", "--factors", "1e-300", "--force"], ["--factors"]),
+    (["force-table", "--out", "t", "--diameters-mm", "10", "--heights-mm", "4", "--level", "1e-300"], ["--level"]),
+    (["force", "--diameter-mm", "10", "--height-mm", "4", "--level", "1e-300"], ["--level"]),
+])
+def test_values_that_overflowed_are_refused_naming_the_option(argv, words, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    line = _refused(argv, capsys)
+    assert all(w in line for w in words), line
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_missing_backend_says_how_to_install_it(capsys):
+    from femgran.fem.solvers import available_backends
+
+    if "cholmod" in available_backends():
+        pytest.skip("scikit-sparse is installed here")
+    line = _refused(["modes", "--backend", "cholmod"], capsys)
+    assert "femgran[cholmod]" in line and "libsuitesparse-dev" in line
+
+
+def test_the_jacobi_solver_fails_as_a_computation():
+    import numpy as np
+
+    from femgran._eigen import jacobi_eigh
+    from femgran.errors import ComputationError
+
+    B = np.random.default_rng(0).normal(size=(2, 6, 6))
+    with pytest.raises(ComputationError, match="did not converge"):
+        jacobi_eigh(B + B.transpose(0, 2, 1), max_sweeps=0)
+
+
+# ----------------------------------------------------------------------------- the cache trusts nothing it reads
+
+
+def _stored(cache, kind="test-kind", key="k" * 32):
+    import numpy as np
+
+    cache.store(kind, key, {"f": np.array([1.0, 2.0, 3.0])}, {"F_N": 10.0})
+    return kind, key
+
+
+def test_an_edited_or_nonfinite_entry_is_rejected_and_said_once(tmp_path, capsys):
+    import io
+    import numpy as np
+
+    from femgran._cache import ResultCache
+
+    cache = ResultCache(tmp_path)
+    kind, key = _stored(cache)
+    assert cache.load(kind, key)[1] == {"F_N": 10.0}
+    p = cache.path(kind, key)
+    with np.load(p, allow_pickle=False) as z:
+        parts = {k: z[k] for k in z.files}
+    parts["f"] = np.array([1.0, np.nan, 3.0])  # valid npz, digest of the old content
+    buf = io.BytesIO()
+    np.savez(buf, **parts)
+    p.write_bytes(buf.getvalue())
+    assert cache.load(kind, key) is None
+    del parts["__sha256__"]  # no digest at all
+    buf = io.BytesIO()
+    np.savez(buf, **parts)
+    p.write_bytes(buf.getvalue())
+    assert cache.load(kind, key) is None
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "failed its check" in err
+    assert [r[2] for r in cache.rejected] == ["its content does not match its SHA-256", "it has no digest"]
+
+
+def test_a_consistent_entry_with_a_nonphysical_value_is_rejected(tmp_path, capsys):
+    """A forged entry with a correct digest still meets the kind's check (here: a -1e300 N pull)."""
+    from femgran._cache import ResultCache
+    from femgran.fem.magnetostatics import table
+
+    cache = ResultCache(tmp_path)
+    good = table.ForceResult(F_N=27.7, F_error_estimate_rel=1e-4, gap_um=0.0, B_face_center_T=0.5, method="fem",
+                             ndof=1000, timings_s={}, gaps_solved_um=(20.0, 10.0, 5.0), F_at_gaps_N=(27.0, 27.3, 27.5))
+    cache.store(table.CACHE_KIND, "a" * 32, *table._record(good, {}))
+    assert table._load(cache, "a" * 32).F_N == pytest.approx(27.7)
+    bad = table.ForceResult(**{**good.__dict__, "F_N": -1e300})
+    cache.store(table.CACHE_KIND, "b" * 32, *table._record(bad, {}))
+    assert table._load(cache, "b" * 32) is None
+    assert "failed its check" in capsys.readouterr().err
+
+
+def test_a_cached_magnet_solution_with_nan_or_wrong_shapes_is_solved_again(tmp_path):
+    import numpy as np
+
+    from femgran._cache import ResultCache
+    from femgran.fem.magnet import MagnetSpec
+    from femgran.fem.solution import solve_magnet
+    from femgran.study.run import _load_solution
+
+    sol = solve_magnet(MagnetSpec(diameter=0.01, height=0.004, mesh_size=0.004), 0.0, min_modes=4, reduce=False)
+    cache = ResultCache(tmp_path)
+    arrays, meta = sol.to_record()
+    cache.store("magnet-solution", "g" * 32, arrays, meta)
+    assert _load_solution(cache, "g" * 32).f_flex1_Hz == pytest.approx(sol.f_flex1_Hz)
+    cache.store("magnet-solution", "n" * 32, {**arrays, "frequencies": arrays["frequencies"] * np.nan}, meta)
+    cache.store("magnet-solution", "s" * 32, {**arrays, "gains": arrays["gains"][:, :3]}, meta)
+    assert _load_solution(cache, "n" * 32) is None
+    assert _load_solution(cache, "s" * 32) is None
+    assert len(cache.rejected) == 2
+
+
+def test_a_full_cache_disk_is_said_once(tmp_path, monkeypatch, capsys):
+    import femgran._cache as cache_module
+
+    cache = cache_module.ResultCache(tmp_path)
+
+    def full(path, data):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(cache_module, "atomic_write_bytes", full)
+    for i in range(4):
+        _stored(cache, key=f"{i}" * 32)
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "No space left" in err and "not cached" in err

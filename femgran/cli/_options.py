@@ -15,9 +15,10 @@ from pathlib import Path
 import numpy as np
 
 from .. import paper
-from ..limits import (ASPECT_RANGE, BEAD_DIAMETER_RANGE_MM, HERTZ_RADIUS_MAX, MAX_FREQUENCIES, MAX_FREQUENCY_HZ,
+from ..limits import (ASPECT_RANGE, MAGNET_SIZE_RANGE_MM, check_budget, estimated_p2_dofs, BEAD_DIAMETER_RANGE_MM, HERTZ_RADIUS_MAX, MAX_FREQUENCIES, MAX_FREQUENCY_HZ,
                       MAX_MAGNET_MODES,
                       P_RANGE, P_REASON, SUBSTRATE_RATIO_MAX, modes_below)
+from ..fem.solvers import check_backend
 from ..fem.magnet import DEFAULT_DIAMETER_M, TALL_HEIGHT_M, TOPS, MagnetSpec
 from ..lattice import SHEAR_MODELS, ChainSetup, ContactStiffness, paper_setup, substrate_contact
 from ..lattice.contact import contact_radius, effective_modulus
@@ -79,28 +80,9 @@ def positive(args, *dests: str) -> None:
         require(args, d, lambda v: v > 0, "> 0")
 
 
-#: What the size guard lets a command use without --force: a quarter of the memory, ten minutes.
-def _memory_budget() -> float:
-    try:
-        return 0.25 * os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):
-        return 4e9
-
-
-TIME_BUDGET_S = 600.0
-
-
-def size_guard(args, what: str, *, nbytes: float = 0.0, seconds: float = 0.0) -> None:
-    """Refuse (ValueError) work estimated beyond the machine's budget, unless --force."""
-    if getattr(args, "force", False):
-        return
-    mem = _memory_budget()
-    if nbytes > mem:
-        raise ValueError(f"{what} needs about {nbytes / 1e9:.3g} GB, more than this machine's budget "
-                         f"({mem / 1e9:.3g} GB): reduce it, or pass --force")
-    if seconds > TIME_BUDGET_S:
-        raise ValueError(f"{what} takes about {seconds / 60:.3g} min (more than {TIME_BUDGET_S / 60:g} min): "
-                         "reduce it, or pass --force")
+def size_guard(args, what: str, *, nbytes: float = 0.0, seconds: float = 0.0, dofs: float = 0.0) -> None:
+    """Refuse (ValueError) work estimated beyond the machine's budget, unless --force (:func:`femgran.limits.check_budget`)."""
+    check_budget(what, nbytes=nbytes, seconds=seconds, dofs=dofs, force=getattr(args, "force", False))
 
 
 def add_chain_options(p: argparse.ArgumentParser, *, value_model: bool = False) -> None:
@@ -260,12 +242,6 @@ def top_from_args(args, D: float) -> dict:
             "bead_diameter": args.bead_diameter_mm * 1e-3}
 
 
-#: DOF of a P2 cylinder mesh of element size h: at most about this times V / h^3 (measured 28-59).
-_DOF_PER_CELL = 60.0
-#: Above this many DOF a solve wants more than a few GB (PARDISO's factor of P2 tetrahedra).
-MAX_DOF = 1.5e6
-
-
 def check_geometry(args, D: float, H: float, *, d_opt: str = "--diameter-mm", h_opt: str = "--height-mm") -> None:
     """A magnet D x H [m] the meshes are made for: H/D in ASPECT_RANGE, --mesh-size-mm smaller than the body."""
     lo, hi = ASPECT_RANGE
@@ -280,17 +256,13 @@ def check_geometry(args, D: float, H: float, *, d_opt: str = "--diameter-mm", h_
 
 def estimated_dofs(spec: MagnetSpec) -> float:
     """The magnet mesh's DOF count estimated from its volume and element size (before meshing)."""
-    return _DOF_PER_CELL * math.pi * spec.diameter**2 / 4 * spec.height / spec.cylinder().mesh_size**3
+    return estimated_p2_dofs(math.pi * spec.diameter**2 / 4 * spec.height, spec.cylinder().mesh_size)
 
 
 def dof_guard(args, spec: MagnetSpec) -> None:
-    """Refuse (unless --force) a magnet mesh estimated beyond MAX_DOF."""
+    """Refuse (unless --force) a magnet mesh estimated beyond :data:`femgran.limits.MAX_DOF`."""
     D, H = spec.diameter, spec.height
-    ndof = estimated_dofs(spec)
-    if ndof > MAX_DOF and not getattr(args, "force", False):
-        raise ValueError(f"the mesh of the magnet D = {D * 1e3:g} mm, H = {H * 1e3:g} mm would have about "
-                         f"{ndof:.2g} DOF (more than {MAX_DOF:.2g}, beyond this machine's memory): "
-                         "a larger --mesh-size-mm, or pass --force")
+    size_guard(args, f"the mesh of the magnet D = {D * 1e3:g} mm, H = {H * 1e3:g} mm", dofs=estimated_dofs(spec))
 
 
 def magnet_from_args(args, height=None, diameter=None) -> MagnetSpec:
@@ -301,6 +273,7 @@ def magnet_from_args(args, height=None, diameter=None) -> MagnetSpec:
     are placeholders for a command that sets the geometry itself (calibrate, table):
     it checks each geometry with :func:`check_geometry` and :func:`dof_guard`.
     """
+    check_backend(getattr(args, "backend", "auto") or "auto")
     positive(args, "diameter_mm", "height_mm", "mesh_size_mm", "glue_thickness_um", "E_GPa", "rho_kg_m3",
              "glue_E_GPa", "glue_rho_kg_m3")
     require(args, "nu", lambda v: -1 < v < 0.5, "in (-1, 0.5)")
@@ -312,6 +285,9 @@ def magnet_from_args(args, height=None, diameter=None) -> MagnetSpec:
     own = height is None and diameter is None
     if own:
         check_geometry(args, D, H)
+    lo, hi = MAGNET_SIZE_RANGE_MM
+    for dest in ("diameter_mm", "height_mm"):
+        require(args, dest, lambda v: lo <= v <= hi, f"in [{lo:g}, {hi:g}] mm (10 um to 1 m)")
     h = None if args.mesh_size_mm is None else args.mesh_size_mm * 1e-3
     spec = MagnetSpec(diameter=D, height=H, material=mat, support=args.support,
                       glue_thickness=args.glue_thickness_um * 1e-6, glue=glue, mesh_size=h,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import replace
 
@@ -16,7 +17,7 @@ from ..fem.solution import solve_magnet
 from ..report import COUPLED_COLUMNS, coupled_rows
 from ..report.figures import coupled_figure
 from ..report.plots import chain_spectrum_figure, paper_layout_figure, plot_complex_bands, save_figure
-from ..limits import LOSS_FACTOR_MAX, LOSS_FACTOR_REASON, MAX_FREQUENCIES
+from ..limits import LOSS_FACTOR_MAX, LOSS_FACTOR_REASON, MAX_FREQUENCIES, SECONDS_PER_FEM_SOLVE
 from ..lattice import (
     SHEAR_MODELS,
     analyse_dispersion,
@@ -172,6 +173,10 @@ def cmd_table(args) -> dict:
     setup = setup_from_args(args)
     freqs = _table_frequencies(args)
     spec = magnet_from_args(args, height=1.0, diameter=1.0)  # the magnet options; the geometries next
+    n_geom = len(args.diameters_mm) * len(args.heights_mm)
+    if args.scheduler is None:  # a cluster brings its own time; locally: one default solve per geometry per core
+        size_guard(args, f"the table of {n_geom} geometries (--diameters-mm x --heights-mm)",
+                   seconds=n_geom * SECONDS_PER_FEM_SOLVE / max(1, min(args.workers or os.cpu_count() or 1, n_geom)))
     for D in args.diameters_mm:  # each geometry of the sweep as modes/compliance check theirs
         for H in args.heights_mm:
             check_geometry(args, D * 1e-3, H * 1e-3, d_opt="--diameters-mm", h_opt="--heights-mm")

@@ -15,7 +15,7 @@ from .._cache import ResultCache
 from .._io import provenance, write_csv, write_json
 from ..fem.magnetostatics import BH_CURVES, BR_T, RECOIL_MU, bead_force, force_table
 from ..fem.magnetostatics.table import GAP_RANGE_REL, RATIO_RANGE, check_table_inputs, entries_to_compute, entry_cost
-from ..limits import FORCE_LEVEL_MAX
+from ..limits import FORCE_LEVEL_MAX, FORCE_LEVEL_MIN
 from ..report.plots import save_figure
 from ._options import add_common, option, require, size_guard
 
@@ -107,6 +107,8 @@ def _check_table_options(args) -> None:
             raise ValueError(f"{option(dest)} values must be finite and > 0, got {bad[0]:g}")
     for dest in ("Br_T", "bead_diameter_mm", "level"):
         require(args, dest, lambda v: math.isfinite(v) and v > 0, "finite and > 0")
+    require(args, "level", lambda v: v >= FORCE_LEVEL_MIN,
+            f">= {FORCE_LEVEL_MIN:g} (a million times the elements of level 1)")
     require(args, "level", lambda v: v <= FORCE_LEVEL_MAX,
             f"<= {FORCE_LEVEL_MAX:g} (coarser meshes leave the gap unresolved: 1 % error at 8, 5 % at 16)")
     require(args, "Br_T", lambda v: v <= 10, "<= 10 (a remanence) [T]")

@@ -11,19 +11,21 @@ import numpy as np
 from .. import paper
 from .._io import provenance, write_csv, write_json
 from ..fem.compliance import interface_compliance
-from ..fem.elasticity import assemble_elasticity, check_supports, parse_fix
+from ..fem.elasticity import assemble_elasticity, check_supports, count_dofs, parse_fix
 from ..fem.meshing import MESH_UNITS, read_mesh
 from ..fem.convergence import convergence_study
 from ..fem.export import write_mode_vtu
 from ..fem.magnet import build_magnet, calibrate_height
 from ..fem.modes import CLASSIFY, solve_modes, solve_modes_up_to
-from ..limits import ASPECT_RANGE, MAX_SOLVED_MODES
+from ..fem.solvers import check_backend
+from ..limits import ASPECT_RANGE, BYTES_PER_DOF, MAX_FREQUENCIES, MAX_SOLVED_MODES
 from ..materials import NDFEB, PRESETS, Material
 from ..fem.solution import two_level_error
 from ..report.modeshapes import render_mode_png
 from ..report.plots import convergence_figure, save_figure
 from ._options import (add_common, add_magnet_options, add_top_options, assumption_note, magnet_from_args,
-                       magnet_inputs, body_modal_guard, dof_guard, estimated_dofs, modal_guard, positive, require)
+                       magnet_inputs, body_modal_guard, dof_guard, estimated_dofs, modal_guard, positive, require,
+                       size_guard)
 
 __all__ = ["register", "compliance_of"]
 
@@ -108,6 +110,7 @@ def mesh_model(args):
 
     Returns (model, timings_s, supports) with supports the checked ``{group: components}``.
     """
+    check_backend(args.backend)
     fixes = [parse_fix(t) for t in (args.fix or [])]  # syntax first: before reading the file
     material = _mesh_material(args)
     fix: dict = {}
@@ -117,8 +120,22 @@ def mesh_model(args):
     mesh = read_mesh(args.mesh, units=args.mesh_units)
     t1 = time.perf_counter()
     supports = check_supports(mesh, (), fix)
+    ndof = count_dofs(mesh, args.order)
+    size_guard(args, f"--mesh {args.mesh} at P{args.order}", dofs=ndof, nbytes=BYTES_PER_DOF * ndof)
+    n_modes = getattr(args, "n", None)
+    if n_modes is not None and n_modes >= 0.5 * ndof:
+        raise ValueError(f"--n {n_modes} is more than half the {ndof} DOF of --mesh {args.mesh}: fewer modes, "
+                         "or a finer mesh")
     model = assemble_elasticity(mesh, material, element_order=args.order, clamp=(), fix=fix)
     return model, {"mesh": t1 - t0, "assemble": model.timings_s["assemble"]}, supports
+
+
+def _compliance_frequencies(args) -> list:
+    """--f-Hz of ``compliance``: at most MAX_FREQUENCIES, each finite and >= 0 [Hz]."""
+    freqs = list(args.f_Hz or [])
+    if len(freqs) > MAX_FREQUENCIES:
+        raise ValueError(f"--f-Hz: at most {MAX_FREQUENCIES:d} frequencies, got {len(freqs)}")
+    return freqs
 
 
 def _mesh_only(args, *names) -> None:
@@ -269,7 +286,12 @@ def cmd_calibrate(args) -> dict:
         dof_guard(args, replace(spec, height=max(ASPECT_RANGE[0] * spec.diameter, 2 * spec.mesh_size)))
     fields = {k: getattr(spec, k) for k in ("material", "support", "glue_thickness", "glue", "element_order",
                                             "resolution", "mesh_size", "top", "bond_radius", "bead_diameter")}
-    H, f = calibrate_height(args.target_f_Hz, spec.diameter, **fields)
+    try:
+        H, f = calibrate_height(args.target_f_Hz, spec.diameter, **fields)
+    except ValueError as exc:  # the library says "target ...": name the option it came from
+        if str(exc).startswith("target"):
+            raise ValueError(f"--target-f-Hz {args.target_f_Hz:g}: {exc}") from None
+        raise
     result = {"height_mm": H * 1e3, "f_Hz": f}
     note = assumption_note(spec)
     if note:
@@ -285,6 +307,9 @@ def cmd_calibrate(args) -> dict:
 def cmd_convergence(args) -> dict:
     spec = magnet_from_args(args)
     h0 = spec.cylinder().mesh_size
+    bad = [f for f in args.factors if not 1e-3 <= f <= 10]
+    if bad:  # 1e-3 is 1e9 times the default mesh's elements (the DOF guard stops far less); 10 fills no body
+        raise ValueError(f"--factors values must be in [0.001, 10] (times the default mesh size), got {bad[0]:g}")
     for f in args.factors:  # the finest level decides
         if math.isfinite(f) and f > 0:
             dof_guard(args, replace(spec, mesh_size=f * h0))
@@ -356,7 +381,7 @@ def cmd_compliance_mesh(args) -> dict:
         raise ValueError("with --mesh only --definition face is available")
     if not args.fix:
         raise ValueError("a static compliance needs a supported body: give --fix GROUP:xyz")
-    freqs = list(args.f_Hz or [])
+    freqs = _compliance_frequencies(args)
     if any(not (f >= 0) for f in freqs):
         raise ValueError("--f-Hz values must be >= 0")
     model, timings, supports = mesh_model(args)
@@ -404,7 +429,7 @@ def cmd_compliance(args) -> dict:
         return cmd_compliance_mesh(args)
     _mesh_only(args, "fix", "material", "interface")
     spec = magnet_from_args(args)
-    freqs = list(args.f_Hz or [])
+    freqs = _compliance_frequencies(args)
     if any(not (f >= 0) for f in freqs):
         raise ValueError("--f-Hz values must be >= 0")
     check_cutoff(spec, max(freqs, default=0.0), f"--f-Hz {max(freqs, default=0.0):g}")

@@ -9,6 +9,7 @@ from pathlib import Path
 from .._cache import ResultCache
 from ..report import FigureRenderer, write_report
 from ..study import default_scene_path, hypothesis_json, load_scene, plan_scene, run_study
+from ..study.plan import check_plan_budget
 from ._options import output_folder
 
 __all__ = ["register"]
@@ -50,6 +51,7 @@ def cmd_run(args) -> dict:
     with FigureRenderer(workers=min(2, args.workers or 2)) as renderer:
         cache = ResultCache(enabled=not args.no_cache)
         plan = plan_scene(scene, cache)
+        check_plan_budget(plan, workers=args.workers, force=args.force)
         progress = not args.json
         if progress:
             print(plan.describe(), file=sys.stderr, flush=True)

@@ -75,7 +75,7 @@ import scipy.sparse as sp
 from ..materials import Material, lame_parameters
 from .geometry import TetMesh, to_skfem
 
-__all__ = ["ElasticModel", "to_skfem", "assemble_elasticity", "check_supports", "parse_fix", "QUADRATURE_ORDER",
+__all__ = ["ElasticModel", "to_skfem", "assemble_elasticity", "check_supports", "parse_fix", "count_dofs", "QUADRATURE_ORDER",
            "NU_LOCK", "FORMULATIONS", "COMPONENTS"]
 
 #: Displacement components a support can fix, by name (DOF 3 s + c).
@@ -259,6 +259,22 @@ def _nodal_values(model: ElasticModel, u: np.ndarray) -> np.ndarray:
         for j, (a, b) in enumerate(pairs):
             out[model.mesh.tets[:, 4 + j]] = 0.5 * (out[model.mesh.tets[:, a]] + out[model.mesh.tets[:, b]])
     return out
+
+
+def count_dofs(mesh: TetMesh, element_order: int = 2) -> int:
+    """The number of DOF :func:`assemble_elasticity` will have on ``mesh``, counted before assembly.
+
+    3 per vertex for P1; 3 per vertex and per edge for P2 (a tetra10 mesh: 3 per node). The size
+    guard (:func:`femgran.limits.check_budget`) is asked with it before anything is allocated.
+    """
+    t = mesh.tets
+    if element_order == 1:
+        return 3 * int(np.unique(t[:, :4]).size)
+    if t.shape[1] == 10:
+        return 3 * int(np.unique(t).size)
+    pairs = np.sort(t[:, [0, 1, 1, 2, 0, 2, 0, 3, 1, 3, 2, 3]].reshape(-1, 2), axis=1)
+    edges = np.unique(pairs[:, 0].astype(np.int64) * (int(t.max()) + 1) + pairs[:, 1]).size
+    return 3 * (int(np.unique(t).size) + int(edges))
 
 
 def parse_fix(text: str) -> tuple[str, str]:

@@ -80,6 +80,42 @@ class MagnetSolution:
             arrays.update(red_omega=red.omega, red_gains=red.gains, red_residual=red.residual, red_static=red.static)
         return arrays, meta
 
+    def check(self) -> "MagnetSolution":
+        """``self``, or a ValueError naming the first field outside its shape or physical range.
+
+        Run on every solution read from the cache: an entry that is valid npz but holds NaN
+        frequencies, a gains array of the wrong shape or a negative compliance is refused.
+        """
+        f = np.asarray(self.frequencies, dtype=float)
+        if f.ndim != 1 or not np.all(np.isfinite(f)) or (f.size and f.min() < -1e-6 * max(f.max(), 1.0)):
+            raise ValueError("frequencies must be a finite, non-negative list")
+        if f.size > 1 and np.any(np.diff(f) < -1e-9 * f.max()):
+            raise ValueError("frequencies must be ascending")
+        if not (isinstance(self.ndof, int) and self.ndof > 0) or len(self.kinds) != f.size:
+            raise ValueError("ndof must be > 0 and every frequency have its kind")
+        if self.f_flex1_Hz is not None and not (math.isfinite(self.f_flex1_Hz) and self.f_flex1_Hz > 0):
+            raise ValueError(f"f_flex1_Hz must be finite and > 0, got {self.f_flex1_Hz!r}")
+        ic = self.compliance
+        for name, a, shape in (("static", ic.static, (4, 4)), ("static2", ic.static2, (4, 4)),
+                               ("halfspace", ic.halfspace, (4, 4)), ("omega", ic.omega, (ic.omega.size,)),
+                               ("gains", ic.gains, (ic.omega.size, 4))):
+            a = np.asarray(a)
+            if a.shape != shape or not np.all(np.isfinite(a)):
+                raise ValueError(f"compliance {name} must be finite of shape {shape}, got {a.shape}")
+        if np.any(np.diag(ic.static) < 0) or np.any(ic.omega <= 0):
+            raise ValueError("compliance must have a non-negative diagonal and modes at omega > 0")
+        red = self.reduced
+        if red is not None:
+            m = np.asarray(red.omega).size
+            for name, a, shape in (("omega", red.omega, (m,)), ("gains", red.gains, (m, 4)),
+                                   ("residual", red.residual, (4,)), ("static", red.static, (4,))):
+                a = np.asarray(a)
+                if a.shape != shape or not np.all(np.isfinite(a)):
+                    raise ValueError(f"reduced {name} must be finite of shape {shape}, got {a.shape}")
+            if np.any(np.asarray(red.omega) <= 0):
+                raise ValueError("reduced modes must have omega > 0")
+        return self
+
     @classmethod
     def from_record(cls, arrays: dict, meta: dict) -> "MagnetSolution":
         """The solution of :meth:`to_record`'s output (a KeyError or TypeError if it is not one)."""

@@ -19,11 +19,26 @@ import scipy.sparse.linalg as sla
 
 from ..errors import ComputationError
 
-__all__ = ["Factorization", "factorize", "available_backends"]
+__all__ = ["Factorization", "factorize", "available_backends", "check_backend"]
 
 logger = logging.getLogger(__name__)
 
 _ORDER = ("pardiso", "cholmod", "superlu")
+
+
+#: How to install each optional backend (said when one is asked for and missing).
+_INSTALL = {"pardiso": "pip install pypardiso (x86_64 only)",
+            "cholmod": "pip install 'femgran[cholmod]' (scikit-sparse; needs Debian's libsuitesparse-dev: "
+                       "apt-get install libsuitesparse-dev)"}
+
+
+def check_backend(backend: str) -> None:
+    """A ValueError unless ``backend`` is ``auto`` or installed here, saying how to install it."""
+    if backend == "auto" or backend in available_backends():
+        return
+    if backend in _INSTALL:
+        raise ValueError(f"--backend {backend} is not installed: {_INSTALL[backend]}, or use --backend auto")
+    raise ValueError(f"unknown factorisation backend {backend!r}; choose from {('auto',) + _ORDER}")
 
 
 def available_backends() -> list[str]:
@@ -47,6 +62,7 @@ class Factorization:
     """
 
     def __init__(self, A: sp.spmatrix, backend: str, indefinite: bool = False):
+        check_backend(backend)
         self.backend = backend
         self.n = A.shape[0]
         if indefinite and backend == "cholmod":

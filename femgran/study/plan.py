@@ -26,10 +26,11 @@ from ..fem.geometry import default_mesh_size
 from ..fem.magnet import MagnetSpec
 from ..fem.solution import coarse_spec, magnet_inputs
 from ..lattice import ChainSetup, paper_setup, solve_frequencies
+from ..limits import SECONDS_PER_FEM_SOLVE, check_budget, estimated_p2_dofs
 from ..materials import NDFEB
 from .scene import COMPUTE_ITEMS, MagnetEntry, Scene
 
-__all__ = ["FemJob", "Plan", "plan_scene", "setup_for", "sweep_specs", "sweep_label", "CALIBRATION_RTOL",
+__all__ = ["FemJob", "Plan", "plan_scene", "check_plan_budget", "setup_for", "sweep_specs", "sweep_label", "CALIBRATION_RTOL",
            "convention_fields"]
 
 #: Relative tolerance of a sweep magnet's f_flex1 calibration.
@@ -181,6 +182,26 @@ def _top_band_Hz(scene: Scene) -> float:
     k = np.linspace(0.0, math.pi / setup.lattice_constant, 65)
     freqs = solve_frequencies(coupled_cell(setup, None), k, planes=scene.study.planes)
     return max(float(f.max()) for f in freqs.values())
+
+
+def check_plan_budget(plan: Plan, workers: int | None = None, force: bool = False) -> None:
+    """A ValueError (before any work) when the plan's FEM solves are estimated beyond this machine.
+
+    Each job still to compute is checked against :data:`femgran.limits.MAX_DOF` (from its mesh size),
+    and all of them together against the time budget at :data:`femgran.limits.SECONDS_PER_FEM_SOLVE`
+    per solve on ``workers`` processes (:func:`femgran.limits.check_budget`); ``force`` skips both.
+    """
+    import os
+
+    todo = [j for j in plan.fem_jobs if not j.cached]
+    for j in todo:
+        h = j.spec.cylinder().mesh_size
+        dofs = estimated_p2_dofs(math.pi * j.spec.diameter**2 / 4 * j.spec.height, h)
+        check_budget(f"the {j.role} magnet {j.label}", dofs=dofs, force=force, hint="a coarser [mesh] size_mm")
+    n = len({j.key for j in todo})
+    cores = max(1, min(workers or os.cpu_count() or 1, n or 1))
+    check_budget(f"{plan.scene.source}: {n} FEM solves", seconds=n * SECONDS_PER_FEM_SOLVE / cores, force=force,
+                 hint="fewer magnets, diameters or conventions")
 
 
 def plan_scene(scene: Scene, cache=None) -> Plan:

@@ -159,19 +159,21 @@ def _solve_job(spec, f_cutoff_Hz, min_modes, reduce, backend, calibrate_Hz=0.0, 
 
 
 def _load_solution(cache, key: str, kind: str = "magnet-solution"):
-    """A cached solution (a MagnetSolution, or a ConventionSolution for that kind), or None if absent or
-    not a readable record."""
-    rec = cache.load(kind, key)
-    if rec is None:
-        return None
-    try:
-        if kind == "convention-solution":
-            from ..fem.conventions import ConventionSolution
+    """A cached solution (a MagnetSolution, or a ConventionSolution for that kind), or None if absent, not a
+    readable record, or outside its shapes and physical ranges (:meth:`MagnetSolution.check`)."""
+    from ..fem.conventions import ConventionSolution
 
-            return ConventionSolution.from_record(*rec)
-        return MagnetSolution.from_record(*rec)
-    except (KeyError, TypeError, ValueError):  # a record of another version: solve again
-        return None
+    def build(arrays, meta):
+        if kind == "convention-solution":
+            sol = ConventionSolution.from_record(arrays, meta)
+            for part in (sol.tall, sol.short):
+                if part is not None:
+                    part.check()
+            return sol
+        return MagnetSolution.from_record(arrays, meta).check()
+
+    rec = cache.load(kind, key, check=build)
+    return None if rec is None else build(*rec)
 
 
 def _pending(plan: Plan, cache) -> tuple[dict, list]:

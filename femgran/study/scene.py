@@ -37,7 +37,7 @@ from pathlib import Path
 from .. import paper
 from .._io import read_user_text
 from ..limits import (ASPECT_RANGE, BEAD_DIAMETER_RANGE_MM, LOSS_FACTOR_MAX, LOSS_FACTOR_REASON, MAX_FREQUENCIES,
-                      P_RANGE, P_REASON)
+                      MAX_FREQUENCY_HZ, MAX_SCENE_MAGNETS, P_RANGE, P_REASON)
 from ..materials import NDFEB, STEEL_440C, Material
 from ._toml import SceneError, _key_lines, _known, _load, _Reader, _table_reader
 from .observables import HypothesesSettings, Observable, parse_hypotheses, parse_observed
@@ -237,6 +237,9 @@ def _study(r: _Reader, name: str) -> StudySpec:
     f_range = r.numbers("f_range_Hz", (100.0, 15000.0), lo=0, length=2)
     if not f_range[0] < f_range[1]:
         r.fail("f_range_Hz", f"needs LO < HI, got {list(f_range)}")
+    if f_range[1] > MAX_FREQUENCY_HZ:
+        r.fail("f_range_Hz", f"HI must be <= {MAX_FREQUENCY_HZ:g} Hz (quasi-static contacts: the shear wavelength "
+                             f"in steel is 3 um there), got {f_range[1]:g}")
     study = StudySpec(
         compute=compute, name=r.string("name", name), title=r.string("title", ""),
         planes=tuple(p for p in PLANES if p in planes), f_range_Hz=f_range,
@@ -289,6 +292,9 @@ def _magnets(raw, source: str, lines: dict) -> tuple:
     """``[[magnets]]``: each entry, with names usable as file names and distinct."""
     if isinstance(raw, dict):
         raise SceneError(f"{source}: magnets must be an array of tables: write [[magnets]] for each magnet")
+    if len(raw) > MAX_SCENE_MAGNETS:
+        raise SceneError(f"{source}: at most {MAX_SCENE_MAGNETS} [[magnets]] (each is one or more FEM solves), "
+                         f"got {len(raw)}")
     magnets = []
     for i, m in enumerate(raw):
         r = _Reader(source, lines, "magnets", i, m)

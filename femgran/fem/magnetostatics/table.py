@@ -10,6 +10,8 @@ entry's claim, as the study's FEM jobs).
 
 from __future__ import annotations
 
+import math
+
 import inspect
 import multiprocessing as mp
 import os
@@ -129,7 +131,7 @@ def entries_to_compute(diameters, heights, *, cache, Br_T=BR_T, recoil_mu=RECOIL
     kw = dict(Br_T=Br_T, recoil_mu=recoil_mu, bead_diameter=bead_diameter, bead_mu_r=bead_mu_r, bead_bh=bead_bh,
               gap=gap, level=level)
     keys, _ = _keys(diameters, heights, kw)
-    return sum(_from_record(cache.load(CACHE_KIND, k)) is None for k in set(keys.values()))
+    return sum(_load(cache, k) is None for k in set(keys.values()))
 
 
 def entry_cost(level: float, gap: float = 0.0) -> tuple[float, float]:
@@ -143,6 +145,22 @@ def entry_cost(level: float, gap: float = 0.0) -> tuple[float, float]:
 def _record(r: ForceResult, inputs: dict) -> tuple[dict, dict]:
     arrays = {k: np.asarray(getattr(r, k), dtype=int if k == "ndof" else float) for k in _FIELDS}
     return arrays, {"method": r.method, "gap_um": r.gap_um, "timings_s": r.timings_s, "inputs": inputs}
+
+
+def _check_record(arrays: dict, meta: dict) -> None:
+    """A ValueError unless a cached force entry is physical: a finite pull below 1e5 N, a finite error."""
+    r = _from_record((arrays, meta))
+    if r is None:
+        raise ValueError("it is not a force record")
+    if not (math.isfinite(r.F_N) and abs(r.F_N) < 1e5 and math.isfinite(r.F_error_estimate_rel)
+            and r.F_error_estimate_rel >= 0 and r.ndof > 0 and math.isfinite(r.B_face_center_T)
+            and abs(r.B_face_center_T) < 100):
+        raise ValueError(f"F_N {r.F_N!r} or its error or field is outside the physical range")
+
+
+def _load(cache, key: str) -> ForceResult | None:
+    """The cached force entry (checked: :func:`_check_record`), or None."""
+    return _from_record(cache.load(CACHE_KIND, key, check=_check_record))
 
 
 def _from_record(rec) -> ForceResult | None:
@@ -213,7 +231,7 @@ def force_table(diameters, heights, *, Br_T=BR_T, recoil_mu=RECOIL_MU, bead_diam
     keys, inputs = _keys(D, H, kw)
     found, todo = {}, []
     for dh in dict.fromkeys(keys):  # a repeated size is one entry
-        r = _from_record(cache.load(CACHE_KIND, keys[dh]))
+        r = _load(cache, keys[dh])
         if r is not None:
             found[dh] = r
         else:
@@ -228,7 +246,7 @@ def force_table(diameters, heights, *, Br_T=BR_T, recoil_mu=RECOIL_MU, bead_diam
             if c is None:  # another run is computing it
                 theirs.append(dh)
                 continue
-            r = _from_record(cache.load(CACHE_KIND, keys[dh]))  # finished by another run meanwhile
+            r = _load(cache, keys[dh])  # finished by another run meanwhile
             if r is not None:
                 found[dh] = r
                 n_cached += 1
@@ -241,7 +259,7 @@ def force_table(diameters, heights, *, Br_T=BR_T, recoil_mu=RECOIL_MU, bead_diam
         late = []
         for dh in theirs:  # wait for the other run's entry, then read it (compute it if that run died)
             c = cache.claim(CACHE_KIND, keys[dh], wait=True)
-            r = _from_record(cache.load(CACHE_KIND, keys[dh]))
+            r = _load(cache, keys[dh])
             if r is None:
                 late.append(dh)
                 claims[dh] = c
