@@ -47,14 +47,22 @@ Contact
     in g to 0 (F is linear in g there, the differences halve); its uncertainty is the change from
     the linear extrapolation through the two smallest gaps. The mesh error is a two-level Richardson
     estimate (sizes h and 2h, order 2 assumed: conservative).
+Arrays
+    :func:`array_force` (``array.py``, mesh ``array_mesh.py``): F and F0 of N beads on N magnets (and
+    the periodic cell), 3D total scalar potential on P1 tetrahedra, nonlinear beads;
+    :func:`multipole_array_force` (``array_multipole.py``): linear beads by spherical-harmonic
+    multipoles on magpylib's exact magnet field, the independent check.
 Tables
     :func:`force_table` (``table.py``): F over diameters x heights, every entry a :func:`bead_force`
     call cached in femgran's result cache (kind ``"bead-force"``), the missing ones on local processes.
 """
 
 from .api import bead_force, magnet_field, sphere_in_uniform_field
+from .array import ArrayForceResult, array_force, hertz_radius
+from .array_multipole import multipole_array_force
 from .model import BH_CURVES, BR_T, MU0, RECOIL_MU, FieldResult, ForceResult, FrohlichCurve
 from .table import ForceTable, force_table
 
 __all__ = ["BR_T", "RECOIL_MU", "MU0", "FrohlichCurve", "BH_CURVES", "ForceResult", "FieldResult",
-           "bead_force", "magnet_field", "sphere_in_uniform_field", "ForceTable", "force_table"]
+           "bead_force", "magnet_field", "sphere_in_uniform_field", "ForceTable", "force_table",
+           "ArrayForceResult", "array_force", "hertz_radius", "multipole_array_force"]
