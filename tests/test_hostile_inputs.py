@@ -1,13 +1,12 @@
-"""The fast subset of benchmarks/hostile_inputs.py, in-process through ``femgran.cli.main``.
+"""The fast subset of tests/hostile_sweep.py, in-process through ``femgran.cli.main``.
 
-The case list and the classifier come from the benchmark script (``benchmarks/`` is
-not a package: it is loaded by path). Only the cases of its ``QUICK`` list run here:
+The case list and the classifier come from the sweep module (``python tests/hostile_sweep.py``
+runs all of it, each case in a subprocess). Only the cases of its ``QUICK`` list run here:
 no finite elements, no large output. The contract (DESIGN §8-9): bad input -> exit 2
 and one stderr line before any work, no output folder; a failed computation -> exit 1,
 one line; valid input -> exit 0, a JSON object without NaN or inf; never a traceback.
 """
 
-import importlib.util
 import re
 import sys
 import time
@@ -16,23 +15,10 @@ from pathlib import Path
 
 import pytest
 
+import hostile_sweep as hostile
 from femgran.cli import main
 
-_SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "hostile_inputs.py"
-
-
-def _load_script():
-    name = "femgran_bench_hostile_inputs"
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, _SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module  # dataclasses look their module up while the file runs
-    spec.loader.exec_module(module)
-    return module
-
-
-hostile = _load_script()
+_ROOT = Path(__file__).resolve().parents[1]
 QUICK_CASES = [c for c in hostile.CASES if c.inproc]
 
 
@@ -104,7 +90,7 @@ REFUSED_UP_FRONT = [
     ("compliance-f-inf", ["compliance", "--f-Hz", "inf"], ["--f-Hz", "finite"]),
     ("compliance-f-1e12", ["compliance", "--f-Hz", "1e12"], ["--f-Hz", "240", "below"]),
     ("compliance-f-1e6", ["compliance", "--f-Hz", "1e6"], ["--f-Hz", "modes", "Hz"]),
-    ("compliance-mesh-f-1e12", ["compliance", "--mesh", str(_SCRIPT.parents[1] / "meshes" / "tall_D10mm_H42.94mm.vtu"),
+    ("compliance-mesh-f-1e12", ["compliance", "--mesh", str(_ROOT / "meshes" / "tall_D10mm_H42.94mm.vtu"),
                                 "--interface", "3", "--fix", "2:xyz", "--f-Hz", "1e12"], ["--f-Hz", "240", "cm^3"]),
     ("coupled-cutoff-1e12", ["coupled", "--nk", "5", "--cutoff-factor", "1e12"], ["--cutoff-factor", "240"]),
     ("chain-fem-f-1e12", ["chain", "--substrate", "fem", "--beads", "3", "--f-Hz", "1e12"], ["--f-Hz", "1e+09 Hz"]),

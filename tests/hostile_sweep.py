@@ -12,12 +12,12 @@ subprocess (``python -m femgran ...``) in a fresh temporary folder, with its own
 
 Classes: ``OK-refused``, ``OK-ran``, ``OK-failed`` or ``VIOLATION``. Usage::
 
-    python benchmarks/hostile_inputs.py [--jobs 2] [--timeout 60] [-k SUBSTRING] [--list]
+    python tests/hostile_sweep.py [--jobs 2] [--timeout 60] [-k SUBSTRING] [--list]
 
 The last line printed is ``N passed, M failed`` (failed = violations); the exit code
 is 1 when there is any violation. The case list (:data:`CASES`) and the classifier
-(:func:`classify`) are importable (``tests/test_hostile_inputs.py`` loads this file
-with importlib and runs the cases marked ``inproc`` through ``femgran.cli.main``).
+(:func:`classify`) are importable (``tests/test_hostile_inputs.py`` imports this module
+and runs the cases marked ``inproc`` through ``femgran.cli.main``).
 """
 
 from __future__ import annotations
