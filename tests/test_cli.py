@@ -270,3 +270,56 @@ def test_hostile_inputs_exit_2_in_the_users_words(tmp_path, capsys, argv, words)
     e = capsys.readouterr().err
     assert len(e.strip().splitlines()) == 1 and all(w in e for w in words), e
     assert not (tmp_path / "o").exists()
+
+
+def _every_option():
+    """(command, action) for every option of every subcommand."""
+    import argparse
+
+    from femgran.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for name, p in sub.choices.items():
+        for a in p._actions:
+            if not isinstance(a, argparse._HelpAction):
+                yield name, a
+
+
+def test_every_option_has_help_with_its_default():
+    """Issue 23: an option without help, or with a default its help does not show, fails here."""
+    import argparse
+
+    missing, no_default = [], []
+    for name, a in _every_option():
+        flag = a.option_strings[0] if a.option_strings else a.dest
+        if not a.help or a.help == argparse.SUPPRESS:
+            missing.append(f"{name} {flag}")
+        elif (a.default not in (None, False, True, argparse.SUPPRESS, [])
+              and "%(default)" not in a.help and "default" not in a.help):
+            no_default.append(f"{name} {flag}")
+    assert not missing, f"options without help: {missing}"
+    assert not no_default, f"options whose help hides the default: {no_default}"
+
+
+def test_top_level_help_is_plain_text(capsys):
+    from femgran.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    out = capsys.readouterr().out
+    assert "``" not in out and ":func:" not in out and ":mod:" not in out
+    assert "--json" in out
+
+
+@pytest.mark.parametrize("command", ["table", "force-table"])
+def test_help_says_out_is_required(command, capsys):
+    from femgran.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    top = " ".join(capsys.readouterr().out.split())
+    with pytest.raises(SystemExit):
+        main([command, "--help"])
+    own = " ".join(capsys.readouterr().out.split())
+    assert "needs --out DIR" in own and "needs --out DIR" in top

@@ -39,7 +39,9 @@ EXIT_BROKEN_PIPE = 141
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``femgran`` command."""
-    parser = Parser(prog="femgran", description=__doc__.splitlines()[0])
+    parser = Parser(prog="femgran", description="femgran: finite-element magnets under magneto-granular phononic "
+                    "crystals. Every command takes --json (one JSON object on stdout) and --out DIR (tables, "
+                    "figures, provenance.json); exit 2 for bad input, 1 for a failed computation.")
     parser.add_argument("--version", action="version", version=f"femgran {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True

@@ -49,7 +49,7 @@ def output_folder(text: str) -> Path:
 
 def add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout, nothing else")
-    p.add_argument("--out", metavar="DIR", type=output_folder, help="write tables, figures and provenance.json here")
+    p.add_argument("--out", metavar="DIR", type=output_folder, help="write tables, figures and provenance.json in this folder (none by default)")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     p.add_argument("--force", action="store_true",
                    help="run even when the size guard estimates more memory or time than this machine has, "
@@ -91,16 +91,18 @@ def add_chain_options(p: argparse.ArgumentParser, *, value_model: bool = False) 
     g.add_argument("--F-N", type=float, default=paper.F_N, help="bead-magnet static force [N] (%(default)s)")
     g.add_argument("--bead-diameter-mm", type=float, default=paper.BEAD_DIAMETER_M * 1e3,
                    help="bead diameter [mm] (%(default)s)")
-    g.add_argument("--bead-E-GPa", type=float, default=STEEL_440C.E / 1e9, help="bead Young's modulus [GPa]")
-    g.add_argument("--bead-nu", type=float, default=STEEL_440C.nu, help="bead Poisson's ratio")
-    g.add_argument("--bead-rho-kg-m3", type=float, default=STEEL_440C.rho, help="bead density [kg/m^3]")
-    g.add_argument("--magnet-E-GPa", type=float, default=NDFEB.E / 1e9, help="magnet Young's modulus [GPa]")
-    g.add_argument("--magnet-nu", type=float, default=NDFEB.nu, help="magnet Poisson's ratio")
-    g.add_argument("--magnet-rho-kg-m3", type=float, default=NDFEB.rho, help="magnet density [kg/m^3]")
+    g.add_argument("--bead-E-GPa", type=float, default=STEEL_440C.E / 1e9,
+                   help="bead Young's modulus [GPa] (%(default)s: steel 440C)")
+    g.add_argument("--bead-nu", type=float, default=STEEL_440C.nu, help="bead Poisson's ratio (%(default)s)")
+    g.add_argument("--bead-rho-kg-m3", type=float, default=STEEL_440C.rho, help="bead density [kg/m^3] (%(default)s)")
+    g.add_argument("--magnet-E-GPa", type=float, default=NDFEB.E / 1e9,
+                   help="the magnet's Young's modulus [GPa], its contact and its FEM body (%(default)s: NdFeB)")
+    g.add_argument("--magnet-nu", type=float, default=NDFEB.nu, help="the magnet's Poisson's ratio (%(default)s)")
+    g.add_argument("--magnet-rho-kg-m3", type=float, default=NDFEB.rho, help="magnet density [kg/m^3] (%(default)s)")
     g.add_argument("--p", type=float, default=paper.P_MASS_RATIO, help="mass distribution p = m R^2 / I (%(default)s)")
     g.add_argument("--shear-model", choices=SHEAR_MODELS if value_model else SHEAR_MODELS[:2],
                    default="hertz", help="bead-magnet shear stiffness: Mindlin, or rough contact F/lambda"
-                   + (", or the value of --Kt-S-N-per-m" if value_model else ""))
+                   + (", or the value of --Kt-S-N-per-m" if value_model else "") + " (%(default)s)")
     g.add_argument("--lambda-um", type=float, default=paper.LAMBDA_M * 1e6,
                    help="elastic length lambda of the rough model [um] (%(default)s)")
     g.add_argument("--Kt-S-N-per-m", type=float, default=None,
@@ -200,11 +202,19 @@ def add_magnet_options(p: argparse.ArgumentParser, geometry: bool = True) -> Non
     g.add_argument("--mesh-size-mm", type=float, default=None, help="element size [mm] (default from D, H)")
     g.add_argument("--resolution", choices=("default", "fine"), default="default",
                    help="default mesh settings: f1 to ~1e-3 ('default') or ~1e-4 ('fine')")
-    g.add_argument("--E-GPa", type=float, default=NDFEB.E / 1e9, help="magnet Young's modulus [GPa]")
-    g.add_argument("--nu", type=float, default=NDFEB.nu, help="magnet Poisson's ratio")
-    g.add_argument("--rho-kg-m3", type=float, default=NDFEB.rho, help="magnet density [kg/m^3]")
+    # a command with the chain's options too has --magnet-E-GPa etc. for the same magnet (one_magnet):
+    # those are documented, these are their aliases (both kept: users' scripts use either)
+    alias = "--magnet-E-GPa" in p._option_string_actions
+    g.add_argument("--E-GPa", type=float, default=NDFEB.E / 1e9,
+                   help="alias of --magnet-E-GPa (one magnet; %(default)s)" if alias
+                   else "the magnet's Young's modulus [GPa] (%(default)s: NdFeB)")
+    g.add_argument("--nu", type=float, default=NDFEB.nu,
+                   help="alias of --magnet-nu (%(default)s)" if alias else "the magnet's Poisson's ratio (%(default)s)")
+    g.add_argument("--rho-kg-m3", type=float, default=NDFEB.rho,
+                   help="alias of --magnet-rho-kg-m3 (%(default)s)" if alias
+                   else "the magnet's density [kg/m^3] (%(default)s)")
     g.add_argument("--support", choices=("clamped", "glue"), default="clamped",
-                   help="clamped base, or a glue layer clamped at its bottom")
+                   help="clamped base, or a glue layer clamped at its bottom (%(default)s)")
     g.add_argument("--glue-thickness-um", type=float, default=100.0, help="glue thickness [um] (%(default)s)")
     g.add_argument("--glue-E-GPa", type=float, default=3.0, help="glue Young's modulus [GPa] (%(default)s)")
     g.add_argument("--glue-nu", type=float, default=0.35, help="glue Poisson's ratio (%(default)s)")
@@ -218,7 +228,7 @@ def add_top_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("top face (default: free)")
     g.add_argument("--top", choices=TOPS, default="free",
                    help="free top face; the bead bonded as a rigid body (bead-bonded); the bead as a "
-                        "point mass on the face-averaged motion (bead-mass)")
+                        "point mass on the face-averaged motion (bead-mass) (%(default)s)")
     g.add_argument("--bond-radius-mm", type=float, default=None,
                    help="radius [mm] of the bonded disc around the contact point (default: the whole face)")
     g.add_argument("--bead-diameter-mm", type=float, default=paper.BEAD_DIAMETER_M * 1e3,

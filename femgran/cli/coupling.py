@@ -60,8 +60,9 @@ def register(sub) -> None:
     p = sub.add_parser("coupled", help="dispersion of the chain on FEM magnets (bead + reduced magnet cell)")
     add_chain_options(p)
     add_magnet_options(p)
-    p.add_argument("--plane", choices=("sagittal", "horizontal", "both"), default="both")
-    p.add_argument("--nk", type=int, default=201)
+    p.add_argument("--plane", choices=("sagittal", "horizontal", "both"), default="both",
+                   help="sagittal (u_x, u_y, phi_z), horizontal (u_z, phi_x, phi_y) or both planes (%(default)s)")
+    p.add_argument("--nk", type=int, default=201, help="k-points over [0, pi/a] (%(default)s)")
     p.add_argument("--n-modes", type=int, default=None, help="retained magnet modes (default: by cut-off)")
     p.add_argument("--cutoff-factor", type=float, default=2.5,
                    help="retain magnet modes up to this multiple of the top band frequency (%(default)s)")
@@ -77,14 +78,16 @@ def register(sub) -> None:
         add_chain_options(p)
         add_magnet_options(p)
         p.add_argument("--substrate", choices=("rigid", "fem"), default="rigid",
-                       help="rigid magnet (contact springs only) or the FEM magnet's dynamic compliance")
-        p.add_argument("--f-Hz", type=float, nargs="+", default=None)
-        p.add_argument("--f-range-Hz", type=float, nargs=3, metavar=("LO", "HI", "N"), default=None)
+                       help="rigid magnet (contact springs only) or the FEM magnet's dynamic compliance (%(default)s)")
+        p.add_argument("--f-Hz", type=float, nargs="+", default=None,
+                       help="frequencies [Hz] (default: --f-range-Hz's, else 100 Hz to 15 kHz)")
+        p.add_argument("--f-range-Hz", type=float, nargs=3, metavar=("LO", "HI", "N"), default=None,
+                       help="N frequencies from LO to HI [Hz] (default: 100 Hz to 15 kHz)")
         if name == "chain":
             p.add_argument("--beads", type=int, default=15, help="number of beads (%(default)s)")
-            p.add_argument("--drive", choices=("x", "y", "z"), default="x", help="drive direction at bead 1")
+            p.add_argument("--drive", choices=("x", "y", "z"), default="x", help="drive direction at bead 1 (%(default)s)")
             p.add_argument("--drive-kind", choices=("force", "displacement"), default="force",
-                           help="a unit force on bead 1, or its prescribed unit displacement (a transducer)")
+                           help="a unit force on bead 1, or its prescribed unit displacement (a transducer) (%(default)s)")
             p.add_argument("--loss-factor", type=float, default=0.01, help="hysteretic loss factor (%(default)s)")
         add_common(p)
         p.set_defaults(func=func)
@@ -95,15 +98,19 @@ def register(sub) -> None:
     add_common(p)
     p.set_defaults(func=cmd_substrate)
 
-    p = sub.add_parser("table", help="substrate-stiffness tables over geometry, force, shear model and frequency")
+    what = "substrate-stiffness tables over geometry, force, shear model and frequency (needs --out DIR)"
+    p = sub.add_parser("table", help=what, description=what + ": it writes substrate_table.csv there.")
     add_magnet_options(p, geometry=False)
     add_chain_options(p, value_model=True)
-    p.add_argument("--diameters-mm", type=float, nargs="+", default=[10.0])
-    p.add_argument("--heights-mm", type=float, nargs="+", default=[4.0, 42.94])
-    p.add_argument("--forces-N", type=float, nargs="+", default=[paper.F_N])
-    p.add_argument("--shear-models", nargs="+", choices=SHEAR_MODELS, default=["hertz", "rough"])
-    p.add_argument("--f-Hz", type=float, nargs="+", default=[0.0])
-    p.add_argument("--f-range-Hz", type=float, nargs=3, metavar=("LO", "HI", "N"), default=None)
+    p.add_argument("--diameters-mm", type=float, nargs="+", default=[10.0], help="magnet diameters [mm] (%(default)s)")
+    p.add_argument("--heights-mm", type=float, nargs="+", default=[4.0, 42.94], help="magnet heights [mm] (%(default)s)")
+    p.add_argument("--forces-N", type=float, nargs="+", default=[paper.F_N],
+                   help="bead-magnet static forces F [N] (%(default)s)")
+    p.add_argument("--shear-models", nargs="+", choices=SHEAR_MODELS, default=["hertz", "rough"],
+                   help="contact shear models: Mindlin, rough F/lambda, a given value (%(default)s)")
+    p.add_argument("--f-Hz", type=float, nargs="+", default=[0.0], help="frequencies [Hz] (%(default)s: static)")
+    p.add_argument("--f-range-Hz", type=float, nargs=3, metavar=("LO", "HI", "N"), default=None,
+                   help="N frequencies from LO to HI [Hz] instead of --f-Hz")
     p.add_argument("--workers", type=int, default=None, help="local processes (default: CPU count)")
     p.add_argument("--scheduler", default=None, help="Dask scheduler address, e.g. tcp://host:8786")
     p.add_argument("--scheduler-timeout-s", type=float, default=10.0,

@@ -39,7 +39,8 @@ def register(sub) -> None:
     add_common(p)
     p.set_defaults(func=cmd_force)
 
-    p = sub.add_parser("force-table", help="the magnet's pull on the bead over diameters x heights (cached entries)")
+    what = "the magnet's pull on the bead over diameters x heights (cached entries; needs --out DIR)"
+    p = sub.add_parser("force-table", help=what, description=what + ": the table, its figure and provenance go there.")
     p.add_argument("--diameters-mm", type=float, nargs="+", required=True, help="magnet diameters [mm]")
     p.add_argument("--heights-mm", type=float, nargs="+", required=True, help="magnet heights [mm]")
     _add_force_options(p)

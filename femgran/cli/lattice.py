@@ -24,7 +24,8 @@ def register(sub) -> None:
 
     p = sub.add_parser("dispersion", help="rigid-substrate dispersion: bands, gaps, ZGV points")
     add_chain_options(p)
-    p.add_argument("--plane", choices=("sagittal", "horizontal", "both"), default="both")
+    p.add_argument("--plane", choices=("sagittal", "horizontal", "both"), default="both",
+                   help="sagittal (u_x, u_y, phi_z), horizontal (u_z, phi_x, phi_y) or both planes (%(default)s)")
     p.add_argument("--nk", type=int, default=201, help="k-points over [0, pi/a] (%(default)s)")
     add_common(p)
     p.set_defaults(func=cmd_dispersion)

@@ -42,7 +42,7 @@ def register(sub) -> None:
                         "magnets -- else energy shares: in-plane/out-of-plane for plates), 'beam' (along y), "
                         "'none'; rigid modes are always 'rigid' (%(default)s)")
     p.add_argument("--no-error-estimate", dest="error_estimate", action="store_false",
-                   help="skip the coarser second solve that estimates f1's discretisation error")
+                   help="skip the coarser second solve that estimates f1's discretisation error (default: estimate it)")
     add_common(p)
     p.set_defaults(func=cmd_modes)
 
@@ -57,7 +57,8 @@ def register(sub) -> None:
 
     p = sub.add_parser("convergence", help="error against run time over element orders and mesh sizes")
     add_magnet_options(p)
-    p.add_argument("--orders", type=int, nargs="+", choices=(1, 2), default=[1, 2])
+    p.add_argument("--orders", type=int, nargs="+", choices=(1, 2), default=[1, 2],
+                   help="element orders P1, P2 (%(default)s)")
     p.add_argument("--factors", type=float, nargs="+", default=[2.0, 1.5, 1.0, 0.75, 0.56],
                    help="mesh sizes as multiples of the default, coarse to fine")
     add_common(p)
@@ -69,7 +70,8 @@ def register(sub) -> None:
     p.add_argument("--interface", metavar="GROUP", default=None,
                    help="with --mesh: the surface group (a flat face y = const) whose average motion is the "
                         "interface (u_x, u_y, u_z, theta_y)")
-    p.add_argument("--definition", choices=("face", "patch"), default="face")
+    p.add_argument("--definition", choices=("face", "patch"), default="face",
+                   help="interface: the top face's average motion, or a load patch less its half-space part (%(default)s)")
     p.add_argument("--patch-radius-mm", type=float, default=None, help="patch radius a_p [mm] for 'patch'")
     p.add_argument("--f-Hz", type=float, nargs="+", default=None, help="frequencies for C(f) [Hz]")
     add_common(p)

@@ -25,7 +25,7 @@ def register(sub) -> None:
                    help="output folder (%(default)s)")
     p.add_argument("--data-dir", metavar="DIR", type=Path, action="append", default=[],
                    help="a folder the scene's data files (a measured spectrum) may come from, besides the "
-                        "scene's own folder (repeatable)")
+                        "scene's own folder (repeatable; default: only the scene's folder)")
     p.add_argument("--dry-run", action="store_true", help="print the plan (what is reused, what computed) and stop")
     p.add_argument("--no-cache", action="store_true", help="neither read nor write the result cache")
     p.add_argument("--workers", type=int, default=None, help="local processes for the FEM solves (default: CPU count)")
