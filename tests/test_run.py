@@ -161,10 +161,21 @@ def test_killed_run_leaves_no_output_and_recovers(tmp_path, sig):
 
 @pytest.mark.slow
 def test_paper_study(tmp_path, cache, capsys):
-    """The default study end to end, against the library's independent paths; then warm."""
+    """The default study end to end, against the library's independent paths; then warm.
+
+    ``FEMGRAN_TEST_SEED_CACHE`` names a cache a cold ``femgran run`` has just filled (``.ci/run``
+    sets it to its main job's): the test then starts from a copy of it instead of solving the
+    magnets a second time, and every assertion on the study's numbers stays; the cold-against-warm
+    timing is checked only from an empty cache.
+    """
+    import shutil
+
     from femgran.lattice.contact import paper_setup
     from femgran.lattice import fit_substrate_shear, lower_gap_edge_Hz
 
+    seed = os.environ.get("FEMGRAN_TEST_SEED_CACHE")
+    if seed:
+        shutil.copytree(seed, cache)
     out = tmp_path / "report"
     t = time.perf_counter()
     code = main(["run", "--out", str(out), "--json"])
@@ -248,7 +259,8 @@ def test_paper_study(tmp_path, cache, capsys):
     assert json.loads(capsys.readouterr()[0]) == res
     prov = json.loads((tmp_path / "warm" / "provenance.json").read_text())
     assert all(j["cached"] for j in prov["plan"]["fem_jobs"]) and prov["reused_fem_solves"] == len({j["key"] for j in prov["plan"]["fem_jobs"]})
-    assert warm < cold / 3
+    if not seed:
+        assert warm < cold / 3
 
 
 def test_two_level_error_closed_form():
