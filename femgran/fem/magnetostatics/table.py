@@ -26,7 +26,7 @@ from ..._parallel import run_on_processes
 from .api import _check_proportions, _num, _sphere_model, bead_force
 from .model import BR_T, GAP_RANGE_REL, RATIO_RANGE, RECOIL_MU, _BEAD_D, ForceResult, _Setup  # noqa: F401 (re-exported)
 
-__all__ = ["ForceTable", "force_table", "check_table_inputs", "force_key_inputs", "entries_to_compute",
+__all__ = ["ForceTable", "force_table", "CachedEntries", "check_table_inputs", "force_key_inputs", "entries_to_compute",
            "entry_cost", "RATIO_RANGE", "GAP_RANGE_REL", "CACHE_KIND", "FORMAT"]
 
 CACHE_KIND = "bead-force"
@@ -210,8 +210,6 @@ def force_table(diameters, heights, *, Br_T=BR_T, recoil_mu=RECOIL_MU, bead_diam
     ValueError
         For any bad input (naming the parameter), before anything is computed.
     """
-    from tqdm import tqdm
-
     if getattr(mp.current_process(), "_inheriting", False):  # the stdlib's own test (spawn._check_not_importing_main)
         raise RuntimeError("force_table was called while a spawned worker imported the main module: a script that "
                            "runs it with workers > 1 needs `if __name__ == '__main__':` (else each worker would "
@@ -229,50 +227,9 @@ def force_table(diameters, heights, *, Br_T=BR_T, recoil_mu=RECOIL_MU, bead_diam
               bead_mu_r=None if bead_mu_r is None else float(bead_mu_r), bead_bh=bead_bh, gap=float(gap),
               level=float(level))
     keys, inputs = _keys(D, H, kw)
-    found, todo = {}, []
-    for dh in dict.fromkeys(keys):  # a repeated size is one entry
-        r = _load(cache, keys[dh])
-        if r is not None:
-            found[dh] = r
-        else:
-            todo.append(dh)
-    n_cached = len(found)
-    bar = tqdm(total=len(keys), initial=n_cached, desc="bead forces", disable=not progress, leave=False)
-    claims = {}
-    try:
-        mine, theirs = [], []
-        for dh in todo:
-            c = cache.claim(CACHE_KIND, keys[dh])
-            if c is None:  # another run is computing it
-                theirs.append(dh)
-                continue
-            r = _load(cache, keys[dh])  # finished by another run meanwhile
-            if r is not None:
-                found[dh] = r
-                n_cached += 1
-                c.release()
-                bar.update()
-            else:
-                mine.append(dh)
-                claims[dh] = c
-        _compute(mine, kw, keys, inputs, cache, claims, found, workers, bar)
-        late = []
-        for dh in theirs:  # wait for the other run's entry, then read it (compute it if that run died)
-            c = cache.claim(CACHE_KIND, keys[dh], wait=True)
-            r = _load(cache, keys[dh])
-            if r is None:
-                late.append(dh)
-                claims[dh] = c
-            else:
-                found[dh] = r
-                n_cached += 1
-                c.release()
-                bar.update()
-        _compute(late, kw, keys, inputs, cache, claims, found, workers, bar)
-    finally:
-        bar.close()
-        for c in claims.values():
-            c.release()
+    entries = CachedEntries(CACHE_KIND, load=_load, record=_record, compute=_entry,
+                            desc="bead forces")
+    found, n_cached = entries.get(keys, inputs, [(d, h, kw) for d, h in keys], cache, workers, progress)
     grid = [[found[(d, h)] for h in H.tolist()] for d in D.tolist()]
     field = lambda k, dtype=float: _frozen(np.array([[getattr(r, k) for r in row] for row in grid], dtype=dtype))
     return ForceTable(D_m=_frozen(D), H_m=_frozen(H), F_N=field("F_N"),
@@ -281,20 +238,106 @@ def force_table(diameters, heights, *, Br_T=BR_T, recoil_mu=RECOIL_MU, bead_diam
                       method=grid[0][0].method)
 
 
-def _compute(jobs: list, kw: dict, keys: dict, inputs: dict, cache, claims: dict, found: dict, workers, bar) -> None:
-    """Compute ``jobs`` ((D, H) pairs), storing each (and releasing its claim) as it finishes."""
-    if not jobs:
-        return
+@dataclass(frozen=True, eq=False)
+class CachedEntries:
+    """How a table's entries are read from and written to the result cache, and computed when missing.
 
-    def done(i, r):
-        dh = jobs[i]
-        found[dh] = r
-        cache.store(CACHE_KIND, keys[dh], *_record(r, inputs[dh]))
-        claims.pop(dh).release()
-        bar.update()
+    One home for the loop every cached magnetostatic table shares (the single bead's and the
+    array's): entries found in the cache are used; the others are claimed (two runs sharing a cache
+    compute each entry once), computed on local processes and stored as each arrives (an interrupted
+    table keeps what it finished); an entry another run holds is waited for and read back.
 
-    n = min(workers or os.cpu_count() or 1, len(jobs))
-    run_on_processes(_entry, [(d, h, kw) for d, h in jobs], n, done)
+    Attributes
+    ----------
+    kind : str
+        The cache kind of the entries.
+    load : callable
+        ``load(cache, key) -> result or None`` (checked on read).
+    record : callable
+        ``record(result, inputs) -> (arrays, meta)`` for the cache.
+    compute : callable
+        ``compute(*args) -> result``; picklable (it runs in spawned workers).
+    desc : str
+        The progress bar's label.
+    """
+
+    kind: str
+    load: object
+    record: object
+    compute: object
+    desc: str = "entries"
+
+    def get(self, keys: dict, inputs: dict, calls: list, cache, workers, progress: bool) -> tuple[dict, int]:
+        """({entry id: result} for every id of ``keys``, how many came from the cache).
+
+        ``keys``: entry id -> cache key (ids in table order; a repeated key is one entry);
+        ``inputs``: entry id -> the key's record (stored beside the result); ``calls``: the
+        ``compute`` arguments of each id, in the order of ``keys``.
+        """
+        from tqdm import tqdm
+
+        args = dict(zip(keys, calls))
+        found, todo = {}, []
+        for eid in keys:
+            r = self.load(cache, keys[eid])
+            if r is not None:
+                found[eid] = r
+            else:
+                todo.append(eid)
+        n_cached = len(found)
+        bar = tqdm(total=len(keys), initial=n_cached, desc=self.desc, disable=not progress, leave=False)
+        claims = {}
+        try:
+            mine, theirs = [], []
+            for eid in todo:
+                c = cache.claim(self.kind, keys[eid])
+                if c is None:  # another run is computing it
+                    theirs.append(eid)
+                    continue
+                r = self.load(cache, keys[eid])  # finished by another run meanwhile
+                if r is not None:
+                    found[eid] = r
+                    n_cached += 1
+                    c.release()
+                    bar.update()
+                else:
+                    mine.append(eid)
+                    claims[eid] = c
+            self._compute(mine, args, keys, inputs, cache, claims, found, workers, bar)
+            late = []
+            for eid in theirs:  # wait for the other run's entry, then read it (compute it if that run died)
+                c = cache.claim(self.kind, keys[eid], wait=True)
+                r = self.load(cache, keys[eid])
+                if r is None:
+                    late.append(eid)
+                    claims[eid] = c
+                else:
+                    found[eid] = r
+                    n_cached += 1
+                    c.release()
+                    bar.update()
+            self._compute(late, args, keys, inputs, cache, claims, found, workers, bar)
+        finally:
+            bar.close()
+            for c in claims.values():
+                c.release()
+        return found, n_cached
+
+    def _compute(self, jobs: list, args: dict, keys: dict, inputs: dict, cache, claims: dict, found: dict,
+                 workers, bar) -> None:
+        """Compute ``jobs`` (entry ids), storing each (and releasing its claim) as it finishes."""
+        if not jobs:
+            return
+
+        def done(i, r):
+            eid = jobs[i]
+            found[eid] = r
+            cache.store(self.kind, keys[eid], *self.record(r, inputs[eid]))
+            claims.pop(eid).release()
+            bar.update()
+
+        n = min(workers or os.cpu_count() or 1, len(jobs))
+        run_on_processes(self.compute, [args[e] for e in jobs], n, done, names=[f"{self.desc} entry {e}" for e in jobs])
 
 
 def _frozen(x: np.ndarray) -> np.ndarray:
