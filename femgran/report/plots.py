@@ -15,7 +15,8 @@ from .._io import atomic_write_bytes
 
 __all__ = ["POLARISATION_COLOURS", "plot_dispersion", "plot_participation", "plot_complex_bands",
            "plot_chain_spectrum", "paper_layout_figure", "dispersion_figure", "plot_hypothesis_map",
-           "plot_gap_edges", "plot_convergence", "convergence_figure", "chain_spectrum_figure", "save_figure"]
+           "plot_gap_edges", "plot_convergence", "convergence_figure", "chain_spectrum_figure", "save_figure",
+           "plot_array_forces", "array_force_figure"]
 
 #: Colour of a branch by its dominant motion (the paper's Pos. 1/2/3 colours for u_x/u_y/u_z).
 POLARISATION_COLOURS = {"u_x": "black", "u_y": "tab:red", "u_z": "tab:green", "phi": "tab:blue"}
@@ -344,6 +345,52 @@ def chain_spectrum_figure(spectrum, gaps=(), velocity_unit: str = "m/s per N"):
     ax.set_ylabel(f"|v| of the last bead ({velocity_unit})")
     ax.set_title(f"{spectrum.n_beads} beads, drive {spectrum.drive}, loss factor {spectrum.loss_factor:g}")
     ax.legend(fontsize=8)
+    return fig
+
+
+def plot_array_forces(table, polarity: str, ax=None, *, F_N: float = paper.F_N, F0_N: float = paper.F0_N,
+                      tolerance_N: float = 0.15):
+    """The measured forces' bands over (D, H) for one polarity of an ArrayForceTable.
+
+    F (bead onto magnet) in blue and F0 (bead on bead) in red: each measured value as a solid
+    contour with its +-``tolerance_N`` band dashed; grid points marked. Where a blue and a red band
+    cross, both measured forces hold (at that polarity). Returns the Axes.
+    """
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+
+    if ax is None:
+        ax = Figure(figsize=(5.5, 4.5), layout="constrained").add_subplot()
+    p = table.polarities.index(polarity)
+    D, H = np.asarray(table.D_m) * 1e3, np.asarray(table.H_m) * 1e3
+    HH, DD = np.meshgrid(H, D)
+    handles = []
+    for name, grid, level, colour in (("F", table.F_N[p], F_N, "tab:blue"), ("F0", table.F0_N[p], F0_N, "tab:red")):
+        z = np.asarray(grid, dtype=float)
+        if not np.isfinite(z).any() or len(D) < 2 or len(H) < 2:
+            continue
+        levels = sorted({level - tolerance_N, level, level + tolerance_N})
+        if np.nanmin(z) < level < np.nanmax(z):
+            ax.contour(DD, HH, z, levels=levels, colors=colour, linestyles=["--", "-", "--"], linewidths=[0.8, 1.6, 0.8])
+        handles.append(Line2D([], [], color=colour, label=f"{name} = {level:g} ± {tolerance_N:g} N "
+                                                          f"(computed {np.nanmin(z):.3g} to {np.nanmax(z):.3g} N)"))
+    ax.plot(DD.ravel(), HH.ravel(), ".", color="0.6", ms=3)
+    from matplotlib.ticker import ScalarFormatter
+
+    ax.set(xlabel="magnet diameter D [mm]", ylabel="magnet height H [mm]", yscale="log",
+           title=f"{polarity} polarity, {table.beads} beads")
+    ax.yaxis.set_major_formatter(ScalarFormatter())
+    ax.legend(handles=handles, loc="best", fontsize="small")
+    return ax
+
+
+def array_force_figure(table, **kw):
+    """One panel per polarity of :func:`plot_array_forces` (a Figure)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(5.5 * len(table.polarities), 4.5), layout="constrained")
+    for i, pol in enumerate(table.polarities):
+        plot_array_forces(table, pol, fig.add_subplot(1, len(table.polarities), i + 1), **kw)
     return fig
 
 

@@ -1,0 +1,128 @@
+"""The array-force table (issue 20): cached entries, the measured-force contours, the command.
+
+The table's machinery is checked with a planted entry function whose F(D, H) and F0(D, H) are
+closed forms, so the contours have exact answers; one real entry checks the plumbing to
+:func:`array_force` itself.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import femgran.fem.magnetostatics.array_table as at
+from femgran._cache import ResultCache
+from femgran.cli import main
+from femgran.cli.array_force_table import ARRAY_TABLE_COLUMNS
+from femgran.fem.magnetostatics.array import ArrayForceResult
+
+
+def _planted(D, H, polarity, kw):
+    """F = 10 N (D / 8 mm)^2 sqrt(H / 4 mm); F0 = +-4 N (D / 8 mm)^3 (attract when alternating)."""
+    F = 10.0 * (D / 8e-3) ** 2 * math.sqrt(H / 4e-3)
+    F0 = (4.0 if polarity == "alternating" else -1.0) * (D / 8e-3) ** 3
+    n = kw["beads"]
+    return ArrayForceResult(F_N=F, F0_N=F0, F_N_per_bead=(F,) * n, F0_N_per_contact=(F0,) * (n - 1),
+                            F_error_estimate_rel=1e-3, F0_error_estimate_rel=1e-2, polarity=polarity, beads=n,
+                            diameter_mm=D * 1e3, height_mm=H * 1e3, gap_um=0.0, flat_radius_um=(60.0, 50.0),
+                            ndof=1000, timings_s={"total": 0.0}, F_fine_N=F, F0_fine_N=F0, F_coarse_N=F,
+                            F0_coarse_N=F0, newton_iterations=3, method="planted")
+
+
+@pytest.fixture
+def planted(monkeypatch):
+    calls = []
+
+    def entry(D, H, polarity, kw):
+        calls.append((D, H, polarity))
+        return _planted(D, H, polarity, kw)
+
+    monkeypatch.setattr(at, "_entry", entry)
+    return calls
+
+
+def test_entries_are_cached_and_the_contours_are_the_closed_forms(planted, tmp_path):
+    cache = ResultCache(tmp_path)
+    D = [6e-3, 7e-3, 8e-3, 9e-3, 10e-3]
+    H = [2e-3, 4e-3, 8e-3, 16e-3]
+    tab = at.array_force_table(D, H, beads=3, workers=1, cache=cache, progress=False)
+    assert len(planted) == 2 * 5 * 4 and tab.n_cached == 0
+    assert tab.F_N.shape == (2, 5, 4)
+    again = at.array_force_table(D, H, beads=3, workers=1, cache=cache, progress=False)
+    assert len(planted) == 40 and again.n_cached == 40
+    np.testing.assert_array_equal(again.F_N, tab.F_N)
+    # F = 10 N: H = 4 mm (8 mm / D)^4; the contour interpolates linearly in log H, which is exact for a power law
+    # only where F is linear in log H: compare with the closed form to the interpolation's error
+    for D_mm, H_mm in tab.contour("F_N", 10.0, "alternating"):
+        assert H_mm == pytest.approx(4.0 * (8.0 / D_mm) ** 4, rel=0.05)
+    # D = 10 mm needs H = 1.6 mm, below the grid: left out
+    assert [round(d, 6) for d, _ in tab.contour("F_N", 10.0, "alternating")] == [6.0, 7.0, 8.0, 9.0]
+    # F0 does not depend on H: no column crosses 4 N (it is 4 N at D = 8 mm for every H), equal polarity repels
+    assert tab.contour("F0_N", 3.0, "equal") == ()
+    assert np.all(tab.F0_N[1] < 0) and np.all(tab.F0_N[0] > 0)
+
+
+def test_a_forged_cache_entry_is_computed_again(planted, tmp_path, capsys):
+    cache = ResultCache(tmp_path)
+    at.array_force_table([8e-3], [4e-3], polarities=("equal",), beads=3, workers=1, cache=cache, progress=False)
+    key = next(iter((tmp_path / "results" / at.ARRAY_CACHE_KIND).glob("*.npz"))).stem
+    arrays, meta = cache.load(at.ARRAY_CACHE_KIND, key)
+    meta["result"]["F_N"] = -1e300  # a consistent entry (its digest is rewritten) with a non-physical pull
+    cache.store(at.ARRAY_CACHE_KIND, key, arrays, meta)
+    tab = at.array_force_table([8e-3], [4e-3], polarities=("equal",), beads=3, workers=1, cache=cache,
+                               progress=False)
+    assert tab.n_cached == 0 and tab.F_N[0, 0, 0] == pytest.approx(10.0)
+    assert "failed its check" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("kw, words", [
+    (dict(diameters=[16e-3], heights=[4e-3]), "bead pitch"),
+    (dict(diameters=[-1e-3], heights=[4e-3]), "diameters"),
+    (dict(diameters=[8e-3], heights=[4e-3], polarities=("north",)), "polarities"),
+    (dict(diameters=[8e-3], heights=[4e-3], workers=0), "workers"),
+])
+def test_bad_table_input_is_refused_before_any_work(kw, words, planted):
+    with pytest.raises(ValueError, match=words):
+        at.array_force_table(**kw, cache=ResultCache(enabled=False), progress=False)
+    assert planted == []
+
+
+def test_the_command_writes_table_figure_and_provenance(planted, tmp_path, capsys):
+    out = tmp_path / "o"
+    argv = ["array-force-table", "--diameters-mm", "7", "8", "9", "--heights-mm", "2", "4", "8", "--beads", "3",
+            "--workers", "1", "--out", str(out), "--json", "--force"]  # the guard prices real entries
+    assert main(argv) == 0, capsys.readouterr().err
+    res = json.loads(capsys.readouterr().out)
+    assert res["rows"] == 18 and res["cached"] == 0
+    assert sorted(p.name for p in out.iterdir()) == ["array_force_table.csv", "array_force_table.json",
+                                                     "array_forces.png", "provenance.json"]
+    rows = (out / "array_force_table.csv").read_text().splitlines()
+    assert rows[0].split(",") == ARRAY_TABLE_COLUMNS
+    assert len(rows) == 19
+    assert [round(d, 6) for d, _ in res["contours_mm"]["alternating"]["F"]] == [7.0, 8.0, 9.0]
+    assert (out / "array_forces.png").stat().st_size > 10_000
+
+
+def test_the_command_refuses_bad_input_in_one_line(tmp_path, capsys, planted):
+    for extra in (["--beads", "0"], ["--gap-um", "-1"], ["--diameters-mm", "0"]):
+        argv = ["array-force-table", "--diameters-mm", "8", "--heights-mm", "4", "--out", str(tmp_path / "o")]
+        argv = argv[:2] + extra[1:] + argv[3:] if extra[0] == "--diameters-mm" else argv + extra
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert not (tmp_path / "o").exists() and planted == []
+
+
+@pytest.mark.slow
+def test_a_real_entry_is_array_force_itself(tmp_path):
+    """One entry through the table (cache, worker plumbing) equals a direct array_force call."""
+    from femgran.fem.magnetostatics.array import array_force
+
+    kw = dict(beads=1, level=3.0, bead_mu_r=1000.0, gap=1e-3)
+    tab = at.array_force_table([8e-3], [8e-3], polarities=("equal",), workers=1, cache=ResultCache(tmp_path),
+                               progress=False, **kw)
+    direct = array_force(8e-3, 8e-3, polarity="equal", **kw)
+    assert tab.F_N[0, 0, 0] == pytest.approx(direct.F_N, rel=1e-9)
