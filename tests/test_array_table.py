@@ -126,3 +126,58 @@ def test_a_real_entry_is_array_force_itself(tmp_path):
                                progress=False, **kw)
     direct = array_force(8e-3, 8e-3, polarity="equal", **kw)
     assert tab.F_N[0, 0, 0] == pytest.approx(direct.F_N, rel=1e-9)
+
+
+# ----------------------------------------------------------------------------- the scene: F_N = "magnetic-array"
+
+ARRAY_SCENE = """
+[study]
+compute = ["magnet-modes"]
+[beads]
+diameter_mm = 15.875
+[contacts]
+F0_N = 4.0
+F_N = 10.0
+[[magnets]]
+name = "short"
+diameter_mm = 8
+height_mm = 4
+F_N = "magnetic-array"
+polarity = "{polarity}"
+array_beads = 3
+"""
+
+
+def test_a_scene_magnet_takes_F_and_F0_from_the_array(planted, tmp_path):
+    """The chain on the magnet gets the array's F (bead-magnet) and F0 (bead-bead) in its contact stiffnesses."""
+    from femgran.lattice import paper_setup
+    from femgran.study import parse_scene, plan_scene, run_study
+
+    scene = parse_scene(ARRAY_SCENE.format(polarity="alternating"))
+    assert scene.magnets[0].F_N == "magnetic-array" and scene.magnets[0].array_beads == 3
+    cache = ResultCache(tmp_path)
+    plan = plan_scene(scene, cache)
+    assert any("array magnetostatics" in s for s in plan.lattice_steps)
+    res = run_study(plan, cache=cache, workers=1, progress=False)
+    mr = res.magnets[0]
+    want = _planted(8e-3, 4e-3, "alternating", {"beads": 3})  # F = 10 N, F0 = 4 N at D = 8, H = 4 mm
+    assert mr.F_N == pytest.approx(want.F_N) and mr.F0_N == pytest.approx(want.F0_N)
+    ref = paper_setup(F0=want.F0_N, F=want.F_N)
+    assert mr.setup.K_N == pytest.approx(ref.K_N, rel=1e-12) and mr.setup.Kt_S == pytest.approx(ref.Kt_S, rel=1e-12)
+
+
+def test_repelling_beads_fail_the_study_by_name(planted, tmp_path):
+    from femgran.errors import ComputationError
+    from femgran.study import parse_scene, plan_scene, run_study
+
+    scene = parse_scene(ARRAY_SCENE.format(polarity="equal"))
+    cache = ResultCache(tmp_path)
+    with pytest.raises(ComputationError, match="short.*repel"):
+        run_study(plan_scene(scene, cache), cache=cache, workers=1, progress=False)
+
+
+def test_polarity_without_the_array_force_is_refused():
+    from femgran.study import SceneError, parse_scene
+
+    with pytest.raises(SceneError, match="polarity.*magnetic-array"):
+        parse_scene(ARRAY_SCENE.format(polarity="equal").replace('F_N = "magnetic-array"\n', ""))

@@ -155,7 +155,8 @@ def competing_explanations(scene: Scene, magnets: list, by_role: dict, cache=Non
     def F_of(name, force, D_mm=None, H_mm=None):
         m = entries[name]
         if force == "scene":
-            return force_of(scene, m, nominal[name].force if name in nominal else None)
+            nom = nominal.get(name)
+            return force_of(scene, m, None if nom is None else (nom.array or nom.force))
         if force == "magnetic":
             return pull(name, D_mm or m.diameter_mm, H_mm or m.height_mm)
         return float(force.split()[0])

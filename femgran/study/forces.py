@@ -22,8 +22,8 @@ from .._cache import ResultCache
 from ..fem.magnetostatics import force_table
 from .scene import MagnetEntry, Scene
 
-__all__ = ["FORCE_LEVEL", "MAP_FORCE_LEVEL", "MagnetForce", "PaperMagnet", "magnet_force",
-           "force_of", "paper_magnet", "paper_magnet_on_contour"]
+__all__ = ["FORCE_LEVEL", "MAP_FORCE_LEVEL", "MagnetForce", "ArrayForces", "PaperMagnet", "magnet_force",
+           "array_forces", "force_of", "bead_bead_force_of", "paper_magnet", "paper_magnet_on_contour"]
 
 #: Mesh level of the scene magnets' forces (F to ~2e-5) and of the map's (2x coarser: ~1e-4).
 FORCE_LEVEL = 1.0
@@ -50,13 +50,60 @@ def magnet_force(D_mm, H_mm, Br_T, bead_diameter_mm, *, level=FORCE_LEVEL, cache
     return MagnetForce(float(t.F_N[0, 0]), float(t.F_error_estimate_rel[0, 0]), float(t.B_face_center_T[0, 0]))
 
 
-def force_of(scene: Scene, m: MagnetEntry, computed: MagnetForce | None) -> float:
-    """The force [N] the study uses for magnet ``m``: its F_N, the computed pull, or [contacts] F_N."""
-    if m.F_N == "magnetic":
+@dataclass(frozen=True)
+class ArrayForces:
+    """F (middle bead onto its magnet) and F0 (middle contact, > 0 attracting) of a chain on a magnet array [N]."""
+
+    F_N: float
+    F_error_estimate_rel: float
+    F0_N: float
+    F0_error_estimate_rel: float
+    polarity: str
+    beads: int
+
+
+def array_forces(D_mm, H_mm, Br_T, bead_diameter_mm, polarity: str, beads: int, *, level=FORCE_LEVEL,
+                 cache=None) -> ArrayForces:
+    """F and F0 of ``beads`` beads on as many D x H magnets [mm] of remanence Br_T, of ``polarity``.
+
+    One entry of :func:`femgran.fem.magnetostatics.array_table.array_force_table` (cached, shared with
+    ``femgran array-force-table``).
+    """
+    from ..fem.magnetostatics.array_table import array_force_table
+
+    t = array_force_table([D_mm * 1e-3], [H_mm * 1e-3], polarities=(polarity,), beads=int(beads), Br_T=Br_T,
+                          bead_diameter=bead_diameter_mm * 1e-3, gap=0.0, level=level, workers=1,
+                          cache=cache if cache is not None else ResultCache(), progress=False)
+    return ArrayForces(float(t.F_N[0, 0, 0]), float(t.F_error_estimate_rel[0, 0, 0]), float(t.F0_N[0, 0, 0]),
+                       float(t.F0_error_estimate_rel[0, 0, 0]), polarity, int(beads))
+
+
+def force_of(scene: Scene, m: MagnetEntry, computed) -> float:
+    """The force [N] the study uses for magnet ``m``: its F_N, the computed pull (a :class:`MagnetForce`, or
+    the :class:`ArrayForces` of ``"magnetic-array"``), or [contacts] F_N."""
+    if m.F_N in ("magnetic", "magnetic-array"):
         if computed is None:
-            raise ValueError(f"magnet {m.name}: F_N = 'magnetic' but no force was computed")
+            raise ValueError(f"magnet {m.name}: F_N = {m.F_N!r} but no force was computed")
         return computed.F_N
     return float(m.F_N) if m.F_N is not None else scene.contacts.F_N
+
+
+def bead_bead_force_of(scene: Scene, m: MagnetEntry, computed) -> float:
+    """The bead-bead force F0 [N] of the chain on magnet ``m``: the array's (``"magnetic-array"``), else
+    [contacts] F0_N. A repulsive or vanishing magnetic F0 is a :class:`~femgran.errors.ComputationError`:
+    the chain would not hold together without an external compression the scene does not give."""
+    from ..errors import ComputationError
+
+    if m.F_N != "magnetic-array":
+        return scene.contacts.F0_N
+    if computed is None:
+        raise ValueError(f"magnet {m.name}: F_N = 'magnetic-array' but no force was computed")
+    if not computed.F0_N > 0:
+        raise ComputationError(f"magnet {m.name}: the {computed.beads} beads over {computed.polarity} magnets "
+                               f"{'repel' if computed.F0_N < 0 else 'exert no force on each other'} "
+                               f"(F0 = {computed.F0_N:.3g} N): no contact holds them; give [contacts] F0_N "
+                               "and F_N = \"magnetic\", or the other polarity")
+    return computed.F0_N
 
 
 @dataclass(frozen=True, eq=False)

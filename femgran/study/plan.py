@@ -147,13 +147,14 @@ class Plan:
 
 
 def setup_for(scene: Scene, magnet_material=None, F_N: float | None = None, shear_model: str | None = None,
-              lambda_um: float | None = None) -> ChainSetup:
-    """The rigid-substrate chain of a scene: bead-magnet force ``F_N`` (default [contacts] F_N), shear model
-    ``shear_model`` (``hertz`` or ``rough``, with ``lambda_um``; default the ``[contacts]`` ones)."""
+              lambda_um: float | None = None, F0_N: float | None = None) -> ChainSetup:
+    """The rigid-substrate chain of a scene: bead-magnet force ``F_N`` and bead-bead force ``F0_N`` (default the
+    [contacts] ones), shear model ``shear_model`` (``hertz`` or ``rough``, with ``lambda_um``; default the
+    ``[contacts]`` ones)."""
     c = scene.contacts
     given = shear_model is not None
     model = shear_model if given else ("hertz" if c.shear_model == "value" else c.shear_model)
-    return paper_setup(F0=c.F0_N, F=c.F_N if F_N is None else F_N, bead_diameter=scene.beads.diameter_mm * 1e-3,
+    return paper_setup(F0=c.F0_N if F0_N is None else F0_N, F=c.F_N if F_N is None else F_N, bead_diameter=scene.beads.diameter_mm * 1e-3,
                        bead=scene.beads.material, magnet=magnet_material or NDFEB, p=scene.beads.p,
                        shear_model=model, elastic_length=(c.lambda_um if lambda_um is None else lambda_um) * 1e-6,
                        Kt_S=c.Kt_S_N_per_m if not given and c.shear_model == "value" else None)
@@ -263,6 +264,10 @@ def plan_scene(scene: Scene, cache=None) -> Plan:
 
     steps = ["contact stiffnesses (Hertz-Mindlin)"]
     forced = [m.name for m in scene.magnets if m.F_N == "magnetic"] if uses_magnets else []
+    arrays = [m for m in scene.magnets if m.F_N == "magnetic-array"] if uses_magnets else []
+    for m in arrays:
+        steps.append(f"F and F0 of a {m.array_beads}-bead chain on {m.polarity} {m.name} magnets (3D array "
+                     f"magnetostatics), used as magnet {m.name}'s F and its chain's F0")
     if forced or ("hypothesis" in items and uses_magnets):
         steps.append("bead-magnet pull by magnetostatics for " + ", ".join(m.name for m in scene.magnets)
                      + (f" (used as F for {', '.join(forced)})" if forced else " (reported; F from the scene)"))

@@ -30,7 +30,7 @@ from ..lattice import (
     finite_chain_spectrum,
 )
 from ..materials import NDFEB
-from .forces import MagnetForce, force_of, magnet_force
+from .forces import ArrayForces, MagnetForce, array_forces, bead_bead_force_of, force_of, magnet_force
 from .competing import CompetingExplanations, competing_explanations
 from .hypothesis import Hypothesis, hypothesis
 from .plan import CALIBRATION_RTOL, Plan, convention_fields, setup_for
@@ -51,6 +51,8 @@ class MagnetResult:
     setup: ChainSetup  # rigid chain with this magnet's contact (Hertz or the scene's model) at F_N
     F_N: float = 0.0  # the bead-magnet force used [N]
     force: MagnetForce | None = None  # the magnet's computed pull on the bead (None if not asked)
+    array: ArrayForces | None = None  # F and F0 of the chain on an array of these magnets (F_N = "magnetic-array")
+    F0_N: float | None = None  # the bead-bead force of this magnet's chain [N] (None: [contacts] F0_N)
 
     @property
     def f_flex1_error_rel(self) -> float | None:
@@ -344,13 +346,20 @@ def _magnet_results(scene: Scene, items, by_role: dict, cache, progress: bool) -
     """The scene magnets with their solutions and forces (computed when used, or for the hypothesis)."""
     out = []
     for m in scene.magnets if "magnet" in by_role else ():
-        force = None
+        force = array = None
         if m.F_N == "magnetic" or "hypothesis" in items:
             _progress(f"bead-magnet pull of magnet {m.name} (magnetostatics)", progress)
             force = magnet_force(m.diameter_mm, m.height_mm, m.Br_T, scene.beads.diameter_mm, cache=cache)
-        F = force_of(scene, m, force)
+        if m.F_N == "magnetic-array":
+            _progress(f"F and F0 of {m.array_beads} beads on {m.polarity} {m.name} magnets (array magnetostatics)",
+                      progress)
+            array = array_forces(m.diameter_mm, m.height_mm, m.Br_T, scene.beads.diameter_mm, m.polarity,
+                                 m.array_beads, cache=cache)
+        F = force_of(scene, m, array if array is not None else force)
+        F0 = bead_bead_force_of(scene, m, array)
         out.append(MagnetResult(m.name, m, by_role["magnet"][m.name], by_role.get("error", {}).get(m.name),
-                                scene.mesh.error_factor, setup_for(scene, m.material, F), F, force))
+                                scene.mesh.error_factor, setup_for(scene, m.material, F, F0_N=F0), F, force, array,
+                                F0))
     return out
 
 

@@ -105,8 +105,14 @@ class MagnetEntry:
     support: str = "clamped"
     glue_thickness_um: float = 100.0
     paper_f_flex1_Hz: float | None = None
-    #: The bead-magnet static force: a number [N], "magnetic" (computed from B_r), or None ([contacts] F_N).
+    #: The bead-magnet static force: a number [N], "magnetic" (one bead on this magnet, computed from B_r),
+    #: "magnetic-array" (the chain on an array of these magnets: F of its middle bead and F0 of its middle
+    #: contact, :func:`femgran.fem.magnetostatics.array_force`), or None ([contacts] F_N).
     F_N: float | str | None = None
+    #: With F_N = "magnetic-array": neighbouring magnets "alternating" (antiparallel) or "equal".
+    polarity: str = "alternating"
+    #: With F_N = "magnetic-array": the beads of the chain whose middle forces are used.
+    array_beads: int = 5
     #: Remanence [T] for the magnetic force.
     Br_T: float = 1.37
     #: In the hypotheses' D sweep: "calibrated" (H recalibrated to paper_f_flex1_Hz at each D) or "fixed".
@@ -282,9 +288,10 @@ def _contacts(r: _Reader) -> ContactsSpec:
 
 
 def _force(r: _Reader):
-    """``F_N``: a force > 0 [N] or the word "magnetic" (the magnet's own pull on the bead)."""
+    """``F_N``: a force > 0 [N], "magnetic" (the magnet's own pull on one bead) or "magnetic-array" (F and
+    F0 of the chain on an array of these magnets)."""
     if isinstance(r.data.get("F_N"), str):
-        return r.string("F_N", choices=("magnetic",))
+        return r.string("F_N", choices=("magnetic", "magnetic-array"))
     return r.number("F_N", None, lo=0)
 
 
@@ -305,7 +312,11 @@ def _magnets(raw, source: str, lines: dict) -> tuple:
             glue_thickness_um=r.number("glue_thickness_um", 100.0, lo=0),
             paper_f_flex1_Hz=r.number("paper_f_flex1_Hz", None, lo=0),
             F_N=_force(r), Br_T=r.number("Br_T", 1.37, lo=0, hi=10),
-            sweep_height=r.string("sweep_height", "fixed", choices=("fixed", "calibrated")))
+            sweep_height=r.string("sweep_height", "fixed", choices=("fixed", "calibrated")),
+            polarity=r.string("polarity", "alternating", choices=("alternating", "equal")),
+            array_beads=r.number("array_beads", 5, lo=1, lo_open=False, hi=41, hi_open=False, integer=True))
+        if mag.F_N != "magnetic-array" and ("polarity" in m or "array_beads" in m):
+            r.fail("polarity" if "polarity" in m else "array_beads", "only with F_N = \"magnetic-array\"")
         lo, hi = ASPECT_RANGE
         if not lo <= mag.height_mm / mag.diameter_mm <= hi:
             r.fail("height_mm", f"{mag.height_mm:g} mm is {mag.height_mm / mag.diameter_mm:.3g} x diameter_mm "
