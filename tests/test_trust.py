@@ -518,3 +518,58 @@ def test_a_full_cache_disk_is_said_once(tmp_path, monkeypatch, capsys):
         _stored(cache, key=f"{i}" * 32)
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "No space left" in err and "not cached" in err
+
+
+# ----------------------------------------------------------------------------- mesh defects: one line, before assembly
+
+
+def _tet_file(path, points, tets):
+    import meshio
+    import numpy as np
+
+    meshio.write(path, meshio.Mesh(np.asarray(points, float), [("tetra", np.asarray(tets))]))
+
+
+_P = [[0, 0, 0], [1e-2, 0, 0], [0, 1e-2, 0], [0, 0, 1e-2]]
+
+
+@pytest.mark.parametrize("name, make, words", [
+    ("truncated.vtu", lambda p: p.write_bytes(TALL_VTU.read_bytes()[:3000]), ["truncated.vtu", "cannot read"]),
+    ("empty.vtu", lambda p: p.write_bytes(b""), ["empty.vtu", "cannot read"]),
+    ("garbage.vtu", lambda p: p.write_bytes(os.urandom(4096)), ["garbage.vtu", "cannot read"]),
+    ("misnamed.vtu", lambda p: p.write_text("$MeshFormat\n4.1 0 8\n$EndMeshFormat\n"), ["misnamed.vtu"]),
+    ("surface.stl", lambda p: p.write_text("solid s\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\n"
+                                          "vertex 0 1 0\nendloop\nendfacet\nendsolid s\n"), ["surface.stl"]),
+    ("oor.vtu", lambda p: _tet_file(p, _P, [[0, 1, 2, 7]]), ["node index 7"]),
+    ("neg.vtu", lambda p: _tet_file(p, _P, [[0, 1, 2, -1]]), ["node index -1"]),
+    ("flat.vtu", lambda p: _tet_file(p, [[0, 0, 0], [1e-2, 0, 0], [0, 1e-2, 0], [1e-2, 1e-2, 0]], [[0, 1, 2, 3]]),
+     ["zero volume"]),
+    ("dup.vtu", lambda p: _tet_file(p, _P + [_P[3]], [[0, 1, 2, 3], [0, 1, 2, 4]]), ["one place"]),
+    ("huge.vtu", lambda p: _tet_file(p, [[x * 1e32 for x in q] for q in _P], [[0, 1, 2, 3]]), ["spans", "--mesh-units"]),
+    ("tiny.vtu", lambda p: _tet_file(p, [[x * 1e-28 for x in q] for q in _P], [[0, 1, 2, 3]]), ["spans"]),
+])
+def test_a_bad_mesh_is_one_line_naming_it(name, make, words, tmp_path, monkeypatch, capsys):
+    import warnings
+
+    monkeypatch.chdir(tmp_path)
+    make(tmp_path / name)
+    before = _snapshot(tmp_path)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        line = _refused(["modes", "--mesh", name], capsys)
+    assert not caught, [str(w.message) for w in caught]
+    assert all(w in line for w in words), line
+    assert _snapshot(tmp_path) == before
+
+
+def test_more_modes_than_a_mesh_has_names_n(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    _tet_file(tmp_path / "one_tet.vtu", _P, [[0, 1, 2, 3]])
+    line = _refused(["modes", "--mesh", "one_tet.vtu", "--n", "40"], capsys)
+    assert "--n 40" in line
+
+
+def test_a_newline_in_a_scene_name_keeps_the_error_on_one_line(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    line = _refused(["run", "bad\nname.toml", "--dry-run"], capsys)
+    assert "bad\\nname.toml" in line
