@@ -16,6 +16,7 @@ coupled, complex-bands, chain), :mod:`~femgran.cli.force` (force), :mod:`~femgra
 from __future__ import annotations
 
 import argparse
+import importlib
 import math
 import os
 import signal
@@ -25,7 +26,6 @@ import threading
 from .._version import __version__
 from .._io import staged_output, to_json
 from ..errors import ComputationError
-from . import coupling, force, lattice, magnet, run
 from ._options import Parser, UsageError, magnet_from_args, setup_from_args
 
 __all__ = ["main", "build_parser", "setup_from_args", "magnet_from_args", "EXIT_BAD_INPUT", "EXIT_FAILED"]
@@ -37,16 +37,41 @@ EXIT_INTERRUPTED = 130
 EXIT_BROKEN_PIPE = 141
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of the ``femgran`` command."""
+#: Each command-group module and the subcommands it registers. Only the group of the command being run
+#: is imported (a lattice command never imports the FEM, a table command never the study); ``--help``
+#: without a command builds them all. tests/test_cli.py checks this against what the modules register.
+COMMAND_GROUPS = {
+    "lattice": ("stiffness", "dispersion", "fit-shear"),
+    "magnet": ("modes", "calibrate", "convergence", "compliance"),
+    "coupling": ("substrate", "table", "coupled", "complex-bands", "chain"),
+    "force": ("force", "force-table"),
+    "array_force": ("array-force",),
+    "array_force_table": ("array-force-table",),
+    "run": ("run",),
+}
+
+
+def _groups_for(argv) -> tuple:
+    """The command groups a command line needs: the one of its command, or all (no command, ``--help``)."""
+    command = next((a for a in argv if not a.startswith("-")), None)
+    for group, commands in COMMAND_GROUPS.items():
+        if command in commands:
+            return (group,)
+    if command is None and "--version" in argv and "--help" not in argv and "-h" not in argv:
+        return ()  # the version needs no command at all
+    return tuple(COMMAND_GROUPS)
+
+
+def build_parser(groups=None) -> argparse.ArgumentParser:
+    """The argument parser of the ``femgran`` command (``groups``: the command groups to register; all)."""
     parser = Parser(prog="femgran", description="femgran: finite-element magnets under magneto-granular phononic "
                     "crystals. Every command takes --json (one JSON object on stdout) and --out DIR (tables, "
                     "figures, provenance.json); exit 2 for bad input, 1 for a failed computation.")
     parser.add_argument("--version", action="version", version=f"femgran {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
-    for group in (lattice, magnet, coupling, force, run):
-        group.register(sub)
+    for group in COMMAND_GROUPS if groups is None else groups:
+        importlib.import_module(f".{group}", __name__).register(sub)
     return parser
 
 
@@ -93,7 +118,8 @@ def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code (0 ok, 1 failed computation, 2 bad input, 130 interrupted)."""
     debug = "--debug" in (sys.argv[1:] if argv is None else argv)
     try:
-        args = build_parser().parse_args(argv)
+        argv = list(sys.argv[1:] if argv is None else argv)
+        args = build_parser(_groups_for(argv)).parse_args(argv)
         _finite_floats(args)
         _terminate_as_interrupt()
         result = _run_command(args)

@@ -178,7 +178,7 @@ def _gmsh_array_mesh(g: _ArrayGeometry):
                        ("Algorithm", 6), ("Algorithm3D", 10), ("Optimize", 1),
                        ("LcIntegrationPrecision", 1e-3)):
             gmsh.option.setNumber(f"Mesh.{opt}", v)
-        gmsh.option.setNumber("General.NumThreads", 2)
+        gmsh.option.setNumber("General.NumThreads", 1)  # reproducible meshes (HXT with threads is not)
         try:
             gmsh.model.mesh.generate(3)
         except Exception as exc:  # gmsh raises bare Exceptions

@@ -1,0 +1,108 @@
+"""``femgran array-force``: F (bead onto magnet) and F0 (bead on bead) of a bead chain on a magnet array."""
+
+from __future__ import annotations
+
+import math
+
+from .. import paper
+from ..fem.magnetostatics import BH_CURVES, BR_T, RECOIL_MU, FrohlichCurve
+from ._options import add_common, require, size_guard
+
+__all__ = ["register", "cmd_array_force", "KEYS"]
+
+#: The JSON keys of ``femgran array-force --json`` (a contract: DESIGN §9, issue 20).
+KEYS = ("F_N", "F0_N", "F_N_per_bead", "F0_N_per_contact", "F_error_estimate_rel", "F0_error_estimate_rel",
+        "polarity", "beads", "diameter_mm", "height_mm", "gap_um", "ndof", "timings_s")
+
+
+def _beads(text: str):
+    if text == "periodic":
+        return text
+    try:
+        n = int(text)
+    except ValueError:
+        raise ValueError(f"--beads must be an integer >= 1 or 'periodic', got {text!r}") from None
+    return n
+
+
+def register(sub) -> None:
+    """Add ``array-force`` to the ``femgran`` subparsers."""
+    p = sub.add_parser("array-force", help="F and F0 of a bead chain on a magnet array (3D nonlinear magnetostatic FEM)")
+    p.add_argument("--diameter-mm", type=float, required=True, help="magnet diameter [mm] (< the bead pitch)")
+    p.add_argument("--height-mm", type=float, required=True, help="magnet height [mm]")
+    p.add_argument("--beads", type=str, default="5", help="N beads on N magnets, or 'periodic' (N -> inf; F only) (%(default)s)")
+    p.add_argument("--polarity", choices=("alternating", "equal"), default="alternating",
+                   help="neighbouring magnets antiparallel or parallel (%(default)s)")
+    p.add_argument("--Br-T", type=float, default=BR_T, help="remanence [T] (%(default)s)")
+    p.add_argument("--recoil-mu", type=float, default=RECOIL_MU, help="recoil relative permeability (%(default)s)")
+    p.add_argument("--bead-diameter-mm", type=float, default=paper.BEAD_DIAMETER_M * 1e3,
+                   help="bead diameter [mm] (%(default)s)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--bead-mu-r", type=float, default=None, help="linear beads of this relative permeability (> 1)")
+    g.add_argument("--bead-bh", choices=sorted(BH_CURVES), default="steel-440C",
+                   help="the beads' saturating B-H curve (%(default)s; used unless --bead-mu-r or --bead-Js-T)")
+    g.add_argument("--bead-Js-T", type=float, default=None,
+                   help="a Frohlich-Kennelly bead curve of this saturation polarisation [T] (with --bead-mu-i)")
+    p.add_argument("--bead-mu-i", type=float, default=None, help="its initial relative permeability (> 1)")
+    p.add_argument("--gap-um", type=float, default=0.0,
+                   help="bead-magnet and bead-bead gap [um] (0 = touching, on Hertz flats; %(default)s)")
+    p.add_argument("--level", type=float, default=1.0,
+                   help="mesh-size factor (%(default)s; the error estimate adds a solve at twice it)")
+    add_common(p)
+    p.set_defaults(func=cmd_array_force)
+
+
+def _check(args):
+    """Every option in its unit (a ValueError naming it), before any work; returns (beads, bead model)."""
+    beads = _beads(args.beads)
+    if beads != "periodic":
+        if beads < 1:
+            raise ValueError(f"--beads must be an integer >= 1 or 'periodic', got {beads}")
+        if beads > 41:
+            raise ValueError(f"--beads must be <= 41 (the mesh grows with N; use 'periodic'), got {beads}")
+    for dest in ("diameter_mm", "height_mm", "Br_T", "bead_diameter_mm", "level"):
+        require(args, dest, lambda v: math.isfinite(v) and v > 0, "finite and > 0")
+    require(args, "Br_T", lambda v: v <= 10, "<= 10 (a remanence) [T]")
+    require(args, "level", lambda v: v <= 8, "<= 8")
+    require(args, "recoil_mu", lambda v: math.isfinite(v) and v >= 1, "finite and >= 1")
+    require(args, "bead_mu_r", lambda v: math.isfinite(v) and v > 1, "finite and > 1 (a linear magnetic bead)")
+    require(args, "gap_um", lambda v: math.isfinite(v) and v >= 0, "finite and >= 0 (0 = touching)")
+    if args.bead_Js_T is not None or args.bead_mu_i is not None:
+        if args.bead_Js_T is None or args.bead_mu_i is None:
+            raise ValueError("--bead-Js-T and --bead-mu-i go together (a custom Frohlich-Kennelly curve)")
+        require(args, "bead_Js_T", lambda v: math.isfinite(v) and v > 0, "finite and > 0 (a monotone B-H curve)")
+        require(args, "bead_mu_i", lambda v: math.isfinite(v) and v > 1, "finite and > 1 (a monotone B-H curve)")
+        bead = dict(bead_bh=FrohlichCurve(Js_T=args.bead_Js_T, mu_i=args.bead_mu_i))
+    elif args.bead_mu_r is not None:
+        bead = dict(bead_mu_r=args.bead_mu_r)
+    else:
+        bead = dict(bead_bh=args.bead_bh)
+    pitch = args.bead_diameter_mm + args.gap_um * 1e-3
+    if args.diameter_mm >= pitch:
+        raise ValueError(f"--diameter-mm {args.diameter_mm:g} must be < the bead pitch {pitch:g} mm "
+                         "(neighbouring magnets would overlap)")
+    return beads, bead
+
+
+def cmd_array_force(args) -> dict:
+    """Run ``femgran array-force``; returns the JSON dict (exactly :data:`KEYS`)."""
+    from ..fem.magnetostatics.array import array_force
+
+    beads, bead = _check(args)
+    n_model = 1 if beads == "periodic" else (beads + 1) // 2  # beads in the meshed half
+    size_guard(args, f"array-force with {args.beads} beads at --level {args.level:g}",
+               nbytes=4e8 * n_model / args.level**3, seconds=40.0 * n_model / args.level**3)
+    r = array_force(args.diameter_mm * 1e-3, args.height_mm * 1e-3, beads=beads, polarity=args.polarity,
+                    Br_T=args.Br_T, recoil_mu=args.recoil_mu, bead_diameter=args.bead_diameter_mm * 1e-3,
+                    gap=args.gap_um * 1e-6, level=args.level, **bead)
+    result = {k: getattr(r, k) for k in KEYS}
+    result["F_N_per_bead"], result["F0_N_per_contact"] = list(r.F_N_per_bead), list(r.F0_N_per_contact)
+    if not args.json:
+        print(f"F = {r.F_N:.3f} N (middle bead, est. error {r.F_error_estimate_rel:.1e})"
+              + ("" if r.F0_N is None else f", F0 = {r.F0_N:.3f} N (middle contact, "
+                 f"est. error {r.F0_error_estimate_rel:.1e}; > 0 attracts)"))
+        print("F per bead [N]: " + ", ".join(f"{v:.3f}" for v in r.F_N_per_bead))
+        if r.F0_N_per_contact:
+            print("F0 per contact [N]: " + ", ".join(f"{v:.3f}" for v in r.F0_N_per_contact))
+        print(f"{r.method}; {r.ndof} unknowns, {r.timings_s['total']:.1f} s")
+    return result
