@@ -47,7 +47,8 @@ def register(sub) -> None:
     p.add_argument("--gap-um", type=float, default=0.0,
                    help="bead-magnet and bead-bead gap [um] (0 = touching, on Hertz flats; %(default)s)")
     p.add_argument("--level", type=float, default=1.0,
-                   help="mesh-size factor (%(default)s; the error estimate adds a solve at twice it)")
+                   help="mesh-size factor (%(default)s; the error estimate adds a solve at 1.5x it; "
+                        "0.7 for F0 to ~1e-3, at 3-4x the time)")
     add_common(p)
     p.set_defaults(func=cmd_array_force)
 

@@ -415,6 +415,8 @@ def array_force(diameter, height, *, beads=5, polarity="alternating", Br_T=BR_T,
         Bead-magnet and bead-bead gap [m]; 0 = touching, on Hertz flats ``contact_sep`` apart.
     level : float
         Mesh-size factor (1 default; the error estimate adds a solve at ``COARSE`` x ``level``).
+        At level 1 F is within ~1.5 % but F0 can be 3 % off while its estimate says ~1 % (the pair
+        1/1.5 is not yet asymptotic for F0); at 0.7 both agree with the multipole route to ~1e-3.
     contact_sep : float
         Separation of touching flats [m].
     flat_radii : (float, float), optional
