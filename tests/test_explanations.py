@@ -237,7 +237,7 @@ beads = [5]
                          Variant("force", "scene"))
     assert fit.parameter == pytest.approx(2.5, rel=1e-3) and fit.consistent
     bad = scene.read_text().replace("measured.csv", "missing.csv")
-    with pytest.raises(ValueError, match="cannot read the spectrum"):
+    with pytest.raises(ValueError, match="no such file missing.csv"):  # names the file it looked for
         parse_scene(bad, source=str(scene))
 
 
