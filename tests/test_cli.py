@@ -170,13 +170,13 @@ def test_magnet_bad_input_exit_2(tmp_path, capsys, argv, word):
 
 def test_failed_computation_exit_1_names_it(tmp_path, capsys, monkeypatch):
     """DESIGN §9: a computation that fails on valid input exits 1 (not 2), one line, no partial output."""
-    import femgran.cli.lattice as cli_lattice
+    import femgran.lattice as lattice  # the command imports analyse_dispersion from here when it runs
     from femgran.errors import UnstableCellError
 
     def unstable(*a, **k):
         raise UnstableCellError("the cell is unstable in block 'sagittal': omega^2 = -1 omega_ref^2 < 0")
 
-    monkeypatch.setattr(cli_lattice, "analyse_dispersion", unstable)
+    monkeypatch.setattr(lattice, "analyse_dispersion", unstable)
     out = tmp_path / "o"
     assert main(["dispersion", "--nk", "11", "--out", str(out)]) == 1
     e = capsys.readouterr().err
@@ -189,12 +189,12 @@ def test_failed_computation_exit_1_names_it(tmp_path, capsys, monkeypatch):
 
 def test_out_folder_checked_before_work(tmp_path, capsys, monkeypatch):
     """--out that is a file, under a file, '' or somebody's folder: exit 2 naming it, before any work."""
-    import femgran.cli.lattice as cli_lattice
+    import femgran.lattice as lattice
 
     def no_work(*a, **k):
         raise AssertionError("work started before --out was checked")
 
-    monkeypatch.setattr(cli_lattice, "analyse_dispersion", no_work)
+    monkeypatch.setattr(lattice, "analyse_dispersion", no_work)
     a_file = tmp_path / "f.txt"
     a_file.write_text("x")
     theirs = tmp_path / "theirs"
@@ -323,3 +323,36 @@ def test_help_says_out_is_required(command, capsys):
         main([command, "--help"])
     own = " ".join(capsys.readouterr().out.split())
     assert "needs --out DIR" in own and "needs --out DIR" in top
+
+
+def test_command_groups_match_what_the_modules_register():
+    """cli.COMMAND_GROUPS (which module a command's parser lives in) is what each module registers."""
+    import argparse
+
+    from femgran.cli import COMMAND_GROUPS, build_parser
+
+    for group, commands in COMMAND_GROUPS.items():
+        parser = build_parser((group,))
+        sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+        assert set(sub.choices) == set(commands), group
+
+
+@pytest.mark.parametrize("argv, absent", [
+    (["--version"], ("scipy.sparse", "scipy.optimize", "femgran.lattice.analysis", "femgran.fem.elasticity")),
+    (["stiffness", "--json"], ("scipy.optimize", "scipy.sparse", "femgran.fem.elasticity", "femgran.study",
+                               "femgran.coupling", "femgran.report.markdown")),
+    (["dispersion", "--nk", "5", "--json"], ("femgran.fem.elasticity", "femgran.study", "femgran.coupling")),
+])
+def test_light_commands_do_not_import_heavy_modules(argv, absent):
+    """Issue 22: a lattice command imports neither the FEM (scikit-fem, gmsh, meshio) nor the plotting stack."""
+    import subprocess
+    import sys
+
+    heavy = ("gmsh", "skfem", "meshio", "matplotlib", "pyvista", "magpylib", "pypardiso") + absent
+    code = ("import sys, contextlib, io\nfrom femgran.cli import main\n"
+            "with contextlib.redirect_stdout(io.StringIO()):\n"
+            f"    try:\n        main({argv!r})\n    except SystemExit:\n        pass\n"
+            f"print(sorted(m for m in sys.modules if m.split('.')[0] in {heavy!r} or m.startswith({heavy!r})))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]", f"{argv} imported {out.stdout.strip()}"

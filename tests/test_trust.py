@@ -219,8 +219,8 @@ def test_a_failed_computation_creates_no_parent_folder(tmp_path, monkeypatch, ca
     parser_func = {}
     orig = main.__globals__["build_parser"]
 
-    def build():
-        p = orig()
+    def build(groups=None):
+        p = orig(groups)
         for action in p._subparsers._group_actions:
             action.choices["stiffness"].set_defaults(func=boom)
         return p

@@ -17,8 +17,12 @@ from .. import paper
 from ..limits import (ASPECT_RANGE, MAGNET_SIZE_RANGE_MM, check_budget, estimated_p2_dofs, BEAD_DIAMETER_RANGE_MM, HERTZ_RADIUS_MAX, MAX_FREQUENCIES, MAX_FREQUENCY_HZ,
                       MAX_MAGNET_MODES,
                       P_RANGE, P_REASON, SUBSTRATE_RATIO_MAX, modes_below)
-from ..fem.solvers import check_backend
-from ..fem.magnet import DEFAULT_DIAMETER_M, TALL_HEIGHT_M, TOPS, MagnetSpec
+from typing import TYPE_CHECKING
+
+from ..fem.geometry import DEFAULT_DIAMETER_M, TALL_HEIGHT_M, TOPS  # numpy only
+
+if TYPE_CHECKING:  # the FEM modules import scikit-fem: only the magnet commands load them (lazily, below)
+    from ..fem.magnet import MagnetSpec
 from ..lattice import SHEAR_MODELS, ChainSetup, ContactStiffness, paper_setup, substrate_contact
 from ..lattice.contact import contact_radius, effective_modulus
 from ..materials import NDFEB, STEEL_440C, Material
@@ -282,6 +286,9 @@ def magnet_from_args(args, height=None, diameter=None) -> MagnetSpec:
     are placeholders for a command that sets the geometry itself (calibrate, table):
     it checks each geometry with :func:`check_geometry` and :func:`dof_guard`.
     """
+    from ..fem.magnet import MagnetSpec
+    from ..fem.solvers import check_backend
+
     check_backend(getattr(args, "backend", "auto") or "auto")
     positive(args, "diameter_mm", "height_mm", "mesh_size_mm", "glue_thickness_um", "E_GPa", "rho_kg_m3",
              "glue_E_GPa", "glue_rho_kg_m3")

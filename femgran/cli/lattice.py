@@ -7,7 +7,6 @@ from pathlib import Path
 
 from .. import paper
 from .._io import provenance, write_csv, write_json
-from ..lattice import analyse_dispersion, bead_chain_cell, fit_substrate_shear, lower_gap_edge_Hz
 from ..report import DISPERSION_COLUMNS, dispersion_rows, stiffness_rows
 from ..report.plots import dispersion_figure, save_figure
 from ._options import add_chain_options, add_common, chain_inputs, option, planes_of, setup_from_args, size_guard
@@ -79,6 +78,8 @@ def cmd_dispersion(args) -> dict:
     # Bands keeps eigenvectors and polarisations: ~ 3 x nk x 6 x 6 complex numbers
     size_guard(args, f"--nk {args.nk}", nbytes=3 * args.nk * 36 * 16.0)
     t = time.perf_counter()
+    from ..lattice import analyse_dispersion, bead_chain_cell  # SciPy's optimisers: not for stiffness
+
     disp = analyse_dispersion(bead_chain_cell(setup), nk=args.nk, planes=planes)
     timings = {"solve": time.perf_counter() - t}
     result = dispersion_json(disp, setup, planes)
@@ -103,6 +104,8 @@ def cmd_fit_shear(args) -> dict:
         if getattr(args, dest) is not None:
             raise ValueError(f"fit-shear fits the substrate shear stiffness: {option(dest)} is not an input here")
     setup = setup_from_args(args)
+    from ..lattice import fit_substrate_shear, lower_gap_edge_Hz
+
     kts = fit_substrate_shear(args.gap_edge_Hz, setup)
     fitted = setup.with_substrate(Kt_S=kts)
     result = {"Kt_S": kts, "eta2": fitted.eta2, "gap_edge_Hz": lower_gap_edge_Hz(fitted)}

@@ -19,6 +19,14 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+#: Magnet diameter assumed throughout (the paper does not give it) [m].
+DEFAULT_DIAMETER_M = 10e-3
+#: Height [m] of the tall preset: first flexural mode of the bare clamped magnet = 3.4 kHz,
+#: from ``calibrate_height(3400, 10e-3)`` at default resolution (tests recompute it).
+TALL_HEIGHT_M = 42.94e-3
+#: What the top face carries: nothing, the bead bonded as a rigid body, the bead as a point mass.
+TOPS = ("free", "bead-bonded", "bead-mass")
+
 __all__ = ["CylinderSpec", "TetMesh", "default_mesh_size", "DISC_ASPECT"]
 
 _MESH_FORMAT = 1  # bump when the cached file layout changes

@@ -18,7 +18,9 @@ from .. import paper
 from ..errors import ComputationError
 from ..materials import NDFEB, STEEL_440C, Material
 from .elasticity import NU_LOCK, ElasticModel, assemble_elasticity
-from .geometry import CylinderSpec, default_edge_grading, default_mesh_size
+from .geometry import (  # noqa: F401 (DEFAULT_DIAMETER_M, TALL_HEIGHT_M, TOPS: re-exported, their home is geometry)
+    DEFAULT_DIAMETER_M, TALL_HEIGHT_M, TOPS, CylinderSpec, default_edge_grading, default_mesh_size,
+)
 from .meshing import mesh_cylinder
 from .modes import solve_modes
 
@@ -42,19 +44,12 @@ __all__ = [
 
 #: A generic structural epoxy for the glue layer (assumed: E 3 GPa, nu 0.35, rho 1200 kg/m^3).
 EPOXY = Material(E=3e9, nu=0.35, rho=1200.0, name="epoxy")
-#: Magnet diameter assumed throughout (the paper does not give it) [m].
-DEFAULT_DIAMETER_M = 10e-3
-#: Height [m] of the tall preset: first flexural mode of the bare clamped magnet = 3.4 kHz,
-#: from ``calibrate_height(3400, 10e-3)`` at default resolution (tests recompute it).
-TALL_HEIGHT_M = 42.94e-3
 #: Height of the short preset [m].
 SHORT_HEIGHT_M = paper.SHORT_HEIGHT_M
 #: Default element size factor for a magnet with a nearly incompressible material (nu > NU_LOCK).
 NEAR_INCOMPRESSIBLE_MESH_FACTOR = 0.7
 #: H/D range a height calibration searches (a cantilever estimate outside it is refused).
 CALIBRATION_ASPECT = (0.3, 30.0)
-#: What the top face carries: nothing, the bead bonded as a rigid body, the bead as a point mass.
-TOPS = ("free", "bead-bonded", "bead-mass")
 #: The top-variant fields of MagnetSpec (left out of a ``top = "free"`` spec's cache key).
 TOP_FIELDS = ("top", "bond_radius", "bead_diameter", "bead")
 #: The paper's FEM values for the two magnets [Hz] (femgran.paper).

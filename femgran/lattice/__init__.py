@@ -12,57 +12,28 @@ Modules: :mod:`~femgran.lattice.contact` (Hertz–Mindlin, the rough-contact mod
 (finite-chain spectra).
 """
 
-from .analysis import (
-    Dispersion,
-    ZGVPoint,
-    analyse_dispersion,
-    band_gaps,
-    find_zgv,
-    fit_substrate_shear,
-    lower_gap_edge_Hz,
-    lowest_k0_Hz,
-)
-from .bands import Bands, solve_bands, solve_frequencies
-from .cell import (
-    DOF_NAMES,
-    PLANE_DOFS,
-    PLANES,
-    BlochCell,
-    Body,
-    ContactSpring,
-    SubstrateStiffness,
-    assemble_cell,
-    bead_chain_cell,
-    contact_point_map,
-    contact_stiffness_matrix,
-    plane_dofs,
-    substrate_stiffness_matrix,
-)
-from .chain import AXES, ChainSpectrum, chain_stiffness, finite_chain_spectrum
-from .complex import ComplexBands, complex_bands
-from .contact import (
-    SHEAR_MODELS,
-    ChainSetup,
-    ContactStiffness,
-    contact_radius,
-    effective_modulus,
-    effective_shear_modulus,
-    hertz_identical_spheres,
-    hertz_sphere_on_flat,
-    paper_setup,
-    rough_shear_stiffness,
-    substrate_contact,
-)
+from .._lazy import attach
 
-__all__ = [
-    "ContactStiffness", "ChainSetup", "SHEAR_MODELS", "paper_setup", "hertz_identical_spheres",
-    "hertz_sphere_on_flat", "rough_shear_stiffness", "substrate_contact", "contact_radius",
-    "effective_modulus", "effective_shear_modulus",
-    "DOF_NAMES", "PLANES", "PLANE_DOFS", "Body", "ContactSpring", "BlochCell", "SubstrateStiffness",
-    "contact_stiffness_matrix", "assemble_cell", "bead_chain_cell", "contact_point_map",
-    "substrate_stiffness_matrix", "plane_dofs",
-    "Bands", "solve_bands", "solve_frequencies",
-    "ZGVPoint", "Dispersion", "find_zgv", "band_gaps", "analyse_dispersion", "lower_gap_edge_Hz", "lowest_k0_Hz",
-    "fit_substrate_shear",
-    "ComplexBands", "complex_bands", "ChainSpectrum", "finite_chain_spectrum", "chain_stiffness", "AXES",
-]
+# names are imported from their modules when first used (femgran._lazy): a command that needs one
+# contact law does not import SciPy's optimisers or scikit-fem
+__getattr__, __dir__, _names = attach(__name__, {
+    '.analysis': ['Dispersion', 'ZGVPoint', 'analyse_dispersion', 'band_gaps', 'find_zgv', 'fit_substrate_shear',
+        'lower_gap_edge_Hz', 'lowest_k0_Hz'],
+    '.bands': ['Bands', 'solve_bands', 'solve_frequencies'],
+    '.cell': ['DOF_NAMES', 'PLANE_DOFS', 'PLANES', 'BlochCell', 'Body', 'ContactSpring', 'SubstrateStiffness',
+        'assemble_cell', 'bead_chain_cell', 'contact_point_map', 'contact_stiffness_matrix', 'plane_dofs',
+        'substrate_stiffness_matrix'],
+    '.chain': ['AXES', 'ChainSpectrum', 'chain_stiffness', 'finite_chain_spectrum'],
+    '.complex': ['ComplexBands', 'complex_bands'],
+    '.contact': ['SHEAR_MODELS', 'ChainSetup', 'ContactStiffness', 'contact_radius', 'effective_modulus',
+        'effective_shear_modulus', 'hertz_identical_spheres', 'hertz_sphere_on_flat', 'paper_setup',
+        'rough_shear_stiffness', 'substrate_contact'],
+})
+__all__ = ['ContactStiffness', 'ChainSetup', 'SHEAR_MODELS', 'paper_setup', 'hertz_identical_spheres',
+    'hertz_sphere_on_flat', 'rough_shear_stiffness', 'substrate_contact', 'contact_radius', 'effective_modulus',
+    'effective_shear_modulus', 'DOF_NAMES', 'PLANES', 'PLANE_DOFS', 'Body', 'ContactSpring', 'BlochCell',
+    'SubstrateStiffness', 'contact_stiffness_matrix', 'assemble_cell', 'bead_chain_cell', 'contact_point_map',
+    'substrate_stiffness_matrix', 'plane_dofs', 'Bands', 'solve_bands', 'solve_frequencies', 'ZGVPoint',
+    'Dispersion', 'find_zgv', 'band_gaps', 'analyse_dispersion', 'lower_gap_edge_Hz', 'lowest_k0_Hz',
+    'fit_substrate_shear', 'ComplexBands', 'complex_bands', 'ChainSpectrum', 'finite_chain_spectrum',
+    'chain_stiffness', 'AXES']

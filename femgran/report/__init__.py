@@ -6,8 +6,13 @@ Every figure is built here (:mod:`~femgran.report.plots` for panels,
 imported only when a figure is drawn.
 """
 
-from .figures import FigureRenderer
-from .markdown import COUPLED_COLUMNS, DISPERSION_COLUMNS, coupled_rows, dispersion_rows, stiffness_rows, write_report
+from .._lazy import attach
 
+# imported when first used (femgran._lazy): a table-only command does not import the study
+__getattr__, __dir__, _names = attach(__name__, {
+    ".figures": ["FigureRenderer"],
+    ".markdown": ["write_report"],
+    ".tables": ["COUPLED_COLUMNS", "DISPERSION_COLUMNS", "coupled_rows", "dispersion_rows", "stiffness_rows"],
+})
 __all__ = ["FigureRenderer", "write_report", "coupled_rows", "dispersion_rows", "stiffness_rows", "COUPLED_COLUMNS",
            "DISPERSION_COLUMNS"]
