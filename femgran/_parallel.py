@@ -18,7 +18,7 @@ import signal
 import sys
 from contextlib import contextmanager
 
-__all__ = ["THREAD_VARS", "single_threaded_children", "run_on_processes", "die_with_parent"]
+__all__ = ["THREAD_VARS", "single_threaded_children", "run_on_processes", "run_on_dask", "die_with_parent"]
 
 #: Thread-count variables of MKL (PARDISO), OpenMP and OpenBLAS.
 THREAD_VARS = ("MKL_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")
@@ -119,3 +119,27 @@ def run_on_processes(fn, calls: list, workers: int, on_result, names: list | Non
     label = [names[i] if names else f"job {i + 1} of {len(calls)}" for i in todo]
     raise ComputationError(f"a worker process died twice (killed, or out of memory) while solving "
                            f"{', '.join(label[:3])}{' and others' if len(label) > 3 else ''}")
+
+
+def run_on_dask(fn, calls: list, address: str, on_result, timeout_s: float = 10.0) -> None:
+    """Run ``fn(*args)`` for every ``args`` in ``calls`` on the Dask distributed cluster at ``address``.
+
+    The same contract as :func:`run_on_processes`: ``on_result(index, result)`` in this process as
+    each call finishes; a failed call raises here. A scheduler that cannot be reached, or a missing
+    ``dask.distributed``, is a ValueError (bad input: the address).
+    """
+    try:
+        from distributed import Client, as_completed
+    except ImportError as exc:  # pragma: no cover - the dask extra is not installed
+        raise ValueError("--scheduler needs dask.distributed: pip install 'femgran[dask]'") from exc
+    try:
+        client = Client(address, timeout=timeout_s)
+    except (OSError, TimeoutError, ValueError, TypeError) as exc:
+        raise ValueError(f"cannot reach the Dask scheduler at {address!r}: {exc}") from exc
+    try:
+        futures = [client.submit(fn, *args, pure=False) for args in calls]
+        index = {f.key: i for i, f in enumerate(futures)}
+        for fut in as_completed(futures):
+            on_result(index[fut.key], fut.result())
+    finally:
+        client.close()

@@ -181,3 +181,24 @@ def test_polarity_without_the_array_force_is_refused():
 
     with pytest.raises(SceneError, match="polarity.*magnetic-array"):
         parse_scene(ARRAY_SCENE.format(polarity="equal").replace('F_N = "magnetic-array"\n', ""))
+
+
+def _planted_entry(D, H, polarity, kw):  # module level: a Dask worker unpickles it by name
+    return _planted(D, H, polarity, kw)
+
+
+def test_the_table_runs_on_a_real_local_dask_cluster(tmp_path, monkeypatch):
+    """The same entries from a Dask scheduler as from local processes (an in-process LocalCluster)."""
+    import distributed
+
+    monkeypatch.setattr(at, "_entry", _planted_entry)
+    D, H = [7e-3, 8e-3], [4e-3, 8e-3]
+    local = at.array_force_table(D, H, beads=3, workers=1, cache=ResultCache(enabled=False), progress=False)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as c:
+        remote = at.array_force_table(D, H, beads=3, cache=ResultCache(tmp_path), progress=False,
+                                      scheduler=c.scheduler_address)
+    np.testing.assert_array_equal(remote.F_N, local.F_N)
+    np.testing.assert_array_equal(remote.F0_N, local.F0_N)
+    with pytest.raises(ValueError, match="cannot reach the Dask scheduler"):
+        at.array_force_table([9e-3], H, beads=3, cache=ResultCache(enabled=False), progress=False,
+                             scheduler="tcp://127.0.0.1:9", scheduler_timeout_s=1)

@@ -46,6 +46,11 @@ def register(sub) -> None:
     p.add_argument("--F0-target-N", type=float, default=paper.F0_N,
                    help="the measured bead-bead force drawn on the figure [N] (%(default)s)")
     p.add_argument("--workers", type=int, default=None, help="local processes (default: CPU count)")
+    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="compute on the Dask distributed cluster at ADDRESS (tcp://host:8786) instead of local "
+                        "processes (default: local)")
+    p.add_argument("--scheduler-timeout-s", type=float, default=10.0,
+                   help="how long to wait for the scheduler [s] (%(default)s)")
     p.add_argument("--no-cache", action="store_true", help="compute every entry (neither read nor store the cache)")
     add_common(p)
     p.set_defaults(func=cmd_array_force_table)
@@ -74,6 +79,7 @@ def cmd_array_force_table(args) -> dict:
         require(args, dest, lambda v: math.isfinite(v) and v > 0, "finite and > 0")
     require(args, "gap_um", lambda v: math.isfinite(v) and v >= 0, "finite and >= 0 (0 = touching)")
     require(args, "workers", lambda v: v >= 1, ">= 1")
+    require(args, "scheduler_timeout_s", lambda v: math.isfinite(v) and v > 0, "finite and > 0")
     for dest in ("diameters_mm", "heights_mm"):
         bad = [v for v in getattr(args, dest) if not (math.isfinite(v) and v > 0)]
         if bad:
@@ -84,12 +90,13 @@ def cmd_array_force_table(args) -> dict:
               bead_bh=args.bead_bh, gap=args.gap_um * 1e-6, level=args.level)
     cache = ResultCache(enabled=not args.no_cache)
     n = array_entries_to_compute(D, H, cache=cache, **kw)
-    if n:
+    if n and args.scheduler is None:  # a cluster brings its own time
         procs = min(args.workers or os.cpu_count() or 1, n)
         size_guard(args, f"computing {n} array-force entries at --level {args.level:g}",
                    seconds=math.ceil(n / procs) * array_entry_cost(beads, args.level))
     t = time.perf_counter()
-    tab = array_force_table(D, H, **kw, workers=args.workers, cache=cache, progress=not args.json)
+    tab = array_force_table(D, H, **kw, workers=args.workers, cache=cache, progress=not args.json,
+                            scheduler=args.scheduler, scheduler_timeout_s=args.scheduler_timeout_s)
     wall = time.perf_counter() - t
     rows = [(pol, float(tab.D_m[i]) * 1e3, float(tab.H_m[j]) * 1e3, float(tab.F_N[p, i, j]),
              float(tab.F_error_estimate_rel[p, i, j]), float(tab.F0_N[p, i, j]),

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._parallel import run_on_processes
+from .._parallel import run_on_dask, run_on_processes
 from ..fem.magnet import MagnetSpec
 from ..fem.solution import MagnetSolution, solve_magnet
 from ..lattice import SHEAR_MODELS, ChainSetup, substrate_contact
@@ -140,37 +140,16 @@ def substrate_table(sweep: SweepSpec, *, workers: int | None = None, scheduler: 
     results = {}
     bar = tqdm(total=len(geoms), desc="geometries", disable=not progress, leave=False)
     try:
-        if scheduler:
-            results = _run_dask(scheduler, args, bar, scheduler_timeout_s)
-        else:
-            def done(i, res):
-                results[args[i][:2]] = res
-                bar.update()
+        def done(i, res):
+            results[args[i][:2]] = res
+            bar.update()
 
+        if scheduler:
+            run_on_dask(solve_geometry, args, scheduler, done, scheduler_timeout_s)
+        else:
             run_on_processes(solve_geometry, args, min(workers or os.cpu_count() or 1, len(geoms)), done)
     finally:
         bar.close()
     ordered = [results[g] for g in geoms]
     rows = [r for sol in ordered for r in table_rows(sol, sweep)]
     return rows, ordered
-
-
-def _run_dask(address: str, args: list, bar, timeout: float) -> dict:
-    try:
-        from distributed import Client, as_completed
-    except ImportError as exc:  # pragma: no cover
-        raise ValueError("--scheduler needs dask.distributed: pip install 'femgran[dask]'") from exc
-    try:
-        client = Client(address, timeout=timeout)
-    except (OSError, TimeoutError) as exc:
-        raise ValueError(f"cannot reach the Dask scheduler at {address!r}: {exc}") from exc
-    try:
-        futs = [client.submit(solve_geometry, *a, pure=False) for a in args]
-        keys = {f.key: a[:2] for f, a in zip(futs, args)}
-        out = {}
-        for fu in as_completed(futs):
-            out[keys[fu.key]] = fu.result()
-            bar.update()
-        return out
-    finally:
-        client.close()

@@ -170,7 +170,8 @@ def _entry(D: float, H: float, polarity: str, kw: dict) -> ArrayForceResult:
 
 def array_force_table(diameters, heights, *, polarities=POLARITIES, beads=5, Br_T=BR_T, recoil_mu=RECOIL_MU,
                       bead_diameter=_BEAD_D, bead_mu_r=None, bead_bh="steel-440C", gap=0.0, level=1.0,
-                      workers=None, cache=None, progress=True) -> ArrayForceTable:
+                      workers=None, cache=None, progress=True, scheduler=None,
+                      scheduler_timeout_s=10.0) -> ArrayForceTable:
     """F and F0 for every (polarity, diameter, height), each entry :func:`array_force` and cached.
 
     Parameters
@@ -187,6 +188,9 @@ def array_force_table(diameters, heights, *, polarities=POLARITIES, beads=5, Br_
         Default: the user's; ``ResultCache(enabled=False)`` computes every entry.
     progress : bool
         A progress bar (tqdm) on stderr.
+    scheduler : str, optional
+        The address of a Dask distributed cluster to compute the missing entries on (``tcp://host:8786``)
+        instead of local processes; ``scheduler_timeout_s`` bounds the connection [s].
 
     Returns
     -------
@@ -216,7 +220,7 @@ def array_force_table(diameters, heights, *, polarities=POLARITIES, beads=5, Br_
     cache = cache if cache is not None else ResultCache()
     keys, inputs, calls = _table_keys(D, H, pols, kw)
     entries = CachedEntries(ARRAY_CACHE_KIND, load=_load, record=_record, compute=_entry, desc="array forces")
-    found, n_cached = entries.get(keys, inputs, calls, cache, workers, progress)
+    found, n_cached = entries.get(keys, inputs, calls, cache, workers, progress, scheduler, scheduler_timeout_s)
 
     def grid(attr):
         a = np.array([[[_nan(getattr(found[(p, Dv, Hv)], attr)) for Hv in H.tolist()] for Dv in D.tolist()]

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..._cache import ResultCache, result_key
-from ..._parallel import run_on_processes
+from ..._parallel import run_on_dask, run_on_processes
 from .api import _check_proportions, _num, _sphere_model, bead_force
 from .model import BR_T, GAP_RANGE_REL, RATIO_RANGE, RECOIL_MU, _BEAD_D, ForceResult, _Setup  # noqa: F401 (re-exported)
 
@@ -267,12 +267,14 @@ class CachedEntries:
     compute: object
     desc: str = "entries"
 
-    def get(self, keys: dict, inputs: dict, calls: list, cache, workers, progress: bool) -> tuple[dict, int]:
+    def get(self, keys: dict, inputs: dict, calls: list, cache, workers, progress: bool,
+            scheduler: str | None = None, scheduler_timeout_s: float = 10.0) -> tuple[dict, int]:
         """({entry id: result} for every id of ``keys``, how many came from the cache).
 
         ``keys``: entry id -> cache key (ids in table order; a repeated key is one entry);
         ``inputs``: entry id -> the key's record (stored beside the result); ``calls``: the
-        ``compute`` arguments of each id, in the order of ``keys``.
+        ``compute`` arguments of each id, in the order of ``keys``. ``scheduler``: the address of a
+        Dask distributed cluster to compute on instead of local processes.
         """
         from tqdm import tqdm
 
@@ -303,7 +305,8 @@ class CachedEntries:
                 else:
                     mine.append(eid)
                     claims[eid] = c
-            self._compute(mine, args, keys, inputs, cache, claims, found, workers, bar)
+            run = (workers, scheduler, scheduler_timeout_s)
+            self._compute(mine, args, keys, inputs, cache, claims, found, run, bar)
             late = []
             for eid in theirs:  # wait for the other run's entry, then read it (compute it if that run died)
                 c = cache.claim(self.kind, keys[eid], wait=True)
@@ -316,7 +319,7 @@ class CachedEntries:
                     n_cached += 1
                     c.release()
                     bar.update()
-            self._compute(late, args, keys, inputs, cache, claims, found, workers, bar)
+            self._compute(late, args, keys, inputs, cache, claims, found, run, bar)
         finally:
             bar.close()
             for c in claims.values():
@@ -324,8 +327,11 @@ class CachedEntries:
         return found, n_cached
 
     def _compute(self, jobs: list, args: dict, keys: dict, inputs: dict, cache, claims: dict, found: dict,
-                 workers, bar) -> None:
-        """Compute ``jobs`` (entry ids), storing each (and releasing its claim) as it finishes."""
+                 run: tuple, bar) -> None:
+        """Compute ``jobs`` (entry ids), storing each (and releasing its claim) as it finishes.
+
+        ``run``: (local workers, Dask scheduler address or None, its connection timeout [s]).
+        """
         if not jobs:
             return
 
@@ -336,8 +342,13 @@ class CachedEntries:
             claims.pop(eid).release()
             bar.update()
 
+        workers, scheduler, timeout_s = run
+        calls = [args[e] for e in jobs]
+        if scheduler:
+            run_on_dask(self.compute, calls, scheduler, done, timeout_s)
+            return
         n = min(workers or os.cpu_count() or 1, len(jobs))
-        run_on_processes(self.compute, [args[e] for e in jobs], n, done, names=[f"{self.desc} entry {e}" for e in jobs])
+        run_on_processes(self.compute, calls, n, done, names=[f"{self.desc} entry {e}" for e in jobs])
 
 
 def _frozen(x: np.ndarray) -> np.ndarray:
