@@ -18,7 +18,8 @@ import signal
 import sys
 from contextlib import contextmanager
 
-__all__ = ["THREAD_VARS", "single_threaded_children", "run_on_processes", "run_on_dask", "die_with_parent"]
+__all__ = ["THREAD_VARS", "single_threaded_children", "run_on_processes", "run_on_dask", "check_scheduler",
+           "die_with_parent"]
 
 #: Thread-count variables of MKL (PARDISO), OpenMP and OpenBLAS.
 THREAD_VARS = ("MKL_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")
@@ -121,6 +122,22 @@ def run_on_processes(fn, calls: list, workers: int, on_result, names: list | Non
                            f"{', '.join(label[:3])}{' and others' if len(label) > 3 else ''}")
 
 
+def _client(address: str, timeout_s: float):
+    try:
+        from distributed import Client
+    except ImportError as exc:  # pragma: no cover - the dask extra is not installed
+        raise ValueError("--scheduler needs dask.distributed: pip install 'femgran[dask]'") from exc
+    try:
+        return Client(address, timeout=timeout_s)
+    except (OSError, TimeoutError, ValueError, TypeError) as exc:
+        raise ValueError(f"cannot reach the Dask scheduler at {address!r}: {exc}") from exc
+
+
+def check_scheduler(address: str, timeout_s: float = 10.0) -> None:
+    """A ValueError unless the Dask scheduler at ``address`` answers (checked before any work starts)."""
+    _client(address, timeout_s).close()
+
+
 def run_on_dask(fn, calls: list, address: str, on_result, timeout_s: float = 10.0) -> None:
     """Run ``fn(*args)`` for every ``args`` in ``calls`` on the Dask distributed cluster at ``address``.
 
@@ -128,14 +145,9 @@ def run_on_dask(fn, calls: list, address: str, on_result, timeout_s: float = 10.
     each call finishes; a failed call raises here. A scheduler that cannot be reached, or a missing
     ``dask.distributed``, is a ValueError (bad input: the address).
     """
-    try:
-        from distributed import Client, as_completed
-    except ImportError as exc:  # pragma: no cover - the dask extra is not installed
-        raise ValueError("--scheduler needs dask.distributed: pip install 'femgran[dask]'") from exc
-    try:
-        client = Client(address, timeout=timeout_s)
-    except (OSError, TimeoutError, ValueError, TypeError) as exc:
-        raise ValueError(f"cannot reach the Dask scheduler at {address!r}: {exc}") from exc
+    from distributed import as_completed
+
+    client = _client(address, timeout_s)
     try:
         futures = [client.submit(fn, *args, pure=False) for args in calls]
         index = {f.key: i for i, f in enumerate(futures)}

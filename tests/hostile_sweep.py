@@ -513,6 +513,52 @@ case("force-table-out-foreign", ["force-table", "--level", "2", "--workers", "1"
                                  "--heights-mm", "4", "--out", "foreign"], REFUSE, prep=("foreign:foreign",), fem=True)
 case("force-table-control", [*_FT, "--diameters-mm", "10", "--heights-mm", "4", "--json"], RUN, fem=True)
 
+# ----------------------------------------------------------------------------- array-force, array-force-table
+
+_AF = ["array-force", "--diameter-mm", "10", "--height-mm", "42.94"]
+case("array-force-missing-height", ["array-force", "--diameter-mm", "10"], REFUSE)
+for opt in ("--diameter-mm", "--height-mm"):
+    for label, v in (("neg", "-1"), ("zero", "0"), ("nan", "nan"), ("inf", "inf"), ("word", "ten")):
+        argv = [a if a != "10" or opt != "--diameter-mm" else v for a in _AF] if opt == "--diameter-mm" else \
+            [a if a != "42.94" else v for a in _AF]
+        case(f"array-force{opt}={label}", [*argv, "--json"], REFUSE)
+case("array-force--diameter-mm=pitch", [*_AF[:2], "16", *_AF[3:], "--json"], REFUSE, note="wider than the pitch")
+for label, v in (("zero", "0"), ("neg", "-3"), ("word", "five"), ("float", "2.5"), ("huge", "1000000")):
+    case(f"array-force--beads={label}", [*_AF, "--beads", v, "--json"], REFUSE)
+for label, v in (("neg", "-1"), ("nan", "nan")):
+    case(f"array-force--gap-um={label}", [*_AF, "--gap-um", v, "--json"], REFUSE)
+case("array-force--polarity=north", [*_AF, "--polarity", "north"], REFUSE)
+case("array-force-bead-bh-iron", [*_AF, "--bead-bh", "iron"], REFUSE)
+case("array-force-out-foreign", [*_AF, "--out", "foreign"], REFUSE, prep=("foreign:foreign",))
+_AT = ["array-force-table", "--diameters-mm", "8", "--heights-mm", "4", "--out", "at"]
+case("array-force-table-no-out", _AT[:-2], REFUSE)
+case("array-force-table--beads=0", [*_AT, "--beads", "0"], REFUSE)
+case("array-force-table--polarities=north", [*_AT, "--polarities", "north"], REFUSE)
+case("array-force-table--diameters-mm=pitch", ["array-force-table", "--diameters-mm", "16", "--heights-mm", "4",
+                                               "--out", "at"], REFUSE)
+case("array-force-table--level=1e-300", [*_AT, "--level", "1e-300"], REFUSE)
+case("array-force-table--scheduler-timeout-s=0", [*_AT, "--scheduler-timeout-s", "0"], REFUSE)
+case("array-force-table-scheduler-unreachable", [*_AT, "--scheduler", "tcp://127.0.0.1:9", "--scheduler-timeout-s",
+                                                 "1", "--beads", "1", "--level", "3"], REFUSE, fem=True)
+case("array-force-table-too-big", ["array-force-table", "--diameters-mm", *[str(5 + 0.5 * i) for i in range(12)],
+                                   "--heights-mm", *[str(4 + i) for i in range(10)], "--out", "at"], REFUSE,
+     note="240 entries: over the time budget")
+
+# ----------------------------------------------------------------------------- trust: files that are not what they say
+
+case("modes-mesh-gmsh-script", ["modes", "--mesh", "script.msh"], REFUSE,
+     prep=("text:script.msh:System \"touch pwned\";",), note="must never run: gmsh's .geo parser")
+case("modes-mesh-geo-as-vtu", ["modes", "--mesh", "script.vtu"], REFUSE, prep=("text:script.vtu:Exit;",))
+case("modes-mesh-dev-zero", ["modes", "--mesh", "/dev/zero"], REFUSE)
+case("run-scene-dev-urandom", ["run", "/dev/urandom", "--dry-run"], REFUSE)
+case("run-scene-fifo", ["run", "pipe.toml", "--dry-run"], REFUSE, prep=("fifo:pipe.toml",))
+case("run-spectrum-escapes", ["run", "{scene}", "--dry-run"], REFUSE,
+     scene="[study]\ncompute = [\"hypothesis\"]\n[beads]\ndiameter_mm = 15.875\n[contacts]\nF0_N = 4.0\n"
+           "F_N = 10.0\n[[magnets]]\nname = \"tall\"\ndiameter_mm = 10\nheight_mm = 42.94\n[[observed]]\n"
+           "kind = \"spectrum\"\nmagnet = \"tall\"\nbeads = [5]\nfile = \"../../../../etc/passwd\"\n")
+case("stiffness-out-prev-with-notes", ["stiffness", "--out", "prev", "--json"], RUN, prep=("prev:prev",
+                                                                                          "text:prev/notes.txt:mine"))
+
 # ----------------------------------------------------------------------------- run: options
 
 case("run-scene-missing", ["run", "nonexistent.toml", "--json"], REFUSE)
@@ -717,6 +763,13 @@ def prepare(case: Case, cwd: Path) -> Path | None:
             (p / "thesis.tex").write_text("someone's work\n")
         elif kind == "empty":
             p.mkdir(parents=True)
+        elif kind == "text":  # text:NAME:CONTENT
+            name, content = name.split(":", 1)
+            p = cwd / name
+            p.parent.mkdir(parents=True, exist_ok=True)
+            p.write_text(content + "\n")
+        elif kind == "fifo":
+            os.mkfifo(p)
         elif kind == "prev":
             p.mkdir(parents=True)
             (p / "old.csv").write_text("a\n1\n")
@@ -813,8 +866,17 @@ def _csv_nonfinite(path: Path) -> bool:
     return False
 
 
-def check_out_folder(out: Path) -> list:
-    """Problems of a successful run's output folder."""
+#: The files the earlier femgran output of a "prev:NAME" prep lists in its manifest (its only manifest).
+PREV_MANIFEST_FILES = ("old.csv",)
+
+
+def check_out_folder(out: Path, kept: dict | None = None) -> list:
+    """Problems of a successful run's output folder.
+
+    ``kept``: {path relative to ``out``: snapshot entry} of the files that were there before and are
+    not femgran's: they must still be there, unchanged, and need not be in the manifest.
+    """
+    kept = kept or {}
     problems = []
     if not out.is_dir():
         return [f"exit 0 but no output folder {out.name}"]
@@ -825,7 +887,10 @@ def check_out_folder(out: Path) -> list:
         try:
             rec = json.loads(prov.read_text(), parse_constant=_reject_constant, parse_float=_finite_float)
             files = set(rec.get("files", []))
-            actual = {str(p.relative_to(out)) for p in out.rglob("*") if p.is_file()}
+            actual = {str(p.relative_to(out)) for p in out.rglob("*") if p.is_file()} - set(kept)
+            gone = [k for k in kept if not (out / k).is_file() or (out / k).stat().st_size != kept[k][1]]
+            if gone:
+                problems.append(f"a file femgran did not write was removed or changed: {gone[0]}")
             if files != actual:
                 problems.append(f"manifest != files (missing {sorted(files - actual)[:3]}, "
                                 f"extra {sorted(actual - files)[:3]})")
@@ -905,7 +970,15 @@ def classify(case: Case, code, stdout: str, stderr: str, elapsed: float, cwd: Pa
         if other:
             problems.append(f"files changed outside the output folder: {other[0]}")
         if out is not None:
-            problems.extend(check_out_folder(out))
+            rel = str(out.relative_to(cwd)) if out.is_relative_to(cwd) else None
+            kept = {}
+            if rel is not None:  # the user's files that were in the folder (not a manifest's): kept
+                for k, v in before.items():
+                    if k.startswith(rel + "/") and v[0] == "file" and not k.endswith("provenance.json"):
+                        inner = k[len(rel) + 1:]
+                        if inner not in PREV_MANIFEST_FILES:
+                            kept[inner] = v
+            problems.extend(check_out_folder(out, kept))
     elif not timed_out:
         problems.append(f"exit code {code}")
     # the expectation

@@ -9,6 +9,7 @@ import time
 from .. import paper
 from .._cache import ResultCache
 from .._io import provenance, write_csv, write_json
+from ..limits import FORCE_LEVEL_MAX, FORCE_LEVEL_MIN
 from ._options import add_common, require, size_guard
 
 __all__ = ["register", "cmd_array_force_table", "ARRAY_TABLE_COLUMNS"]
@@ -77,6 +78,8 @@ def cmd_array_force_table(args) -> dict:
     beads = _beads(args.beads)
     for dest in ("Br_T", "bead_diameter_mm", "level", "F_target_N", "F0_target_N"):
         require(args, dest, lambda v: math.isfinite(v) and v > 0, "finite and > 0")
+    require(args, "level", lambda v: FORCE_LEVEL_MIN <= v <= FORCE_LEVEL_MAX,
+            f"in [{FORCE_LEVEL_MIN:g}, {FORCE_LEVEL_MAX:g}] (the mesh-size factor)")
     require(args, "gap_um", lambda v: math.isfinite(v) and v >= 0, "finite and >= 0 (0 = touching)")
     require(args, "workers", lambda v: v >= 1, ">= 1")
     require(args, "scheduler_timeout_s", lambda v: math.isfinite(v) and v > 0, "finite and > 0")

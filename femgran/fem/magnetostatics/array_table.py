@@ -219,6 +219,11 @@ def array_force_table(diameters, heights, *, polarities=POLARITIES, beads=5, Br_
               level=float(level))
     cache = cache if cache is not None else ResultCache()
     keys, inputs, calls = _table_keys(D, H, pols, kw)
+    if scheduler:  # before any entry is claimed or a progress bar drawn
+        from ..._parallel import check_scheduler
+
+        if any(_load(cache, k) is None for k in keys.values()):
+            check_scheduler(scheduler, scheduler_timeout_s)
     entries = CachedEntries(ARRAY_CACHE_KIND, load=_load, record=_record, compute=_entry, desc="array forces")
     found, n_cached = entries.get(keys, inputs, calls, cache, workers, progress, scheduler, scheduler_timeout_s)
 
