@@ -16,8 +16,6 @@ Frame: as the FEM (x along the chain, y vertical, magnet bases at y = 0).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .model import MU0
