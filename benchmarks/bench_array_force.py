@@ -46,8 +46,8 @@ def one_bead():
         for level in (1.5, 1.0, 0.7, 0.5):
             s, t = _timed(_geo(1, 50e-6, level), bead=bead)
             F = s.F[0]
-            rich = "" if prev is None or abs(prev[0] / level - COARSE) > 1e-9 else \
-                f"{F + (F - prev[1]) / Q:10.4f} {(F + (F - prev[1]) / Q) / ref - 1:+8.1e}"
+            q = None if prev is None else (prev[0] / level) ** 2 - 1  # Richardson, order 2, this pair's ratio
+            rich = "" if q is None else f"{F + (F - prev[1]) / q:10.4f} {(F + (F - prev[1]) / q) / ref - 1:+8.1e}"
             print(f"   {level:6.2f} {s.ndof:7d} {t:7.1f} {F:9.4f} {F / ref - 1:+8.1e} {rich}")
             prev = (level, F)
 

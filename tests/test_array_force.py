@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from femgran.fem.magnetostatics import MU0, array_force, bead_force, hertz_radius, multipole_array_force
+from femgran.fem.magnetostatics import BH_CURVES, MU0, array_force, bead_force, hertz_radius, multipole_array_force
 from femgran.fem.magnetostatics.array import _ArrayGeometry, _solve_once
 
 pytestmark = pytest.mark.gmsh
@@ -58,11 +58,16 @@ def test_one_bead_equals_the_axisymmetric_model_linear():
 
 @pytest.mark.slow
 def test_one_bead_equals_the_axisymmetric_model_saturating():
-    """N = 1, the steel-440C curve, 50 um gap, level 0.5: measured 0.3 % off (the 1e-3 of the issue is not reached)."""
-    r = array_force(D, H, beads=1, gap=50e-6, level=0.5)
+    """N = 1, the steel-440C curve, 50 um gap: the Richardson value of levels 0.7 and 0.5 to 1e-3.
+
+    Measured: single levels 1.5/1/0.7/0.5 are 2.6e-2, 8.8e-3, 3.5e-3, 1.6e-3 low (order ~2.4);
+    the pair 0.7/0.5 extrapolates to 2.9e-4 (about 2 min on two shared cores)."""
+    steel = BH_CURVES["steel-440C"]
+    F = {lev: _solve_once(_geo(1, 50e-6, lev), "equal", 1.37, 1.05, steel).F[0] for lev in (0.7, 0.5)}
+    rich = F[0.5] + (F[0.5] - F[0.7]) / (1.4**2 - 1)
     ref = bead_force(D, H, gap=50e-6)
-    assert abs(r.F_N / ref.F_N - 1) < max(2 * r.F_error_estimate_rel, 5e-3)
-    assert abs(r.F_N / ref.F_N - 1) < 0.01
+    assert abs(rich / ref.F_N - 1) < 1e-3
+    assert F[0.7] < F[0.5] < ref.F_N * (1 + 1e-3)  # convergence from below, as measured
 
 
 def _against_multipoles(n, pol, signs, level, lmax):
