@@ -25,9 +25,10 @@ def coupled_rows(disp, participation, planes) -> list:
     for p in planes:
         bp = disp.bands.in_plane(p)
         pp = participation[:, disp.bands.plane_columns(p)]
-        for j in range(bp.frequencies.shape[1]):
-            for i in range(bp.k.size):
-                rows.append((p, j, float(bp.k_pi_over_a[i]), float(bp.frequencies[i, j]), float(pp[i, j])))
+        k_pi, f = bp.k_pi_over_a.tolist(), bp.frequencies  # a property: computed once, not per row
+        for j in range(f.shape[1]):
+            fj, pj = f[:, j].tolist(), pp[:, j].tolist()
+            rows += [(p, j, k_pi[i], fj[i], pj[i]) for i in range(len(k_pi))]
     return rows
 
 
@@ -37,10 +38,12 @@ def dispersion_rows(disp, planes) -> list:
     for p in planes:
         bp = disp.bands.in_plane(p)
         dom = bp.dominant_dof()
-        for j in range(bp.frequencies.shape[1]):
-            for i in range(bp.k.size):
-                rows.append((p, j, float(bp.k_pi_over_a[i]), float(bp.k[i]), float(bp.frequencies[i, j]),
-                             float(bp.group_velocity[i, j]), bp.dof_labels[dom[i, j]].split(":")[-1]))
+        # the band arrays are properties: taken once per plane (per row they made nk = 1e5 quadratic, 3 min)
+        k_pi, k, f, vg = bp.k_pi_over_a.tolist(), bp.k.tolist(), bp.frequencies, bp.group_velocity
+        names = [label.split(":")[-1] for label in bp.dof_labels]
+        for j in range(f.shape[1]):
+            fj, vj, dj = f[:, j].tolist(), vg[:, j].tolist(), dom[:, j].tolist()
+            rows += [(p, j, k_pi[i], k[i], fj[i], vj[i], names[dj[i]]) for i in range(len(k))]
     return rows
 
 
