@@ -201,3 +201,24 @@ def test_cli_json_keys(monkeypatch, capsys):
     assert seen["polarity"] == "equal" and seen["bead_mu_r"] == 100.0
     assert main(["array-force", "--diameter-mm", "8", "--height-mm", "10", "--beads", "periodic", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["beads"] == "periodic"
+
+
+def test_cli_out_writes_the_field_and_provenance(tmp_path, capsys):
+    """--out: field.vtu (B per tetrahedron), field.png (|B| on z = 0) and provenance.json (the JSON result)."""
+    import json
+
+    import meshio
+
+    from femgran.cli import main
+
+    out = tmp_path / "run"
+    assert main(["array-force", "--diameter-mm", "10", "--height-mm", "10", "--beads", "2", "--bead-mu-r", "100",
+                 "--gap-um", "500", "--level", "3", "--out", str(out), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    prov = json.loads((out / "provenance.json").read_text())
+    assert prov["command"] == "array-force" and prov["result"]["F_N"] == res["F_N"]
+    m = meshio.read(out / "field.vtu")
+    B = m.cell_data["B_T"][0]
+    assert B.shape == (len(m.cells[0].data), 3) and np.all(np.isfinite(B))
+    assert 0.5 < np.abs(B).max() < 2.0  # magnets of B_r = 1.37 T: |B| of order B_r, not 0 and not absurd
+    assert (out / "field.png").stat().st_size > 10_000

@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import math
+import os
+from pathlib import Path
+
+import numpy as np
 
 from .. import paper
 from ..fem.magnetostatics import BH_CURVES, BR_T, RECOIL_MU, FrohlichCurve
@@ -95,9 +99,24 @@ def cmd_array_force(args) -> dict:
                nbytes=4e8 * n_model / args.level**3, seconds=40.0 * n_model / args.level**3)
     r = array_force(args.diameter_mm * 1e-3, args.height_mm * 1e-3, beads=beads, polarity=args.polarity,
                     Br_T=args.Br_T, recoil_mu=args.recoil_mu, bead_diameter=args.bead_diameter_mm * 1e-3,
-                    gap=args.gap_um * 1e-6, level=args.level, **bead)
+                    gap=args.gap_um * 1e-6, level=args.level, keep_field=args.out is not None, **bead)
     result = {k: getattr(r, k) for k in KEYS}
     result["F_N_per_bead"], result["F0_N_per_contact"] = list(r.F_N_per_bead), list(r.F0_N_per_contact)
+    if args.out:
+        from .._io import provenance, write_json
+        from ..report.plots import save_figure
+
+        _write_vtu(r.field, args.out / "field.vtu")
+        title = (f"{args.beads} beads, {args.polarity}, D = {args.diameter_mm:g} mm, H = {args.height_mm:g} mm\n"
+                 f"F = {r.F_N:.3f} N" + ("" if r.F0_N is None else f", F0 = {r.F0_N:.3f} N"))
+        save_figure(_plane_figure(r.field, title), args.out / "field.png")
+        inputs = {k: getattr(args, k) for k in ("diameter_mm", "height_mm", "beads", "polarity", "Br_T", "recoil_mu",
+                                                "bead_diameter_mm", "bead_mu_r", "bead_bh", "bead_Js_T", "bead_mu_i",
+                                                "gap_um", "level")}
+        write_json(args.out / "provenance.json",
+                   provenance("array-force", inputs, r.timings_s, result=result, method=r.method,
+                              flat_radius_um=list(r.flat_radius_um), F_fine_N=r.F_fine_N, F_coarse_N=r.F_coarse_N,
+                              F0_fine_N=r.F0_fine_N, F0_coarse_N=r.F0_coarse_N))
     if not args.json:
         print(f"F = {r.F_N:.3f} N (middle bead, est. error {r.F_error_estimate_rel:.1e})"
               + ("" if r.F0_N is None else f", F0 = {r.F0_N:.3f} N (middle contact, "
@@ -107,3 +126,51 @@ def cmd_array_force(args) -> dict:
             print("F0 per contact [N]: " + ", ".join(f"{v:.3f}" for v in r.F0_N_per_contact))
         print(f"{r.method}; {r.ndof} unknowns, {r.timings_s['total']:.1f} s")
     return result
+
+
+def _write_vtu(field, path: Path) -> Path:
+    """The meshed part's tetrahedra with B per cell (and |B|, the region number), written atomically."""
+    import meshio
+
+    B = field.B_T
+    mesh = meshio.Mesh(field.points_m, [("tetra", field.tets)],
+                       cell_data={"B_T": [B], "B_magnitude_T": [np.linalg.norm(B, axis=1)],
+                                  "region": [field.region.astype(np.int32)]})
+    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.vtu")
+    try:
+        mesh.write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def _plane_figure(field, title: str):
+    """|B| on the symmetry plane z = 0 (the faces of the tetrahedra lying in it), mirrored to x < 0."""
+    from matplotlib.figure import Figure
+    from matplotlib.tri import Triangulation
+
+    p, t = field.points_m, field.tets
+    on = np.abs(p[:, 2]) < 1e-9 * np.abs(p).max()
+    faces, cells = [], []
+    for drop in range(4):  # each tetrahedron's face without vertex `drop`
+        f = np.delete(t, drop, axis=1)
+        keep = on[f].all(axis=1)
+        faces.append(f[keep])
+        cells.append(np.flatnonzero(keep))
+    faces, cells = np.concatenate(faces), np.concatenate(cells)
+    b = np.linalg.norm(field.B_T[cells], axis=1)
+    x, y = p[:, 0] * 1e3, p[:, 1] * 1e3
+    fig = Figure(figsize=(9, 4.5), layout="constrained")
+    ax = fig.add_subplot()
+    vmax = float(np.percentile(b, 99.5))
+    for sgn in (1, -1):
+        pc = ax.tripcolor(Triangulation(sgn * x, y, faces), facecolors=b, cmap="viridis", vmin=0, vmax=vmax)
+    beads = np.unique(field.region[cells])
+    top = max(float(y[field.tets[field.region == i]].max()) for i in beads if field.regions[i].startswith("bead")) \
+        if any(field.regions[i].startswith("bead") for i in beads) else float(y.max())
+    ax.set(xlim=(-1.1 * top, 1.1 * top), ylim=(-0.1 * top, 1.15 * top), aspect="equal", xlabel="x [mm]",
+           ylabel="y [mm]", title=title)
+    fig.colorbar(pc, ax=ax, label="|B| [T] on the plane z = 0", shrink=0.8)
+    return fig

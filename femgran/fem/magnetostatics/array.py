@@ -52,7 +52,7 @@ from .array_mesh import _ArrayGeometry, _gmsh_array_mesh
 from .model import BR_T, MU0, RECOIL_MU, FrohlichCurve, _BEAD_D
 from .solver import _spd_solve
 
-__all__ = ["ArrayForceResult", "array_force", "hertz_radius", "POLARITIES"]
+__all__ = ["ArrayForceResult", "ArrayField", "array_force", "hertz_radius", "POLARITIES"]
 
 POLARITIES = ("alternating", "equal")
 #: The separation of touching flats [m] and the air box's half-size [system extents] by default.
@@ -102,6 +102,10 @@ class ArrayForceResult:
     newton_iterations : int
         Of the finest solve.
     method : str
+    F0_sep_check_N : float or None
+        F0 at half the contact separation, when ``sep_check``.
+    field : ArrayField or None
+        The finest solve's field, when ``keep_field``.
     """
 
     F_N: float
@@ -125,6 +129,7 @@ class ArrayForceResult:
     newton_iterations: int
     method: str
     F0_sep_check_N: float | None = None
+    field: ArrayField | None = None
 
 
 def hertz_radius(force: float, R1: float, R2: float, E1: float, nu1: float, E2: float, nu2: float) -> float:
@@ -148,6 +153,19 @@ def _flats(F: float, F0: float, Rb: float) -> tuple[float, float]:
     return (hertz_radius(F, Rb, math.inf, s.E, s.nu, m.E, m.nu), hertz_radius(F0, Rb, Rb, s.E, s.nu, s.E, s.nu))
 
 
+@dataclass(frozen=True)
+class ArrayField:
+    """The finest solve's field: ``points_m`` (n, 3) [m], ``tets`` (m, 4) indexing them, ``region``
+    (m,) a name per tetrahedron from ``regions`` ("air", "magnet:k", "bead:k"), ``B_T`` (m, 3) the
+    flux density in each (P1: constant per tetrahedron). The meshed part only (x >= 0, z >= 0)."""
+
+    points_m: np.ndarray
+    tets: np.ndarray
+    region: np.ndarray
+    regions: tuple
+    B_T: np.ndarray
+
+
 @dataclass
 class _Solve:
     """One mesh, one field: the numbers of interest and the seconds spent."""
@@ -157,6 +175,7 @@ class _Solve:
     ndof: int
     iterations: int
     t: dict = field(default_factory=dict)
+    field: ArrayField | None = None
 
 
 def _tet_gradients(p: np.ndarray, t: np.ndarray):
@@ -357,7 +376,7 @@ class _ArrayModel:
         return out
 
 
-def _solve_once(g: _ArrayGeometry, polarity, Br, mu_rec, bead) -> _Solve:
+def _solve_once(g: _ArrayGeometry, polarity, Br, mu_rec, bead, keep: bool = False) -> _Solve:
     t0 = time.perf_counter()
     model = _ArrayModel(g, polarity, Br, mu_rec, bead)
     t1 = time.perf_counter()
@@ -377,7 +396,16 @@ def _solve_once(g: _ArrayGeometry, polarity, Br, mu_rec, bead) -> _Solve:
             Fy[N - 1 - k], Fx[N - 1 - k] = Fy[k], -Fx[k]  # the mirror image
         F, F0 = -Fy, np.cumsum(Fx)[:-1]
     t3 = time.perf_counter()
-    return _Solve(F=F, F0=F0, ndof=model.ndof, iterations=its,
+    snap = None
+    if keep:
+        Hv = model.H(psi)
+        mu = model._material(np.linalg.norm(Hv, axis=1))[0]
+        B = mu[:, None] * Hv
+        for i, name in enumerate(model.regions):  # the magnets' remanence
+            if name.startswith("magnet:"):
+                B[model.lab == i, 1] += Br * model.sign[int(name.partition(":")[2])]
+        snap = ArrayField(points_m=model.p, tets=model.tets, region=model.lab, regions=tuple(model.regions), B_T=B)
+    return _Solve(F=F, F0=F0, ndof=model.ndof, iterations=its, field=snap,
                   t={"mesh": model.t_mesh, "assemble": t1 - t0 - model.t_mesh, "solve": t2 - t1, "force": t3 - t2})
 
 
@@ -392,7 +420,8 @@ def _middle_contact(v: np.ndarray) -> float:
 
 def array_force(diameter, height, *, beads=5, polarity="alternating", Br_T=BR_T, recoil_mu=RECOIL_MU,
                 bead_diameter=_BEAD_D, bead_mu_r=None, bead_bh="steel-440C", gap=0.0, level=1.0,
-                contact_sep=CONTACT_SEP, flat_radii=None, box=BOX, sep_check=False) -> ArrayForceResult:
+                contact_sep=CONTACT_SEP, flat_radii=None, box=BOX, sep_check=False,
+                keep_field=False) -> ArrayForceResult:
     """F (bead onto magnet) and F0 (bead on bead) of N beads on N coaxial magnets at pitch d [N].
 
     Parameters
@@ -425,6 +454,8 @@ def array_force(diameter, height, *, beads=5, polarity="alternating", Br_T=BR_T,
         Half-size of the air box in units of the system's extent (ψ = 0 on it).
     sep_check : bool
         Touching: also solve at half the separation (coarse mesh) and add the change to the error.
+    keep_field : bool
+        Return the finest solve's field (``field``, an :class:`ArrayField`) for export.
 
     Returns
     -------
@@ -477,7 +508,7 @@ def array_force(diameter, height, *, beads=5, polarity="alternating", Br_T=BR_T,
             fm, fb = (_num("flat_radii", r, "m", strict=False, high=0.5 * Rb) for r in flat_radii)
         fm, fb = (r if r > 1e-3 * Rb else 0.0 for r in (fm, fb))
         geo = replace(geo, flat_m=fm, flat_b=fb)
-    fine = _solve_once(geo, *args)
+    fine = _solve_once(geo, *args, keep=keep_field)
     coarse = _solve_once(replace(geo, level=COARSE * level), *args)
     runs += [fine, coarse]
     # Richardson, order 2 (observed on F: 1.9-2.5); the reported value is the extrapolation, its error
@@ -514,7 +545,7 @@ def array_force(diameter, height, *, beads=5, polarity="alternating", Br_T=BR_T,
         polarity=polarity, beads="periodic" if periodic else int(beads), diameter_mm=D * 1e3, height_mm=H * 1e3,
         gap_um=float(f"{g * 1e6:.12g}"), flat_radius_um=(geo.flat_m * 1e6, geo.flat_b * 1e6), ndof=fine.ndof,
         timings_s=timings, F_fine_N=Fh, F0_fine_N=F0h if len(fine.F0) else None, F_coarse_N=Fc, F0_coarse_N=F0c if len(fine.F0) else None, newton_iterations=fine.iterations, method=method,
-        F0_sep_check_N=F0_sep)
+        F0_sep_check_N=F0_sep, field=fine.field)
 
 
 def _check_bh(curve: FrohlichCurve) -> None:
