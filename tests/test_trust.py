@@ -113,12 +113,16 @@ def test_a_mesh_that_is_not_a_regular_file_is_refused_without_reading(kind, tmp_
 
 
 # ----------------------------------------------------------------------------- a worker that dies
+# Run in a subprocess of their own: the job SIGKILLs the process it runs in, and whatever happens to the
+# pool then happens far from the pytest worker.
+
+_DYING_JOB = """
+import os, signal, sys
+from pathlib import Path
 
 
-def _square_or_die(x, marker_dir):
-    """x**2; dies by SIGKILL on x == 3 (only the first time when ``marker_dir`` is given)."""
-    import signal
-
+def square_or_die(x, marker_dir):
+    # x**2; dies by SIGKILL on x == 3 (only the first time when marker_dir is given)
     if x == 3:
         if marker_dir is None:
             os.kill(os.getpid(), signal.SIGKILL)
@@ -129,23 +133,45 @@ def _square_or_die(x, marker_dir):
     return x * x
 
 
-def test_a_killed_worker_is_retried_once(tmp_path):
-    from femgran._parallel import run_on_processes
-
-    got = {}
-    run_on_processes(_square_or_die, [(x, str(tmp_path)) for x in range(6)], 2, got.__setitem__)
-    assert got == {x: x * x for x in range(6)}
-
-
-def test_a_worker_that_dies_twice_fails_the_job_by_name():
+if __name__ == "__main__":
     from femgran._parallel import run_on_processes
     from femgran.errors import ComputationError
 
     got = {}
-    with pytest.raises(ComputationError, match="died twice.*magnet 3"):
-        run_on_processes(_square_or_die, [(x, None) for x in range(6)], 2, got.__setitem__,
+    marker = None if sys.argv[1] == "none" else sys.argv[1]
+    try:
+        run_on_processes(square_or_die, [(x, marker) for x in range(6)], 2, got.__setitem__,
                          names=[f"magnet {x}" for x in range(6)])
-    assert got.get(5) == 25 or got.get(0) == 0  # the others were solved and handed over
+        print("ok", sorted(got.items()))
+    except ComputationError as exc:
+        print("failed", exc, sorted(got))
+"""
+
+
+def _dying_pool(tmp_path, marker) -> str:
+    import subprocess
+    import sys
+
+    script = tmp_path / "dying_job.py"
+    script.write_text(_DYING_JOB)
+    out = subprocess.run([sys.executable, str(script), marker], capture_output=True, text=True, timeout=240,
+                         cwd=tmp_path)
+    assert out.returncode == 0, out.stderr[-2000:]
+    return out.stdout.strip()
+
+
+def test_a_killed_worker_is_retried_once(tmp_path):
+    out = _dying_pool(tmp_path, str(tmp_path))
+    assert out == "ok " + str([(x, x * x) for x in range(6)]), out
+
+
+def test_a_worker_that_dies_twice_fails_the_job_by_name(tmp_path):
+    import ast
+
+    out = _dying_pool(tmp_path, "none")
+    assert out.startswith("failed a worker process died twice") and "magnet 3" in out, out
+    solved = ast.literal_eval(out[out.rindex("["):])  # the calls that finished were handed over
+    assert 3 not in solved and len(solved) >= 1
 
 
 # ----------------------------------------------------------------------------- data loss: --out
