@@ -12,31 +12,31 @@ from .. import paper
 from ..fem.magnetostatics import BH_CURVES, BR_T, RECOIL_MU, FrohlichCurve
 from ._options import add_common, require, size_guard
 
-__all__ = ["register", "cmd_array_force", "KEYS"]
+__all__ = ["register", "cmd_array_force", "KEYS", "parse_beads", "add_array_material_options",
+           "array_material_from_args"]
 
 #: The JSON keys of ``femgran array-force --json`` (a contract: DESIGN §9, issue 20).
 KEYS = ("F_N", "F0_N", "F_N_per_bead", "F0_N_per_contact", "F_error_estimate_rel", "F0_error_estimate_rel",
         "polarity", "beads", "diameter_mm", "height_mm", "gap_um", "ndof", "timings_s")
 
 
-def _beads(text: str):
+def parse_beads(text: str):
+    """--beads: an integer 1..41 or ``"periodic"`` (a ValueError naming the option otherwise)."""
     if text == "periodic":
         return text
     try:
         n = int(text)
     except ValueError:
         raise ValueError(f"--beads must be an integer >= 1 or 'periodic', got {text!r}") from None
+    if n < 1:
+        raise ValueError(f"--beads must be an integer >= 1 or 'periodic', got {n}")
+    if n > 41:
+        raise ValueError(f"--beads must be <= 41 (the mesh grows with N; use 'periodic'), got {n}")
     return n
 
 
-def register(sub) -> None:
-    """Add ``array-force`` to the ``femgran`` subparsers."""
-    p = sub.add_parser("array-force", help="F and F0 of a bead chain on a magnet array (3D nonlinear magnetostatic FEM)")
-    p.add_argument("--diameter-mm", type=float, required=True, help="magnet diameter [mm] (< the bead pitch)")
-    p.add_argument("--height-mm", type=float, required=True, help="magnet height [mm]")
-    p.add_argument("--beads", type=str, default="5", help="N beads on N magnets, or 'periodic' (N -> inf; F only) (%(default)s)")
-    p.add_argument("--polarity", choices=("alternating", "equal"), default="alternating",
-                   help="neighbouring magnets antiparallel or parallel (%(default)s)")
+def add_array_material_options(p) -> None:
+    """The magnets' material, the beads and the gap: shared by ``array-force`` and ``array-force-table``."""
     p.add_argument("--Br-T", type=float, default=BR_T, help="remanence [T] (%(default)s)")
     p.add_argument("--recoil-mu", type=float, default=RECOIL_MU, help="recoil relative permeability (%(default)s)")
     p.add_argument("--bead-diameter-mm", type=float, default=paper.BEAD_DIAMETER_M * 1e3,
@@ -50,6 +50,36 @@ def register(sub) -> None:
     p.add_argument("--bead-mu-i", type=float, default=None, help="its initial relative permeability (> 1)")
     p.add_argument("--gap-um", type=float, default=0.0,
                    help="bead-magnet and bead-bead gap [um] (0 = touching, on Hertz flats; %(default)s)")
+
+
+def array_material_from_args(args) -> dict:
+    """The bead keyword of :func:`array_force` (``bead_mu_r`` or ``bead_bh``), every shared option checked."""
+    for dest in ("Br_T", "bead_diameter_mm"):
+        require(args, dest, lambda v: math.isfinite(v) and v > 0, "finite and > 0")
+    require(args, "Br_T", lambda v: v <= 10, "<= 10 (a remanence) [T]")
+    require(args, "recoil_mu", lambda v: math.isfinite(v) and v >= 1, "finite and >= 1")
+    require(args, "bead_mu_r", lambda v: math.isfinite(v) and v > 1, "finite and > 1 (a linear magnetic bead)")
+    require(args, "gap_um", lambda v: math.isfinite(v) and v >= 0, "finite and >= 0 (0 = touching)")
+    if args.bead_Js_T is not None or args.bead_mu_i is not None:
+        if args.bead_Js_T is None or args.bead_mu_i is None:
+            raise ValueError("--bead-Js-T and --bead-mu-i go together (a custom Frohlich-Kennelly curve)")
+        require(args, "bead_Js_T", lambda v: math.isfinite(v) and v > 0, "finite and > 0 (a monotone B-H curve)")
+        require(args, "bead_mu_i", lambda v: math.isfinite(v) and v > 1, "finite and > 1 (a monotone B-H curve)")
+        return dict(bead_bh=FrohlichCurve(Js_T=args.bead_Js_T, mu_i=args.bead_mu_i))
+    if args.bead_mu_r is not None:
+        return dict(bead_mu_r=args.bead_mu_r)
+    return dict(bead_bh=args.bead_bh)
+
+
+def register(sub) -> None:
+    """Add ``array-force`` to the ``femgran`` subparsers."""
+    p = sub.add_parser("array-force", help="F and F0 of a bead chain on a magnet array (3D nonlinear magnetostatic FEM)")
+    p.add_argument("--diameter-mm", type=float, required=True, help="magnet diameter [mm] (< the bead pitch)")
+    p.add_argument("--height-mm", type=float, required=True, help="magnet height [mm]")
+    p.add_argument("--beads", type=str, default="5", help="N beads on N magnets, or 'periodic' (N -> inf; F only) (%(default)s)")
+    p.add_argument("--polarity", choices=("alternating", "equal"), default="alternating",
+                   help="neighbouring magnets antiparallel or parallel (%(default)s)")
+    add_array_material_options(p)
     p.add_argument("--level", type=float, default=1.0,
                    help="mesh-size factor (%(default)s; the error estimate adds a solve at 1.5x it; "
                         "0.7 for F0 to ~1e-3, at 3-4x the time)")
@@ -59,29 +89,11 @@ def register(sub) -> None:
 
 def _check(args):
     """Every option in its unit (a ValueError naming it), before any work; returns (beads, bead model)."""
-    beads = _beads(args.beads)
-    if beads != "periodic":
-        if beads < 1:
-            raise ValueError(f"--beads must be an integer >= 1 or 'periodic', got {beads}")
-        if beads > 41:
-            raise ValueError(f"--beads must be <= 41 (the mesh grows with N; use 'periodic'), got {beads}")
-    for dest in ("diameter_mm", "height_mm", "Br_T", "bead_diameter_mm", "level"):
+    beads = parse_beads(args.beads)
+    for dest in ("diameter_mm", "height_mm", "level"):
         require(args, dest, lambda v: math.isfinite(v) and v > 0, "finite and > 0")
-    require(args, "Br_T", lambda v: v <= 10, "<= 10 (a remanence) [T]")
     require(args, "level", lambda v: v <= 8, "<= 8")
-    require(args, "recoil_mu", lambda v: math.isfinite(v) and v >= 1, "finite and >= 1")
-    require(args, "bead_mu_r", lambda v: math.isfinite(v) and v > 1, "finite and > 1 (a linear magnetic bead)")
-    require(args, "gap_um", lambda v: math.isfinite(v) and v >= 0, "finite and >= 0 (0 = touching)")
-    if args.bead_Js_T is not None or args.bead_mu_i is not None:
-        if args.bead_Js_T is None or args.bead_mu_i is None:
-            raise ValueError("--bead-Js-T and --bead-mu-i go together (a custom Frohlich-Kennelly curve)")
-        require(args, "bead_Js_T", lambda v: math.isfinite(v) and v > 0, "finite and > 0 (a monotone B-H curve)")
-        require(args, "bead_mu_i", lambda v: math.isfinite(v) and v > 1, "finite and > 1 (a monotone B-H curve)")
-        bead = dict(bead_bh=FrohlichCurve(Js_T=args.bead_Js_T, mu_i=args.bead_mu_i))
-    elif args.bead_mu_r is not None:
-        bead = dict(bead_mu_r=args.bead_mu_r)
-    else:
-        bead = dict(bead_bh=args.bead_bh)
+    bead = array_material_from_args(args)
     pitch = args.bead_diameter_mm + args.gap_um * 1e-3
     if args.diameter_mm >= pitch:
         raise ValueError(f"--diameter-mm {args.diameter_mm:g} must be < the bead pitch {pitch:g} mm "

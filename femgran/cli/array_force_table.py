@@ -11,6 +11,7 @@ from .._cache import ResultCache
 from .._io import provenance, write_csv, write_json
 from ..limits import FORCE_LEVEL_MAX, FORCE_LEVEL_MIN
 from ._options import add_common, require, size_guard
+from .array_force import add_array_material_options, array_material_from_args, parse_beads
 
 __all__ = ["register", "cmd_array_force_table", "ARRAY_TABLE_COLUMNS"]
 
@@ -31,16 +32,7 @@ def register(sub) -> None:
     p.add_argument("--polarities", nargs="+", choices=("alternating", "equal"), default=["alternating", "equal"],
                    help="neighbouring magnets antiparallel and/or parallel (%(default)s)")
     p.add_argument("--beads", default="5", help="N beads on N magnets, or 'periodic' (default: %(default)s)")
-    p.add_argument("--Br-T", type=float, default=1.37, help="remanence [T] (%(default)s)")
-    p.add_argument("--recoil-mu", type=float, default=1.05, help="recoil relative permeability (%(default)s)")
-    p.add_argument("--bead-diameter-mm", type=float, default=paper.BEAD_DIAMETER_M * 1e3,
-                   help="bead diameter [mm] (%(default)s)")
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--bead-mu-r", type=float, default=None, help="linear beads of this permeability (default: "
-                                                                 "the steel-440C curve)")
-    g.add_argument("--bead-bh", default="steel-440C", help="the beads' B-H curve (%(default)s)")
-    p.add_argument("--gap-um", type=float, default=0.0, help="bead-magnet and bead-bead gap [um] (%(default)s: "
-                                                               "touching, on Hertz flats)")
+    add_array_material_options(p)
     p.add_argument("--level", type=float, default=1.0, help="mesh-size factor (%(default)s)")
     p.add_argument("--F-target-N", type=float, default=paper.F_N,
                    help="the measured bead-magnet force drawn on the figure [N] (%(default)s)")
@@ -57,30 +49,18 @@ def register(sub) -> None:
     p.set_defaults(func=cmd_array_force_table)
 
 
-def _beads(text: str):
-    if text == "periodic":
-        return text
-    try:
-        n = int(text)
-    except ValueError:
-        raise ValueError(f"--beads must be an integer >= 1 or 'periodic', got {text!r}") from None
-    if n < 1:
-        raise ValueError(f"--beads must be >= 1, got {n}")
-    return n
-
-
 def cmd_array_force_table(args) -> dict:
     """Run ``femgran array-force-table``: array_force_table.csv, .json sidecar, array_forces.png, provenance.json."""
     from ..fem.magnetostatics.array_table import array_entries_to_compute, array_entry_cost, array_force_table
 
     if args.out is None:
         raise ValueError("femgran array-force-table needs --out DIR")
-    beads = _beads(args.beads)
-    for dest in ("Br_T", "bead_diameter_mm", "level", "F_target_N", "F0_target_N"):
+    beads = parse_beads(args.beads)
+    bead = array_material_from_args(args)
+    for dest in ("level", "F_target_N", "F0_target_N"):
         require(args, dest, lambda v: math.isfinite(v) and v > 0, "finite and > 0")
     require(args, "level", lambda v: FORCE_LEVEL_MIN <= v <= FORCE_LEVEL_MAX,
             f"in [{FORCE_LEVEL_MIN:g}, {FORCE_LEVEL_MAX:g}] (the mesh-size factor)")
-    require(args, "gap_um", lambda v: math.isfinite(v) and v >= 0, "finite and >= 0 (0 = touching)")
     require(args, "workers", lambda v: v >= 1, ">= 1")
     require(args, "scheduler_timeout_s", lambda v: math.isfinite(v) and v > 0, "finite and > 0")
     for dest in ("diameters_mm", "heights_mm"):
@@ -89,8 +69,8 @@ def cmd_array_force_table(args) -> dict:
             raise ValueError(f"--{dest.replace('_', '-')} values must be finite and > 0, got {bad[0]:g}")
     D, H = [v * 1e-3 for v in args.diameters_mm], [v * 1e-3 for v in args.heights_mm]
     kw = dict(polarities=tuple(dict.fromkeys(args.polarities)), beads=beads, Br_T=args.Br_T,
-              recoil_mu=args.recoil_mu, bead_diameter=args.bead_diameter_mm * 1e-3, bead_mu_r=args.bead_mu_r,
-              bead_bh=args.bead_bh, gap=args.gap_um * 1e-6, level=args.level)
+              recoil_mu=args.recoil_mu, bead_diameter=args.bead_diameter_mm * 1e-3, gap=args.gap_um * 1e-6,
+              level=args.level, **bead)
     cache = ResultCache(enabled=not args.no_cache)
     n = array_entries_to_compute(D, H, cache=cache, **kw)
     if n and args.scheduler is None:  # a cluster brings its own time
@@ -109,8 +89,8 @@ def cmd_array_force_table(args) -> dict:
     contours = {pol: {"F": tab.contour("F_N", args.F_target_N, pol), "F0": tab.contour("F0_N", args.F0_target_N, pol)}
                 for pol in tab.polarities}
     inputs = {k: getattr(args, k) for k in ("diameters_mm", "heights_mm", "polarities", "beads", "Br_T",
-                                            "recoil_mu", "bead_diameter_mm", "bead_mu_r", "bead_bh", "gap_um",
-                                            "level", "F_target_N", "F0_target_N", "no_cache")}
+                                            "recoil_mu", "bead_diameter_mm", "bead_mu_r", "bead_bh", "bead_Js_T",
+                                            "bead_mu_i", "gap_um", "level", "F_target_N", "F0_target_N", "no_cache")}
     side = provenance("array-force-table", inputs, {"total": wall}, columns=ARRAY_TABLE_COLUMNS,
                       units=ARRAY_TABLE_UNITS, cached=tab.n_cached,
                       contours_mm={pol: {k: [list(x) for x in v] for k, v in c.items()} for pol, c in contours.items()})
