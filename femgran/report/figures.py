@@ -32,7 +32,7 @@ def gap_edge_figure(names, bars, measured, fem_error=None):
 
     fig = Figure(figsize=(6.4, 4), layout="constrained")
     ax = plots.plot_gap_edges(names, bars, fig.add_subplot(), measured_Hz=measured)
-    ax.set_title("predicted lower sagittal gap edge (static)"
+    ax.set_title("predicted lower sagittal gap edge"
                  + (f"; FEM discretisation error ≤ {percent(fem_error)}" if fem_error is not None else ""),
                  fontsize=10)
     return fig

@@ -321,12 +321,19 @@ def _hypothesis(r: _Report, result) -> None:
                         f"{m.contact('hertz').edge_fem_Hz:.0f} Hz).")
     r.md.append("")
     names = [m.name for m in hyp.magnets]
-    bars = {f"{label}, {where}": [getattr(m.contact(model), f"edge_{where.replace('FEM', 'fem')}_Hz")
-                                  for m in hyp.magnets]
-            for model, label in (("hertz", "Hertz"), ("rough", "rough")) for where in ("rigid", "FEM")}
+    # what the verdict uses first (the dynamic edge of the coupled cell), the static FEM bars marked as the
+    # diagnostics they are (at the edge the magnet's compliance is amplified by its resonance)
+    nan = float("nan")
+    bars = {"Hertz, rigid magnet": [m.contact("hertz").edge_rigid_Hz for m in hyp.magnets],
+            "Hertz, FEM magnet, dynamic (verdict)": [nan if m.gap_edge_coupled_Hz is None else m.gap_edge_coupled_Hz
+                                                     for m in hyp.magnets],
+            "Hertz, FEM magnet, static (diagnostic)": [m.contact("hertz").edge_fem_Hz for m in hyp.magnets],
+            "rough, rigid magnet": [m.contact("rough").edge_rigid_Hz for m in hyp.magnets],
+            "rough, FEM magnet, static (diagnostic)": [m.contact("rough").edge_fem_Hz for m in hyp.magnets]}
     errs = [c.edge_fem_error_rel for m in hyp.magnets for c in m.contacts if c.edge_fem_error_rel is not None]
     r.figure(("gap_edges.png", "gap_edge_figure", (names, bars, meas, max(errs, default=None)), 1))
-    r.md += ["![predicted gap edges](gap_edges.png)", ""]
+    r.md += ["![predicted gap edges](gap_edges.png)", "",
+             "The verdict uses the dynamic edge; the hatched static bars are diagnostics only.", ""]
     mp = hyp.map
     if mp is None:
         _forces(r, hyp)

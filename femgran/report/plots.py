@@ -267,7 +267,11 @@ def plot_hypothesis_map(D_mm, H_mm, gap_edge_Hz, f_flex1_Hz, ax=None, *,
 
 
 def plot_gap_edges(names, edges: dict, ax=None, *, measured_Hz: float = paper.MEASURED_GAP_EDGE_HZ):
-    """Grouped bars of predicted gap edges per magnet; ``edges[label] = [edge per magnet]`` [Hz]."""
+    """Grouped bars of predicted gap edges per magnet; ``edges[label] = [edge per magnet]`` [Hz].
+
+    A label containing "diagnostic" is drawn hatched and pale (not what a verdict uses); a NaN value
+    (not computed) leaves its bar out.
+    """
     from matplotlib.figure import Figure
 
     if ax is None:
@@ -275,14 +279,18 @@ def plot_gap_edges(names, edges: dict, ax=None, *, measured_Hz: float = paper.ME
     x = np.arange(len(names))
     width = 0.8 / max(len(edges), 1)
     for i, (label, vals) in enumerate(edges.items()):
-        bars = ax.bar(x + (i - (len(edges) - 1) / 2) * width, np.asarray(vals, float), width, label=label)
-        ax.bar_label(bars, fmt="%.0f", fontsize=7)
+        v = np.asarray(vals, float)
+        diag = "diagnostic" in label
+        bars = ax.bar(x + (i - (len(edges) - 1) / 2) * width, np.nan_to_num(v, nan=0.0), width, label=label,
+                      hatch="//" if diag else None, alpha=0.45 if diag else 1.0)
+        ax.bar_label(bars, labels=["" if not np.isfinite(e) else f"{e:.0f}" for e in v], fontsize=7)
     ax.axhline(measured_Hz, color="red", lw=1.5, ls="--", label=f"measured {measured_Hz:g} Hz")
     ax.set_xticks(x, names)
     ax.set_ylabel("lower sagittal gap edge (Hz)")
-    top = max([measured_Hz] + [float(np.max(v)) for v in edges.values()])
+    top = max([measured_Hz] + [float(np.nanmax(np.asarray(v, float))) for v in edges.values()
+                               if np.isfinite(np.asarray(v, float)).any()])
     ax.set_ylim(0, 1.3 * top)  # room for the legend above the bars
-    ax.legend(fontsize=7, ncols=3, loc="upper center")
+    ax.legend(fontsize=7, ncols=2, loc="upper center")
     return ax
 
 
