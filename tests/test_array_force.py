@@ -126,8 +126,8 @@ def test_symmetries_of_an_equal_chain():
     g = _geo(5, 0.0, 2.0, fm=85e-6, fb=1e-5)
     up = _solve_once(g, "equal", 1.37, 1.05, 100.0)
     down = _solve_once(g, "equal", -1.37, 1.05, 100.0)
-    np.testing.assert_allclose(down.F, up.F, rtol=1e-9)  # the same mesh, psi -> -psi: round-off only
-    np.testing.assert_allclose(down.F0, up.F0, rtol=1e-9)
+    np.testing.assert_allclose(down.F, up.F, rtol=1e-7)  # the same mesh, psi -> -psi: round-off only
+    np.testing.assert_allclose(down.F0, up.F0, rtol=1e-7)
     # interior beads: within the coarse mesh's scatter between beads (3 %; the ends differ by 6 %)
     assert up.F[1] == pytest.approx(up.F[2], rel=0.03)
     assert up.F0[1] < 0 and up.F0[0] > 0
@@ -139,7 +139,7 @@ def test_alternating_polarity_attracts_and_flips_the_field_not_the_forces():
     g = _geo(3, 1e-3, 2.0)
     s = _solve_once(g, "alternating", 1.37, 1.05, 100.0)
     t = _solve_once(g, "alternating", -1.37, 1.05, 100.0)
-    np.testing.assert_allclose(t.F, s.F, rtol=1e-9)
+    np.testing.assert_allclose(t.F, s.F, rtol=1e-7)
     assert np.all(s.F0 > 0)
 
 

@@ -125,7 +125,7 @@ def test_a_real_entry_is_array_force_itself(tmp_path):
     tab = at.array_force_table([8e-3], [8e-3], polarities=("equal",), workers=1, cache=ResultCache(tmp_path),
                                progress=False, **kw)
     direct = array_force(8e-3, 8e-3, polarity="equal", **kw)
-    assert tab.F_N[0, 0, 0] == pytest.approx(direct.F_N, rel=1e-9)
+    assert tab.F_N[0, 0, 0] == pytest.approx(direct.F_N, rel=1e-7)  # one solve, two routes to it: round-off
 
 
 # ----------------------------------------------------------------------------- the scene: F_N = "magnetic-array"

@@ -189,7 +189,7 @@ def test_a_users_file_in_an_earlier_output_is_kept(tmp_path, capsys):
     assert (out / "notes.txt").read_text() == "my notes"
     prov = json.loads((out / "provenance.json").read_text())
     assert "notes.txt" not in prov["files"] and set(prov["sha256"]) == set(prov["files"]) - {"provenance.json"}
-    assert "5" in (out / "stiffness.csv").read_text() or prov["inputs"]
+    assert prov["inputs"]["F0_N"] == 5.0  # the second run's output, not the first's
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no stage or old folder left
 
 
@@ -234,27 +234,16 @@ def test_a_failed_run_creates_no_parent_folder(argv, tmp_path, monkeypatch, caps
 
 def test_a_failed_computation_creates_no_parent_folder(tmp_path, monkeypatch, capsys):
     """The stage lives in the nearest existing folder, so even a run that fails after its checks leaves none."""
-    import femgran.cli.lattice as lattice
-
-    monkeypatch.chdir(tmp_path)
+    import femgran.cli.lattice as cli_lattice
+    from femgran.errors import ComputationError
 
     def boom(args):
-        from femgran.errors import ComputationError
         raise ComputationError("planted failure")
 
-    parser_func = {}
-    orig = main.__globals__["build_parser"]
-
-    def build(groups=None):
-        p = orig(groups)
-        for action in p._subparsers._group_actions:
-            action.choices["stiffness"].set_defaults(func=boom)
-        return p
-
-    monkeypatch.setitem(main.__globals__, "build_parser", build)
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(cli_lattice, "cmd_stiffness", boom)  # register() reads it when the parser is built
     _refused(["stiffness", "--out", "a/b/c"], capsys, code=1)
     assert list(tmp_path.iterdir()) == []
-    del lattice, parser_func
 
 
 @pytest.mark.parametrize("make", ["dangling", "loop", "long-name", "long-path", "newline"])
