@@ -102,13 +102,18 @@ class ResultCache:
         """Whether a readable entry exists (its file is there and opens as a complete record)."""
         return self.load(kind, key) is not None
 
-    def load(self, kind: str, key: str, check=None) -> tuple[dict, dict] | None:
-        """The stored record (arrays, meta), or None when absent, unreadable or failing a check.
+    def load(self, kind: str, key: str) -> tuple[dict, dict] | None:
+        """The stored record (arrays, meta), or None when absent, unreadable or failing the generic checks
+        (its digest, finite arrays; :meth:`read` adds the kind's own)."""
+        return self.read(kind, key, lambda arrays, meta: (arrays, meta))
 
-        ``check(arrays, meta)``: the kind's own check (shapes, physical ranges), raising
-        ValueError, KeyError or TypeError on a bad entry. Beyond it, the entry's digest must match
-        and every floating-point array must be finite. A rejected entry is said once on stderr
-        (:attr:`rejected` lists them all) and is computed again by the caller.
+    def read(self, kind: str, key: str, build):
+        """``build(arrays, meta)`` of the stored record, or None when absent, unreadable or failing a check.
+
+        ``build`` makes the kind's result from the record and checks it (shapes, physical ranges),
+        raising ValueError, KeyError, TypeError or IndexError on a bad entry. Before it, the entry's
+        digest must match and every floating-point array must be finite. A rejected entry is said
+        once on stderr (:attr:`rejected` lists them all) and is computed again by the caller.
         """
         p = self.path(kind, key)
         if not self.enabled or not p.is_file():
@@ -129,12 +134,10 @@ class ResultCache:
                     raise EntryRejected(f"{k} holds NaN or inf")
             if not isinstance(meta, dict):
                 raise EntryRejected("its record is not a table")
-            if check is not None:
-                check(arrays, meta)
+            return build(arrays, meta)
         except (EntryRejected, ValueError, KeyError, TypeError, IndexError) as exc:
             self._reject(kind, key, str(exc) or type(exc).__name__)
             return None
-        return arrays, meta
 
     def _reject(self, kind: str, key: str, why: str) -> None:
         self.rejected.append((kind, key, why))

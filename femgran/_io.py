@@ -316,13 +316,13 @@ def _add_manifest(stage: Path) -> list:
     return rec["files"]
 
 
-def _merge_into(stage: Path, out: Path, force: bool) -> None:
+def _merge_into(stage: Path, out: Path, proven: set, foreign: list, force: bool) -> None:
     """Move ``stage``'s files into the existing ``out``: femgran's earlier files removed, the others kept.
 
     Each file is moved with one rename (a reader never sees it half-written); provenance.json goes
-    last, so the folder's manifest always describes files that are there.
+    last, so the folder's manifest always describes files that are there. ``proven``, ``foreign``:
+    :func:`_proven_files` of ``out``.
     """
-    proven, foreign = _proven_files(out)
     new = sorted(str(f.relative_to(stage)) for f in stage.rglob("*") if f.is_file())
     clash = [f for f in new if f in foreign]
     if clash and not force:
@@ -366,12 +366,14 @@ def staged_output(out: str | os.PathLike, option: str = "--out", force: bool = F
         if not out.exists():
             out.parent.mkdir(parents=True, exist_ok=True)
             os.replace(stage, out)
-        elif not _proven_files(out)[1]:  # only femgran's files (or none): swap the folder whole
+            return
+        proven, foreign = _proven_files(out)  # hashed once, now: the folder may have changed during the run
+        if not foreign:  # only femgran's files (or none): swap the folder whole
             old = base / f".{out.name}.old-{os.getpid()}"
             os.replace(out, old)
             os.replace(stage, out)
             shutil.rmtree(old, ignore_errors=True)
         else:
-            _merge_into(stage, out, force)
+            _merge_into(stage, out, proven, foreign, force)
     finally:
         shutil.rmtree(stage, ignore_errors=True)

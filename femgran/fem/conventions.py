@@ -102,19 +102,20 @@ def cached_f_flex1(spec: MagnetSpec, cache: ResultCache | None = None) -> tuple[
         for k in TOP_FIELDS:
             fields.pop(k)
     key = result_key("flex1", {"mesh": spec.cylinder().key(), "spec": fields})
-    hit = cache.load("flex1", key, check=_check_flex1)
+    hit = cache.read("flex1", key, _checked_flex1)
     if hit is not None:
-        return float(hit[1]["f_flex1_Hz"]), False
+        return hit, False
     f = first_flexural_frequency(spec)
     cache.store("flex1", key, {}, {"f_flex1_Hz": f})
     return f, True
 
 
-def _check_flex1(arrays: dict, meta: dict) -> None:
-    """A ValueError unless a cached f_flex1 is a finite frequency > 0."""
+def _checked_flex1(arrays: dict, meta: dict) -> float:
+    """A cached f_flex1 [Hz], or a ValueError unless it is a finite frequency > 0."""
     f = float(meta["f_flex1_Hz"])
     if not (math.isfinite(f) and 0 < f < 1e12):
         raise ValueError(f"f_flex1_Hz {f!r} is not a frequency")
+    return f
 
 
 def _beam_estimate(variant: str, D: float, H: float, spec_fields: dict) -> float:

@@ -174,8 +174,7 @@ def _load_solution(cache, key: str, kind: str = "magnet-solution"):
             return sol
         return MagnetSolution.from_record(arrays, meta).check()
 
-    rec = cache.load(kind, key, check=build)
-    return None if rec is None else build(*rec)
+    return cache.read(kind, key, build)
 
 
 def _pending(plan: Plan, cache) -> tuple[dict, list]:

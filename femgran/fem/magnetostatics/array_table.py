@@ -142,8 +142,8 @@ def _finite_force(x, name: str) -> None:
         raise ValueError(f"{name} {x!r} is outside the physical range")
 
 
-def _check_record(arrays: dict, meta: dict) -> None:
-    """A ValueError unless a cached array entry is physical: finite forces below 1e5 N, finite errors."""
+def _checked_record(arrays: dict, meta: dict) -> ArrayForceResult:
+    """The cached array entry, or a ValueError unless it is physical: finite forces below 1e5 N, finite errors."""
     r = _from_record((arrays, meta))
     if r is None:
         raise ValueError("it is not an array-force record")
@@ -157,10 +157,11 @@ def _check_record(arrays: dict, meta: dict) -> None:
             raise ValueError(f"{name} {e!r} must be finite and >= 0")
     if not r.ndof > 0:
         raise ValueError("ndof must be > 0")
+    return r
 
 
 def _load(cache, key: str) -> ArrayForceResult | None:
-    return _from_record(cache.load(ARRAY_CACHE_KIND, key, check=_check_record))
+    return cache.read(ARRAY_CACHE_KIND, key, _checked_record)
 
 
 def _entry(D: float, H: float, polarity: str, kw: dict) -> ArrayForceResult:

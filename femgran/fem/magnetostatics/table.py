@@ -147,8 +147,8 @@ def _record(r: ForceResult, inputs: dict) -> tuple[dict, dict]:
     return arrays, {"method": r.method, "gap_um": r.gap_um, "timings_s": r.timings_s, "inputs": inputs}
 
 
-def _check_record(arrays: dict, meta: dict) -> None:
-    """A ValueError unless a cached force entry is physical: a finite pull below 1e5 N, a finite error."""
+def _checked_record(arrays: dict, meta: dict) -> ForceResult:
+    """The cached force entry, or a ValueError unless it is physical: a finite pull below 1e5 N, a finite error."""
     r = _from_record((arrays, meta))
     if r is None:
         raise ValueError("it is not a force record")
@@ -156,11 +156,12 @@ def _check_record(arrays: dict, meta: dict) -> None:
             and r.F_error_estimate_rel >= 0 and r.ndof > 0 and math.isfinite(r.B_face_center_T)
             and abs(r.B_face_center_T) < 100):
         raise ValueError(f"F_N {r.F_N!r} or its error or field is outside the physical range")
+    return r
 
 
 def _load(cache, key: str) -> ForceResult | None:
-    """The cached force entry (checked: :func:`_check_record`), or None."""
-    return _from_record(cache.load(CACHE_KIND, key, check=_check_record))
+    """The cached force entry (checked: :func:`_checked_record`), or None."""
+    return cache.read(CACHE_KIND, key, _checked_record)
 
 
 def _from_record(rec) -> ForceResult | None:
