@@ -19,7 +19,7 @@ import scipy
 
 from ._version import __version__
 
-__all__ = ["atomic_write_bytes", "atomic_write_text", "write_json", "write_csv", "provenance", "staged_output",
+__all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_write_mesh", "write_json", "write_csv", "provenance", "staged_output",
            "check_output_folder", "is_femgran_output", "check_user_file", "read_user_bytes", "read_user_text",
            "USER_TEXT_MAX_BYTES"]
 
@@ -103,6 +103,20 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
         except FileNotFoundError:
             pass
         raise
+    return path
+
+
+def atomic_write_mesh(path: str | os.PathLike, mesh) -> Path:
+    """Write a ``meshio.Mesh`` to ``path`` (format from its suffix) through a temporary file and a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}{path.suffix}")  # meshio picks the format by suffix
+    try:
+        mesh.write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
     return path
 
 

@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 
-from .. import paper
-from ..fem.magnetostatics import BH_CURVES, BR_T, RECOIL_MU, FrohlichCurve
+from .._io import atomic_write_mesh
+from ..fem.magnetostatics import FrohlichCurve
 from ._options import add_common, require, size_guard
+from .force import add_magnet_bead_options
 
 __all__ = ["register", "cmd_array_force", "KEYS", "parse_beads", "add_array_material_options",
            "array_material_from_args"]
@@ -37,14 +37,7 @@ def parse_beads(text: str):
 
 def add_array_material_options(p) -> None:
     """The magnets' material, the beads and the gap: shared by ``array-force`` and ``array-force-table``."""
-    p.add_argument("--Br-T", type=float, default=BR_T, help="remanence [T] (%(default)s)")
-    p.add_argument("--recoil-mu", type=float, default=RECOIL_MU, help="recoil relative permeability (%(default)s)")
-    p.add_argument("--bead-diameter-mm", type=float, default=paper.BEAD_DIAMETER_M * 1e3,
-                   help="bead diameter [mm] (%(default)s)")
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--bead-mu-r", type=float, default=None, help="linear beads of this relative permeability (> 1)")
-    g.add_argument("--bead-bh", choices=sorted(BH_CURVES), default="steel-440C",
-                   help="the beads' saturating B-H curve (%(default)s; used unless --bead-mu-r or --bead-Js-T)")
+    g = add_magnet_bead_options(p, "bead", "--bead-mu-r or --bead-Js-T")
     g.add_argument("--bead-Js-T", type=float, default=None,
                    help="a Frohlich-Kennelly bead curve of this saturation polarisation [T] (with --bead-mu-i)")
     p.add_argument("--bead-mu-i", type=float, default=None, help="its initial relative permeability (> 1)")
@@ -148,14 +141,7 @@ def _write_vtu(field, path: Path) -> Path:
     mesh = meshio.Mesh(field.points_m, [("tetra", field.tets)],
                        cell_data={"B_T": [B], "B_magnitude_T": [np.linalg.norm(B, axis=1)],
                                   "region": [field.region.astype(np.int32)]})
-    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.vtu")
-    try:
-        mesh.write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return path
+    return atomic_write_mesh(path, mesh)
 
 
 def _plane_figure(field, title: str):

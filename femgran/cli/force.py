@@ -12,7 +12,7 @@ import numpy as np
 
 from .. import paper
 from .._cache import ResultCache
-from .._io import provenance, write_csv, write_json
+from .._io import atomic_write_mesh, provenance, write_csv, write_json
 from ..fem.magnetostatics import BH_CURVES, BR_T, RECOIL_MU, bead_force, force_table
 from ..fem.magnetostatics.table import GAP_RANGE_REL, RATIO_RANGE, check_table_inputs, entries_to_compute, entry_cost
 from ..limits import FORCE_LEVEL_MAX, FORCE_LEVEL_MIN
@@ -52,16 +52,23 @@ def register(sub) -> None:
     p.set_defaults(func=cmd_force_table)
 
 
-def _add_force_options(p) -> None:
-    """The magnet's material, the bead and the gap: shared by ``force`` and ``force-table``."""
+def add_magnet_bead_options(p, beads: str = "bead", unless: str = "--bead-mu-r"):
+    """--Br-T, --recoil-mu, --bead-diameter-mm and the exclusive --bead-mu-r | --bead-bh: every magnetostatic
+    command's; returns the exclusive group (``array-force`` adds its custom curve to it)."""
     p.add_argument("--Br-T", type=float, default=BR_T, help="remanence [T] (%(default)s)")
     p.add_argument("--recoil-mu", type=float, default=RECOIL_MU, help="recoil relative permeability (%(default)s)")
     p.add_argument("--bead-diameter-mm", type=float, default=paper.BEAD_DIAMETER_M * 1e3,
                    help="bead diameter [mm] (%(default)s)")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--bead-mu-r", type=float, default=None, help="a linear bead of this relative permeability (> 1)")
+    g.add_argument("--bead-mu-r", type=float, default=None, help=f"a linear {beads} of this relative permeability (> 1)")
     g.add_argument("--bead-bh", choices=sorted(BH_CURVES), default="steel-440C",
-                   help="the bead's saturating B-H curve (%(default)s; used unless --bead-mu-r)")
+                   help=f"the {beads}'s saturating B-H curve (%(default)s; used unless {unless})")
+    return g
+
+
+def _add_force_options(p) -> None:
+    """The magnet's material, the bead and the gap: shared by ``force`` and ``force-table``."""
+    add_magnet_bead_options(p)
     p.add_argument("--gap-um", type=float, default=0.0,
                    help="face-to-bead gap [um] (0 = touching: the limit of small gaps; %(default)s)")
 
@@ -189,14 +196,7 @@ def _write_vtu(field, path: Path) -> Path:
     mesh = meshio.Mesh(x, [("triangle", field.triangles)],
                        point_data={"B_T": B, "B_magnitude_T": np.linalg.norm(B, axis=1), "psi_Wb": field.psi_Wb},
                        cell_data={"B_centroid_T": [Bc], "B_centroid_magnitude_T": [np.linalg.norm(Bc, axis=1)]})
-    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.vtu")
-    try:
-        mesh.write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return path
+    return atomic_write_mesh(path, mesh)
 
 
 def _field_figure(field, D: float, H: float, d: float, gap: float, title: str):

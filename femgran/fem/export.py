@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 
+from .._io import atomic_write_mesh
 from .elasticity import ElasticModel
 
 __all__ = ["mode_to_meshio", "write_mode_vtu"]
@@ -25,13 +25,4 @@ def mode_to_meshio(model: ElasticModel, shape: np.ndarray, name: str = "displace
 
 def write_mode_vtu(model: ElasticModel, shape: np.ndarray, path) -> Path:
     """Write one mode shape to a VTU file (atomically)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.vtu")
-    try:
-        mode_to_meshio(model, shape).write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return path
+    return atomic_write_mesh(path, mode_to_meshio(model, shape))

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from .._cache import cache_dir
-from .._io import _shown, atomic_write_text, check_user_file
+from .._io import _shown, atomic_write_mesh, atomic_write_text, check_user_file
 from ..errors import ComputationError
 from .geometry import CylinderSpec, TetMesh
 
@@ -293,15 +293,7 @@ def save_mesh(mesh: TetMesh, path: str | os.PathLike) -> Path:
     for name, f in mesh.facets.items():
         cells.append((fac_type, f))
         tags.append(np.full(f.shape[0], names.index(name) + 1, dtype=np.int32))
-    m = meshio.Mesh(mesh.points, cells, cell_data={"group": tags})
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}{path.suffix}")
-    try:
-        meshio.write(tmp, m)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    atomic_write_mesh(path, meshio.Mesh(mesh.points, cells, cell_data={"group": tags}))
     groups = {"volumes": list(mesh.volumes), "facets": list(mesh.facets), "names": names}
     atomic_write_text(str(path) + ".groups.json", json.dumps(groups))
     return path
