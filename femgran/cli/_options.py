@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import paper
-from ..limits import (ASPECT_RANGE, MAGNET_SIZE_RANGE_MM, check_budget, estimated_p2_dofs, BEAD_DIAMETER_RANGE_MM, HERTZ_RADIUS_MAX, MAX_FREQUENCIES, MAX_FREQUENCY_HZ,
+from ..limits import (ASPECT_RANGE, MAGNET_SIZE_RANGE_MM, check_budget, BEAD_DIAMETER_RANGE_MM, HERTZ_RADIUS_MAX, MAX_FREQUENCIES, MAX_FREQUENCY_HZ,
                       MAX_MAGNET_MODES,
                       P_RANGE, P_REASON, SUBSTRATE_RATIO_MAX, modes_below)
 from typing import TYPE_CHECKING
@@ -269,7 +269,7 @@ def check_geometry(args, D: float, H: float, *, d_opt: str = "--diameter-mm", h_
 
 def estimated_dofs(spec: MagnetSpec) -> float:
     """The magnet mesh's DOF count estimated from its volume and element size (before meshing)."""
-    return estimated_p2_dofs(math.pi * spec.diameter**2 / 4 * spec.height, spec.cylinder().mesh_size)
+    return spec.estimated_dofs()
 
 
 def dof_guard(args, spec: MagnetSpec) -> None:

@@ -16,6 +16,7 @@ from dataclasses import dataclass, replace
 
 from .. import paper
 from ..errors import ComputationError
+from ..limits import estimated_p2_dofs
 from ..materials import NDFEB, STEEL_440C, Material
 from .elasticity import NU_LOCK, ElasticModel, assemble_elasticity
 from .geometry import (  # noqa: F401 (DEFAULT_DIAMETER_M, TALL_HEIGHT_M, TOPS: re-exported, their home is geometry)
@@ -141,6 +142,11 @@ class MagnetSpec:
         if self.element_order not in (1, 2):
             raise ValueError(f"element order must be 1 or 2, got {self.element_order!r}")
         self.cylinder()  # validates the geometry
+
+    def estimated_dofs(self) -> float:
+        """The mesh's DOF count estimated from the volume and element size, before meshing
+        (:func:`femgran.limits.estimated_p2_dofs`; what the size guard prices)."""
+        return estimated_p2_dofs(math.pi * self.diameter**2 / 4 * self.height, self.cylinder().mesh_size)
 
     def cylinder(self) -> CylinderSpec:
         """The mesh specification (geometry + resolution)."""

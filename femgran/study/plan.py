@@ -26,7 +26,7 @@ from ..fem.geometry import default_mesh_size
 from ..fem.magnet import MagnetSpec
 from ..fem.solution import coarse_spec, magnet_inputs
 from ..lattice import ChainSetup, paper_setup, solve_frequencies
-from ..limits import SECONDS_PER_FEM_SOLVE, check_budget, estimated_p2_dofs
+from ..limits import SECONDS_PER_FEM_SOLVE, check_budget
 from ..materials import NDFEB
 from .scene import COMPUTE_ITEMS, MagnetEntry, Scene
 
@@ -196,9 +196,8 @@ def check_plan_budget(plan: Plan, workers: int | None = None, force: bool = Fals
 
     todo = [j for j in plan.fem_jobs if not j.cached]
     for j in todo:
-        h = j.spec.cylinder().mesh_size
-        dofs = estimated_p2_dofs(math.pi * j.spec.diameter**2 / 4 * j.spec.height, h)
-        check_budget(f"the {j.role} magnet {j.label}", dofs=dofs, force=force, hint="a coarser [mesh] size_mm")
+        check_budget(f"the {j.role} magnet {j.label}", dofs=j.spec.estimated_dofs(), force=force,
+                     hint="a coarser [mesh] size_mm")
     n = len({j.key for j in todo})
     cores = max(1, min(workers or os.cpu_count() or 1, n or 1))
     check_budget(f"{plan.scene.source}: {n} FEM solves", seconds=n * SECONDS_PER_FEM_SOLVE / cores, force=force,
