@@ -73,6 +73,39 @@ def test_block_tridiagonal_chain_solve_equals_the_dense_solve(n, drive_kind):
         assert sp.velocity["x"][i] == pytest.approx(abs(w * u[last]), rel=1e-9)
 
 
+@pytest.mark.parametrize("n", [1, 2, 5, 15])
+def test_transducer_bead_drive_equals_a_dense_chain_with_one_more_bead_held(n):
+    """The transducer-bead drive (a bead glued to the transducer touching bead 1) against a dense solve of
+    the n + 1 bead chain whose first bead's every DOF is prescribed (u_x = 1, the rest 0)."""
+    cell = coupled_cell(paper_setup(), _toy_magnet(), loss_factor=3e-3)
+    eta, f = 0.01, np.linspace(200.0, 14000.0, 37)
+    sp = finite_chain_spectrum(cell, n, f, loss_factor=eta, drive_kind="transducer-bead")
+    dofs = cell_dofs(cell)
+    d = dofs.size
+    sel = np.ix_(dofs, dofs)
+    m = n + 1
+    K = chain_stiffness(cell, m, dofs) + np.kron(np.eye(m), cell.K0[sel])
+    S = np.kron(np.eye(m), cell.structural[sel])
+    M = np.diag(np.tile(cell.mass[dofs], m))
+    p = int(np.flatnonzero(dofs == 0)[0])
+    held, free = np.arange(d), np.arange(d, d * m)
+    u0 = np.zeros(d)
+    u0[p] = 1.0
+    last = d * (m - 1) + p
+    for i, fi in enumerate(f):
+        w = 2 * math.pi * fi
+        A = K * (1 + 1j * eta) + 1j * (3e-3 - eta) * S - w**2 * M
+        u = np.zeros(d * m, complex)
+        u[:d] = u0
+        u[free] = np.linalg.solve(A[np.ix_(free, free)], -A[np.ix_(free, held)] @ u0)
+        assert sp.velocity["x"][i] == pytest.approx(abs(w * u[last]), rel=1e-8)
+
+
+def test_transducer_bead_drive_is_refused_where_it_cannot_apply():
+    with pytest.raises(ValueError, match="drive kind"):
+        finite_chain_spectrum(paper_setup(), 3, [1000.0], drive_kind="glued")
+
+
 def test_magnet_loss_bounds_the_response_at_its_resonance():
     """With the springs lossless, the magnet's modal loss alone sets the peak at its resonance."""
     f = np.linspace(3300.0, 3500.0, 801)

@@ -20,9 +20,11 @@ import numpy as np
 from .cell import DOF_NAMES, BlochCell
 from .complex import as_cell, cell_dofs, check_frequencies
 
-__all__ = ["ChainSpectrum", "finite_chain_spectrum", "chain_stiffness", "AXES"]
+__all__ = ["ChainSpectrum", "finite_chain_spectrum", "chain_stiffness", "AXES", "DRIVE_KINDS"]
 
 AXES = ("x", "y", "z")
+#: How bead 1 is driven (:func:`finite_chain_spectrum`).
+DRIVE_KINDS = ("force", "displacement", "transducer-bead")
 
 
 @dataclass(frozen=True, eq=False)
@@ -39,8 +41,10 @@ class ChainSpectrum:
     drive : str
     loss_factor : float
     drive_kind : str
-        ``force`` (a harmonic force on bead 1) or ``displacement`` (bead 1's motion along
-        the drive axis prescribed, as by a transducer; its other DOFs free).
+        ``force`` (a harmonic force on bead 1), ``displacement`` (bead 1's motion along
+        the drive axis prescribed, as by a transducer; its other DOFs free) or
+        ``transducer-bead`` (a bead glued to the transducer, moving along the drive axis
+        only, touches bead 1 through a bead-bead contact: the paper's set-up).
     """
 
     f_Hz: np.ndarray
@@ -80,9 +84,13 @@ def finite_chain_spectrum(chain, n_beads: int, f_Hz, *, drive: str = "x",
                           drive_kind: str = "force") -> ChainSpectrum:
     """Velocity of the last bead of an N-bead chain driven at the first.
 
-    The drive is a unit harmonic force on bead 1 (``drive_kind="force"``) or a unit
+    The drive is a unit harmonic force on bead 1 (``drive_kind="force"``), a unit
     prescribed displacement of bead 1 along the drive axis (``"displacement"``, the
-    transducer glued to the first bead; bead 1's other DOFs stay free).
+    transducer glued to the first bead; bead 1's other DOFs stay free), or a unit
+    displacement along the drive axis of a bead glued to the transducer that touches
+    bead 1 through the cell's bead-bead springs (``"transducer-bead"``: the paper glued
+    a bead to its transducers; that bead does not rotate and sits on no magnet, and
+    bead 1 keeps the spring to it that a free end lacks).
 
     Parameters
     ----------
@@ -104,14 +112,14 @@ def finite_chain_spectrum(chain, n_beads: int, f_Hz, *, drive: str = "x",
     planes : list of str, optional
         Solve only these planes (they decouple); ``velocity`` then has only their axes
         (x, y for sagittal, z for horizontal). The drive must lie in them.
-    drive_kind : {"force", "displacement"}
+    drive_kind : {"force", "displacement", "transducer-bead"}
     """
     if not isinstance(n_beads, (int, np.integer)) or n_beads < 1:
         raise ValueError(f"number of beads must be an integer >= 1, got {n_beads!r}")
     if drive not in AXES:
         raise ValueError(f"drive axis must be one of x, y, z, got {drive!r}")
-    if drive_kind not in ("force", "displacement"):
-        raise ValueError(f"drive kind must be 'force' or 'displacement', got {drive_kind!r}")
+    if drive_kind not in DRIVE_KINDS:
+        raise ValueError(f"drive kind must be one of {', '.join(DRIVE_KINDS)}, got {drive_kind!r}")
     if not (math.isfinite(loss_factor) and loss_factor >= 0):
         raise ValueError(f"loss factor must be >= 0, got {loss_factor!r}")
     cell = as_cell(chain)
@@ -136,13 +144,23 @@ def finite_chain_spectrum(chain, n_beads: int, f_Hz, *, drive: str = "x",
     else:
         K0s = np.array([cell.intra_stiffness(substrate(fi))[sel] for fi in f])
     S = None if cell.structural is None else cell.structural[sel]
+    # the transducer bead: bead 1 keeps its spring to it (K_prev) and is pulled by K1^T u0, u0 = e_drive
+    transducer = None
+    if drive_kind == "transducer-bead":
+        if cell.K_prev is None:
+            raise ValueError("this cell does not record its inter-cell springs (K_next/K_prev): build it with "
+                             "assemble_cell")
+        s1 = s[:d]
+        transducer = ((s1[:, None] * cell.K_prev[sel] * s1[None, :]) * (1 + 1j * loss_factor),
+                      -s1 * cell.K1[sel][p_drive, :] * (1 + 1j * loss_factor))
     out_idx = {a: d * (n - 1) + int(local[a][0]) for a in axes}
     vel = {a: np.empty(f.size) for a in axes}
     # batched dense solves over frequency chunks (LAPACK gesv on a stack): a 15-bead
     # plane is 45 x 45, so a stack of 256 costs a few ms; chunks bound the memory
     chunk = max(1, int(2**22 // (N * N)))
     with _one_blas_thread():  # a stack of small solves: BLAS threads only contend
-        _solve_chunks(f, chunk, base, K0s, S, s, d, n, N, p_drive, drive_kind, loss_factor, cell, out_idx, vel)
+        _solve_chunks(f, chunk, base, K0s, S, s, d, n, N, p_drive, drive_kind, loss_factor, cell, out_idx, vel,
+                      transducer)
     return ChainSpectrum(f, vel, n, drive, float(loss_factor), drive_kind)
 
 
@@ -159,7 +177,8 @@ def _one_blas_thread():
     return _CONTROLLER[0].limit(limits=1, user_api="blas")
 
 
-def _solve_chunks(f, chunk, base, K0s, S, s, d, n, N, p_drive, drive_kind, loss_factor, cell, out_idx, vel):
+def _solve_chunks(f, chunk, base, K0s, S, s, d, n, N, p_drive, drive_kind, loss_factor, cell, out_idx, vel,
+                      transducer):
     """Fill ``vel`` chunk by chunk of frequencies.
 
     The chain's dynamic stiffness is block tridiagonal (one d x d block per bead): it
@@ -187,6 +206,9 @@ def _solve_chunks(f, chunk, base, K0s, S, s, d, n, N, p_drive, drive_kind, loss_
         U0 = U[0] if n > 1 else None
         if drive_kind == "force":
             r[:, 0, p_drive] = s[p_drive]
+        elif drive_kind == "transducer-bead":
+            D[:, 0] += transducer[0][None]
+            r[:, 0] = transducer[1][None]
         else:  # u_p = 1 prescribed: row p of the first block becomes the equation x_p = 1 / s_p
             D[:, 0, p_drive, :] = 0.0
             D[:, 0, p_drive, p_drive] = 1.0
