@@ -11,6 +11,8 @@ One module per command group: :mod:`~femgran.cli.lattice` (stiffness,
 dispersion, fit-shear), :mod:`~femgran.cli.magnet` (modes, calibrate,
 convergence, compliance), :mod:`~femgran.cli.coupling` (substrate, table,
 coupled, complex-bands, chain), :mod:`~femgran.cli.force` (force), :mod:`~femgran.cli.run` (run).
+Every command's ``--json`` object is built in (``run``'s: checked against) :mod:`~femgran.cli.json_output`,
+which holds each command's schema: key, JSON type, unit, meaning.
 """
 
 from __future__ import annotations

@@ -9,15 +9,15 @@ import numpy as np
 
 from .._io import atomic_write_mesh
 from ..fem.magnetostatics import FrohlichCurve
+from . import json_output
 from ._options import add_common, require, size_guard
 from .force import add_magnet_bead_options
 
 __all__ = ["register", "cmd_array_force", "KEYS", "parse_beads", "add_array_material_options",
            "array_material_from_args"]
 
-#: The JSON keys of ``femgran array-force --json`` (a contract: DESIGN §9, issue 20).
-KEYS = ("F_N", "F0_N", "F_N_per_bead", "F0_N_per_contact", "F_error_estimate_rel", "F0_error_estimate_rel",
-        "polarity", "beads", "diameter_mm", "height_mm", "gap_um", "ndof", "timings_s")
+#: The JSON keys of ``femgran array-force --json`` (a contract: DESIGN §9, issue 20; defined in :mod:`.json_output`).
+KEYS = json_output.keys("array-force")
 
 
 def parse_beads(text: str):
@@ -105,8 +105,7 @@ def cmd_array_force(args) -> dict:
     r = array_force(args.diameter_mm * 1e-3, args.height_mm * 1e-3, beads=beads, polarity=args.polarity,
                     Br_T=args.Br_T, recoil_mu=args.recoil_mu, bead_diameter=args.bead_diameter_mm * 1e-3,
                     gap=args.gap_um * 1e-6, level=args.level, keep_field=args.out is not None, **bead)
-    result = {k: getattr(r, k) for k in KEYS}
-    result["F_N_per_bead"], result["F0_N_per_contact"] = list(r.F_N_per_bead), list(r.F0_N_per_contact)
+    result = json_output.array_force(r)
     if args.out:
         from .._io import provenance, write_json
         from ..report.plots import save_figure

@@ -10,6 +10,7 @@ from .. import paper
 from .._cache import ResultCache
 from .._io import provenance, write_csv, write_json
 from ..limits import FORCE_LEVEL_MAX, FORCE_LEVEL_MIN
+from . import json_output
 from ._options import add_common, require, size_guard
 from .array_force import add_array_material_options, array_material_from_args, parse_beads
 
@@ -99,9 +100,8 @@ def cmd_array_force_table(args) -> dict:
 
     save_figure(array_force_figure(tab, F_N=args.F_target_N, F0_N=args.F0_target_N), args.out / "array_forces.png")
     write_json(args.out / "provenance.json", side)
-    result = {"rows": len(rows), "wall_s": wall, "csv": "array_force_table.csv", "figure": "array_forces.png",
-              "cached": tab.n_cached,
-              "contours_mm": {pol: {k: [list(x) for x in v] for k, v in c.items()} for pol, c in contours.items()}}
+    result = json_output.array_force_table(len(rows), wall, "array_force_table.csv", "array_forces.png",
+                                           tab.n_cached, contours)
     if not args.json:
         print(f"{len(rows)} entries ({tab.n_cached} from the cache) in {wall:.1f} s: array_force_table.csv, "
               "array_forces.png")

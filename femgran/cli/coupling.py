@@ -49,7 +49,7 @@ from ._options import (
     planes_of,
     setup_from_args,
 )
-from .lattice import dispersion_json
+from . import json_output
 from .magnet import check_cutoff, compliance_of
 
 __all__ = ["register"]
@@ -126,16 +126,10 @@ def cmd_substrate(args) -> dict:
     contact = contact_from_args(args, setup)
     model, _, ic, timings = compliance_of(args, spec, 0.0)
     eff, chain = chain_on_magnet(setup, contact, ic)
-    result = {"Kt_S_contact": eff.Kt_S_contact, "Kt_S_eff": eff.Kt_S_eff, "Kt_N_contact": eff.Kt_N_contact,
-              "Kt_N_eff": eff.Kt_N_eff, "Kt_T_contact": eff.Kt_T_contact, "Kt_T_eff": eff.Kt_T_eff,
-              "eta2_eff": chain.eta2, "gap_edge_Hz": lower_gap_edge_Hz(chain),
-              "gap_edge_contact_only_Hz": lower_gap_edge_Hz(setup.with_substrate(
-                  Kt_S=contact.shear, Kt_N=contact.normal, Kt_T=contact.torsion)),
-              "measured_gap_edge_Hz": paper.MEASURED_GAP_EDGE_HZ, "compliance": ic.diagonal(ic.matrix),
-              "ndof": model.ndof}
     note = assumption_note(spec)
-    if note:
-        result["note"] = note
+    result = json_output.substrate(eff, chain, ic, model.ndof, gap_edge_Hz=lower_gap_edge_Hz(chain),
+                                   gap_edge_contact_only_Hz=lower_gap_edge_Hz(setup.with_substrate(
+                                       Kt_S=contact.shear, Kt_N=contact.normal, Kt_T=contact.torsion)), note=note)
     if args.out:
         write_json(args.out / "substrate.json", result)
         write_json(args.out / "provenance.json",
@@ -214,7 +208,7 @@ def cmd_table(args) -> dict:
                                                          "f_flex1_Hz": s.f_flex1_Hz} for s in sols]})
     write_json(args.out / "substrate_table.json", side)  # the table's sidecar (DESIGN §4) ...
     write_json(args.out / "provenance.json", side)  # ... and the provenance every --out folder has
-    result = {"rows": len(rows), "geometries": len(sols), "wall_s": wall, "csv": "substrate_table.csv"}
+    result = json_output.table(len(rows), len(sols), wall, "substrate_table.csv")
     if not args.json:
         print(f"{len(rows)} rows for {len(sols)} geometries in {wall:.1f} s: substrate_table.csv + .json")
     return result
@@ -227,8 +221,7 @@ def _substrate_of(args, setup, f_max: float):
         return None, {}
     check_cutoff(spec, f_max, f"--substrate fem at {f_max:g} Hz")
     model, _, ic, _ = compliance_of(args, spec, f_max)
-    return dynamic_substrate(setup, ic), {"magnet_ndof": model.ndof, "magnet_modes": int(ic.omega.size),
-                                          "valid_below_Hz": ic.valid_below_Hz}
+    return dynamic_substrate(setup, ic), json_output.fem_substrate(model, ic)
 
 
 def cmd_coupled(args) -> dict:
@@ -251,16 +244,9 @@ def cmd_coupled(args) -> dict:
     red = sol.reduced
     planes = planes_of(args)
     disp = analyse_dispersion(coupled_cell(setup, red), nk=args.nk, planes=planes)
-    result = dispersion_json(disp, setup, planes)
     part = magnet_participation(disp.bands)
-    for p in planes:
-        result["planes"][p]["magnet_participation"] = part[:, disp.bands.plane_columns(p)].T.tolist()
-    result["magnet"] = {"D_mm": spec.diameter * 1e3, "H_mm": spec.height * 1e3, "n_modes": red.n_modes,
-                        "modes_Hz": (red.omega / (2 * math.pi)).tolist(), "planes": list(red.planes),
-                        "f_flex1_Hz": sol.f_flex1_Hz}
     note = assumption_note(spec)
-    if note:
-        result["note"] = note
+    result = json_output.coupled(disp, setup, planes, part, spec, red, sol.f_flex1_Hz, note)
     if args.out:
         write_csv(args.out / "coupled_dispersion.csv", COUPLED_COLUMNS, coupled_rows(disp, part, planes))
         save_figure(coupled_figure(disp, part, planes, sol.f_flex1_Hz, ""), args.out / "coupled_dispersion.png")
@@ -283,8 +269,7 @@ def cmd_complex_bands(args) -> dict:
     size_guard(args, f"{f.size} frequencies", seconds=2e-4 * f.size)  # ~0.2 ms per frequency (12 x 12 eig)
     sub, info = _substrate_of(args, setup, float(f.max()))
     cb = complex_bands(setup, f, substrate=sub)
-    result = {"f_Hz": f.tolist(), "k_pi_over_a": [[[float(z.real), float(z.imag)] for z in kk]
-                                                  for kk in cb.k_pi_over_a()], **info}
+    result = json_output.complex_bands(f.tolist(), cb, info)
     if args.out:
         rows = [(fi, float(z.real), float(z.imag)) for fi, kk in zip(f, cb.k_pi_over_a()) for z in kk]
         write_csv(args.out / "complex_bands.csv", ["f_Hz", "re_k_pi_over_a", "im_k_pi_over_a"], rows)
@@ -322,10 +307,8 @@ def cmd_chain(args) -> dict:
     plane = "horizontal" if args.drive == "z" else "sagittal"
     disp = analyse_dispersion(bead_chain_cell(setup), planes=[plane])
     gaps = disp.gaps[plane]
-    unit = "m/s per N" if args.drive_kind == "force" else "m/s per m"
-    result = {"f_Hz": f.tolist(), "velocity": {a: v.tolist() for a, v in sp.velocity.items()},
-              "gaps_Hz": [[float(lo), float(hi)] for lo, hi in gaps], "plane": plane, "drive_kind": args.drive_kind,
-              "velocity_unit": unit, **info}
+    unit = json_output.velocity_unit(args.drive_kind)
+    result = json_output.chain(f.tolist(), sp, gaps, plane, args.drive_kind, info)
     if args.out:
         # the paper's layout: dispersion of the drive's plane beside the 5- and 15-bead spectra
         spectra = [sp if nb == args.beads else spectrum(nb) for nb in (5, 15)]

@@ -17,15 +17,16 @@ from ..fem.magnetostatics import BH_CURVES, BR_T, RECOIL_MU, bead_force, force_t
 from ..fem.magnetostatics.table import GAP_RANGE_REL, RATIO_RANGE, check_table_inputs, entries_to_compute, entry_cost
 from ..limits import FORCE_LEVEL_MAX, FORCE_LEVEL_MIN
 from ..report.plots import save_figure
+from . import json_output
 from ._options import add_common, option, require, size_guard
 
 __all__ = ["register", "cmd_force", "cmd_force_table", "KEYS", "TABLE_KEYS", "FORCE_TABLE_COLUMNS",
            "FORCE_TABLE_UNITS"]
 
-#: The JSON keys of ``femgran force --json`` (a contract: DESIGN §9).
-KEYS = ("F_N", "F_error_estimate_rel", "gap_um", "B_face_center_T", "method", "ndof", "timings_s")
+#: The JSON keys of ``femgran force --json`` (a contract: DESIGN §9; defined in :mod:`.json_output`).
+KEYS = json_output.keys("force")
 #: The JSON keys of ``femgran force-table --json``.
-TABLE_KEYS = ("rows", "geometries", "wall_s", "csv", "cached")
+TABLE_KEYS = json_output.keys("force-table")
 FORCE_TABLE_COLUMNS = ["D_mm", "H_mm", "F_N", "F_error_estimate_rel", "B_face_center_T"]
 FORCE_TABLE_UNITS = {"D_mm": "mm", "H_mm": "mm", "F_N": "N", "F_error_estimate_rel": "1", "B_face_center_T": "T"}
 
@@ -83,7 +84,7 @@ def cmd_force(args) -> dict:
     r = bead_force(args.diameter_mm * 1e-3, args.height_mm * 1e-3, Br_T=args.Br_T, recoil_mu=args.recoil_mu,
                    bead_diameter=args.bead_diameter_mm * 1e-3, bead_mu_r=args.bead_mu_r, bead_bh=args.bead_bh,
                    gap=args.gap_um * 1e-6, keep_field=args.out is not None)
-    result = {k: getattr(r, k) for k in KEYS}
+    result = json_output.force(r)
     if args.out:
         inputs = {k: getattr(args, k) for k in ("diameter_mm", "height_mm", "Br_T", "recoil_mu", "bead_diameter_mm",
                                                 "bead_mu_r", "bead_bh", "gap_um")}
@@ -176,8 +177,7 @@ def cmd_force_table(args) -> dict:
                                     for (i, j), r in zip(np.ndindex(*tab.shape), rows)])
     write_json(args.out / "force_table.json", side)  # the table's sidecar ...
     write_json(args.out / "provenance.json", side)  # ... and the provenance every --out folder has
-    result = {"rows": len(rows), "geometries": len(rows), "wall_s": wall, "csv": "force_table.csv",
-              "cached": tab.n_cached}
+    result = json_output.force_table(len(rows), wall, "force_table.csv", tab.n_cached)
     if not args.json:
         print(f"{len(rows)} forces ({tab.n_cached} from the cache) in {wall:.1f} s: force_table.csv + .json")
         for r, e in zip(rows, tab.F_error_estimate_rel.ravel()):

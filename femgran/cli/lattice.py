@@ -9,9 +9,10 @@ from .. import paper
 from .._io import provenance, write_csv, write_json
 from ..report import DISPERSION_COLUMNS, dispersion_rows, stiffness_rows
 from ..report.plots import dispersion_figure, save_figure
+from . import json_output
 from ._options import add_chain_options, add_common, chain_inputs, option, planes_of, setup_from_args, size_guard
 
-__all__ = ["register", "dispersion_json"]
+__all__ = ["register"]
 
 
 def register(sub) -> None:
@@ -39,27 +40,13 @@ def register(sub) -> None:
 
 def cmd_stiffness(args) -> dict:
     setup = setup_from_args(args)
-    result = setup.as_dict()
+    result = json_output.stiffness(setup)
     if args.out:
         write_csv(args.out / "stiffness.csv", ["quantity", "value", "unit"], stiffness_rows(setup))
         write_json(args.out / "provenance.json", provenance("stiffness", chain_inputs(args), result=result))
     if not args.json:
         print("\n".join([f"{'quantity':>8}  value"] + [f"{k:>8}  {v:.4g}" for k, v in result.items()]))
     return result
-
-
-def dispersion_json(disp, setup, planes) -> dict:
-    """The ``--json`` object of a dispersion: per plane k, f, gaps and ZGV points."""
-    out = {"f0_Hz": setup.f0_Hz, "planes": {}}
-    for p in planes:
-        b = disp.bands.in_plane(p)
-        out["planes"][p] = {
-            "k_pi_over_a": b.k_pi_over_a.tolist(),
-            "f_Hz": b.frequencies.T.tolist(),
-            "gaps_Hz": [[float(lo), float(hi)] for lo, hi in disp.gaps[p]],
-            "zgv": [{"band": z.band, "k_pi_over_a": z.k_pi_over_a, "f_Hz": z.f_Hz} for z in disp.zgv[p]],
-        }
-    return out
 
 
 def _write_dispersion(out: Path, disp, planes, title, inputs, timings) -> None:
@@ -82,7 +69,7 @@ def cmd_dispersion(args) -> dict:
 
     disp = analyse_dispersion(bead_chain_cell(setup), nk=args.nk, planes=planes)
     timings = {"solve": time.perf_counter() - t}
-    result = dispersion_json(disp, setup, planes)
+    result = json_output.dispersion(disp, setup, planes)
     if args.out:
         title = f"rigid substrate, K̃_S = {setup.Kt_S:.3g} N/m (η2 = {setup.eta2:.3g})"
         _write_dispersion(args.out, disp, planes, title, dict(chain_inputs(args), plane=args.plane, nk=args.nk),
@@ -108,7 +95,7 @@ def cmd_fit_shear(args) -> dict:
 
     kts = fit_substrate_shear(args.gap_edge_Hz, setup)
     fitted = setup.with_substrate(Kt_S=kts)
-    result = {"Kt_S": kts, "eta2": fitted.eta2, "gap_edge_Hz": lower_gap_edge_Hz(fitted)}
+    result = json_output.fit_shear(kts, fitted, lower_gap_edge_Hz(fitted))
     if args.out:
         write_json(args.out / "fit_shear.json", result)
         write_json(args.out / "provenance.json",

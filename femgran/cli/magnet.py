@@ -23,6 +23,7 @@ from ..materials import NDFEB, PRESETS, Material
 from ..fem.solution import two_level_error
 from ..report.modeshapes import render_mode_png
 from ..report.plots import convergence_figure, save_figure
+from . import json_output
 from ._options import (add_common, add_magnet_options, add_top_options, assumption_note, magnet_from_args,
                        magnet_inputs, body_modal_guard, dof_guard, estimated_dofs, modal_guard, positive, require,
                        size_guard)
@@ -160,23 +161,8 @@ def cmd_modes_mesh(args) -> dict:
     modes = solve_modes(model, args.n, backend=args.backend, classify=args.classify)
     timings["solve"] = time.perf_counter() - t
     timings.update({f"solve_{k}": v for k, v in modes.timings_s.items()})
-    result = {
-        "modes": [{"f_Hz": r["f_Hz"], "kind": r["kind"], "polarisation": r["polarisation"],
-                   "residual": r["residual"], "rotation_residual": rr}
-                  for r, rr in zip(modes.records(), _rotation_residuals(modes))],
-        "ndof": model.ndof,
-        "mesh": _mesh_summary(model, args, supports),
-        "material": {"E_GPa": next(iter(model.materials.values())).E / 1e9,
-                     "nu": next(iter(model.materials.values())).nu,
-                     "rho_kg_m3": next(iter(model.materials.values())).rho},
-        "classification": modes.classification, "axis": modes.axis,
-        "sigma_rad2_per_s2": modes.sigma,
-        "timings_s": timings,
-        "backend": modes.backend,
-        "orthogonality_error": modes.orthogonality_error,
-    }
-    if "flexural" in modes.kinds:
-        result["f_flex1_Hz"] = modes.first_flexural_Hz()
+    result = json_output.modes_mesh(modes, model, _mesh_summary(model, args, supports), timings,
+                                    _rotation_residuals(modes))
     if args.out:
         _write_modes_out(args, model, modes, result, dict(mesh=str(args.mesh), mesh_units=args.mesh_units,
                                                           fix=args.fix, order=args.order), timings)
@@ -236,33 +222,11 @@ def cmd_modes(args) -> dict:
     modes = solve_modes(model, args.n, backend=args.backend, classify="beam" if args.classify == "auto" else args.classify)
     timings["solve"] = time.perf_counter() - t
     h = spec.cylinder().mesh_size
-    result = {
-        "modes": [{"f_Hz": r["f_Hz"], "kind": r["kind"], "polarisation": r["polarisation"],
-                   "residual": r["residual"], "rotation_residual": rr}
-                  for r, rr in zip(modes.records(), _rotation_residuals(modes))],
-        "ndof": model.ndof,
-        "mesh": dict(model.mesh.summary(), size_mm=h * 1e3),
-        "timings_s": timings,
-        "backend": modes.backend,
-        "orthogonality_error": modes.orthogonality_error,
-    }
     f1 = modes.first_flexural_Hz() if "flexural" in modes.kinds else None
-    if f1 is not None:
-        result["f_flex1_Hz"] = f1
-        if args.error_estimate:
-            err = _f1_error(spec, f1, args.n, args.backend)
-            if err is not None:
-                result["f_flex1_error_estimate_rel"] = err
-    result["top"] = spec.top
-    if spec.top != "free":
-        body = spec.bead_body()
-        result["bead"] = {"diameter_mm": spec.bead_diameter * 1e3, "mass_kg": body.mass,
-                          "bond_radius_mm": None if spec.bond_radius is None else spec.bond_radius * 1e3,
-                          "tie": "rigid" if spec.top == "bead-bonded" else "point mass on the face-averaged translation"}
+    err = _f1_error(spec, f1, args.n, args.backend) if f1 is not None and args.error_estimate else None
     note = assumption_note(spec)
-    if note:
-        result["note"] = note
-    result["paper_f_flex1_Hz"] = {"tall": paper.TALL_FLEX1_HZ, "short_4mm": paper.SHORT_FLEX1_HZ}
+    result = json_output.modes_magnet(modes, model, spec, timings, _rotation_residuals(modes),
+                                      f_flex1_error_rel=err, note=note)
     if args.out:
         _write_modes_out(args, model, modes, result, magnet_inputs(args), timings)
     if not args.json:
@@ -294,10 +258,7 @@ def cmd_calibrate(args) -> dict:
         if str(exc).startswith("target"):
             raise ValueError(f"--target-f-Hz {args.target_f_Hz:g}: {exc}") from None
         raise
-    result = {"height_mm": H * 1e3, "f_Hz": f}
-    note = assumption_note(spec)
-    if note:
-        result["note"] = note
+    result = json_output.calibrate(H, f, assumption_note(spec))
     if args.out:
         write_json(args.out / "provenance.json",
                    provenance("calibrate", dict(magnet_inputs(args), target_f_Hz=args.target_f_Hz), result=result))
@@ -317,7 +278,7 @@ def cmd_convergence(args) -> dict:
             dof_guard(args, replace(spec, mesh_size=f * h0))
     study = convergence_study(spec, orders=tuple(sorted(set(args.orders))), factors=tuple(args.factors),
                               progress=not args.json)
-    result = study.as_dict()
+    result = json_output.convergence(study)
     if args.out:
         rows = []
         for lv in study.levels:
@@ -402,13 +363,8 @@ def cmd_compliance_mesh(args) -> dict:
              if f_max > 0 else None)
     ic = interface_compliance(model, modes, group=args.interface, backend=args.backend)
     timings["solve"] = time.perf_counter() - t
-    C = ic.matrix
-    result = {"definition": "face", "interface": args.interface,
-              **{k: float(v) for k, v in ic.diagonal(C).items()}, "matrix": C.tolist(),
-              "offdiagonal_rel": ic.offdiagonal_rel(), "interface_dofs": ["u_x", "u_y", "u_z", "theta_y"],
-              "ndof": model.ndof, "mesh": _mesh_summary(model, args, supports), "timings_s": timings}
-    if freqs:
-        result.update(_dynamic_json(ic, freqs))
+    result = json_output.compliance_mesh(ic, model, args.interface, _mesh_summary(model, args, supports), timings,
+                                         freqs)
     if args.out:
         write_json(args.out / "compliance.json", result)
         write_json(args.out / "provenance.json", provenance("compliance", {"mesh": str(args.mesh),
@@ -417,13 +373,6 @@ def cmd_compliance_mesh(args) -> dict:
         print(f"face compliance of {args.interface!r} on {args.mesh}: lateral {result['lateral_m_per_N']:.4e} m/N, "
               f"axial {result['axial_m_per_N']:.4e} m/N, twist {result['twist_rad_per_Nm']:.4e} rad/(N m)")
     return result
-
-
-def _dynamic_json(ic, freqs) -> dict:
-    """The ``dynamic`` part of ``compliance --json``: C(f) at each --f-Hz, its validity, the modes used."""
-    return {"dynamic": [dict(f_Hz=f, **{k: float(v) for k, v in ic.diagonal(c).items()})
-                        for f, c in zip(freqs, ic.dynamic(freqs))],
-            "dynamic_valid_below_Hz": ic.valid_below_Hz, "n_modes": int(ic.omega.size)}
 
 
 def cmd_compliance(args) -> dict:
@@ -442,14 +391,7 @@ def cmd_compliance(args) -> dict:
             f"in [D/1000 = {1e-3 * args.diameter_mm:g} mm, D/2 = {0.5 * args.diameter_mm:g} mm) (inside the top "
             "face, and meshable)")
     model, modes, ic, timings = compliance_of(args, spec, max(freqs, default=0.0))
-    C = ic.matrix
-    result = {"definition": args.definition, **{k: float(v) for k, v in ic.diagonal(C).items()},
-              "matrix": C.tolist(), "offdiagonal_rel": ic.offdiagonal_rel(),
-              "interface_dofs": ["u_x", "u_y", "u_z", "theta_y"], "ndof": model.ndof, "timings_s": timings}
-    if args.definition == "patch":
-        result["patch_radius_mm"] = args.patch_radius_mm
-    if freqs:
-        result.update(_dynamic_json(ic, freqs))
+    result = json_output.compliance_magnet(ic, model, args.definition, timings, freqs, args.patch_radius_mm)
     if args.out:
         write_json(args.out / "compliance.json", result)
         write_json(args.out / "provenance.json", provenance("compliance", magnet_inputs(args), timings))

@@ -10,6 +10,7 @@ from .._cache import ResultCache
 from ..report import FigureRenderer, write_report
 from ..study import default_scene_path, hypothesis_json, load_scene, plan_scene, run_study
 from ..study.plan import check_plan_budget
+from . import json_output
 from ._options import output_folder
 
 __all__ = ["register"]
@@ -46,7 +47,12 @@ def cmd_run(args) -> dict:
         plan = plan_scene(scene, ResultCache(enabled=not args.no_cache))
         if not args.json:
             print(plan.describe())
-        return plan.as_dict()
+        # built by the study layer for now (femgran.study.plan, being rewritten); what --json prints is
+        # checked here against its schema in json_output, the contract's one home
+        out = plan.as_dict()
+        if args.json:
+            json_output.check_keys("run --dry-run", out)
+        return out
     # the figure helper process starts first: it imports matplotlib while the study runs
     with FigureRenderer(workers=min(2, args.workers or 2)) as renderer:
         cache = ResultCache(enabled=not args.no_cache)
@@ -59,7 +65,11 @@ def cmd_run(args) -> dict:
         if progress:
             print("femgran: writing the report", file=sys.stderr, flush=True)
         write_report(result, args.out, total_s=time.perf_counter() - t0, renderer=renderer)
+    # built by the study layer for now (femgran.study.hypothesis, being rewritten); what --json prints is
+    # checked here against its schema in json_output, the contract's one home
     out = hypothesis_json(result)
+    if args.json:
+        json_output.check_keys("run", out)
     if not args.json:
         for m in out["magnets"]:
             print(m["verdict"])

@@ -71,18 +71,6 @@ class ConvergenceStudy:
         ref = (self.reference_Hz if against == "reference" else self.exact_Hz)[kind]
         return abs(level.f_Hz[kind] / ref - 1.0)
 
-    def as_dict(self) -> dict:
-        """JSON-ready dict."""
-        rows = []
-        for lv in self.levels:
-            r = {"order": lv.element_order, "size_mm": lv.mesh_size * 1e3, "ndof": lv.ndof,
-                 "wall_s": lv.wall_s, "f_Hz": lv.f_Hz,
-                 "error_rel": {k: self.error(lv, k) for k in lv.f_Hz if k in self.reference_Hz}}
-            if "torsional" in lv.f_Hz and "torsional" in self.exact_Hz:
-                r["error_exact_rel"] = {"torsional": self.error(lv, "torsional", "exact")}
-            rows.append(r)
-        return {"levels": rows, "reference_Hz": self.reference_Hz, "rate": self.rate, "exact_Hz": self.exact_Hz}
-
 
 def richardson(h: np.ndarray, f: np.ndarray) -> tuple[float, float]:
     """Extrapolate f(h) = f0 + C h^p from three levels; returns (f0, p).
