@@ -18,7 +18,7 @@ from . import plots
 from .plots import save_figure
 
 __all__ = ["FigureRenderer", "BUILDERS", "gap_edge_figure", "map_figure", "coupled_figure", "complex_figure",
-           "percent", "explanations_figure"]
+           "percent", "explanations_figure", "joint_map_figure"]
 
 
 def percent(x) -> str:
@@ -132,7 +132,20 @@ def explanations_figure(shows, edge_Hz, dip_Hz, measured_gaps, f_range_Hz):
 
 #: The builders a figure job may name, with their fixed margins (fractions of the figure),
 #: checked by eye on the paper's study.
+def joint_map_figure(D_mm, H_mm, polarities, F_N, F0_N, F_ok, F0_ok, bands_by_polarity):
+    """The joint test's (D, H) map, one panel per polarity (:func:`femgran.report.plots.plot_joint_map`)."""
+    from matplotlib.figure import Figure
+
+    n = len(polarities)
+    fig = Figure(figsize=(5.6 * n, 5.2))
+    for p, (ax, pol) in enumerate(zip(fig.subplots(1, n, squeeze=False)[0], polarities)):
+        plots.plot_joint_map(D_mm, H_mm, F_N[p], F0_N[p], F_ok[p], F0_ok[p], bands_by_polarity[p], pol, ax)
+    fig.suptitle("where each measurement holds, and where each explanation meets all of them", fontsize=10)
+    return fig
+
+
 BUILDERS = {
+    "joint_map_figure": (joint_map_figure, dict(left=0.07, right=0.98, bottom=0.1, top=0.9, wspace=0.2)),
     "paper_layout_figure": (plots.paper_layout_figure,
                             dict(left=0.065, right=0.985, bottom=0.11, top=0.86, wspace=0.22)),
     "dispersion_figure": (plots.dispersion_figure, dict(left=0.08, right=0.98, bottom=0.1, top=0.87, wspace=0.25)),

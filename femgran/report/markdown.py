@@ -76,6 +76,7 @@ def write_report(result, out: Path, *, total_s: float | None = None, renderer=No
     # the answer comes first in report.md but last here: its figures' helper is drawing the others
     # while a deferred hypothesis test is computed (StudyResult.competing)
     rest, r.md = r.md, []
+    _joint(r, result)
     _answer(r, result)
     r.md = head + r.md + rest
     # figures last, then the report and provenance
@@ -116,7 +117,13 @@ def _answer(r: _Report, result) -> None:
         return
     scene = result.plan.scene
     hs = scene.hypotheses
-    r.md += ["## The answer: which explanation fits everything measured?", "",
+    title = ("## The single-unknown sweep (the previous test, kept as a diagnostic)" if result.joint is not None
+             else "## The answer: which explanation fits everything measured?")
+    r.md += [title, "",
+             *(["Unlike the joint test above, this sweep holds F at the scene's value, ties the tall magnet's H "
+                "to the paper's 3.4 kHz at every D and reads the dip on the finite chains: its verdicts are set "
+                "by those choices (issue 21), so they do not answer the question.", ""]
+               if result.joint is not None else []),
              "Each hypothesis is fitted to the lower edge alone (read as the measurement was: the first "
              "resonance of the 5-bead spectrum, x drive, x velocity) and judged on every other observable. "
              "The unknowns no fit fixes are swept: the drive (" + ", ".join(hs.drive_kinds) + "), the magnet "
@@ -211,6 +218,128 @@ def _answer(r: _Report, result) -> None:
     r.md += _md_table(["model", "beads", "drive", "chain edge (Hz)", "lattice edge (Hz)", "bias"], brows)
     r.md += [f"Magnet modal loss factor {ex.magnet_loss_factor:g}, chain springs {scene.chain.loss_factor:g}. "
              "η1…η5, p and f0 are defined in `docs/physics.md`.", ""]
+
+
+def _check_cell(c) -> str:
+    """A joint-test check: predicted value, residual, ✓/✗."""
+    mark = "✓" if c.consistent else "✗"
+    if c.predicted is None:
+        return f"none {mark}"
+    if c.name == "gaps":
+        return f"{c.predicted:.0f} closed gaps {mark}"
+    if c.name == "short-weaker":
+        return f"{100 * c.predicted:+.1f} % vs Hertz {mark}"
+    if c.name == "lambda":
+        return f"λ {c.predicted:.3g} µm {mark}"
+    if c.unit == "N":
+        return f"{c.predicted:.2f} N ({100 * c.residual_rel:+.0f} %) {mark}"
+    return f"{c.predicted:.0f} Hz ({100 * c.residual_rel:+.1f} %) {mark}"
+
+
+def _joint(r: _Report, result) -> None:
+    """The answer: the joint test (every measurement, the unknowns searched together)."""
+    jt = result.joint
+    if jt is None:
+        return
+    js = jt.settings
+    r.md += [f"**Answer.** {jt.sentence()}", "",
+             "## The joint test: every measurement, the unknowns searched together", "",
+             f"Each explanation is judged on what the paper measured, nothing else. The tall magnets' diameter D "
+             f"and height H are both free ({js.diameters_mm[0]:g}–{js.diameters_mm[-1]:g} mm and "
+             f"{js.heights_mm[0]:g}–{js.heights_mm[-1]:g} mm; the 4 mm magnets share D), and so are the "
+             f"magnets' polarity ({', '.join(js.polarities)}), their support ({', '.join(js.supports)}), how the "
+             f"transducer drives bead 1 ({', '.join(js.drive_kinds)}; the transducer bead is the bead the paper "
+             "glued to its transducer, touching bead 1) and, for rough contact, the elastic length λ, fitted to "
+             f"the edge at each point and then held to its plausible range {js.lambda_range_um[0]:g}–"
+             f"{js.lambda_range_um[1]:g} µm (`docs/physics.md`). The forces F and F0 come from the array's "
+             f"magnetostatics ({js.array_beads} beads on {js.array_beads} magnets, mesh level {js.force_level:g}), "
+             "so a magnet size predicts them: they are measurements like the frequencies. A hypothesis's "
+             "**consistent region** is where every measurement holds at once, under some polarity, support and "
+             f"drive; it is read on a {js.fine_points} x {js.fine_points} grid interpolated linearly in "
+             f"(log D, log H) between {len(js.diameters_mm)} x {len(js.heights_mm)} exact solves per variant.", ""]
+    r.md += ["### The measurements and their tolerances", ""]
+    rows = []
+    for m in jt.measurements:
+        t = jt.tolerances.get(m.name)
+        if m.name in ("F", "F0"):
+            lo, hi = _force_spread(m.name)
+            tol = (f"± {m.uncertainty:g} N measured, with the model's mesh error estimate and its spread over the "
+                   f"steel's curve, B_r and a coating ({100 * lo:+.0f} % / {100 * hi:+.0f} % for alternating "
+                   "polarity)")
+        elif t is not None:
+            tol = t.describe()
+        elif m.name == "gaps":
+            tol = "exact count"
+        else:
+            tol = "edge at least the edge tolerance below Hertz on rigid magnets at the same forces"
+        rows.append([m.name, f"{m.value:g} {m.unit}".strip(), m.what, tol])
+    r.md += _md_table(["measurement", "value", "what and where", "tolerance"], rows)
+    r.md += ["### Each explanation at its best point", "",
+             "Inside a consistent region the best point is the most central one (smallest worst residual against "
+             "its tolerance); without one, the point failing the fewest measurements. Values there are "
+             "interpolated from the grid.", ""]
+    names = ["F", "F0", "edge", "dip", "gaps", "short-weaker", "lambda"]
+    rows = []
+    for reg in jt.regions:
+        if not reg.judged:
+            rows.append([f"**{reg.name}** {reg.title}", f"not judged: {reg.note}"] + ["–"] * (len(names) + 1))
+            continue
+        by = {c.name: c for c in reg.best.checks}
+        rows.append([f"**{reg.name}** {reg.title}", reg.best.describe()]
+                    + [_check_cell(by[n]) if n in by else "–" for n in names]
+                    + ["**yes**" if reg.consistent else "no"])
+    r.md += _md_table(["explanation", "best point", *names, "consistent somewhere"], rows)
+    r.md += [f"- {reg.summary()}" for reg in jt.regions]
+    for reg in jt.regions:
+        if reg.lambda_fitted_um:
+            lo, hi = reg.lambda_fitted_um
+            r.md.append(f"- {reg.name}: the edge fit puts λ in {lo:.3g}–{hi:.3g} µm over the grid; the verdict "
+                        f"rests on the plausible range {js.lambda_range_um[0]:g}–{js.lambda_range_um[1]:g} µm.")
+    r.md += ["", "### Model claims (the paper's FEM and fitted model), not constraints", ""]
+    rows = []
+    for reg in jt.regions:
+        if reg.judged:
+            for c in reg.best.claims:
+                rows.append([reg.name, c.name, "–" if c.predicted is None else f"{c.predicted:.0f} Hz",
+                             "–" if c.residual_rel is None else f"{100 * c.residual_rel:.1f} %",
+                             "agrees" if c.consistent else "differs"])
+    r.md += _md_table(["explanation", "the paper's fitted model's gap (upper bound)", "this model's nearest "
+                       "closed gap (upper bound)", "worst bound difference", "within 3 %"], rows)
+    if jt.discriminators:
+        r.md += ["### What would tell them apart", "",
+                 "Predicted by each explanation at its best point (the nearest exact grid point), for "
+                 "measurements the paper did not make:", ""]
+        hyps = [n for n, _ in jt.discriminators[0].predicted_Hz]
+        rows = [[d.what] + [("–" if v is None else f"{v:.0f} Hz") for _, v in d.predicted_Hz]
+                + ["–" if d.spread_rel is None else f"{100 * d.spread_rel:.0f} %",
+                   "yes" if d.separates else "no"] for d in jt.discriminators]
+        r.md += _md_table(["measurement", *hyps, "spread", f"separates (> 2 x the edge tolerance "
+                           f"{100 * jt.tolerances['edge'].total_rel:.1f} %)"], rows)
+    bands = []
+    for p in range(len(jt.polarities)):
+        per = {}
+        for reg in jt.regions:
+            if reg.judged:
+                per[reg.name] = (reg.ok["edge"][p].any(axis=(0, 1)), reg.ok["dip"][p].any(axis=(0, 1)),
+                                 reg.region[p].any(axis=(0, 1)))
+        bands.append(per)
+    r.figure(("joint_map.png", "joint_map_figure", (jt.D_mm, jt.H_mm, jt.polarities, jt.F_N, jt.F0_N, jt.F_ok,
+                                                     jt.F0_ok, bands), 2))
+    r.md += ["![the joint test's (D, H) map](joint_map.png)", "",
+             "The map: where F and F0 meet their measurements (shaded, with the measured level's line), where each "
+             "explanation meets the edge (dashed outline) and the dip (dotted), and its consistent region "
+             "(hatched), for each polarity; any support and drive.", ""]
+    r.csv("joint.csv", ["hypothesis", "consistent", "D_min_mm", "D_max_mm", "H_min_mm", "H_max_mm",
+                        "lambda_min_um", "lambda_max_um", "best_point", "failing_at_best"],
+          [(reg.name, reg.consistent, *(reg.D_range_mm or ("", "")), *(reg.H_range_mm or ("", "")),
+            *(reg.lambda_range_um or ("", "")), reg.best.describe() if reg.best else "",
+            " ".join(reg.best.failing) if reg.best else "") for reg in jt.regions])
+
+
+def _force_spread(name: str) -> tuple:
+    from ..study.joint import FORCE_MODEL_SPREAD
+
+    return FORCE_MODEL_SPREAD[(name, "alternating")]
 
 
 def _chain(r: _Report, result) -> None:

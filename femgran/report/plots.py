@@ -402,6 +402,58 @@ def array_force_figure(table, **kw):
     return fig
 
 
+#: One colour per hypothesis of the joint test.
+HYPOTHESIS_COLOURS = {"H0": "tab:gray", "H1": "tab:red", "H2": "tab:green", "H3": "tab:purple"}
+
+
+def plot_joint_map(D_mm, H_mm, F_N, F0_N, F_ok, F0_ok, bands: dict, polarity: str, ax=None, *,
+                   F_measured_N: float = paper.F_N, F0_measured_N: float = paper.F0_N):
+    """The joint test's (D, H) map at one polarity: each measurement's band and each hypothesis's region.
+
+    ``F_N``, ``F0_N``, ``F_ok``, ``F0_ok``: (nD, nH) on the fine grid; ``bands[name]`` = (edge_ok, dip_ok,
+    region), boolean (nD, nH) masks of one hypothesis (any support and drive). The forces' bands are
+    shaded, each hypothesis's edge band outlined dashed, its dip band dotted and its consistent region
+    filled and hatched.
+    """
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    if ax is None:
+        from matplotlib.figure import Figure
+
+        ax = Figure(figsize=(6, 5)).add_subplot()
+    D, H = np.asarray(D_mm), np.asarray(H_mm)
+    X, Y = np.meshgrid(D, H, indexing="ij")
+    handles = []
+    for ok, val, level, colour, label in ((F_ok, F_N, F_measured_N, "tab:blue", "F"),
+                                          (F0_ok, F0_N, F0_measured_N, "tab:orange", "F0")):
+        ok = np.asarray(ok, float)
+        if ok.any():
+            ax.contourf(X, Y, ok, levels=[0.5, 1.5], colors=[colour], alpha=0.18)
+        val = np.asarray(val, float)
+        if np.nanmin(val) < level < np.nanmax(val):
+            ax.contour(X, Y, val, levels=[level], colors=[colour], linewidths=1.2)
+        handles.append(Patch(facecolor=colour, alpha=0.3, edgecolor=colour,
+                             label=f"{label} = {level:g} N within its tolerance (line: {level:g} N)"))
+    for name, (edge_ok, dip_ok, region) in bands.items():
+        c = HYPOTHESIS_COLOURS.get(name, "k")
+        for mask, style in ((edge_ok, "--"), (dip_ok, ":")):
+            m = np.asarray(mask, float)
+            if 0 < m.sum() < m.size:
+                ax.contour(X, Y, m, levels=[0.5], colors=[c], linestyles=style, linewidths=1.1)
+        reg = np.asarray(region, float)
+        if reg.any():
+            ax.contourf(X, Y, reg, levels=[0.5, 1.5], colors=[c], alpha=0.35, hatches=["//"])
+        handles.append(Line2D([], [], color=c, ls="--", label=f"{name}: edge band (dashed), dip band (dotted)"
+                              + (", consistent region (hatched)" if reg.any() else ", no consistent region")))
+    ax.set_yscale("log")
+    ax.set_xlabel("magnet diameter D (mm)")
+    ax.set_ylabel("tall magnet height H (mm)")
+    ax.set_title(f"{polarity} polarity", fontsize=10)
+    ax.legend(handles=handles, fontsize=6.5, loc="upper left", framealpha=0.85)
+    return ax
+
+
 def save_figure(fig, path, dpi: int = 120):
     """Save a Figure as PNG atomically (temporary file, then rename)."""
     buf = io.BytesIO()

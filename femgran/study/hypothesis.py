@@ -296,6 +296,8 @@ def hypothesis_json(result) -> dict:
     ex = result.competing()
     if ex is not None:
         out.update(explanations_json(ex))
+    if getattr(result, "joint", None) is not None:
+        out["joint"] = joint_json(result.joint)
     pm = hyp.paper_magnet
     if pm is not None:
         out["paper_magnet"] = {"f_flex1_Hz": pm.f_target_Hz, "F_N": pm.F_target_N, "D_mm": pm.D_at_target_mm,
@@ -351,3 +353,48 @@ def explanations_json(ex) -> dict:
                                    "chain_edge_Hz": b.chain_edge_Hz, "lattice_edge_Hz": b.lattice_edge_Hz,
                                    "bias_rel": b.bias_rel} for b in ex.bias],
             "magnet_loss_factor": ex.magnet_loss_factor}
+
+
+def _joint_check_json(c) -> dict:
+    return {"name": c.name, "measured": _json_value(c.measured), "predicted": _json_value(c.predicted),
+            "residual_rel": _json_value(c.residual_rel), "tolerance_rel": _json_value(c.tolerance_rel),
+            "consistent": bool(c.consistent), "unit": c.unit}
+
+
+def joint_json(jt) -> dict:
+    """The ``joint`` object of ``femgran run --json``: the answer sentence, the measurements with their
+    tolerances, and per hypothesis its consistent region, best point and model-claim checks."""
+    def rng(x):
+        return None if x is None else [float(x[0]), float(x[1])]
+
+    hyps = []
+    for reg in jt.regions:
+        b = reg.best
+        hyps.append({
+            "name": reg.name, "title": reg.title, "judged": reg.judged, "note": reg.note,
+            "consistent": reg.consistent, "summary": reg.summary(),
+            "region": {"D_mm": rng(reg.D_range_mm), "H_mm": rng(reg.H_range_mm),
+                       "lambda_um": rng(reg.lambda_range_um),
+                       "variants": [{"polarity": p, "support": s, "drive_kind": k} for p, s, k in reg.variants]},
+            "lambda_fitted_um": rng(reg.lambda_fitted_um),
+            "best": None if b is None else {
+                "D_mm": b.D_mm, "H_mm": b.H_mm, "polarity": b.polarity, "support": b.support,
+                "drive_kind": b.drive_kind, "lambda_um": b.lambda_um, "F_N": b.F_N, "F0_N": b.F0_N,
+                "checks": [_joint_check_json(c) for c in b.checks],
+                "model_claims": [_joint_check_json(c) for c in b.claims], "failing": list(b.failing)},
+        })
+    return {
+        "answer": jt.sentence(),
+        "measurements": [{"name": m.name, "value": m.value, "unit": m.unit, "uncertainty": m.uncertainty,
+                          "what": m.what} for m in jt.measurements],
+        "tolerances": {n: {"total_rel": t.total_rel, "measurement_rel": t.measurement_rel,
+                           "inputs": [{"what": w, "rel": r} for w, r in t.inputs]} for n, t in jt.tolerances.items()},
+        "model_claims": [{"name": c.name, "value": c.value, "unit": c.unit, "what": c.what} for c in jt.claims],
+        "hypotheses": hyps,
+        "discriminators": [{"name": d.name, "what": d.what,
+                            "predicted_Hz": {h: _json_value(v) for h, v in d.predicted_Hz},
+                            "spread_rel": _json_value(d.spread_rel), "separates": d.separates}
+                           for d in jt.discriminators],
+        "grid": {"D_mm": [float(x) for x in jt.settings.diameters_mm], "H_mm": [float(x) for x in jt.settings.heights_mm],
+                 "polarities": list(jt.polarities), "drive_kinds": list(jt.drive_kinds)},
+    }

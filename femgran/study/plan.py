@@ -31,7 +31,7 @@ from ..materials import NDFEB
 from .scene import COMPUTE_ITEMS, MagnetEntry, Scene
 
 __all__ = ["FemJob", "Plan", "plan_scene", "check_plan_budget", "setup_for", "sweep_specs", "sweep_label", "CALIBRATION_RTOL",
-           "convention_fields"]
+           "convention_fields", "joint_specs", "joint_label", "joint_force_heights"]
 
 #: Relative tolerance of a sweep magnet's f_flex1 calibration.
 CALIBRATION_RTOL = 2e-4
@@ -48,7 +48,8 @@ class FemJob:
     coarser mesh), ``map`` (a point of the (D, H) map), ``map-check`` (a scene
     magnet on the map's mesh, giving the map's error), ``sweep`` (a scene magnet at
     one diameter and support of the hypotheses' sweep, its height recalibrated when
-    ``calibrate_Hz`` > 0) or ``table`` (a table geometry).
+    ``calibrate_Hz`` > 0), ``joint`` (a (D, H, support) point of the joint test's grid) or ``table``
+    (a table geometry).
     """
 
     role: str
@@ -245,6 +246,8 @@ def plan_scene(scene: Scene, cache=None) -> Plan:
     if "hypothesis" in items and uses_magnets:
         for m, D, support, spec, target in sweep_specs(scene):
             job("sweep", sweep_label(m.name, D, support), spec, cutoff, 4, True, target)
+        for spec in joint_specs(scene):
+            job("joint", joint_label(spec), spec, cutoff, 4, True)
         for variant in scene.hypotheses.conventions:
             inputs = {"variant": variant, "f_cutoff_Hz": cutoff, "short_mesh_factor": scene.hypotheses.short_mesh_factor,
                       "spec": convention_fields(scene), "version": CONVENTION_VERSION}
@@ -277,6 +280,13 @@ def plan_scene(scene: Scene, cache=None) -> Plan:
                      "rigid and FEM magnets; verdicts" + ("; (D, H) map" if scene.map.enabled else ""))
         steps.append("hypothesis test: H0-H3 fitted to the lower edge and judged on every observable, over the "
                      "unknowns; H1 with each convention of the paper's FEM")
+        if scene.joint.enabled and uses_magnets:
+            js = scene.joint
+            steps.append(f"array forces F, F0 ({js.array_beads} beads, level {js.force_level:g}) over D "
+                         f"{list(js.diameters_mm)} mm x H {list(joint_force_heights(scene))} mm, "
+                         f"{' and '.join(js.polarities)} polarity (cached)")
+            steps.append("joint test: H0-H3 judged on every measurement (F, F0, edge, dip, gap count, short magnets) "
+                         "over D, H, polarity, support and drive jointly")
     if "substrate-table" in items:
         t = scene.table
         steps.append(f"substrate table ({t.n_frequencies} frequencies x {len(t.shear_models)} shear models)")
@@ -301,6 +311,37 @@ def convention_fields(scene: Scene) -> dict:
     m = scene.magnets[0]
     return {"element_order": scene.mesh.order, "resolution": scene.mesh.resolution,
             "material": m.material}
+
+
+def joint_label(spec: MagnetSpec) -> str:
+    """The label of a joint-grid job: diameter, height, support."""
+    return f"D{spec.diameter * 1e3:g}-H{spec.height * 1e3:g}-{spec.support}"
+
+
+def joint_force_heights(scene: Scene) -> tuple:
+    """The heights of the joint test's array-force grid [mm]: ``force_heights_mm`` and the short magnets'."""
+    from .joint import short_height_mm
+
+    return tuple(sorted(set(scene.joint.force_heights_mm) | {short_height_mm(scene)}))
+
+
+def joint_specs(scene: Scene) -> list:
+    """The FEM magnets of the joint test: every D x (tall heights and the short height) x support, meshed
+    ``mesh_factor`` times coarser than the default (their two-level error is the map's kind of estimate)."""
+    js = scene.joint
+    if not js.enabled or not scene.magnets:
+        return []
+    from .joint import short_height_mm
+
+    tall = scene.magnets[0]
+    out = []
+    for D in js.diameters_mm:
+        for H in sorted(set(js.heights_mm) | {short_height_mm(scene)}):
+            h = js.mesh_factor * default_mesh_size(D * 1e-3, H * 1e-3, scene.mesh.resolution == "fine")
+            for support in js.supports:
+                out.append(_magnet_spec(scene, tall, diameter=D * 1e-3, height=H * 1e-3, support=support,
+                                        mesh_size=h))
+    return out
 
 
 def sweep_label(name: str, D_mm: float, support: str) -> str:

@@ -33,7 +33,8 @@ from ..materials import NDFEB
 from .forces import ArrayForces, MagnetForce, array_forces, bead_bead_force_of, force_of, magnet_force
 from .competing import CompetingExplanations, competing_explanations
 from .hypothesis import Hypothesis, hypothesis
-from .plan import CALIBRATION_RTOL, Plan, convention_fields, setup_for
+from .joint import ForceGrid, JointMagnets, JointResult, joint_test
+from .plan import CALIBRATION_RTOL, Plan, convention_fields, joint_force_heights, setup_for
 from .scene import MagnetEntry, Scene
 
 __all__ = ["MagnetResult", "CoupledDispersion", "SubstrateTable", "StudyResult", "run_study"]
@@ -124,6 +125,8 @@ class StudyResult:
     reused: int = 0
     explanations: CompetingExplanations | None = None
     complex_bands_by_plane: dict = field(default_factory=dict)
+    #: the joint test (scenes with a [joint] table): every hypothesis on every measurement, unknowns jointly
+    joint: JointResult | None = None
     #: with ``run_study(defer_explanations=True)``: computes the explanations on first use (:meth:`competing`)
     explain: object = field(default=None, repr=False)
     _deferred: dict = field(default_factory=dict, repr=False)
@@ -333,12 +336,41 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
         else:
             with _timed(timings, "explanations"):
                 expl = explain()
+    joint = None
+    if "hypothesis" in items and scene.joint.enabled and scene.magnets:
+        with _timed(timings, "joint-forces"):
+            forces = joint_forces(scene, cache, workers, progress)
+        with _timed(timings, "joint"):
+            joint = joint_test(scene, forces, _joint_magnets(plan, sols), lambda m: _progress(m, progress))
     cbands, cbands_by_plane, spectra = _waves(scene, items, planes, setup, magnets, timings, progress)
     with _timed(timings, "table"):
         table = _table(scene, magnets, by_role.get("table", {})) if "substrate-table" in items else None
     return StudyResult(plan, setup, magnets, dispersion, coupled, cbands, spectra, table, hyp, timings,
                        reused=plan.n_solves - n_solved, explanations=expl, complex_bands_by_plane=cbands_by_plane,
-                       explain=deferred)
+                       explain=deferred, joint=joint)
+
+
+def joint_forces(scene: Scene, cache=None, workers: int | None = None, progress: bool = True,
+                 scheduler: str | None = None) -> ForceGrid:
+    """The joint test's array forces: F and F0 over its diameters x force heights x polarities (cached entries)."""
+    from ..fem.magnetostatics.array_table import array_force_table
+
+    js = scene.joint
+    H = joint_force_heights(scene)
+    _progress(f"array forces: {len(js.diameters_mm)} x {len(H)} magnets x {len(js.polarities)} polarities "
+              f"({js.array_beads} beads, level {js.force_level:g})", progress)
+    table = array_force_table([d * 1e-3 for d in js.diameters_mm], [h * 1e-3 for h in H], polarities=js.polarities,
+                              beads=js.array_beads, Br_T=scene.magnets[0].Br_T,
+                              bead_diameter=scene.beads.diameter_mm * 1e-3, level=js.force_level, workers=workers,
+                              cache=cache, progress=progress, scheduler=scheduler)
+    return ForceGrid.from_table(table)
+
+
+def _joint_magnets(plan: Plan, sols: dict) -> JointMagnets | None:
+    """The joint grid's solved magnets, keyed by (D [mm], H [mm], support) from each job's spec."""
+    grid = {(round(j.spec.diameter * 1e3, 9), round(j.spec.height * 1e3, 9), j.spec.support): sols[j.key]
+            for j in plan.fem_jobs if j.role == "joint"}
+    return JointMagnets(grid) if grid else None
 
 
 def _magnet_results(scene: Scene, items, by_role: dict, cache, progress: bool) -> list:

@@ -40,6 +40,7 @@ from ..limits import (ASPECT_RANGE, BEAD_DIAMETER_RANGE_MM, LOSS_FACTOR_MAX, LOS
                       MAX_FREQUENCY_HZ, MAX_SCENE_MAGNETS, P_RANGE, P_REASON)
 from ..materials import NDFEB, STEEL_440C, Material
 from ._toml import SceneError, _key_lines, _known, _load, _Reader, _table_reader
+from .measurements import JointSettings, parse_joint
 from .observables import HypothesesSettings, Observable, parse_hypotheses, parse_observed
 
 __all__ = [
@@ -177,6 +178,7 @@ class Scene:
     observed: tuple = ()
     hypotheses: HypothesesSettings = field(default_factory=HypothesesSettings)
     source: str = "<scene>"
+    joint: JointSettings = field(default_factory=JointSettings)
 
     def wants(self, item: str) -> bool:
         """Whether ``item`` is among the things to compute."""
@@ -193,7 +195,7 @@ class Scene:
 
 
 _MATERIAL_KEYS = ("material", "E_GPa", "nu", "rho_kg_m3")
-_TABLES = ("study", "beads", "contacts", "magnets", "mesh", "chain", "map", "table", "observed", "hypotheses")
+_TABLES = ("study", "beads", "contacts", "magnets", "mesh", "chain", "map", "table", "observed", "hypotheses", "joint")
 
 
 def parse_scene(text: str, name: str = "scene", source: str = "<scene>", data_dirs=()) -> Scene:
@@ -231,9 +233,10 @@ def parse_scene(text: str, name: str = "scene", source: str = "<scene>", data_di
     _check_magnets_given(source, study, magnets, tb)
     observed = parse_observed(data.get("observed", []), source, lines, data_dirs=data_dirs)
     hyp = parse_hypotheses(table("hypotheses"))
+    joint = parse_joint(table("joint"), "joint" in data)
     _check_observed(source, study, magnets, observed)
     return Scene(study=study, beads=beads, contacts=contacts, magnets=magnets, mesh=mesh, chain=chain,
-                 map=mp, table=tb, observed=observed, hypotheses=hyp, source=source)
+                 map=mp, table=tb, observed=observed, hypotheses=hyp, source=source, joint=joint)
 
 
 def _study(r: _Reader, name: str) -> StudySpec:

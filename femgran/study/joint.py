@@ -1,0 +1,783 @@
+"""The joint test: magnet size, polarity, support, drive and contact fitted together to every measurement.
+
+Each explanation of the soft bead-magnet shear (H0 Hertz on rigid magnets, H1 Hertz on the FEM
+magnets, H2 rough contact on rigid magnets, H3 rough contact on the FEM magnets) is judged on the
+paper's measurements only (:data:`femgran.study.measurements.PAPER_MEASUREMENTS`): the forces F
+and F0, the 5-bead edge, the dip (the lattice's ZGV), the gap count and the short magnets' weak
+K̃_S. The unknowns are searched jointly: the tall magnets' diameter D and height H (both free),
+the short magnets' D (the tall ones'; height 4 mm), polarity, support, the drive (force,
+displacement, or the transducer's glued bead touching bead 1), and for H2/H3 the rough contact's
+λ, fitted to the edge at every other unknown and then held to its plausible range.
+
+How (DESIGN §6): on a coarse (D, H) grid, at every polarity, support and drive, the forces come
+from the array's magnetostatics (:class:`ForceGrid`, interpolated in log H), each hypothesis's
+cell is built at those forces and its features are computed exactly; every feature is then
+interpolated linearly in (log D, log H) onto a fine grid (in the log of each positive feature), where each measurement's tolerance (its own
+uncertainty plus the spread of the prediction over the inputs' uncertainties,
+:func:`frequency_tolerances`) is applied. A hypothesis's **consistent region** is the set of fine
+points where every measurement holds under some polarity, support and drive.
+
+The paper's model claims (its FEM's 3.4 kHz and 22.7 kHz, its fitted model's gaps) are checked in
+their own rows at each hypothesis's best point, never as constraints.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..coupling import coupled_cell
+from ..lattice import bead_chain_cell
+from ..lattice.features import ExtractorSettings, lattice_features
+from .explanations import Context, chain_first_resonance_Hz, k0_edge_Hz
+from .measurements import PAPER_MEASUREMENTS, PAPER_MODEL_CLAIMS, JointSettings, Measurement
+from .observables import Observable
+from .plan import setup_for
+from .scene import Scene
+
+__all__ = ["JOINT_HYPOTHESES", "FORCE_MODEL_SPREAD", "ForceGrid", "JointMagnets", "Tolerance", "JointCheck",
+           "JointPoint", "HypothesisRegion", "Discriminator", "JointResult", "frequency_tolerances",
+           "closed_stop_bands", "joint_test", "JointContext", "fit_lambda_um", "ModelFactory", "short_height_mm"]
+
+#: name -> (title, contact model, on the FEM magnets?)
+JOINT_HYPOTHESES = {
+    "H0": ("Hertz-Mindlin contact on rigid magnets", "hertz", False),
+    "H1": ("magnet compliance: Hertz contact on the FEM magnets (dynamic)", "hertz", True),
+    "H2": ("rough contact (K̃_S = F / lambda) on rigid magnets", "rough", False),
+    "H3": ("rough contact on the FEM magnets", "rough", True),
+}
+
+#: Relative spread (low, high) of the array model's F and F0 over what is not known of the steel and
+#: the magnets — the 440C curve's mu_i 50-1000 and J_s 1.2-1.6 T, B_r +-2 %, a 0-30 um coating —
+#: measured at the tall magnets by benchmarks/bench_array_sensitivity.py (docs/validation.md) and
+#: taken to hold over the grid. For equal polarity F0 < 0 and the spread is of its magnitude.
+FORCE_MODEL_SPREAD = {("F", "alternating"): (-0.127, 0.036), ("F0", "alternating"): (-0.389, 0.118),
+                      ("F", "equal"): (-0.116, 0.035), ("F0", "equal"): (-0.042, 0.333)}
+
+#: The edge's chain and reading (the paper's text: 5 beads, x drive, x velocity).
+_EDGE = Observable("edge", "gap_edge", value_Hz=1870.0, beads=(5,), drive="x", velocity="x")
+#: Where the ZGV of a model is looked for around the measured dip (relative).
+_ZGV_WINDOW = 0.3
+
+
+# ----------------------------------------------------------------------------- inputs
+
+
+@dataclass(frozen=True, eq=False)
+class ForceGrid:
+    """F and F0 [N] of the magnetostatic chain over (polarity, D, H), with their relative error estimates.
+
+    ``F_N[p, i, j]`` is ``polarities[p]``, ``D_mm[i]``, ``H_mm[j]``; :meth:`at` interpolates linearly in
+    log D and log H (:meth:`at`).
+    """
+
+    polarities: tuple
+    D_mm: np.ndarray
+    H_mm: np.ndarray
+    F_N: np.ndarray
+    F0_N: np.ndarray
+    F_error_rel: np.ndarray
+    F0_error_rel: np.ndarray
+
+    @classmethod
+    def from_table(cls, table) -> "ForceGrid":
+        """From a :class:`femgran.fem.magnetostatics.ArrayForceTable` (SI)."""
+        return cls(tuple(table.polarities), np.asarray(table.D_m) * 1e3, np.asarray(table.H_m) * 1e3,
+                   np.asarray(table.F_N), np.asarray(table.F0_N), np.asarray(table.F_error_estimate_rel),
+                   np.asarray(table.F0_error_estimate_rel))
+
+    def at(self, polarity: str, D_mm, H_mm) -> tuple:
+        """(F, F0, F error, F0 error) at (D, H) [mm] (arrays broadcast); outside the grid: an error.
+
+        Interpolated linearly in (log D, log H), each force in the log of its magnitude (a force grows
+        about as a power of the magnet's size and saturates with H; its sign is kept when it does not
+        change over the grid, else the force itself is interpolated).
+        """
+        D, H = np.broadcast_arrays(np.asarray(D_mm, float), np.asarray(H_mm, float))
+        if (D.min() < self.D_mm[0] * (1 - 1e-9) or D.max() > self.D_mm[-1] * (1 + 1e-9)
+                or H.min() < self.H_mm[0] * (1 - 1e-9) or H.max() > self.H_mm[-1] * (1 + 1e-9)):
+            raise ValueError(f"(D, H) outside the force grid D {self.D_mm[0]:g}-{self.D_mm[-1]:g} mm, "
+                             f"H {self.H_mm[0]:g}-{self.H_mm[-1]:g} mm")
+        p = self.polarities.index(polarity)
+        pts = np.stack([np.log(np.clip(D, self.D_mm[0], self.D_mm[-1])),
+                        np.log(np.clip(H, self.H_mm[0], self.H_mm[-1]))], axis=-1).reshape(-1, 2)
+        out = []
+        for arr, signed in ((self.F_N, True), (self.F0_N, True), (self.F_error_rel, False),
+                            (self.F0_error_rel, False)):
+            out.append(_loglog(self.D_mm, self.H_mm, arr[p], pts, signed).reshape(D.shape))
+        return tuple(out)
+
+
+def _loglog(D, H, values, pts, signed: bool) -> np.ndarray:
+    """``values`` (nD, nH) at ``pts`` (n, 2) of (log D, log H): linear there, in log |value| for one-signed data."""
+    from scipy.interpolate import RegularGridInterpolator
+
+    v = np.asarray(values, float)
+    grid = (np.log(D), np.log(H))
+    fin = v[np.isfinite(v)]
+    if signed and fin.size and (np.all(fin > 0) or np.all(fin < 0)) and np.isfinite(v).all():
+        sign = 1.0 if fin[0] > 0 else -1.0
+        return sign * np.exp(RegularGridInterpolator(grid, np.log(np.abs(v)), method="linear")(pts))
+    return RegularGridInterpolator(grid, v, method="linear")(pts)
+
+
+@dataclass(frozen=True, eq=False)
+class JointMagnets:
+    """The FEM magnets of the grid: ``solutions[(D_mm, H_mm, support)]`` (MagnetSolution, with ``reduced``)."""
+
+    solutions: dict
+
+    def get(self, D_mm: float, H_mm: float, support: str):
+        """The solution at one grid point (KeyError naming it when it was not solved)."""
+        key = (round(float(D_mm), 9), round(float(H_mm), 9), support)
+        try:
+            return self.solutions[key]
+        except KeyError:
+            raise KeyError(f"no FEM magnet D {D_mm:g} x H {H_mm:g} mm ({support}) in the joint grid") from None
+
+
+# ----------------------------------------------------------------------------- tolerances
+
+
+@dataclass(frozen=True)
+class Tolerance:
+    """A measurement's tolerance: its own relative uncertainty plus the prediction's spread over each input.
+
+    ``inputs`` is ((what varied, relative change of the prediction), ...); ``total_rel`` adds all in
+    quadrature.
+    """
+
+    name: str
+    measurement_rel: float
+    inputs: tuple
+    total_rel: float
+
+    def describe(self) -> str:
+        """One line: the total and what it is made of."""
+        parts = ", ".join(f"{w} {100 * r:.2f} %" for w, r in self.inputs)
+        return (f"{self.name}: ±{100 * self.total_rel:.2f} % = reading {100 * self.measurement_rel:.2f} % "
+                f"with {parts} (in quadrature)")
+
+
+def _features_at(scene: Scene, ctx: Context, F: float, F0: float, lam_um: float) -> tuple:
+    """(5-bead edge, ZGV near the dip) of the rough contact at ``lam_um`` on rigid magnets."""
+    fac = ModelFactory(scene, "rough", F, F0)
+    cell = fac.cell(lam_um)
+    return (chain_first_resonance_Hz(cell, _EDGE.beads[0], _EDGE, "force", ctx),
+            _zgv_near(cell, ctx, ctx.measured["dip"].value))
+
+
+def frequency_tolerances(scene: Scene, ctx: Context) -> dict:
+    """{"edge": Tolerance, "dip": Tolerance}: reading plus the spread over F ± 0.15 N, F0 ± 0.15 N, the bead's
+    density ± 1 %, the bead's and the magnet's moduli ± 3 % / ± 5 % and the chain's loss factor x/÷ 2.
+
+    Each input is varied alone on the paper's own fitted model (rigid magnets, K̃_S = F / λ with λ fitted to
+    the edge at the measured forces, which has the ZGV the dip is compared with), λ held.
+    """
+    F, F0 = ctx.measured["F"], ctx.measured["F0"]
+    lam = fit_lambda_um(ModelFactory(scene, "rough", F.value, F0.value), ctx.measured["edge"].value, "force", ctx)
+    if lam is None:
+        raise ValueError("the rough contact reaches no 5-bead edge at the measured forces: no tolerance to derive")
+    base = _features_at(scene, ctx, F.value, F0.value, lam)
+    bead = scene.beads.material
+    mag = scene.magnets[0].material if scene.magnets else None
+    variants = [("F ± 0.15 N", [dict(F=F.value + s * F.uncertainty) for s in (-1, 1)]),
+                ("F0 ± 0.15 N", [dict(F0=F0.value + s * F0.uncertainty) for s in (-1, 1)]),
+                ("bead density ± 1 %", [dict(bead=replace(bead, rho=bead.rho * (1 + s * 0.01))) for s in (-1, 1)]),
+                ("bead modulus ± 3 %", [dict(bead=replace(bead, E=bead.E * (1 + s * 0.03))) for s in (-1, 1)]),
+                ("loss factor x/÷ 2", [dict(loss=ctx.chain_loss * f) for f in (0.5, 2.0)])]
+    if mag is not None:
+        variants.append(("magnet modulus ± 5 %", [dict(magnet=replace(mag, E=mag.E * (1 + s * 0.05)))
+                                                  for s in (-1, 1)]))
+    spreads = {"edge": [], "dip": []}
+    for what, changes in variants:
+        worst = [0.0, 0.0]
+        for ch in changes:
+            sc = scene
+            if "bead" in ch:
+                sc = replace(sc, beads=replace(sc.beads, material=ch["bead"]))
+            if "magnet" in ch:
+                sc = replace(sc, magnets=tuple(replace(m, material=ch["magnet"]) for m in sc.magnets))
+            c = replace(ctx, chain_loss=ch.get("loss", ctx.chain_loss))
+            got = _features_at(sc, c, ch.get("F", F.value), ch.get("F0", F0.value), lam)
+            for i in (0, 1):
+                if got[i] is not None and base[i] is not None:
+                    worst[i] = max(worst[i], abs(got[i] / base[i] - 1))
+        spreads["edge"].append((what, worst[0]))
+        spreads["dip"].append((what, worst[1]))
+    out = {}
+    for name in ("edge", "dip"):
+        m = ctx.measured[name]
+        rel = m.uncertainty / m.value
+        total = math.sqrt(rel**2 + sum(r**2 for _, r in spreads[name]))
+        out[name] = Tolerance(name, rel, tuple(spreads[name]), total)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class JointContext(Context):
+    """What every prediction and check of the joint test needs: the scene's reading context, the measurements
+    by name and the force model's spread (:data:`FORCE_MODEL_SPREAD`)."""
+
+    measured: dict = field(default_factory=lambda: {m.name: m for m in PAPER_MEASUREMENTS})
+    force_spread: dict = field(default_factory=lambda: dict(FORCE_MODEL_SPREAD))
+
+
+# ----------------------------------------------------------------------------- features of one model
+
+
+def closed_stop_bands(cell, ctx: Context) -> tuple:
+    """The sagittal stop bands that open and close inside the measured range (the gap from 0 Hz included).
+
+    One rule for every model: a region above a model's top band, or a gap that closes above the top of the
+    measured range, is not a gap a measured spectrum could show closing, for a rigid cell and a coupled
+    one alike. Gaps narrower than twice the chain's loss factor are left out (a damped spectrum hides them).
+    """
+    lf = lattice_features(cell, "sagittal", ctx.nk, f_max_Hz=None, min_width_rel=2 * ctx.chain_loss)
+    return tuple(g for g in lf.gaps_Hz if g[1] <= ctx.f_range_Hz[1])
+
+
+def _zgv_near(cell, ctx: Context, near_Hz: float) -> float | None:
+    """The lower edge of the lattice's narrow ZGV gap near ``near_Hz``: the lowest ZGV frequency within
+    ±30 % of it (the ZGV points come in pairs bounding that gap, as the paper's fitted model's [4591, 4962] Hz;
+    always taking the lower keeps the prediction continuous over the unknowns, where the nearest one jumps)."""
+    lf = lattice_features(cell, "sagittal", ctx.nk, f_max_Hz=ctx.f_range_Hz[1])
+    z = [x for x in lf.zgv_Hz if abs(x / near_Hz - 1) <= _ZGV_WINDOW]
+    return min(z) if z else None
+
+
+@dataclass(frozen=True, eq=False)
+class ModelFactory:
+    """Builds a hypothesis's bead cell for one magnet at its forces: Hertz or rough contact, rigid or FEM.
+
+    ``cell(lam_um)`` is the cell (``lam_um`` ignored for Hertz); ``hertz_rigid_edge_Hz`` the Hertz
+    rigid-magnet k = 0 edge at the same forces (the "weaker than Hertz" reference).
+    """
+
+    scene: Scene
+    shear: str
+    F_N: float
+    F0_N: float
+    solution: object = None
+    magnet_loss: float = 1e-3
+
+    def cell(self, lam_um: float | None = None):
+        """The hypothesis's Bloch cell at elastic length ``lam_um`` [µm] (rough contact only)."""
+        mat = self.scene.magnets[0].material if self.scene.magnets else None
+        s = setup_for(self.scene, mat, self.F_N, self.shear, lambda_um=lam_um if lam_um is not None else 1.0,
+                      F0_N=self.F0_N)
+        if self.solution is None:
+            return bead_chain_cell(s)
+        return coupled_cell(s, self.solution.reduced, self.magnet_loss)
+
+    def hertz_rigid_edge_Hz(self) -> float:
+        """The k = 0 edge of Hertz contact on a rigid magnet at these forces [Hz]."""
+        return k0_edge_Hz(replace(self, shear="hertz", solution=None).cell())
+
+
+def fit_lambda_um(factory: ModelFactory, target_Hz: float, drive_kind: str, ctx: Context,
+                  rtol: float = 1e-4, bracket_um: tuple = (1e-3, 1e4)) -> float | None:
+    """The rough contact's λ [µm] at which the 5-bead chain's first resonance is ``target_Hz`` (None: none).
+
+    Secant steps on log E(log λ) (E ∝ λ^(-1/2) for a chain set by K̃_S), from 1 and 4 µm.
+    """
+    def edge(lam):
+        return chain_first_resonance_Hz(factory.cell(lam), _EDGE.beads[0], _EDGE, drive_kind, ctx)
+
+    a, b = 1.0, 4.0
+    Ea, Eb = edge(a), edge(b)
+    for _ in range(12):
+        if Ea is None or Eb is None or Ea == Eb:
+            return None
+        s = (math.log(Eb) - math.log(Ea)) / (math.log(b) - math.log(a))
+        if s >= 0:  # the edge must fall as the contact softens
+            return None
+        c = math.exp(math.log(b) + (math.log(target_Hz) - math.log(Eb)) / s)
+        c = min(max(c, bracket_um[0]), bracket_um[1])
+        Ec = edge(c)
+        if Ec is not None and abs(Ec / target_Hz - 1) <= rtol:
+            return c
+        if c in bracket_um:
+            return None
+        a, Ea, b, Eb = b, Eb, c, Ec
+    return None
+
+
+# ----------------------------------------------------------------------------- results
+
+
+@dataclass(frozen=True)
+class JointCheck:
+    """One measurement (or model claim) at one point: measured, predicted, residual, tolerance, consistent."""
+
+    name: str
+    measured: float
+    predicted: float | None
+    residual_rel: float | None
+    tolerance_rel: float | None
+    consistent: bool
+    unit: str = ""
+
+
+@dataclass(frozen=True)
+class JointPoint:
+    """A hypothesis at one point of the unknowns (values interpolated from the grid), with its checks."""
+
+    D_mm: float
+    H_mm: float
+    polarity: str
+    support: str | None
+    drive_kind: str
+    lambda_um: float | None
+    F_N: float
+    F0_N: float
+    checks: tuple
+    claims: tuple = ()
+
+    def describe(self) -> str:
+        """One line: the unknowns' values."""
+        parts = [f"D {self.D_mm:.2f} mm", f"H {self.H_mm:.3g} mm", f"{self.polarity} polarity"]
+        if self.support:
+            parts.append(self.support)
+        parts.append(f"{self.drive_kind} drive")
+        if self.lambda_um is not None:
+            parts.append(f"λ {self.lambda_um:.3g} µm")
+        return ", ".join(parts)
+
+    @property
+    def failing(self) -> tuple:
+        """Names of the measurements that fail here."""
+        return tuple(c.name for c in self.checks if not c.consistent)
+
+
+@dataclass(frozen=True, eq=False)
+class HypothesisRegion:
+    """One hypothesis over the joint grid: where every measurement holds, and its best point.
+
+    ``ok[name]`` are boolean arrays (nP, nS, nK, nD_fine, nH_fine) per measurement (``lambda`` is the
+    plausible-range condition of H2/H3); ``region`` is their conjunction.
+    """
+
+    name: str
+    title: str
+    judged: bool
+    note: str
+    supports: tuple
+    ok: dict
+    region: np.ndarray
+    best: JointPoint | None
+    D_range_mm: tuple | None
+    H_range_mm: tuple | None
+    lambda_range_um: tuple | None
+    lambda_fitted_um: tuple | None
+    variants: tuple  # (polarity, support, drive) that have consistent points
+    #: the predictions on the fine grid, (nP, nS, nK, nD, nH): ``edge``, ``zgv``, ``lam`` [Hz, Hz, µm], ``drop``
+    #: (the short magnets' edge against Hertz, relative) and ``ngap`` (closed stop bands, nearest grid point)
+    fields: dict = field(default_factory=dict)
+
+    @property
+    def consistent(self) -> bool:
+        """Whether some point meets every measurement."""
+        return bool(self.judged and self.region.any())
+
+    def summary(self) -> str:
+        """One sentence: where the hypothesis holds, or what it fails."""
+        if not self.judged:
+            return f"{self.name}: not judged ({self.note})."
+        if self.consistent:
+            lam = (f", λ {self.lambda_range_um[0]:.3g}-{self.lambda_range_um[1]:.3g} µm"
+                   if self.lambda_range_um else "")
+            kinds = sorted({f"{p}{'/' + s if s else ''}/{k}" for p, s, k in self.variants})
+            return (f"{self.name} meets every measurement for D {self.D_range_mm[0]:.2f}-{self.D_range_mm[1]:.2f} mm, "
+                    f"H {self.H_range_mm[0]:.3g}-{self.H_range_mm[1]:.3g} mm{lam} ({'; '.join(kinds)}).")
+        b = self.best
+        return (f"{self.name} meets every measurement nowhere on the grid; at its closest ({b.describe()}) it "
+                f"fails {', '.join(b.failing)}.")
+
+
+@dataclass(frozen=True)
+class Discriminator:
+    """A measurement not yet made, predicted by each surviving hypothesis (at its best point)."""
+
+    name: str
+    what: str
+    predicted_Hz: tuple  # ((hypothesis, value or None), ...)
+    tolerance_rel: float
+
+    @property
+    def spread_rel(self) -> float | None:
+        """(max - min) / mean of the predictions."""
+        v = [x for _, x in self.predicted_Hz if x is not None]
+        return None if len(v) < 2 else (max(v) - min(v)) / (sum(v) / len(v))
+
+    @property
+    def separates(self) -> bool:
+        """Whether the hypotheses differ by more than twice the measurement's tolerance."""
+        s = self.spread_rel
+        return s is not None and s > 2 * self.tolerance_rel
+
+
+@dataclass(frozen=True, eq=False)
+class JointResult:
+    """The joint test's answer."""
+
+    measurements: tuple
+    claims: tuple
+    tolerances: dict
+    settings: JointSettings
+    D_mm: np.ndarray  # fine grid
+    H_mm: np.ndarray
+    polarities: tuple
+    drive_kinds: tuple
+    F_N: np.ndarray  # (nP, nD, nH) on the fine grid
+    F0_N: np.ndarray
+    F_ok: np.ndarray
+    F0_ok: np.ndarray
+    regions: tuple
+    discriminators: tuple
+    forces: ForceGrid
+
+    def region(self, name: str) -> HypothesisRegion:
+        """The region of one hypothesis."""
+        return next(r for r in self.regions if r.name == name)
+
+    def sentence(self) -> str:
+        """The answer in one sentence."""
+        judged = [r for r in self.regions if r.judged]
+        good = [r for r in judged if r.consistent]
+        if len(good) == 1:
+            g = good[0]
+            return (f"Of the {len(judged)} explanations judged, only {g.name} ({g.title}) meets every measurement "
+                    f"(F, F0, edge, dip, gap count, short magnets) at once, for D {g.D_range_mm[0]:.1f}-"
+                    f"{g.D_range_mm[1]:.1f} mm and H {g.H_range_mm[0]:.3g}-{g.H_range_mm[1]:.3g} mm.")
+        if good:
+            sep = [d for d in self.discriminators if d.separates]
+            tell = (f"; {sep[0].what} would tell them apart" if sep else
+                    "; no measurement femgran predicts separates them by more than its tolerance")
+            return (f"{', '.join(g.name for g in good)} each meet every measurement somewhere in the unknowns"
+                    f"{tell}.")
+        closest = min(judged, key=lambda r: len(r.best.failing)) if judged else None
+        if closest is None:
+            return "No explanation could be judged."
+        return (f"No explanation meets every measurement at once: the closest, {closest.name} ({closest.title}), "
+                f"still fails {', '.join(closest.best.failing)} at {closest.best.describe()}.")
+
+
+# ----------------------------------------------------------------------------- the test
+
+
+def joint_test(scene: Scene, forces: ForceGrid, magnets: JointMagnets | None = None,
+               progress=lambda msg: None, measurements: tuple = PAPER_MEASUREMENTS,
+               force_spread: dict | None = None) -> JointResult:
+    """Every hypothesis judged on every measurement over the joint unknowns (module docstring).
+
+    Parameters
+    ----------
+    scene : Scene
+        Its ``[joint]`` settings (grids and unknowns), beads, magnets (the first is the tall one, the
+        one named ``short`` or the second the 4 mm one), chain loss and frequency range.
+    forces : ForceGrid
+        The array forces over the scene's ``force_heights_mm`` (with the short height) and diameters.
+    magnets : JointMagnets, optional
+        The FEM magnets of the grid (every D x H x support, and every D x short height x support);
+        without them H1 and H3 are not judged.
+    measurements : tuple of Measurement
+        What is judged (default the paper's; a test plants its own).
+    force_spread : dict, optional
+        The force model's relative spread per (``F``/``F0``, polarity) (default :data:`FORCE_MODEL_SPREAD`).
+    """
+    js = scene.joint
+    hs = scene.hypotheses
+    ctx = JointContext(scene.study.f_range_Hz, scene.chain.loss_factor,
+                       ExtractorSettings(prominence_dB=hs.prominence_dB, depth_dB=hs.depth_dB), nk=scene.study.nk,
+                       measured={m.name: m for m in measurements},
+                       force_spread=dict(FORCE_MODEL_SPREAD if force_spread is None else force_spread))
+    progress("joint test: tolerances (each input's spread on Hertz contact, rigid magnets)")
+    tol = frequency_tolerances(scene, ctx)
+    Dc, Hc = np.array(js.diameters_mm, float), np.array(js.heights_mm, float)
+    H_short = short_height_mm(scene)
+    nf = js.fine_points
+    Df = np.exp(np.linspace(math.log(Dc[0]), math.log(Dc[-1]), nf))
+    Hf = np.exp(np.linspace(math.log(Hc[0]), math.log(Hc[-1]), nf))
+    DD, HH = np.meshgrid(Df, Hf, indexing="ij")
+    pols = js.polarities
+    F_f = np.empty((len(pols), nf, nf))
+    F0_f = np.empty_like(F_f)
+    F_ok = np.empty(F_f.shape, bool)
+    F0_ok = np.empty_like(F_ok)
+    mF, mF0 = ctx.measured["F"], ctx.measured["F0"]
+    for p, pol in enumerate(pols):
+        F, F0, eF, eF0 = forces.at(pol, DD, HH)
+        F_f[p], F0_f[p] = F, F0
+        F_ok[p] = _force_ok(F, eF, mF, ctx.force_spread[("F", pol)])
+        F0_ok[p] = _force_ok(F0, eF0, mF0, ctx.force_spread[("F0", pol)])
+    regions = []
+    for name, (title, shear, fem) in JOINT_HYPOTHESES.items():
+        if fem and magnets is None:
+            regions.append(_not_judged(name, title, "no FEM magnets in this run"))
+            continue
+        progress(f"joint test: {name} ({title}) over {len(Dc)} x {len(Hc)} (D, H), {len(pols)} polarities"
+                 + (f", {len(js.supports)} supports" if fem else "") + f", {len(js.drive_kinds)} drives")
+        regions.append(_hypothesis_region(scene, ctx, tol, name, title, shear, fem, forces, magnets, Dc, Hc,
+                                          H_short, Df, Hf, F_f, F0_f, F_ok, F0_ok))
+    progress("joint test: what would tell the survivors apart")
+    disc = _discriminators(scene, ctx, tol, regions, forces, magnets, Dc, Hc, H_short)
+    return JointResult(tuple(measurements), PAPER_MODEL_CLAIMS, tol, js, Df, Hf, pols, js.drive_kinds, F_f, F0_f,
+                       F_ok, F0_ok, tuple(regions), tuple(disc), forces)
+
+
+def short_height_mm(scene: Scene) -> float:
+    """The 4 mm magnets' height [mm]: the scene magnet named ``short`` (else the second), else 4 mm."""
+    short = [m for m in scene.magnets if m.name == "short"] or list(scene.magnets[1:2])
+    return short[0].height_mm if short else 4.0
+
+
+def _force_ok(pred, err, m: Measurement, spread: tuple):
+    """The measured force lies inside the prediction's band: its error estimate and the model's spread,
+    widened by the measurement's uncertainty (a repelling pair never matches an attracting measurement)."""
+    pred = np.asarray(pred, float)
+    err = np.nan_to_num(np.asarray(err, float), nan=1.0)
+    mag = np.abs(pred)
+    lo = mag * (1 + spread[0] - err) - m.uncertainty
+    hi = mag * (1 + spread[1] + err) + m.uncertainty
+    return (np.sign(pred) == np.sign(m.value)) & (lo <= m.value) & (m.value <= hi)
+
+
+def _force_tolerance(ctx, name: str, pols) -> np.ndarray:
+    """A force's relative tolerance per polarity (measurement plus the model's widest spread), for ranking."""
+    m = ctx.measured[name]
+    return np.array([abs(m.uncertainty / m.value) + max(abs(x) for x in ctx.force_spread[(name, p)]) + 1e-3
+                     for p in pols])[:, None, None]
+
+
+def _not_judged(name, title, note) -> HypothesisRegion:
+    return HypothesisRegion(name, title, False, note, (), {}, np.zeros((0,), bool), None, None, None, None, None, ())
+
+
+def _point_features(fac: ModelFactory, short: ModelFactory, drive_kind: str, ctx: Context, lattice_memo: dict):
+    """(lambda, edge, zgv, n closed gaps, gaps, short drop) of one model at one drive."""
+    lam = None
+    if fac.shear == "rough":
+        lam = fit_lambda_um(fac, ctx.measured["edge"].value, drive_kind, ctx)
+        if lam is None:
+            return (None, None, None, None, (), None)
+        key = ("rough", lam)
+    else:
+        key = ("hertz",)
+    cell = fac.cell(lam)
+    edge = chain_first_resonance_Hz(cell, _EDGE.beads[0], _EDGE, drive_kind, ctx)
+    if key not in lattice_memo:  # the lattice does not depend on the drive
+        gaps = closed_stop_bands(cell, ctx)
+        zgv = _zgv_near(cell, ctx, ctx.measured["dip"].value)
+        drop = k0_edge_Hz(short.cell(lam)) / short.hertz_rigid_edge_Hz() - 1
+        lattice_memo[key] = (zgv, len(gaps), gaps, drop)
+    zgv, n, gaps, drop = lattice_memo[key]
+    return (lam, edge, zgv, n, gaps, drop)
+
+
+def _hypothesis_region(scene, ctx, tol, name, title, shear, fem, forces, magnets, Dc, Hc, H_short, Df, Hf,
+                       F_f, F0_f, F_ok, F0_ok) -> HypothesisRegion:
+    js = scene.joint
+    pols, drives = js.polarities, js.drive_kinds
+    supports = js.supports if fem else (None,)
+    shape = (len(pols), len(supports), len(drives), len(Dc), len(Hc))
+    lam, edge, zgv, ngap, drop = (np.full(shape, np.nan) for _ in range(5))
+    gaps = np.empty(shape, object)
+    loss = scene.hypotheses.magnet_loss_factor
+    for p, pol in enumerate(pols):
+        for i, D in enumerate(Dc):
+            Fs, F0s, _, _ = (float(x) for x in forces.at(pol, D, H_short))
+            for j, H in enumerate(Hc):
+                F, F0, _, _ = (float(x) for x in forces.at(pol, D, H))
+                if F <= 0 or F0 <= 0 or Fs <= 0 or F0s <= 0:  # the beads repel: no chain to predict
+                    continue
+                for s, sup in enumerate(supports):
+                    tall_sol = magnets.get(D, H, sup) if fem else None
+                    short_sol = magnets.get(D, H_short, sup) if fem else None
+                    fac = ModelFactory(scene, shear, F, F0, tall_sol, loss)
+                    sfac = ModelFactory(scene, shear, Fs, F0s, short_sol, loss)
+                    memo = {}
+                    for k, dk in enumerate(drives):
+                        la, e, z, n, g, dr = _point_features(fac, sfac, dk, ctx, memo)
+                        idx = (p, s, k, i, j)
+                        lam[idx] = np.nan if la is None else la
+                        edge[idx] = np.nan if e is None else e
+                        zgv[idx] = np.nan if z is None else z
+                        ngap[idx] = np.nan if n is None else n
+                        drop[idx] = np.nan if dr is None else dr
+                        gaps[idx] = g
+    # onto the fine grid: linear in (D, log H); the log of the positive frequencies and lengths
+    fine = _Fine(Dc, Hc, Df, Hf)
+    e_f = fine.positive(edge)
+    z_f = fine.positive(zgv)
+    l_f = fine.positive(lam)
+    d_f = fine.linear(drop)
+    n_f = fine.nearest(ngap)
+    me, md = ctx.measured["edge"], ctx.measured["dip"]
+    ok = {
+        "F": np.broadcast_to(F_ok[:, None, None], e_f.shape),
+        "F0": np.broadcast_to(F0_ok[:, None, None], e_f.shape),
+        "edge": np.abs(e_f / me.value - 1) <= tol["edge"].total_rel,
+        "dip": np.abs(z_f / md.value - 1) <= tol["dip"].total_rel,
+        "gaps": n_f == ctx.measured["gaps"].value,
+        "short-weaker": d_f < -tol["edge"].total_rel,
+    }
+    lr = js.lambda_range_um
+    if shear == "rough":
+        ok["lambda"] = (l_f >= lr[0]) & (l_f <= lr[1])
+    region = np.logical_and.reduce([np.asarray(v) for v in ok.values()])
+    fields = dict(edge=e_f, zgv=z_f, lam=l_f, drop=d_f, ngap=n_f)
+    best = _best_point(scene, ctx, tol, ok, region, fields, F_f, F0_f, Df, Hf, pols, supports, drives, gaps, fine)
+    variants = tuple(sorted({(pols[p], supports[s], drives[k]) for p, s, k in
+                             zip(*np.nonzero(region.any(axis=(3, 4))))}, key=str))
+    if region.any():
+        ii, jj = np.nonzero(region.any(axis=(0, 1, 2)))
+        D_range = (float(Df[ii.min()]), float(Df[ii.max()]))
+        H_range = (float(Hf[jj.min()]), float(Hf[jj.max()]))
+        lam_in = l_f[region] if shear == "rough" else np.array([])
+        lam_range = (float(np.nanmin(lam_in)), float(np.nanmax(lam_in))) if lam_in.size else None
+    else:
+        D_range = H_range = lam_range = None
+    fitted = l_f[np.isfinite(l_f)]
+    lam_fitted = (float(fitted.min()), float(fitted.max())) if shear == "rough" and fitted.size else None
+    return HypothesisRegion(name, title, True, "", supports, ok, region, best, D_range, H_range, lam_range,
+                            lam_fitted, variants, fields)
+
+
+@dataclass(frozen=True, eq=False)
+class _Fine:
+    """Interpolation of coarse (..., nD, nH) fields onto the fine (D, log H) grid."""
+
+    Dc: np.ndarray
+    Hc: np.ndarray
+    Df: np.ndarray
+    Hf: np.ndarray
+
+    def linear(self, a: np.ndarray) -> np.ndarray:
+        """Linear in (log D, log H)."""
+        from scipy.interpolate import RegularGridInterpolator
+
+        lead = a.shape[:-2]
+        pts = np.stack(np.meshgrid(np.log(self.Df), np.log(self.Hf), indexing="ij"), axis=-1)
+        out = np.empty(lead + (self.Df.size, self.Hf.size))
+        for idx in np.ndindex(*lead):
+            f = RegularGridInterpolator((np.log(self.Dc), np.log(self.Hc)), a[idx], method="linear")
+            out[idx] = f(pts)
+        return out
+
+    def positive(self, a: np.ndarray) -> np.ndarray:
+        """Linear in the logs of (D, H) and of the (positive) values: exact for a power law."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.exp(self.linear(np.log(a)))
+
+    def nearest(self, a: np.ndarray) -> np.ndarray:
+        i = np.abs(np.log(self.Df)[:, None] - np.log(self.Dc)[None, :]).argmin(axis=1)
+        j = np.abs(np.log(self.Hf)[:, None] - np.log(self.Hc)[None, :]).argmin(axis=1)
+        return a[..., i[:, None], j[None, :]]
+
+    def nearest_index(self, fi: int, fj: int) -> tuple:
+        return (int(np.abs(self.Dc - self.Df[fi]).argmin()), int(np.abs(np.log(self.Hc / self.Hf[fj])).argmin()))
+
+
+def _best_point(scene, ctx, tol, ok, region, fields, F_f, F0_f, Df, Hf, pols, supports, drives, gaps, fine) -> JointPoint:
+    """The region's most central point (smallest worst normalised residual); outside any region, the point
+    failing the fewest measurements, then with the smallest worst normalised residual."""
+    me, md, mF, mF0 = (ctx.measured[n] for n in ("edge", "dip", "F", "F0"))
+    shape = region.shape
+    with np.errstate(invalid="ignore"):
+        r_edge = np.abs(fields["edge"] / me.value - 1) / tol["edge"].total_rel
+        r_dip = np.abs(fields["zgv"] / md.value - 1) / tol["dip"].total_rel
+        r_F = np.broadcast_to((np.abs(F_f / mF.value - 1) / _force_tolerance(ctx, "F", pols))[:, None, None],
+                              shape)
+        r_F0 = np.broadcast_to((np.abs(F0_f / mF0.value - 1) / _force_tolerance(ctx, "F0", pols))[:, None, None],
+                               shape)
+        worst = np.nan_to_num(np.maximum.reduce([r_edge, r_dip, r_F, r_F0]), nan=1e9)
+    n_fail = sum((~np.asarray(v)).astype(int) for v in ok.values())
+    score = np.where(region, worst, 1e12 + n_fail * 1e10 + np.minimum(worst, 1e9))
+    idx = np.unravel_index(int(np.argmin(score)), shape)
+    p, s, k, fi, fj = idx
+    ci, cj = fine.nearest_index(fi, fj)
+    lam = fields["lam"][idx]
+    checks = (
+        JointCheck("F", mF.value, float(F_f[p, fi, fj]), float(F_f[p, fi, fj]) / mF.value - 1, None,
+                   bool(ok["F"][idx]), "N"),
+        JointCheck("F0", mF0.value, float(F0_f[p, fi, fj]), float(F0_f[p, fi, fj]) / mF0.value - 1, None,
+                   bool(ok["F0"][idx]), "N"),
+        _freq_check("edge", me, fields["edge"][idx], tol["edge"].total_rel, ok["edge"][idx]),
+        _freq_check("dip", md, fields["zgv"][idx], tol["dip"].total_rel, ok["dip"][idx]),
+        JointCheck("gaps", ctx.measured["gaps"].value, None if not np.isfinite(fields["ngap"][idx]) else float(fields["ngap"][idx]), None,
+                   0.0, bool(ok["gaps"][idx])),
+        JointCheck("short-weaker", 1.0, None if not np.isfinite(fields["drop"][idx]) else float(fields["drop"][idx]),
+                   None, tol["edge"].total_rel, bool(ok["short-weaker"][idx])),
+    )
+    if "lambda" in ok:
+        lr = scene.joint.lambda_range_um
+        checks += (JointCheck("lambda", 0.5 * (lr[0] + lr[1]), None if not np.isfinite(lam) else float(lam), None,
+                              None, bool(ok["lambda"][idx]), "µm"),)
+    claims = _claims(gaps[p, s, k, ci, cj])
+    return JointPoint(float(Df[fi]), float(Hf[fj]), pols[p], supports[s], drives[k],
+                      None if not np.isfinite(lam) else float(lam), float(F_f[p, fi, fj]), float(F0_f[p, fi, fj]),
+                      checks, claims)
+
+
+def _freq_check(name, m: Measurement, pred, tol_rel, ok) -> JointCheck:
+    pred = float(pred)
+    if not np.isfinite(pred):
+        return JointCheck(name, m.value, None, None, tol_rel, False, "Hz")
+    return JointCheck(name, m.value, pred, pred / m.value - 1, tol_rel, bool(ok), "Hz")
+
+
+def _claims(gaps) -> tuple:
+    """The paper's fitted-model gaps against the model's closed stop bands (at the nearest grid point)."""
+    from .. import paper
+
+    out = []
+    gaps = gaps if isinstance(gaps, tuple) else ()
+    for lo, hi in paper.FITTED_MODEL_GAPS_HZ:
+        c = 0.5 * (lo + hi)
+        near = min(gaps, key=lambda g: abs(0.5 * (g[0] + g[1]) - c), default=None)
+        if near is None:
+            out.append(JointCheck(f"gap [{lo:g}, {hi:g}] Hz", hi, None, None, None, False, "Hz"))
+            continue
+        r = max(abs(near[1] / hi - 1), 0.0 if lo == 0 else abs(near[0] / lo - 1))
+        out.append(JointCheck(f"gap [{lo:g}, {hi:g}] Hz", hi, float(near[1]), r, 0.03, r <= 0.03, "Hz"))
+    return tuple(out)
+
+
+def _discriminators(scene, ctx, tol, regions, forces, magnets, Dc, Hc, H_short) -> list:
+    """The 15-bead edge, the short magnets' 5-bead edge and the edge at half the bead-magnet force, each
+    hypothesis at the grid point nearest its best point (consistent ones; all judged if fewer than two are)."""
+    judged = [r for r in regions if r.judged and r.best is not None]
+    chosen = [r for r in judged if r.consistent]
+    if len(chosen) < 2:
+        chosen = judged
+    rows = {"15-bead edge": [], "short-magnet edge": [], "edge at F / 2": []}
+    e15 = replace(_EDGE, beads=(15,))
+    for r in chosen:
+        b = r.best
+        D = float(Dc[np.abs(Dc - b.D_mm).argmin()])
+        H = float(Hc[np.abs(np.log(Hc / b.H_mm)).argmin()])
+        shear = JOINT_HYPOTHESES[r.name][1]
+        fem = JOINT_HYPOTHESES[r.name][2]
+        F, F0, _, _ = (float(x) for x in forces.at(b.polarity, D, H))
+        Fs, F0s, _, _ = (float(x) for x in forces.at(b.polarity, D, H_short))
+        sol = magnets.get(D, H, b.support) if fem else None
+        ssol = magnets.get(D, H_short, b.support) if fem else None
+        loss = scene.hypotheses.magnet_loss_factor
+        fac = ModelFactory(scene, shear, F, F0, sol, loss)
+        lam = fit_lambda_um(fac, ctx.measured["edge"].value, b.drive_kind, ctx) if shear == "rough" else None
+        if shear == "rough" and lam is None:
+            continue
+        rows["15-bead edge"].append((r.name, chain_first_resonance_Hz(fac.cell(lam), 15, e15, b.drive_kind, ctx)))
+        short = ModelFactory(scene, shear, Fs, F0s, ssol, loss)
+        rows["short-magnet edge"].append((r.name, chain_first_resonance_Hz(short.cell(lam), 5, _EDGE,
+                                                                            b.drive_kind, ctx)))
+        half = replace(fac, F_N=0.5 * F)
+        rows["edge at F / 2"].append((r.name, chain_first_resonance_Hz(half.cell(lam), 5, _EDGE, b.drive_kind,
+                                                                        ctx)))
+    what = {"15-bead edge": "the 15-bead chain's first resonance (x drive, x velocity)",
+            "short-magnet edge": "the 5-bead chain's first resonance on the 4 mm magnets",
+            "edge at F / 2": "the 5-bead edge with the bead-magnet force halved (a spacer on the magnets)"}
+    return [Discriminator(k, what[k], tuple(v), tol["edge"].total_rel) for k, v in rows.items() if v]

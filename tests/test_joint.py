@@ -1,0 +1,212 @@
+"""The joint test (femgran.study.joint): planted truth recovered, the rigid limit, the one stop-band rule, the
+measurements' tolerances, and the scene table."""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from femgran.fem.reduction import ReducedMagnet
+from femgran.lattice.features import ExtractorSettings
+from femgran.study.explanations import chain_first_resonance_Hz
+from femgran.study.joint import (
+    FORCE_MODEL_SPREAD,
+    ForceGrid,
+    JointContext,
+    JointMagnets,
+    ModelFactory,
+    closed_stop_bands,
+    fit_lambda_um,
+    frequency_tolerances,
+    joint_test,
+)
+from femgran.study.measurements import PAPER_MEASUREMENTS, Measurement
+from femgran.study.observables import Observable
+from femgran.study.scene import SceneError, default_scene_path, load_scene, parse_scene
+
+EDGE = Observable("edge", "gap_edge", value_Hz=1870.0, beads=(5,))
+D_GRID = np.array([6.0, 8.0, 10.0, 12.0, 14.0])
+H_GRID = np.array([4.0, 8.0, 16.0, 32.0, 64.0])
+
+
+def _paper(**joint):
+    sc = load_scene(default_scene_path())
+    kw = dict(heights_mm=(8.0, 16.0, 32.0, 64.0), force_heights_mm=(4.0, 8.0, 16.0, 32.0, 64.0))
+    js = replace(sc.joint, **{**kw, **joint})
+    return replace(sc, joint=js)
+
+
+def _forces(D, H):
+    """Synthetic array forces with independent D and H dependence (so two measured forces fix both)."""
+    F = 10.0 * (D / 10) ** 1.5 * (H / 16) ** 0.3
+    F0 = 4.0 * (D / 10) ** 0.5 * (H / 16) ** 1.0
+    return F, F0
+
+
+def _grid(pols=("alternating",)):
+    DD, HH = np.meshgrid(D_GRID, H_GRID, indexing="ij")
+    F, F0 = _forces(DD, HH)
+    n = len(pols)
+    sign = np.array([1.0 if p == "alternating" else -1.0 for p in pols])[:, None, None]
+    return ForceGrid(tuple(pols), D_GRID, H_GRID, np.stack([F] * n), sign * np.stack([F0] * n),
+                     np.full((n,) + F.shape, 1e-3), np.full((n,) + F.shape, 1e-3))
+
+
+def _ctx(scene, measured=PAPER_MEASUREMENTS):
+    hs = scene.hypotheses
+    return JointContext(scene.study.f_range_Hz, scene.chain.loss_factor,
+                        ExtractorSettings(prominence_dB=hs.prominence_dB, depth_dB=hs.depth_dB), nk=scene.study.nk,
+                        measured={m.name: m for m in measured})
+
+
+def _planted(scene, D, H, lam, drive):
+    """The measurements the rough contact on rigid magnets makes at (D, H, λ, drive)."""
+    from femgran.study.joint import _zgv_near
+
+    ctx = _ctx(scene)
+    F, F0 = _forces(D, H)
+    cell = ModelFactory(scene, "rough", F, F0).cell(lam)
+    edge = chain_first_resonance_Hz(cell, 5, EDGE, drive, ctx)
+    zgv = _zgv_near(cell, ctx, 4570.0)
+    gaps = closed_stop_bands(cell, ctx)
+    return (Measurement("F", F, "N", 0.01 * F, ""), Measurement("F0", F0, "N", 0.01 * F0, ""),
+            Measurement("edge", edge, "Hz", 0.002 * edge, ""), Measurement("dip", zgv, "Hz", 0.002 * zgv, ""),
+            Measurement("gaps", float(len(gaps)), "", 0.0, ""), Measurement("short-weaker", 1.0, "", 0.0, ""))
+
+
+def test_planted_truth_is_recovered_to_two_percent():
+    """Measurements made by H2 at known (D, H, λ, drive) between grid points: H2's consistent region holds
+    the truth, its best point is within 2 % of D, H and λ, and Hertz on rigid magnets (H0) is refused."""
+    truth = dict(D=9.3, H=21.0, lam=3.3, drive="transducer-bead")
+    scene = _paper(polarities=("alternating",), fine_points=121, lambda_range_um=(1.0, 5.0))
+    meas = _planted(scene, truth["D"], truth["H"], truth["lam"], truth["drive"])
+    zero = {k: (0.0, 0.0) for k in FORCE_MODEL_SPREAD}
+    res = joint_test(scene, _grid(), None, measurements=meas, force_spread=zero)
+    h2 = res.region("H2")
+    assert h2.consistent
+    assert ("alternating", None, truth["drive"]) in h2.variants
+    k = scene.joint.drive_kinds.index(truth["drive"])
+    i = int(np.abs(res.D_mm - truth["D"]).argmin())
+    j = int(np.abs(np.log(res.H_mm / truth["H"])).argmin())
+    assert h2.fields["lam"][0, 0, k, i, j] == pytest.approx(truth["lam"], rel=0.02)
+    best = h2.best
+    assert best.D_mm == pytest.approx(truth["D"], rel=0.02)
+    assert best.H_mm == pytest.approx(truth["H"], rel=0.02)
+    # the drive is not identified by these measurements: each drive meets the edge with its own λ, so λ is
+    # recovered given the drive (asserted above), and the region's λ range spans the drives'
+    lo, hi = h2.lambda_range_um
+    assert lo <= truth["lam"] <= hi
+    assert not res.region("H0").consistent
+    assert "edge" in res.region("H0").best.failing
+    assert res.region("H1").judged is False  # no FEM magnets given
+
+
+def test_repelling_beads_never_meet_an_attracting_measurement():
+    """Equal polarity makes neighbouring beads repel (F0 < 0): no point of it meets the measured F0 = 4 N."""
+    scene = _paper(polarities=("alternating", "equal"), drive_kinds=("force",), fine_points=31)
+    res = joint_test(scene, _grid(("alternating", "equal")), None)
+    assert not res.F0_ok[1].any()
+    for reg in res.regions:
+        if reg.judged:
+            assert not reg.region[1].any()
+
+
+def _stiff_magnet(scale):
+    """A two-mode reduced magnet whose compliances are ``scale`` times a soft one's (scale -> 0: rigid)."""
+    w = 2 * math.pi * np.array([3400.0, 9000.0]) / math.sqrt(scale)
+    gains = np.array([[0.8, 0.0, 0.0, 0.0], [0.0, 0.0, 0.7, 2.0]])
+    resid = scale * np.array([2e-8, 1e-9, 2e-8, 5e-4])
+    static = resid + (gains**2 / w[:, None] ** 2).sum(axis=0)
+    return ReducedMagnet(w, gains, ("sagittal", "horizontal"), resid, static)
+
+
+class _Sol:
+    def __init__(self, reduced):
+        self.reduced = reduced
+
+
+def test_rigid_limit_of_the_fem_hypotheses_is_the_rigid_ones():
+    """With magnets a million times stiffer, H1 predicts what H0 does and H3 what H2 does, point by point."""
+    scene = _paper(polarities=("alternating",), supports=("clamped",), drive_kinds=("force",), fine_points=21,
+                   diameters_mm=(8.0, 10.0, 12.0), heights_mm=(16.0, 32.0, 64.0))
+    sols = {(D, H, "clamped"): _Sol(_stiff_magnet(1e-6)) for D in (8.0, 10.0, 12.0) for H in (4.0, 16.0, 32.0, 64.0)}
+    res = joint_test(scene, _grid(), JointMagnets(sols))
+    for fem, rigid in (("H1", "H0"), ("H3", "H2")):
+        a, b = res.region(fem).fields, res.region(rigid).fields
+        for key in ("edge", "zgv", "lam"):
+            x, y = a[key], b[key]
+            both = np.isfinite(x) & np.isfinite(y)
+            assert (np.isfinite(x) == np.isfinite(y)).all(), key
+            if both.any():
+                assert np.max(np.abs(x[both] / y[both] - 1)) < 1e-4, key
+        assert (res.region(fem).region == res.region(rigid).region).all()
+
+
+def test_one_stop_band_rule_for_rigid_and_coupled_cells():
+    """A gap counts only if it closes inside the measured range: the region above a rigid chain's top band and
+    a coupled cell's gap that closes above 15 kHz are both left out; the gaps that close below are kept."""
+    scene = _paper()
+    ctx = _ctx(scene)
+    from femgran.coupling import coupled_cell
+    from femgran.lattice import paper_setup
+    from femgran.lattice.features import lattice_features
+
+    rigid = ModelFactory(scene, "rough", 10.0, 4.0).cell(3.58)
+    gaps = closed_stop_bands(rigid, ctx)
+    assert len(gaps) == 3 and gaps[0][0] == 0.0  # [0, edge], the ZGV gap, the third (paper: three)
+    assert all(hi <= 15000.0 for _, hi in gaps)
+    soft = coupled_cell(paper_setup(), _stiff_magnet(1.0), 1e-3)
+    every = lattice_features(soft, "sagittal", ctx.nk, min_width_rel=2 * ctx.chain_loss).gaps_Hz
+    kept = closed_stop_bands(soft, ctx)
+    assert set(kept) == {g for g in every if g[1] <= 15000.0}
+    assert any(g[1] > 15000.0 for g in every) or len(kept) == len(every)
+
+
+def test_lambda_fit_hits_its_target_for_every_drive():
+    scene = _paper()
+    ctx = _ctx(scene)
+    fac = ModelFactory(scene, "rough", 10.0, 4.0)
+    for drive in ("force", "displacement", "transducer-bead"):
+        lam = fit_lambda_um(fac, 1870.0, drive, ctx)
+        assert lam is not None and 0.5 < lam < 20
+        assert chain_first_resonance_Hz(fac.cell(lam), 5, EDGE, drive, ctx) == pytest.approx(1870.0, rel=2e-4)
+    assert fit_lambda_um(fac, 1e6, "force", ctx) is None  # no λ reaches 1 MHz: said, not extrapolated
+
+
+def test_tolerances_add_reading_and_input_spreads_in_quadrature():
+    scene = _paper()
+    tol = frequency_tolerances(scene, _ctx(scene))
+    for name in ("edge", "dip"):
+        t = tol[name]
+        assert t.measurement_rel == pytest.approx(0.01)
+        assert t.total_rel == pytest.approx(math.sqrt(0.01**2 + sum(r**2 for _, r in t.inputs)), rel=1e-12)
+        assert 0.01 < t.total_rel < 0.05
+        assert {w for w, _ in t.inputs} >= {"F ± 0.15 N", "F0 ± 0.15 N", "bead density ± 1 %"}
+    # a chain's edge scales as sqrt(K / m): 1 % in the bead's density moves it by 0.5 %
+    dens = dict(tol["edge"].inputs)["bead density ± 1 %"]
+    assert dens == pytest.approx(0.005, rel=0.05)
+
+
+def test_force_grid_interpolates_and_refuses_outside():
+    g = _grid()
+    F, F0, _, _ = g.at("alternating", 10.0, 16.0)
+    assert float(F) == pytest.approx(10.0, rel=1e-12) and float(F0) == pytest.approx(4.0, rel=1e-12)
+    with pytest.raises(ValueError, match="outside the force grid"):
+        g.at("alternating", 20.0, 16.0)
+
+
+def test_joint_table_is_read_and_checked():
+    base = load_scene(default_scene_path())
+    assert base.joint.enabled and base.joint.drive_kinds == ("force", "displacement", "transducer-bead")
+    text = default_scene_path().read_text()
+    bad = text.replace("force_level = 2.5", "force_level = 0.1")
+    with pytest.raises(SceneError, match="force_level"):
+        parse_scene(bad)
+    bad = text.replace('drive_kinds = ["force", "displacement", "transducer-bead"]', 'drive_kinds = ["push"]')
+    with pytest.raises(SceneError, match="drive_kinds"):
+        parse_scene(bad)
+    bad = text.replace("heights_mm = [8.0, 16.0, 32.0, 45.0, 64.0]", "heights_mm = [64.0, 8.0, 16.0]")
+    with pytest.raises(SceneError, match="heights_mm"):
+        parse_scene(bad)
+    assert not parse_scene(text.split("[joint]")[0]).joint.enabled
