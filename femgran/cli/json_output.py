@@ -452,6 +452,86 @@ SCHEMAS["run"] = (
           )),
       )),
 )
+_JOINT_CHECK = (
+    K("name", "string", "", "the measurement (or model claim)"),
+    K("measured", "number", "", "its measured (claimed) value, in unit"),
+    K("predicted", "number|null", "", "the prediction there (null: none, e.g. no ZGV)"),
+    K("residual_rel", "number|null", "1", "predicted / measured - 1"),
+    K("tolerance_rel", "number|null", "1", "the propagated relative tolerance (null: a band, see the report)"),
+    K("consistent", "boolean", "", "within its tolerance"),
+    K("unit", "string", "", "the unit of measured and predicted"),
+)
+_JOINT = K("joint", "object", "", "the joint test: every hypothesis on every measurement, the unknowns searched "
+           "together", when="the scene has a [joint] table", keys=(
+               K("answer", "string", "", "the answer in one sentence"),
+               K("measurements", "array<object>", "", "what the paper measured", keys=(
+                   K("name", "string", "", "F, F0, edge, dip, gaps, short-weaker"),
+                   K("value", "number", "", "the measured value, in unit"),
+                   K("unit", "string", "", "its unit"),
+                   K("uncertainty", "number", "", "the measurement's own uncertainty, in unit"),
+                   K("what", "string", "", "what and where, one line"),
+               )),
+               K("tolerances", "map<object>", "1", "per frequency measurement its propagated tolerance", keys=(
+                   K("total_rel", "number", "1", "the tolerance (quadrature sum)"),
+                   K("measurement_rel", "number", "1", "the reading's share"),
+                   K("inputs", "array<object>", "", "each input's spread", keys=(
+                       K("what", "string", "", "the input varied"),
+                       K("rel", "number", "1", "the prediction's relative change"),
+                   )),
+               )),
+               K("model_claims", "array<object>", "", "the paper's model numbers (not constraints)", keys=(
+                   K("name", "string", "", "the claim"),
+                   K("value", "number", "", "its value, in unit"),
+                   K("unit", "string", "", "its unit"),
+                   K("what", "string", "", "what it is"),
+               )),
+               K("hypotheses", "array<object>", "", "H0-H3", keys=(
+                   K("name", "string", "", "H0, H1, H2, H3"),
+                   K("title", "string", "", "what it says"),
+                   K("judged", "boolean", "", "judged in this run (H1, H3 need the FEM magnets)"),
+                   K("note", "string", "", "why not judged"),
+                   K("consistent", "boolean", "", "some point of the unknowns meets every measurement"),
+                   K("summary", "string", "", "one sentence"),
+                   K("region", "object", "", "the consistent region", keys=(
+                       K("D_mm", "array<number>|null", "mm", "its D range"),
+                       K("H_mm", "array<number>|null", "mm", "its H range"),
+                       K("lambda_um", "array<number>|null", "um", "its λ range (rough contact)"),
+                       K("variants", "array<object>", "", "the polarity, support and drive it holds under", keys=(
+                           K("polarity", "string", "", "alternating or equal"),
+                           K("support", "string|null", "", "clamped or glue (null: rigid magnets)"),
+                           K("drive_kind", "string", "", "force, displacement or transducer-bead"),
+                       )),
+                   )),
+                   K("lambda_fitted_um", "array<number>|null", "um", "the λ the edge fit gives over the grid"),
+                   K("best", "object|null", "", "its best point", keys=(
+                       K("D_mm", "number", "mm", "diameter"),
+                       K("H_mm", "number", "mm", "the tall magnets' height"),
+                       K("polarity", "string", "", "polarity"),
+                       K("support", "string|null", "", "support"),
+                       K("drive_kind", "string", "", "drive"),
+                       K("lambda_um", "number|null", "um", "λ (rough contact)"),
+                       K("F_N", "number", "N", "the array's bead-magnet force there"),
+                       K("F0_N", "number", "N", "the array's bead-bead force there"),
+                       K("checks", "array<object>", "", "every measurement there", keys=_JOINT_CHECK),
+                       K("model_claims", "array<object>", "", "the paper's fitted-model gaps there", keys=_JOINT_CHECK),
+                       K("failing", "array<string>", "", "the measurements failing there"),
+                   )),
+               )),
+               K("discriminators", "array<object>", "", "measurements that would tell the survivors apart", keys=(
+                   K("name", "string", "", "the measurement"),
+                   K("what", "string", "", "what it is"),
+                   K("predicted_Hz", "map<number|null>", "Hz", "per hypothesis its prediction"),
+                   K("spread_rel", "number|null", "1", "(max - min) / mean"),
+                   K("separates", "boolean", "", "more than twice the edge tolerance"),
+               )),
+               K("grid", "object", "", "the exact-solve grid", keys=(
+                   K("D_mm", "array<number>", "mm", "diameters"),
+                   K("H_mm", "array<number>", "mm", "the tall magnets' heights"),
+                   K("polarities", "array<string>", "", "polarities"),
+                   K("drive_kinds", "array<string>", "", "drives"),
+               )),
+           ))
+SCHEMAS["run"] = SCHEMAS["run"] + (_JOINT,)
 SCHEMAS["run --dry-run"] = (
     K("scene", "string", "", "the scene's [study] name"),
     K("items", "array<string>", "", "what the plan computes"),
