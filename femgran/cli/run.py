@@ -61,7 +61,7 @@ def cmd_run(args) -> dict:
         progress = not args.json
         if progress:
             print(plan.describe(), file=sys.stderr, flush=True)
-        result = run_study(plan, cache=cache, workers=args.workers, progress=progress, defer_explanations=True)
+        result = run_study(plan, cache=cache, workers=args.workers, progress=progress)
         if progress:
             print("femgran: writing the report", file=sys.stderr, flush=True)
         write_report(result, args.out, total_s=time.perf_counter() - t0, renderer=renderer)

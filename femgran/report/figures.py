@@ -172,6 +172,7 @@ class FigureRenderer:
         self._mine, self._futures, self._load = [], [], [0.0, 0.0]  # load: (this process, helper)
 
     def start(self) -> "FigureRenderer":
+        """Start the helper process (``workers`` > 1), which imports matplotlib at once; returns self."""
         if self.workers > 1 and self._pool is None:
             self._pool = cf.ProcessPoolExecutor(max_workers=self.workers - 1, mp_context=mp.get_context("spawn"),
                                                 initializer=die_with_parent, initargs=(os.getpid(),))
@@ -193,11 +194,6 @@ class FigureRenderer:
             self._mine.append((out, job))
             self._load[0] += job[3]
 
-    def reserve(self, cost: float) -> None:
-        """This process will be busy with other work worth about ``cost`` figure units: the helper gets
-        the next jobs until the loads even out."""
-        self._load[0] += cost
-
     def finish(self) -> None:
         """Render this process's share, then wait for the helper's; a failure raises."""
         mine, futs = self._mine, self._futures
@@ -214,6 +210,7 @@ class FigureRenderer:
         self.finish()
 
     def close(self) -> None:
+        """Shut the helper process down (pending jobs cancelled)."""
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None

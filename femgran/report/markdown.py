@@ -69,12 +69,9 @@ def write_report(result, out: Path, *, total_s: float | None = None, renderer=No
              + (f"; study time before the report {total_s:.1f} s." if total_s is not None else "."), ""]
     head = r.md
     r.md = []
-    if result.explanations is None and result.explain is not None:
-        r.renderer.reserve(25)  # the deferred test takes about as long as 25 figure units here: helper first
     for section in (_chain, _magnets, _hypothesis, _dispersion, _coupled, _complex, _chains, _table):
         section(r, result)
-    # the answer comes first in report.md but last here: its figures' helper is drawing the others
-    # while a deferred hypothesis test is computed (StudyResult.competing)
+    # the answer comes first in report.md, written last (its figure jobs follow the others')
     rest, r.md = r.md, []
     _joint(r, result)
     _answer(r, result)
@@ -112,7 +109,7 @@ def _cell(c) -> str:
 
 def _answer(r: _Report, result) -> None:
     """The first section: which explanation fits what was measured (DESIGN §6)."""
-    ex = result.competing()
+    ex = result.explanations
     if ex is None:
         return
     scene = result.plan.scene

@@ -293,7 +293,7 @@ def hypothesis_json(result) -> dict:
         })
     out = {"magnets": mags, "measured_gap_edge_Hz": hyp.measured_gap_edge_Hz, "fitted_Kt_S": hyp.fitted_Kt_S,
            "scene": scene.study.name}
-    ex = result.competing()
+    ex = result.explanations
     if ex is not None:
         out.update(explanations_json(ex))
     if getattr(result, "joint", None) is not None:

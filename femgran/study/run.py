@@ -127,19 +127,6 @@ class StudyResult:
     complex_bands_by_plane: dict = field(default_factory=dict)
     #: the joint test (scenes with a [joint] table): every hypothesis on every measurement, unknowns jointly
     joint: JointResult | None = None
-    #: with ``run_study(defer_explanations=True)``: computes the explanations on first use (:meth:`competing`)
-    explain: object = field(default=None, repr=False)
-    _deferred: dict = field(default_factory=dict, repr=False)
-
-    def competing(self) -> CompetingExplanations | None:
-        """The hypothesis test's results: computed by the run, or now if it was deferred (timed, once)."""
-        if self.explanations is not None or self.explain is None:
-            return self.explanations
-        if "result" not in self._deferred:
-            with _timed(self.timings_s, "explanations"):
-                self._deferred["result"] = self.explain()
-        return self._deferred["result"]
-
     def magnet(self, name: str) -> MagnetResult:
         return next(m for m in self.magnets if m.name == name)
 
@@ -285,15 +272,12 @@ def _timed(timings: dict, name: str):
         timings[name] = time.perf_counter() - t
 
 
-def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: bool = True,
-              defer_explanations: bool = False) -> StudyResult:
+def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: bool = True) -> StudyResult:
     """Execute a plan; returns the :class:`StudyResult`.
 
     FEM jobs not in the cache run on ``workers`` local processes (default: the CPU
-    count) and are stored in the cache as each finishes. ``defer_explanations``: the
-    hypothesis test runs when first asked for (:meth:`StudyResult.competing`), so a
-    report can hand its other figures to the renderer's helper process first and
-    compute the test while they are drawn.
+    count) and are stored in the cache as each finishes. Everything the report shows is
+    computed here: the report only renders it.
     """
     cache = cache if cache is not None else ResultCache()
     if cache.problem and plan.fem_jobs:
@@ -326,16 +310,10 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
         hyp = None
         if "hypothesis" in items:
             hyp = hypothesis(scene, magnets, by_role, {n: c.lower_edge_Hz for n, c in coupled.items()}, cache)
-    expl, deferred = None, None
+    expl = None
     if "hypothesis" in items:
-        def explain():
-            return competing_explanations(scene, magnets, by_role, cache, lambda m: _progress(m, progress))
-
-        if defer_explanations:
-            deferred = explain
-        else:
-            with _timed(timings, "explanations"):
-                expl = explain()
+        with _timed(timings, "explanations"):
+            expl = competing_explanations(scene, magnets, by_role, cache, lambda m: _progress(m, progress))
     joint = None
     if "hypothesis" in items and scene.joint.enabled and scene.magnets:
         with _timed(timings, "joint-forces"):
@@ -347,7 +325,7 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
         table = _table(scene, magnets, by_role.get("table", {})) if "substrate-table" in items else None
     return StudyResult(plan, setup, magnets, dispersion, coupled, cbands, spectra, table, hyp, timings,
                        reused=plan.n_solves - n_solved, explanations=expl, complex_bands_by_plane=cbands_by_plane,
-                       explain=deferred, joint=joint)
+                       joint=joint)
 
 
 def joint_forces(scene: Scene, cache=None, workers: int | None = None, progress: bool = True,
