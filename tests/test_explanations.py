@@ -143,7 +143,7 @@ def test_continuous_fit_recovers_a_planted_lambda(drive_kind):
     dip = predict([DIP], truth, drive_kind, CTX)[0].predicted
     planted.append(Observable("dip", "dip", value_Hz=dip, beads=(5,)))
     fit = fit_continuous(planted[0], lambda lam, only=None: _rigid(lam), planted, drive_kind, CTX,
-                         (1e-3, 1e4), (1.0, 5.0), Variant(drive_kind, "scene"))
+                         (1e-3, 1e4), (1.0, 5.0), Variant(drive_kind))
     assert fit.parameter == pytest.approx(2.5, rel=1e-4)
     assert fit.in_range and fit.consistent
     assert all(abs(c.residual_rel) < 1e-4 for c in fit.checks)
@@ -153,7 +153,7 @@ def test_continuous_fit_says_when_no_value_reaches_the_edge():
     """An edge above Hertz's (the stiffest contact) cannot be reached by any rough-contact lambda."""
     fit = fit_continuous(Observable("edge", "gap_edge", value_Hz=9000.0, beads=(5,)),
                          lambda lam, only=None: _rigid(lam), [EDGE], "force", CTX, (1e-3, 1e-1), (1.0, 5.0),
-                         Variant("force", "scene"))
+                         Variant("force"))
     assert fit.parameter is None and not fit.consistent and "no value" in fit.note
 
 
@@ -168,7 +168,7 @@ def test_grid_fit_recovers_a_planted_parameter_between_grid_points():
     obs = [Observable("edge", "gap_edge", value_Hz=edge, beads=(5,))]
     grid = np.arange(6.0, 16.1, 2.0)
     at = [predict(obs, models(x), "force", CTX) for x in grid]
-    fit = fit_on_grid(obs[0], grid, at, (6.0, 16.0), Variant("force", "scene"))
+    fit = fit_on_grid(obs[0], grid, at, (6.0, 16.0), Variant("force"))
     assert fit.parameter == pytest.approx(x_true, rel=2e-3)
     assert any(lo <= x_true <= hi for lo, hi in fit.consistent_over)
     assert fit.consistent
@@ -267,7 +267,7 @@ beads = [5]
     assert not predict(obs, _rigid(1.0), "force", CTX)[0].consistent  # a stiffer contact moves the edge
     target = fit_target(obs, CTX)
     fit = fit_continuous(target, lambda lam, only=None: _rigid(lam), obs, "force", CTX, (1e-3, 1e4), (1.0, 5.0),
-                         Variant("force", "scene"))
+                         Variant("force"))
     assert fit.parameter == pytest.approx(2.5, rel=1e-3) and fit.consistent
     bad = scene.read_text().replace("measured.csv", "missing.csv")
     with pytest.raises(ValueError, match="no such file missing.csv"):  # names the file it looked for

@@ -18,7 +18,9 @@ from ..coupling import chain_on_magnet, coupled_cell
 from ..lattice import ChainSetup, ContactStiffness, bead_chain_cell, finite_chain_spectrum, fit_substrate_shear
 from ..lattice.features import ExtractorSettings
 from .explanations import (
+    SCENE_FORCE,
     Context,
+    ForceChoice,
     HypothesisVerdict,
     MagnetModel,
     Variant,
@@ -105,8 +107,10 @@ def _setup(scene: Scene, material, F: float, shear: str = "hertz", lam_um: float
 
 
 def _forces(scene: Scene) -> tuple:
+    """The force choices the scene's [hypotheses] sweeps: its own, each of ``forces_N``, the computed pull."""
     hs = scene.hypotheses
-    return ("scene",) + tuple(f"{F:g} N" for F in hs.forces_N) + (("magnetic",) if hs.magnetic_force else ())
+    return ((SCENE_FORCE,) + tuple(ForceChoice("given", float(F)) for F in hs.forces_N)
+            + ((ForceChoice("magnetic"),) if hs.magnetic_force else ()))
 
 
 def fit_target(observables, ctx: Context) -> Observable:
@@ -152,14 +156,14 @@ def competing_explanations(scene: Scene, magnets: list, by_role: dict, cache=Non
                                            cache=cache).F_N
         return pull_cache[key]
 
-    def F_of(name, force, D_mm=None, H_mm=None):
+    def F_of(name, force: ForceChoice, D_mm=None, H_mm=None):
         m = entries[name]
-        if force == "scene":
+        if force.kind == "scene":
             nom = nominal.get(name)
             return force_of(scene, m, None if nom is None else (nom.array or nom.force))
-        if force == "magnetic":
+        if force.kind == "magnetic":
             return pull(name, D_mm or m.diameter_mm, H_mm or m.height_mm)
-        return float(force.split()[0])
+        return force.F_N
 
     # the sweep magnets, by (name, D, support)
     sweep = {}
@@ -171,7 +175,7 @@ def competing_explanations(scene: Scene, magnets: list, by_role: dict, cache=Non
                     sweep[(m.name, D, support)] = sol
     sweep_rows = []
     for (name, D, support), sol in sweep.items():
-        s = _setup(scene, entries[name].material, F_of(name, "scene"))
+        s = _setup(scene, entries[name].material, F_of(name, SCENE_FORCE))
         contact = ContactStiffness(s.Kt_N, s.Kt_S, s.Kt_T)
         static = k0_edge_Hz(bead_chain_cell(chain_on_magnet(s, contact, sol.compliance)[1]))
         dyn = k0_edge_Hz(coupled_cell(s, sol.reduced))
@@ -242,7 +246,7 @@ def competing_explanations(scene: Scene, magnets: list, by_role: dict, cache=Non
         conv = cs.convention
         title = f"H1 with the magnets the paper's FEM implies if it modelled '{variant}'"
         if cs.tall is None or cs.short is None:
-            fits = [VariantFit(Variant(hs.drive_kinds[0], "scene"), None, False, (), False, note=conv.note)]
+            fits = [VariantFit(Variant(hs.drive_kinds[0], SCENE_FORCE), None, False, (), False, note=conv.note)]
         else:
             sols = {edge_obs.magnet: cs.tall}
             sols.update({n: cs.short for n in entries if n != edge_obs.magnet})
@@ -263,7 +267,7 @@ def competing_explanations(scene: Scene, magnets: list, by_role: dict, cache=Non
     # the finite-chain bias of the paper's own fitted rigid model
     bias = []
     tall = entries[edge_obs.magnet]
-    base = _setup(scene, tall.material, F_of(tall.name, "scene"))
+    base = _setup(scene, tall.material, F_of(tall.name, SCENE_FORCE))
     fitted = bead_chain_cell(base.with_substrate(Kt_S=fit_substrate_shear(edge_obs.value_Hz, base)))
     for n in sorted({n for o in obs for n in o.beads} | {edge_obs.beads[0]}):
         for dk in hs.drive_kinds:

@@ -44,7 +44,8 @@ from ..lattice.features import (
 )
 from .observables import Observable
 
-__all__ = ["HYPOTHESES", "Context", "MagnetModel", "ObservableCheck", "Variant", "VariantFit",
+__all__ = ["HYPOTHESES", "Context", "MagnetModel", "ObservableCheck", "ForceChoice", "SCENE_FORCE", "Variant",
+           "VariantFit",
            "HypothesisVerdict", "predict", "all_consistent", "k0_edge_Hz", "chain_first_resonance_Hz", "fit_continuous",
            "fit_on_grid", "verdict_of"]
 
@@ -98,16 +99,39 @@ class ObservableCheck:
 
 
 @dataclass(frozen=True)
+class ForceChoice:
+    """Which bead-magnet force a variant uses: the scene's (``kind="scene"``), the magnet's computed pull
+    (``"magnetic"``) or a given one (``"given"``, ``F_N`` newtons)."""
+
+    kind: str = "scene"
+    F_N: float | None = None
+
+    def __post_init__(self):
+        if self.kind not in ("scene", "magnetic", "given"):
+            raise ValueError(f"force kind must be scene, magnetic or given, got {self.kind!r}")
+        if (self.kind == "given") != (self.F_N is not None):
+            raise ValueError("a given force needs F_N, and only a given force has one")
+
+    def describe(self) -> str:
+        """``scene``, ``magnetic`` or ``10 N`` (the ``force`` text of ``femgran run --json``'s variants)."""
+        return f"{self.F_N:g} N" if self.kind == "given" else self.kind
+
+
+#: The scene's force (the default of a variant).
+SCENE_FORCE = ForceChoice("scene")
+
+
+@dataclass(frozen=True)
 class Variant:
     """One combination of the unknowns no fit determines."""
 
     drive_kind: str
-    force: str  # "scene", "magnetic" or a number of newtons as text
+    force: ForceChoice = SCENE_FORCE
     support: str | None = None
     D_mm: float | None = None
 
     def describe(self) -> str:
-        parts = [f"{self.drive_kind} drive", f"F {self.force}"]
+        parts = [f"{self.drive_kind} drive", f"F {self.force.describe()}"]
         if self.support:
             parts.append(self.support)
         if self.D_mm is not None:

@@ -336,7 +336,7 @@ def explanations_json(ex) -> dict:
             # additions
             "title": v.title, "summary": v.summary(), "nominal_variant": nom.variant.describe(),
             "fitted_range": None if v.fitted_range() is None else list(v.fitted_range()),
-            "variants": [{"drive_kind": f.variant.drive_kind, "force": f.variant.force, "support": f.variant.support,
+            "variants": [{"drive_kind": f.variant.drive_kind, "force": f.variant.force.describe(), "support": f.variant.support,
                           "D_mm": f.variant.D_mm, "parameter": f.parameter, "in_range": bool(f.in_range),
                           "consistent": bool(f.consistent), "consistent_over": [list(i) for i in f.consistent_over],
                           "note": f.note, "observables": _checks_json(f.checks)} for f in v.fits],
