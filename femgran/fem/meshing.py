@@ -169,7 +169,8 @@ def _set_mesh_sizes(gmsh, spec: CylinderSpec, centre: int) -> None:
     if spec.edge_size is not None:
         # analytic distance to the clamped circle(s): much cheaper than a sampled Distance field
         circles = [-tg] + ([0.0] if tg > 0 else [])
-        dist = [f"Sqrt((Sqrt(x*x + z*z) - {R!r})^2 + (y - ({y0!r}))^2)" for y0 in circles]
+        # plain Python floats: a NumPy scalar's repr (np.float64(...)) aborts gmsh's parser, and the process
+        dist = [f"Sqrt((Sqrt(x*x + z*z) - {float(R)!r})^2 + (y - ({float(y0)!r}))^2)" for y0 in circles]
         expr = dist[0] if len(dist) == 1 else f"Min({dist[0]}, {dist[1]})"
         fields.append(_threshold_field(field, "MathEval", expr, spec.edge_size, h, 0.0, spec.edge_distance or R))
     if fields:
