@@ -1,7 +1,13 @@
-"""Example 3: a scene from Python -- parse it, plan it, run it, read the results.
+"""
+A scene from Python: parse it, plan it, run it, read the results
+================================================================
 
-A rigid-substrate scene in the horizontal plane only: no finite elements are involved,
-so it runs in a second. Run: python docs/examples/ex03_scene.py
+A scene (TOML, ``docs/user-guide.md``) says what to compute; :func:`femgran.study.plan_scene`
+plans the minimal work and :func:`femgran.study.run_study` runs it, as ``femgran run SCENE``
+does. This one is a rigid-substrate scene in the horizontal plane only: no finite elements are
+involved, so it runs in a second.
+
+Run: ``python docs/examples/ex03_scene.py``
 """
 
 from femgran.study.scene import parse_scene

@@ -87,6 +87,7 @@ class SweepSpec:
 
     @property
     def geometries(self) -> list:
+        """Every (D, H) pair of the sweep [m], diameters outer."""
         return [(D, H) for D in self.diameters for H in self.heights]
 
 

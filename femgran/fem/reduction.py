@@ -61,6 +61,7 @@ class CraigBampton:
 
     @property
     def n_modes(self) -> int:
+        """m, the number of fixed-interface modes kept."""
         return int(self.omega.size)
 
 
@@ -139,6 +140,7 @@ class ReducedMagnet:
 
     @property
     def n_modes(self) -> int:
+        """Number of retained elastic modes."""
         return int(self.omega.size)
 
     def flexibility(self, f_Hz: float) -> np.ndarray:

@@ -251,6 +251,7 @@ class BlochCell:
 
     @property
     def ndof(self) -> int:
+        """Degrees of freedom of the cell (the size of its mass diagonal)."""
         return self.mass.size
 
     def stiffness(self, k) -> np.ndarray:

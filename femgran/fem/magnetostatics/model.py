@@ -32,6 +32,7 @@ class FrohlichCurve:
 
     @property
     def Ha(self) -> float:
+        """H_a [A/m]: the field of the curve's knee, from J_s and the initial permeability mu_i."""
         return self.Js_T / (MU0 * (self.mu_i - 1.0))
 
     def nu(self, b):

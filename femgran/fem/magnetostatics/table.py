@@ -68,6 +68,7 @@ class ForceTable:
 
     @property
     def shape(self) -> tuple[int, int]:
+        """(number of diameters, number of heights) of the grid."""
         return (self.D_m.size, self.H_m.size)
 
 
