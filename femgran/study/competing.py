@@ -34,7 +34,7 @@ from .explanations import (
     verdict_of,
 )
 from .forces import MAP_FORCE_LEVEL, force_of, magnet_force
-from .plan import setup_for, sweep_label
+from .plan import setup_for
 from .observables import Observable
 from .scene import Scene
 
@@ -129,7 +129,7 @@ def fit_target(observables, ctx: Context) -> Observable:
                       beads=sp.beads, drive=sp.drive, velocity=sp.velocity)
 
 
-def competing_explanations(scene: Scene, magnets: list, by_role: dict, cache=None,
+def competing_explanations(scene: Scene, magnets: list, solved, cache=None,
                            progress=lambda msg: None) -> CompetingExplanations:
     """H0–H3 fitted and judged over every variant of the scene's unknowns (DESIGN §6)."""
     hs = scene.hypotheses
@@ -170,7 +170,7 @@ def competing_explanations(scene: Scene, magnets: list, by_role: dict, cache=Non
     for m in scene.magnets:
         for support in hs.supports:
             for D in hs.diameters_mm:
-                sol = by_role.get("sweep", {}).get(sweep_label(m.name, D, support))
+                sol = solved.sweep(m.name, D, support)
                 if sol is not None:
                     sweep[(m.name, D, support)] = sol
     sweep_rows = []
@@ -242,7 +242,7 @@ def competing_explanations(scene: Scene, magnets: list, by_role: dict, cache=Non
                 for dk in hs.drive_kinds]
         verdicts.append(verdict_of("H3", "lambda_um", lam_range, fits))
     # H1 with the magnets each convention of the paper's FEM implies (no free parameter left)
-    for variant, cs in by_role.get("convention", {}).items():
+    for variant, cs in solved.conventions().items():
         conv = cs.convention
         title = f"H1 with the magnets the paper's FEM implies if it modelled '{variant}'"
         if cs.tall is None or cs.short is None:

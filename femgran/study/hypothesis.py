@@ -170,9 +170,9 @@ def magnet_hypothesis(scene: Scene, mr, coupled_edge_Hz: float | None = None) ->
     ), fitted
 
 
-def hypothesis(scene: Scene, magnets: list, by_role: dict, coupled_edges: dict | None = None,
+def hypothesis(scene: Scene, magnets: list, solved, coupled_edges: dict | None = None,
                cache=None) -> Hypothesis:
-    """DESIGN §6 for every scene magnet, the (D, H) map (FEM solutions ``by_role[role][label]``), and
+    """DESIGN §6 for every scene magnet, the (D, H) map (FEM solutions from ``solved``, a :class:`~femgran.study.plan.Solutions`), and
     the magnet size with both the paper's f_flex1 and its force (forces cached in ``cache``)."""
     coupled_edges = coupled_edges or {}
     recs, fitted = [], None
@@ -180,22 +180,20 @@ def hypothesis(scene: Scene, magnets: list, by_role: dict, coupled_edges: dict |
         rec, f = magnet_hypothesis(scene, mr, coupled_edges.get(mr.name))
         recs.append(rec)
         fitted = f if fitted is None else fitted
-    hmap = _map(scene, by_role, magnets)
+    hmap = _map(scene, solved, magnets)
     if hmap is not None:
         pm = paper_magnet(hmap, scene, cache, f_target_Hz=hmap.contour_f_flex1_Hz)
     else:  # the contour f_flex1 = 3.4 kHz is the D sweep's calibrated tall magnets (first support), exactly
-        pm = _paper_magnet_from_sweep(scene, by_role, cache)
+        pm = _paper_magnet_from_sweep(scene, solved, cache)
     return Hypothesis(scene.study.measured_gap_edge_Hz, fitted, tuple(recs), hmap, pm)
 
 
-def _paper_magnet_from_sweep(scene: Scene, by_role: dict, cache) -> PaperMagnet | None:
-    from .plan import sweep_label
-
+def _paper_magnet_from_sweep(scene: Scene, solved, cache) -> PaperMagnet | None:
     cal = [m for m in scene.magnets if m.sweep_height == "calibrated"]
     if not cal or not scene.hypotheses.supports:
         return None
     m, support = cal[0], scene.hypotheses.supports[0]
-    sols = [by_role.get("sweep", {}).get(sweep_label(m.name, D, support)) for D in scene.hypotheses.diameters_mm]
+    sols = [solved.sweep(m.name, D, support) for D in scene.hypotheses.diameters_mm]
     pairs = [(s.spec.diameter * 1e3, s.spec.height * 1e3) for s in sols if s is not None]
     if not pairs:
         return None
@@ -228,9 +226,9 @@ def _verdict(mr, f_flex1_Hz: float, hertz: ContactEdges, dynamic_Hz: float | Non
     return head + tail, explains
 
 
-def _map(scene: Scene, by_role: dict, magnets: list) -> HypothesisMap | None:
+def _map(scene: Scene, solved, magnets: list) -> HypothesisMap | None:
     """Gap edge (Hertz contact on the FEM magnet, static) and f_flex1 over the (D, H) grid."""
-    if "map" not in by_role:
+    if not solved.has("map"):
         return None
     D = np.array(scene.map.diameters_mm)
     H = np.array(scene.map.heights_mm)
@@ -241,12 +239,12 @@ def _map(scene: Scene, by_role: dict, magnets: list) -> HypothesisMap | None:
     s = setup_for(scene, mat)
     for i, d in enumerate(D):
         for j, h in enumerate(H):
-            sol = by_role["map"][f"D{d:g}-H{h:g}"]
+            sol = solved.map_point(float(d), float(h))
             f1[i, j] = sol.f_flex1_Hz
             edge[i, j] = _edge_on(s, c, sol.compliance)[1]
     checks = {}
     for mr in magnets:
-        chk = by_role.get("map-check", {}).get(mr.name)
+        chk = solved.map_check(mr.name)
         if chk is None:
             continue
         cc = contact_of(scene, mr.entry.material, mr.F_N)

@@ -31,7 +31,7 @@ from ..materials import NDFEB
 from .scene import COMPUTE_ITEMS, MagnetEntry, Scene
 
 __all__ = ["FemJob", "Plan", "plan_scene", "check_plan_budget", "setup_for", "sweep_specs", "sweep_label", "CALIBRATION_RTOL",
-           "convention_fields", "joint_specs", "joint_label", "joint_force_heights"]
+           "convention_fields", "joint_specs", "joint_label", "joint_force_heights", "Solutions"]
 
 #: Relative tolerance of a sweep magnet's f_flex1 calibration.
 CALIBRATION_RTOL = 2e-4
@@ -62,6 +62,7 @@ class FemJob:
     cached: bool
     calibrate_Hz: float = 0.0  # > 0: the height is recalibrated to this f_flex1 (spec.height is the start)
     convention: str = ""  # a paper-convention search (role "convention"): its variant
+    magnet: str = ""  # the scene magnet it solves (roles magnet, error, map-check, sweep)
 
     @property
     def kind(self) -> str:
@@ -217,21 +218,21 @@ def plan_scene(scene: Scene, cache=None) -> Plan:
     cutoff = scene.mesh.cutoff_factor * f_need
     jobs = []
 
-    def job(role, label, spec, f_cut, min_modes, reduce, calibrate_Hz=0.0):
+    def job(role, label, spec, f_cut, min_modes, reduce, calibrate_Hz=0.0, magnet=""):
         inputs = magnet_inputs(spec, f_cut, min_modes, reduce)
         if calibrate_Hz > 0:
             inputs.update(calibrate_Hz=float(calibrate_Hz), calibrate_rtol=CALIBRATION_RTOL)
         key = result_key("magnet-solution", inputs)
         jobs.append(FemJob(role, label, spec, f_cut, min_modes, reduce, key, cache.has("magnet-solution", key),
-                           float(calibrate_Hz)))
+                           float(calibrate_Hz), magnet=magnet))
 
     uses_magnets = scene.uses_fem and scene.magnets
     if uses_magnets:
         for m in scene.magnets:
             spec = _magnet_spec(scene, m)
-            job("magnet", m.name, spec, cutoff, 4, "coupled-dispersion" in items)
+            job("magnet", m.name, spec, cutoff, 4, "coupled-dispersion" in items, magnet=m.name)
             if "magnet-modes" in items or "compliance" in items or "hypothesis" in items:
-                job("error", m.name, coarse_spec(spec, scene.mesh.error_factor), 0.0, 4, False)
+                job("error", m.name, coarse_spec(spec, scene.mesh.error_factor), 0.0, 4, False, magnet=m.name)
     if "hypothesis" in items and scene.map.enabled:
         fac = scene.map.mesh_factor
         for D in scene.map.diameters_mm:
@@ -242,10 +243,10 @@ def plan_scene(scene: Scene, cache=None) -> Plan:
         for m in scene.magnets:
             spec = _magnet_spec(scene, m)
             h = fac * default_mesh_size(spec.diameter, spec.height, scene.mesh.resolution == "fine")
-            job("map-check", m.name, _magnet_spec(scene, m, mesh_size=h), 0.0, 4, False)
+            job("map-check", m.name, _magnet_spec(scene, m, mesh_size=h), 0.0, 4, False, magnet=m.name)
     if "hypothesis" in items and uses_magnets:
         for m, D, support, spec, target in sweep_specs(scene):
-            job("sweep", sweep_label(m.name, D, support), spec, cutoff, 4, True, target)
+            job("sweep", sweep_label(m.name, D, support), spec, cutoff, 4, True, target, magnet=m.name)
         for spec in joint_specs(scene):
             job("joint", joint_label(spec), spec, cutoff, 4, True)
         for variant in scene.hypotheses.conventions:
@@ -300,6 +301,70 @@ def plan_scene(scene: Scene, cache=None) -> Plan:
         steps.append(f"finite chains {list(scene.chain.beads)} beads, drive {scene.chain.drive}: {', '.join(subs)}")
     steps.append("report.md, figures, CSVs, provenance.json")
     return Plan(scene, items, tuple(jobs), tuple(steps), cutoff if uses_magnets else 0.0, planes)
+
+
+def _mm(x_m: float) -> float:
+    """A length [m] as the millimetres of a lookup key (rounded: keys never carry round-off)."""
+    return round(x_m * 1e3, 9)
+
+
+@dataclass(frozen=True, eq=False)
+class Solutions:
+    """A run's solved magnets, looked up by what each job is — a magnet's name, a (D, H) point, a
+    (magnet, D, support) of the sweep, a convention — never by a label rebuilt from rounded numbers.
+
+    Built from the plan's jobs and their results (:meth:`from_plan`); each accessor returns the
+    solution or None when the plan had no such job.
+    """
+
+    jobs: tuple  # ((FemJob, solution), ...) in plan order
+
+    @classmethod
+    def from_plan(cls, plan: Plan, by_key: dict) -> "Solutions":
+        """The plan's jobs paired with ``by_key[job.key]``."""
+        return cls(tuple((j, by_key[j.key]) for j in plan.fem_jobs))
+
+    def _find(self, role: str, match) -> object:
+        return next((sol for j, sol in self.jobs if j.role == role and match(j)), None)
+
+    def has(self, role: str) -> bool:
+        """Whether the plan had any job of ``role``."""
+        return any(j.role == role for j, _ in self.jobs)
+
+    def magnet(self, name: str):
+        """The scene magnet ``name`` (role ``magnet``)."""
+        return self._find("magnet", lambda j: j.magnet == name)
+
+    def error(self, name: str):
+        """The same magnet on the coarser mesh of the error estimate (role ``error``)."""
+        return self._find("error", lambda j: j.magnet == name)
+
+    def map_point(self, D_mm: float, H_mm: float):
+        """The (D, H) map's magnet (role ``map``)."""
+        return self._find("map", lambda j: (_mm(j.spec.diameter), _mm(j.spec.height)) == (round(D_mm, 9),
+                                                                                          round(H_mm, 9)))
+
+    def map_check(self, name: str):
+        """The scene magnet ``name`` on the map's mesh (role ``map-check``)."""
+        return self._find("map-check", lambda j: j.magnet == name)
+
+    def sweep(self, name: str, D_mm: float, support: str):
+        """The sweep's magnet ``name`` at diameter ``D_mm`` and ``support`` (role ``sweep``)."""
+        return self._find("sweep", lambda j: (j.magnet, _mm(j.spec.diameter), j.spec.support)
+                          == (name, round(D_mm, 9), support))
+
+    def conventions(self) -> dict:
+        """{variant: ConventionSolution} of the paper-convention searches, in plan order."""
+        return {j.convention: sol for j, sol in self.jobs if j.role == "convention"}
+
+    def table(self) -> list:
+        """The extra table geometries' solutions, in plan order."""
+        return [sol for j, sol in self.jobs if j.role == "table"]
+
+    def joint(self) -> dict:
+        """{(D [mm], H [mm], support): solution} of the joint test's grid."""
+        return {(_mm(j.spec.diameter), _mm(j.spec.height), j.spec.support): sol
+                for j, sol in self.jobs if j.role == "joint"}
 
 
 #: Bumped when what a convention job computes changes (its cache entries are then recomputed).

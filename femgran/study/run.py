@@ -34,7 +34,7 @@ from .forces import ArrayForces, MagnetForce, array_forces, bead_bead_force_of, 
 from .competing import CompetingExplanations, competing_explanations
 from .hypothesis import Hypothesis, hypothesis
 from .joint import ForceGrid, JointMagnets, JointResult, joint_test
-from .plan import CALIBRATION_RTOL, Plan, convention_fields, joint_force_heights, setup_for
+from .plan import CALIBRATION_RTOL, Plan, Solutions, convention_fields, joint_force_heights, setup_for
 from .scene import MagnetEntry, Scene
 
 __all__ = ["MagnetResult", "CoupledDispersion", "SubstrateTable", "StudyResult", "run_study"]
@@ -288,12 +288,10 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
         _progress(f"finite elements: {len(plan.to_compute)} of {plan.n_solves} solves to compute", progress)
     with _timed(timings, "fem"):
         sols, n_solved = _run_fem_jobs(plan, cache, workers, progress)
-    by_role = {}
-    for j in plan.fem_jobs:
-        by_role.setdefault(j.role, {})[j.label] = sols[j.key]
+    solved = Solutions.from_plan(plan, sols)
     setup = setup_for(scene)
     with _timed(timings, "forces"):
-        magnets = _magnet_results(scene, items, by_role, cache, progress)
+        magnets = _magnet_results(scene, items, solved, cache, progress)
 
     with _timed(timings, "dispersion"):
         dispersion = None
@@ -309,20 +307,21 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
     with _timed(timings, "hypothesis"):
         hyp = None
         if "hypothesis" in items:
-            hyp = hypothesis(scene, magnets, by_role, {n: c.lower_edge_Hz for n, c in coupled.items()}, cache)
+            hyp = hypothesis(scene, magnets, solved, {n: c.lower_edge_Hz for n, c in coupled.items()}, cache)
     expl = None
     if "hypothesis" in items:
         with _timed(timings, "explanations"):
-            expl = competing_explanations(scene, magnets, by_role, cache, lambda m: _progress(m, progress))
+            expl = competing_explanations(scene, magnets, solved, cache, lambda m: _progress(m, progress))
     joint = None
     if "hypothesis" in items and scene.joint.enabled and scene.magnets:
         with _timed(timings, "joint-forces"):
             forces = joint_forces(scene, cache, workers, progress)
         with _timed(timings, "joint"):
-            joint = joint_test(scene, forces, _joint_magnets(plan, sols), lambda m: _progress(m, progress))
+            grid = solved.joint()
+            joint = joint_test(scene, forces, JointMagnets(grid) if grid else None, lambda m: _progress(m, progress))
     cbands, cbands_by_plane, spectra = _waves(scene, items, planes, setup, magnets, timings, progress)
     with _timed(timings, "table"):
-        table = _table(scene, magnets, by_role.get("table", {})) if "substrate-table" in items else None
+        table = _table(scene, magnets, solved.table()) if "substrate-table" in items else None
     return StudyResult(plan, setup, magnets, dispersion, coupled, cbands, spectra, table, hyp, timings,
                        reused=plan.n_solves - n_solved, explanations=expl, complex_bands_by_plane=cbands_by_plane,
                        joint=joint)
@@ -344,17 +343,11 @@ def joint_forces(scene: Scene, cache=None, workers: int | None = None, progress:
     return ForceGrid.from_table(table)
 
 
-def _joint_magnets(plan: Plan, sols: dict) -> JointMagnets | None:
-    """The joint grid's solved magnets, keyed by (D [mm], H [mm], support) from each job's spec."""
-    grid = {(round(j.spec.diameter * 1e3, 9), round(j.spec.height * 1e3, 9), j.spec.support): sols[j.key]
-            for j in plan.fem_jobs if j.role == "joint"}
-    return JointMagnets(grid) if grid else None
 
-
-def _magnet_results(scene: Scene, items, by_role: dict, cache, progress: bool) -> list:
+def _magnet_results(scene: Scene, items, solved: Solutions, cache, progress: bool) -> list:
     """The scene magnets with their solutions and forces (computed when used, or for the hypothesis)."""
     out = []
-    for m in scene.magnets if "magnet" in by_role else ():
+    for m in scene.magnets if solved.has("magnet") else ():
         force = array = None
         if m.F_N == "magnetic" or "hypothesis" in items:
             _progress(f"bead-magnet pull of magnet {m.name} (magnetostatics)", progress)
@@ -366,7 +359,7 @@ def _magnet_results(scene: Scene, items, by_role: dict, cache, progress: bool) -
                                  m.array_beads, cache=cache)
         F = force_of(scene, m, array if array is not None else force)
         F0 = bead_bead_force_of(scene, m, array)
-        out.append(MagnetResult(m.name, m, by_role["magnet"][m.name], by_role.get("error", {}).get(m.name),
+        out.append(MagnetResult(m.name, m, solved.magnet(m.name), solved.error(m.name),
                                 scene.mesh.error_factor, setup_for(scene, m.material, F, F0_N=F0), F, force, array,
                                 F0))
     return out
@@ -415,11 +408,11 @@ def _all_planes(by_plane: dict) -> ComplexBands:
     return ComplexBands(parts[0].f_Hz, k, parts[0].lattice_constant)
 
 
-def _table(scene: Scene, magnets: list, extra: dict) -> SubstrateTable:
+def _table(scene: Scene, magnets: list, extra: list) -> SubstrateTable:
     """Substrate-stiffness table rows (``femgran table`` columns) from the solved magnets."""
     t = scene.table
     f = tuple(np.linspace(0.0, scene.study.f_range_Hz[1], t.n_frequencies).tolist()) if t.n_frequencies > 1 else (0.0,)
-    sols = list(extra.values()) if extra else [mr.solution for mr in magnets]
+    sols = list(extra) if extra else [mr.solution for mr in magnets]
     mat = scene.magnets[0].material if scene.magnets else NDFEB
     setup = setup_for(scene, mat)
     forces = t.forces_N or (scene.contacts.F_N,)
