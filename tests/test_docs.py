@@ -23,14 +23,6 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "docs" / "examples"
 # TODO(docstrings): public methods without a docstring in modules being rewritten by another engineer
 # (femgran/study/, femgran/report/markdown.py, femgran/lattice/chain.py); give each one a docstring
 # and remove it here (a stale entry is harmless: the list only excuses).
-TODO_UNDOCUMENTED = {
-    "femgran.study.plan.FemJob.describe",
-    "femgran.study.run.StudyResult.magnet",
-    "femgran.study.hypothesis.Hypothesis.magnet",
-    "femgran.study.competing.CompetingExplanations.verdict",
-    "femgran.study.explanations.Variant.describe",
-    "femgran.study.competing.ChainBias.bias_rel",
-}
 
 
 def public_modules() -> list[str]:
@@ -83,7 +75,7 @@ def undocumented() -> list[str]:
 
 def test_every_public_module_function_and_class_has_a_docstring():
     missing = undocumented()
-    holes = sorted(set(missing) - TODO_UNDOCUMENTED)
+    holes = sorted(set(missing))
     assert not holes, "public names without a docstring (the API reference would miss them):\n" + "\n".join(holes)
 
 

@@ -72,6 +72,7 @@ class ChainBias:
 
     @property
     def bias_rel(self) -> float | None:
+        """chain edge / lattice edge - 1 (None when the chain shows no resonance)."""
         return None if self.chain_edge_Hz is None else self.chain_edge_Hz / self.lattice_edge_Hz - 1
 
 
@@ -98,6 +99,7 @@ class CompetingExplanations:
     showcases: tuple = ()
 
     def verdict(self, name: str) -> HypothesisVerdict:
+        """The verdict of hypothesis ``name`` (``H0``, ``H1``, ..., ``H1/<convention>``)."""
         return next(v for v in self.verdicts if v.name == name)
 
 

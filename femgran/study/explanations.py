@@ -131,6 +131,7 @@ class Variant:
     D_mm: float | None = None
 
     def describe(self) -> str:
+        """One line: drive, force, support and D of the variant."""
         parts = [f"{self.drive_kind} drive", f"F {self.force.describe()}"]
         if self.support:
             parts.append(self.support)

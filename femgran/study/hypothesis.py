@@ -111,6 +111,7 @@ class Hypothesis:
     paper_magnet: PaperMagnet | None = None
 
     def magnet(self, name: str) -> MagnetHypothesis:
+        """The numbers of the scene magnet called ``name``."""
         return next(m for m in self.magnets if m.name == name)
 
 

@@ -70,6 +70,7 @@ class FemJob:
         return "convention-solution" if self.convention else "magnet-solution"
 
     def describe(self) -> str:
+        """One line of ``femgran run --dry-run``: reuse or compute, role, label, geometry, mesh, modes."""
         s = self.spec
         what = f"modes to {self.f_cutoff_Hz / 1e3:.1f} kHz" if self.f_cutoff_Hz > 0 else f"{self.min_modes} modes"
         if self.convention:

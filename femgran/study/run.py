@@ -128,6 +128,7 @@ class StudyResult:
     #: the joint test (scenes with a [joint] table): every hypothesis on every measurement, unknowns jointly
     joint: JointResult | None = None
     def magnet(self, name: str) -> MagnetResult:
+        """The scene magnet called ``name``."""
         return next(m for m in self.magnets if m.name == name)
 
 
