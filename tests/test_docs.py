@@ -20,7 +20,6 @@ import femgran
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "docs" / "examples"
 
-# TODO(docstrings): public methods without a docstring in modules being rewritten by another engineer
 # (femgran/study/, femgran/report/markdown.py, femgran/lattice/chain.py); give each one a docstring
 # and remove it here (a stale entry is harmless: the list only excuses).
 
