@@ -20,9 +20,6 @@ import femgran
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "docs" / "examples"
 
-# (femgran/study/, femgran/report/markdown.py, femgran/lattice/chain.py); give each one a docstring
-# and remove it here (a stale entry is harmless: the list only excuses).
-
 
 def public_modules() -> list[str]:
     names = [m.name for m in pkgutil.walk_packages(femgran.__path__, "femgran.")
