@@ -6,7 +6,7 @@
    value (Richardson with that p) and the default level's error against it.
 2. The bond-radius sweep of the bonded bead, 1-5 mm (5 mm = the whole face), at the
    default mesh.
-3. The convention search (femgran.fem.conventions.paper_convention) per variant:
+3. The convention search (femgran.study.conventions.paper_convention) per variant:
    D reproducing 22.7 kHz for the 4 mm magnet, H_tall reproducing 3.4 kHz there.
 
     python benchmarks/bench_bead_top.py [--skip-search] [--fine]
@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from femgran.fem.conventions import VARIANTS, paper_convention
+from femgran.study.conventions import VARIANTS, paper_convention
 from femgran.fem.convergence import richardson
 from femgran.fem.magnet import MagnetSpec, build_magnet
 from femgran.fem.modes import solve_modes

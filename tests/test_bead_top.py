@@ -226,7 +226,7 @@ def test_convention_search_contract(tmp_path):
     """The root finder's contract on coarse meshes: when found, the 4 mm magnet is at the target
     to rtol and the tall one at 3.4 kHz; a range without a root says so, from both of its ends."""
     from femgran._cache import ResultCache
-    from femgran.fem.conventions import paper_convention
+    from femgran.study.conventions import paper_convention
 
     cache = ResultCache(tmp_path)
     r = paper_convention("bead-mass", D_range=(4e-3, 10e-3), short_mesh_size=1.5e-3, rtol=1e-3, cache=cache)

@@ -210,7 +210,7 @@ def test_calibrated_solve_hits_its_target():
 
 
 def test_scene_conventions_are_the_fem_variants():
-    from femgran.fem.conventions import VARIANTS
+    from femgran.study.conventions import VARIANTS
     from femgran.study.observables import CONVENTIONS
 
     assert tuple(VARIANTS) == CONVENTIONS
@@ -218,7 +218,7 @@ def test_scene_conventions_are_the_fem_variants():
 
 def test_convention_solution_record_round_trip():
     """A convention job's cache record gives back the same convention and magnets (numbers only, no pickle)."""
-    from femgran.fem.conventions import ConventionSolution, PaperConvention
+    from femgran.study.conventions import ConventionSolution, PaperConvention
     from femgran.fem.magnet import MagnetSpec
     from femgran.fem.solution import solve_magnet
 

@@ -26,7 +26,7 @@ from pathlib import Path
 
 from .. import paper
 from .._io import _shown, read_user_text
-from ..fem.conventions import SHORT_MESH_FACTOR
+from .conventions import SHORT_MESH_FACTOR
 from ._toml import SceneError, _known, _Reader
 
 __all__ = ["CONVENTIONS", "OBSERVABLE_KINDS", "Observable", "PAPER_OBSERVABLES", "HypothesesSettings", "parse_observed",
@@ -34,7 +34,7 @@ __all__ = ["CONVENTIONS", "OBSERVABLE_KINDS", "Observable", "PAPER_OBSERVABLES",
 
 #: The kinds of measured feature a scene can state.
 OBSERVABLE_KINDS = ("gap_edge", "dip", "gap_count", "weaker_than_hertz", "spectrum")
-#: The conventions of the paper's FEM searched (femgran.fem.conventions.VARIANTS; a test checks they agree).
+#: The conventions of the paper's FEM searched (femgran.study.conventions.VARIANTS; a test checks they agree).
 CONVENTIONS = ("clamped", "glue", "bead-bonded", "bead-mass")
 #: Relative tolerance of an observable that does not give its own (the issue's 3 %).
 DEFAULT_TOLERANCE = 0.03

@@ -140,7 +140,7 @@ def _progress(msg: str, enabled: bool) -> None:
 def _solve_job(spec, f_cutoff_Hz, min_modes, reduce, backend, calibrate_Hz=0.0, convention="",
                convention_args=None):
     if convention:
-        from ..fem.conventions import solve_convention
+        from .conventions import solve_convention
 
         folder, short_mesh_factor, fields = convention_args
         return solve_convention(convention, f_cutoff_Hz, short_mesh_factor=short_mesh_factor, min_modes=min_modes,
@@ -154,7 +154,7 @@ def _solve_job(spec, f_cutoff_Hz, min_modes, reduce, backend, calibrate_Hz=0.0, 
 def _load_solution(cache, key: str, kind: str = "magnet-solution"):
     """A cached solution (a MagnetSolution, or a ConventionSolution for that kind), or None if absent, not a
     readable record, or outside its shapes and physical ranges (:meth:`MagnetSolution.check`)."""
-    from ..fem.conventions import ConventionSolution
+    from .conventions import ConventionSolution
 
     def build(arrays, meta):
         if kind == "convention-solution":

@@ -28,7 +28,7 @@ from dataclasses import asdict, dataclass
 
 from .. import paper
 from .._cache import ResultCache, result_key
-from .magnet import TOP_FIELDS, MagnetSpec, calibrate_height, first_flexural_frequency
+from ..fem.magnet import TOP_FIELDS, MagnetSpec, calibrate_height, first_flexural_frequency
 
 __all__ = ["VARIANTS", "PaperConvention", "paper_convention", "variant_spec", "cached_f_flex1", "ConventionSolution",
            "solve_convention"]
@@ -120,7 +120,7 @@ def _checked_flex1(arrays: dict, meta: dict) -> float:
 
 def _beam_estimate(variant: str, D: float, H: float, spec_fields: dict) -> float:
     """The Timoshenko tip-body cantilever's f_flex1 [Hz] for a variant (the search's predictor)."""
-    from .analytic import tip_body_cantilever_frequency
+    from ..fem.analytic import tip_body_cantilever_frequency
 
     spec = variant_spec(variant, D, H, **spec_fields)
     if spec.top == "free":
@@ -270,7 +270,7 @@ class ConventionSolution:
     @classmethod
     def from_record(cls, arrays: dict, meta: dict) -> "ConventionSolution":
         """The solution of :meth:`to_record`'s output (KeyError or TypeError if it is not one)."""
-        from .solution import MagnetSolution
+        from ..fem.solution import MagnetSolution
 
         parts = {}
         for name in meta["parts"]:
@@ -288,8 +288,8 @@ def solve_convention(variant: str, f_cutoff_Hz: float, *, short_mesh_factor: flo
     magnet is meshed ``short_mesh_factor`` times coarser than the default, as in the
     study's D sweep.
     """
-    from .geometry import default_mesh_size
-    from .solution import solve_magnet
+    from ..fem.geometry import default_mesh_size
+    from ..fem.solution import solve_magnet
 
     conv = paper_convention(variant, cache=cache, **spec_fields)
     if not conv.found or conv.H_tall is None:
