@@ -90,10 +90,10 @@ SLOW_CASES = {
 FEM_CASES = {"modes", "compliance", "substrate", "substrate-rough", "coupled", "complex-bands-fem", "chain-fem",
              "modes-top", "modes-mesh", "compliance-mesh", "convergence", "table", "compliance-patch"}
 RTOL = {"force": FORCE_RTOL, "array-force": FORCE_RTOL, "calibrate": CALIBRATE_RTOL}
-#: run's keys that only a scene with the hypothesis item emits: no fast case has one. The slow
-#: test_paper_study runs the paper's study, whose ``femgran run`` checks them (json_output.check_keys).
+#: run's keys that only a scene with the hypothesis item (or a joint test) emits: no fast case has one. The
+#: slow test_paper_study runs the paper's study, whose ``femgran run --json`` checks them (json_output.check_keys).
 RUN_HYPOTHESIS_ONLY = ("$.magnets[].", "$.hypotheses", "$.observed", "$.sweep", "$.finite_chain_bias",
-                       "$.magnet_loss_factor", "$.paper_magnet")
+                       "$.magnet_loss_factor", "$.paper_magnet", "$.joint")
 
 
 def _command(argv) -> str:
