@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _support import FEM_RTOL
 
 from femgran.cli import main
 from femgran.study.scene import scenes_dir
@@ -107,6 +108,36 @@ def test_small_fem_scene_then_cache_reuse(tmp_path, cache, capsys):
     # --no-cache neither reads nor writes
     text, _, _ = _run(["run", str(scene), "--dry-run", "--no-cache"], capsys)
     assert "0 reused from the cache, 2 to compute" in text
+
+
+def test_run_on_a_real_local_dask_cluster(tmp_path, monkeypatch, capsys):
+    """femgran run --scheduler: the FEM solves run on a Dask cluster (an in-process LocalCluster), land in
+    the cache as a local run's do, and give the same modes; an unreachable scheduler is refused first."""
+    import csv
+
+    import distributed
+
+    scene = tmp_path / "small.toml"
+    scene.write_text(SMALL)
+    monkeypatch.setenv("FEMGRAN_CACHE_DIR", str(tmp_path / "cache-dask"))
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as c:
+        _, err, _ = _run(["run", str(scene), "--out", str(tmp_path / "dask"), "--scheduler", c.scheduler_address],
+                         capsys)
+    assert "2 of 2 solves to compute" in err
+    text, _, _ = _run(["run", str(scene), "--dry-run"], capsys)
+    assert "2 reused from the cache, 0 to compute" in text  # the cluster's results were stored here
+    monkeypatch.setenv("FEMGRAN_CACHE_DIR", str(tmp_path / "cache-local"))
+    _run(["run", str(scene), "--out", str(tmp_path / "local"), "--workers", "1"], capsys)
+
+    def modes(folder):
+        with open(folder / "magnet_modes.csv") as fh:
+            return [float(r["f_Hz"]) for r in csv.DictReader(fh)]
+
+    assert modes(tmp_path / "dask") == pytest.approx(modes(tmp_path / "local"), rel=FEM_RTOL)
+    assert main(["run", str(scene), "--out", str(tmp_path / "x"), "--scheduler", "tcp://127.0.0.1:9",
+                 "--scheduler-timeout-s", "1"]) == 2
+    assert "cannot reach the Dask scheduler" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
 
 
 @pytest.mark.parametrize("name, files", [

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from pathlib import Path
 
 from .._cache import ResultCache
+from .._parallel import check_scheduler
 from ..report import FigureRenderer, write_report
 from ..study import default_scene_path, hypothesis_json, load_scene, plan_scene, run_study
 from ..study.plan import check_plan_budget
@@ -33,6 +35,12 @@ def register(sub) -> None:
     p.add_argument("--force", action="store_true",
                    help="run even when the size guard estimates more memory or time than this machine has, "
                         "and write into an --out folder that holds files femgran did not write (kept)")
+    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="a Dask distributed scheduler (tcp://host:8786) to run the FEM solves and the joint test's "
+                        "array forces on instead of local processes (needs femgran[dask]; the workers must see "
+                        "this machine's cache folder; default: local processes)")
+    p.add_argument("--scheduler-timeout-s", type=float, default=10.0,
+                   help="how long to wait for the scheduler [s] (%(default)s)")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     p.set_defaults(func=cmd_run)
 
@@ -41,6 +49,8 @@ def cmd_run(args) -> dict:
     """The study of a scene: plan, compute what the cache lacks, report."""
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    if not (math.isfinite(args.scheduler_timeout_s) and args.scheduler_timeout_s > 0):
+        raise ValueError(f"--scheduler-timeout-s must be finite and > 0, got {args.scheduler_timeout_s}")
     t0 = time.perf_counter()
     scene = load_scene(args.scene if args.scene is not None else default_scene_path(), data_dirs=args.data_dir)
     if args.dry_run:
@@ -54,6 +64,8 @@ def cmd_run(args) -> dict:
             json_output.check_keys("run --dry-run", out)
         return out
     # the figure helper process starts first: it imports matplotlib while the study runs
+    if args.scheduler is not None:  # an unreachable cluster is said before any work
+        check_scheduler(args.scheduler, args.scheduler_timeout_s)
     with FigureRenderer(workers=min(2, args.workers or 2)) as renderer:
         cache = ResultCache(enabled=not args.no_cache)
         plan = plan_scene(scene, cache)
@@ -61,7 +73,8 @@ def cmd_run(args) -> dict:
         progress = not args.json
         if progress:
             print(plan.describe(), file=sys.stderr, flush=True)
-        result = run_study(plan, cache=cache, workers=args.workers, progress=progress)
+        result = run_study(plan, cache=cache, workers=args.workers, progress=progress, scheduler=args.scheduler,
+                           scheduler_timeout_s=args.scheduler_timeout_s)
         if progress:
             print("femgran: writing the report", file=sys.stderr, flush=True)
         write_report(result, args.out, total_s=time.perf_counter() - t0, renderer=renderer)

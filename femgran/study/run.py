@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._cache import ResultCache
-from .._parallel import run_on_processes
+from .._parallel import run_on_dask, run_on_processes
 from ..coupling import coupled_cell, dynamic_substrate, magnet_participation
 from ..coupling.tables import TABLE_COLUMNS, SweepSpec, table_rows
 from ..fem.solution import MagnetSolution, solve_calibrated, solve_magnet, two_level_error
@@ -200,8 +200,10 @@ def _claim(todo: list, out: dict, cache) -> tuple[list, list, dict]:
     return mine, theirs, claims
 
 
-def _solve_all(jobs: list, plan: Plan, cache, claims: dict, out: dict, workers: int | None, progress: bool) -> None:
-    """Solve ``jobs`` on local processes; each is stored (and its claim released) as it finishes."""
+def _solve_all(jobs: list, plan: Plan, cache, claims: dict, out: dict, workers: int | None, progress: bool,
+               scheduler: str | None = None, scheduler_timeout_s: float = 10.0) -> None:
+    """Solve ``jobs`` on local processes, or on the Dask cluster at ``scheduler``; each is stored (and its
+    claim released) here as it finishes."""
     from tqdm import tqdm
 
     if not jobs:
@@ -219,14 +221,18 @@ def _solve_all(jobs: list, plan: Plan, cache, claims: dict, out: dict, workers: 
     try:
         conv = ((str(cache.folder.parent), plan.scene.hypotheses.short_mesh_factor, convention_fields(plan.scene))
                 if any(j.convention for j in jobs) else None)
-        run_on_processes(_solve_job, [(j.spec, j.f_cutoff_Hz, j.min_modes, j.reduce, backend, j.calibrate_Hz,
-                                       j.convention, conv if j.convention else None) for j in jobs], n, done,
-                         names=[f"the {j.role} magnet {j.label}" for j in jobs])
+        calls = [(j.spec, j.f_cutoff_Hz, j.min_modes, j.reduce, backend, j.calibrate_Hz, j.convention,
+                  conv if j.convention else None) for j in jobs]
+        if scheduler:
+            run_on_dask(_solve_job, calls, scheduler, done, scheduler_timeout_s)
+        else:
+            run_on_processes(_solve_job, calls, n, done, names=[f"the {j.role} magnet {j.label}" for j in jobs])
     finally:
         bar.close()
 
 
-def _run_fem_jobs(plan: Plan, cache, workers: int | None, progress: bool) -> tuple[dict, int]:
+def _run_fem_jobs(plan: Plan, cache, workers: int | None, progress: bool, scheduler: str | None = None,
+                  scheduler_timeout_s: float = 10.0) -> tuple[dict, int]:
     """Solutions by job key (from the cache, or solved in parallel and stored as each finishes),
     and how many this run solved.
 
@@ -243,7 +249,7 @@ def _run_fem_jobs(plan: Plan, cache, workers: int | None, progress: bool) -> tup
     try:
         if theirs:
             _progress(f"{len(theirs)} solves are being computed by another run: this one waits for them", progress)
-        _solve_all(mine, plan, cache, claims, out, workers, progress)
+        _solve_all(mine, plan, cache, claims, out, workers, progress, scheduler, scheduler_timeout_s)
         late = []
         for j in theirs:  # the other run's: wait for its claim, then read its result
             c = cache.claim(j.kind, j.key, wait=True)
@@ -254,7 +260,7 @@ def _run_fem_jobs(plan: Plan, cache, workers: int | None, progress: bool) -> tup
             else:
                 out[j.key] = sol
                 c.release()
-        _solve_all(late, plan, cache, claims, out, workers, progress)
+        _solve_all(late, plan, cache, claims, out, workers, progress, scheduler, scheduler_timeout_s)
     finally:
         for c in claims.values():
             c.release()
@@ -273,11 +279,14 @@ def _timed(timings: dict, name: str):
         timings[name] = time.perf_counter() - t
 
 
-def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: bool = True) -> StudyResult:
+def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: bool = True,
+              scheduler: str | None = None, scheduler_timeout_s: float = 10.0) -> StudyResult:
     """Execute a plan; returns the :class:`StudyResult`.
 
     FEM jobs not in the cache run on ``workers`` local processes (default: the CPU
-    count) and are stored in the cache as each finishes. Everything the report shows is
+    count), or on the Dask distributed cluster at ``scheduler`` (``tcp://host:8786``; the FEM solves and
+    the joint test's array forces; its workers must see this machine's cache folder, as a local
+    cluster's do), and are stored in the cache as each finishes. Everything the report shows is
     computed here: the report only renders it.
     """
     cache = cache if cache is not None else ResultCache()
@@ -288,7 +297,7 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
     if plan.fem_jobs:
         _progress(f"finite elements: {len(plan.to_compute)} of {plan.n_solves} solves to compute", progress)
     with _timed(timings, "fem"):
-        sols, n_solved = _run_fem_jobs(plan, cache, workers, progress)
+        sols, n_solved = _run_fem_jobs(plan, cache, workers, progress, scheduler, scheduler_timeout_s)
     solved = Solutions.from_plan(plan, sols)
     setup = setup_for(scene)
     with _timed(timings, "forces"):
@@ -316,7 +325,7 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
     joint = None
     if "hypothesis" in items and scene.joint.enabled and scene.magnets:
         with _timed(timings, "joint-forces"):
-            forces = joint_forces(scene, cache, workers, progress)
+            forces = joint_forces(scene, cache, workers, progress, scheduler, scheduler_timeout_s)
         with _timed(timings, "joint"):
             grid = solved.joint()
             joint = joint_test(scene, forces, JointMagnets(grid) if grid else None, lambda m: _progress(m, progress))
@@ -329,7 +338,7 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
 
 
 def joint_forces(scene: Scene, cache=None, workers: int | None = None, progress: bool = True,
-                 scheduler: str | None = None) -> ForceGrid:
+                 scheduler: str | None = None, scheduler_timeout_s: float = 10.0) -> ForceGrid:
     """The joint test's array forces: F and F0 over its diameters x force heights x polarities (cached entries)."""
     from ..fem.magnetostatics.array_table import array_force_table
 
@@ -340,7 +349,8 @@ def joint_forces(scene: Scene, cache=None, workers: int | None = None, progress:
     table = array_force_table([d * 1e-3 for d in js.diameters_mm], [h * 1e-3 for h in H], polarities=js.polarities,
                               beads=js.array_beads, Br_T=scene.magnets[0].Br_T,
                               bead_diameter=scene.beads.diameter_mm * 1e-3, level=js.force_level, workers=workers,
-                              cache=cache, progress=progress, scheduler=scheduler)
+                              cache=cache, progress=progress, scheduler=scheduler,
+                              scheduler_timeout_s=scheduler_timeout_s)
     return ForceGrid.from_table(table)
 
 
