@@ -39,7 +39,7 @@ from .scene import Scene
 
 __all__ = ["JOINT_HYPOTHESES", "FORCE_MODEL_SPREAD", "ForceGrid", "JointMagnets", "Tolerance", "JointCheck",
            "JointPoint", "HypothesisRegion", "Discriminator", "JointResult", "frequency_tolerances",
-           "closed_stop_bands", "joint_test", "JointContext", "fit_lambda_um", "ModelFactory", "short_height_mm"]
+           "closed_stop_bands", "joint_test", "JointContext", "LAMBDA_SCAN_UM", "fit_lambda_um", "ModelFactory", "short_height_mm"]
 
 #: name -> (title, contact model, on the FEM magnets?)
 JOINT_HYPOTHESES = {
@@ -277,31 +277,49 @@ class ModelFactory:
         return k0_edge_Hz(replace(self, shear="hertz", solution=None).cell())
 
 
+#: The λ [µm] the fit scans before it refines (a log grid: the chain's first resonance need not fall
+#: monotonically with λ — a stiff contact can bring another mode below the edge's).
+LAMBDA_SCAN_UM = tuple(float(x) for x in np.logspace(-1, 3, 13))
+
+
 def fit_lambda_um(factory: ModelFactory, target_Hz: float, drive_kind: str, ctx: Context,
-                  rtol: float = 1e-4, bracket_um: tuple = (1e-3, 1e4)) -> float | None:
+                  rtol: float = 1e-4, scan_um: tuple = LAMBDA_SCAN_UM) -> float | None:
     """The rough contact's λ [µm] at which the 5-bead chain's first resonance is ``target_Hz`` (None: none).
 
-    Secant steps on log E(log λ) (E ∝ λ^(-1/2) for a chain set by K̃_S), from 1 and 4 µm.
+    The first resonance E(λ) is read on the log grid ``scan_um``; of the brackets where it crosses the
+    target, the one at the largest λ (the softest contact that reproduces the edge, on the branch where E
+    falls as the contact softens) is refined by secant steps on log E(log λ) (E ∝ λ^(-1/2) there).
     """
     def edge(lam):
         return chain_first_resonance_Hz(factory.cell(lam), _EDGE.beads[0], _EDGE, drive_kind, ctx)
 
-    a, b = 1.0, 4.0
-    Ea, Eb = edge(a), edge(b)
-    for _ in range(12):
-        if Ea is None or Eb is None or Ea == Eb:
-            return None
+    lams = list(scan_um)
+    Es = [edge(x) for x in lams]
+    bracket = None
+    for i in range(len(lams) - 1, 0, -1):
+        a, b = Es[i - 1], Es[i]
+        if a is not None and b is not None and a >= target_Hz >= b and a > b:
+            bracket = (lams[i - 1], a, lams[i], b)
+            break
+    if bracket is None:
+        return None
+    a, Ea, b, Eb = bracket
+    for _ in range(20):
         s = (math.log(Eb) - math.log(Ea)) / (math.log(b) - math.log(a))
-        if s >= 0:  # the edge must fall as the contact softens
-            return None
         c = math.exp(math.log(b) + (math.log(target_Hz) - math.log(Eb)) / s)
-        c = min(max(c, bracket_um[0]), bracket_um[1])
+        if not (min(a, b) <= c <= max(a, b)):  # keep inside the bracket (bisect in log)
+            c = math.sqrt(a * b)
         Ec = edge(c)
-        if Ec is not None and abs(Ec / target_Hz - 1) <= rtol:
-            return c
-        if c in bracket_um:
+        if Ec is None:
             return None
-        a, Ea, b, Eb = b, Eb, c, Ec
+        if abs(Ec / target_Hz - 1) <= rtol:
+            return c
+        if Ec > target_Hz:  # the root lies between c and the larger λ
+            a, Ea = c, Ec
+        else:
+            b, Eb = c, Ec
+        if Ea <= Eb:
+            return None
     return None
 
 
