@@ -291,3 +291,23 @@ def test_damped_dynamic_compliance_route_2_equals_the_damped_coupled_cell(tall):
     # no loss: the damped formula's limit is the undamped mode acceleration
     C0 = tall.compliance.dynamic(f)
     assert np.allclose(tall.compliance.dynamic(f, 1e-12), C0, rtol=1e-8, atol=0)
+
+
+def test_each_single_unknown_hypothesis_runs_alone():
+    """The model factory and one function per hypothesis: H0 and H2 on the paper's scene without FEM magnets."""
+    from femgran.study.competing import ExplanationModels, _context, fit_target, h0_hertz_rigid, h2_rough_rigid
+    from femgran.study.plan import Solutions
+    from femgran.study.scene import default_scene_path, load_scene
+
+    scene = load_scene(default_scene_path())
+    models = ExplanationModels(scene, [], Solutions(()))
+    assert not models.have_fem and models.sweep == {}
+    ctx = _context(scene)
+    obs = scene.observed
+    h0 = h0_hertz_rigid(models, obs, ctx)
+    assert h0.name == "H0" and not h0.consistent
+    edge = next(c for c in h0.fits[0].checks if c.name == "lower-edge")
+    assert edge.predicted > 1.5 * 1870  # Hertz on rigid magnets: far above the measured edge
+    h2 = h2_rough_rigid(models, obs, fit_target(obs, ctx), ctx)
+    force_fit = next(f for f in h2.fits if f.variant.drive_kind == "force")
+    assert force_fit.parameter == pytest.approx(3.578, rel=2e-3)  # F / K̃_S of the 5-bead edge at F = 10 N

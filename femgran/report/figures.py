@@ -123,15 +123,23 @@ def explanations_figure(shows, edge_Hz, dip_Hz, measured_gaps, f_range_Hz):
         ax.set_ylabel(f"{n} beads: |v_x| (dB re max)", fontsize=9)
         ax.set_ylim(max(-120.0, ax.get_ylim()[0]), ymax + 4 * len(shows) + 4)
         ax.set_xlim(*f_range_Hz)
-    axes[0].legend(fontsize=7, loc="lower right")
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles, _ = axes[0].get_legend_handles_labels()
+    handles += [Line2D([], [], color="0.4", lw=3, label="a hypothesis's infinite-lattice gaps (bar, its colour)"),
+                Patch(color="0.88", label="the paper's fitted rigid model's gaps (a model claim)"),
+                Line2D([], [], color="k", ls="--", lw=0.8, label=f"measured edge {edge_Hz:g} Hz" if edge_Hz else
+                       "measured edge"),
+                Line2D([], [], color="k", ls=":", lw=0.8, label=f"measured dip {dip_Hz:g} Hz" if dip_Hz else
+                       "measured dip")]
+    axes[0].legend(handles=handles, fontsize=6.5, loc="lower right", framealpha=0.9)
     axes[-1].set_xlabel("frequency (Hz)")
-    fig.suptitle("predicted spectra and lattice gaps (bars) per hypothesis; grey: measured gaps, dashed: "
-                 "edge, dotted: dip", fontsize=9)
+    fig.suptitle("each hypothesis's predicted spectrum (normalised to its own maximum) and its lattice gaps",
+                 fontsize=9)
     return fig
 
 
-#: The builders a figure job may name, with their fixed margins (fractions of the figure),
-#: checked by eye on the paper's study.
 def joint_map_figure(D_mm, H_mm, polarities, F_N, F0_N, F_ok, F0_ok, bands_by_polarity):
     """The joint test's (D, H) map, one panel per polarity (:func:`femgran.report.plots.plot_joint_map`)."""
     from matplotlib.figure import Figure
@@ -144,6 +152,8 @@ def joint_map_figure(D_mm, H_mm, polarities, F_N, F0_N, F_ok, F0_ok, bands_by_po
     return fig
 
 
+#: The builders a figure job may name, with their fixed margins (fractions of the figure),
+#: checked by eye on the paper's study.
 BUILDERS = {
     "joint_map_figure": (joint_map_figure, dict(left=0.07, right=0.98, bottom=0.1, top=0.9, wspace=0.2)),
     "paper_layout_figure": (plots.paper_layout_figure,

@@ -10,6 +10,7 @@ an interrupted run leaves no half-written output).
 from __future__ import annotations
 
 import math
+import re
 import time
 from pathlib import Path
 
@@ -107,6 +108,15 @@ def _cell(c) -> str:
     return f"{c.predicted:.0f} Hz ({100 * c.residual_rel:+.1f} %) {mark}"
 
 
+def _in_words(check_name: str) -> str:
+    """A check's column header in words: ``dip[5]`` -> ``dip, read on the 5-bead chain``."""
+    m = re.fullmatch(r"(.+)\[(\d+)\]", check_name)
+    if m:
+        return f"{m.group(1)}, read on the {m.group(2)}-bead chain"
+    return {"lower-edge": "lower edge (5-bead chain)", "three-gaps": "three gaps (infinite lattice)",
+            "short-weaker": "short magnets weaker than Hertz"}.get(check_name, check_name)
+
+
 def _answer(r: _Report, result) -> None:
     """The first section: which explanation fits what was measured (DESIGN §6)."""
     ex = result.explanations
@@ -126,10 +136,11 @@ def _answer(r: _Report, result) -> None:
              "The unknowns no fit fixes are swept: the drive (" + ", ".join(hs.drive_kinds) + "), the magnet "
              "support (" + ", ".join(hs.supports) + "), the force and, for H3, D; a hypothesis is consistent "
              "if one combination fits with its parameter in range and every observable within tolerance. "
-             "H1/<convention>: H1 with the magnets (D, H) at which a convention of the paper's FEM (bare "
-             "clamped, a glue layer, the bead bonded on top, the bead as a point mass) reproduces both its "
-             "frequencies, 3.4 and 22.7 kHz — no free parameter left. The table shows the nominal combination (the first of each list that fits; for H3 the swept D "
-             "nearest the scene's).", ""]
+             "The rows named H1/clamped, H1/glue, H1/bead-bonded and H1/bead-mass are H1 with the magnets "
+             "(D, H) at which that convention of the paper's FEM (a bare clamped magnet, a glue layer, the bead "
+             "bonded on top, the bead as a point mass) reproduces both its frequencies, 3.4 and 22.7 kHz — no "
+             "free parameter left. Each row shows one combination of the unknowns: the first of each list that "
+             "fits (for H3 the swept D nearest the scene's).", ""]
     names = []
     for v in ex.verdicts:
         for c in v.nominal.checks:
@@ -155,8 +166,9 @@ def _answer(r: _Report, result) -> None:
                     + [_cell(by[n]) if n in by else "–" for n in names]
                     + [f"{n_ok}/{len({c.observable for c in nom.checks})}" if nom.checks else "–",
                        "**yes**" if v.consistent else "no"])
-    r.md += _md_table(["hypothesis", "fitted parameter", "variant shown"] + names
-                      + ["observables met", "consistent (any variant)"],
+    r.md += _md_table(["hypothesis", "fitted parameter", "combination shown (drive, force, support)"]
+                      + [_in_words(n) for n in names]
+                      + ["observables met", "consistent under some combination"],
                       rows)
     r.md += ["Verdicts over every variant:", ""]
     r.md += [f"- {v.summary()}" for v in ex.verdicts]
