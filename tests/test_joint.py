@@ -124,6 +124,7 @@ def _stiff_magnet(scale):
 class _Sol:
     def __init__(self, reduced):
         self.reduced = reduced
+        self.f_flex1_Hz = float(reduced.omega[0] / (2 * math.pi))
 
 
 def test_rigid_limit_of_the_fem_hypotheses_is_the_rigid_ones():
@@ -141,6 +142,9 @@ def test_rigid_limit_of_the_fem_hypotheses_is_the_rigid_ones():
             if both.any():
                 assert np.max(np.abs(x[both] / y[both] - 1)) < 1e-4, key
         assert (res.region(fem).region == res.region(rigid).region).all()
+    # the paper's FEM frequencies are model claims, checked at the best point, never constraints
+    claims = {c.name.split(" (")[0]: c for c in res.region("H1").best.claims}
+    assert claims["tall f_flex1"].predicted == pytest.approx(3.4e6, rel=1e-9) and not claims["tall f_flex1"].consistent
 
 
 def test_one_stop_band_rule_for_rigid_and_coupled_cells():

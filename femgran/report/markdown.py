@@ -309,11 +309,13 @@ def _joint(r: _Report, result) -> None:
     for reg in jt.regions:
         if reg.judged:
             for c in reg.best.claims:
-                rows.append([reg.name, c.name, "–" if c.predicted is None else f"{c.predicted:.0f} Hz",
+                rows.append([reg.name, f"{c.name}: {c.measured:g} Hz",
+                             "–" if c.predicted is None else f"{c.predicted:.0f} Hz",
                              "–" if c.residual_rel is None else f"{100 * c.residual_rel:.1f} %",
                              "agrees" if c.consistent else "differs"])
-    r.md += _md_table(["explanation", "the paper's fitted model's gap (upper bound)", "this model's nearest "
-                       "closed gap (upper bound)", "worst bound difference", "within 3 %"], rows)
+    r.md += _md_table(["explanation", "the paper's claim (its fitted model's gap, upper bound; its FEM's "
+                       "frequency)", "this model there (nearest closed gap's upper bound; the grid magnet's "
+                       "f_flex1)", "worst difference", "within 3 %"], rows)
     if jt.discriminators:
         r.md += ["### What would tell them apart", "",
                  "Predicted by each explanation at its best point (the nearest exact grid point), for "

@@ -648,6 +648,8 @@ def _hypothesis_region(scene, ctx, tol, name, title, shear, fem, forces, magnets
     region = np.logical_and.reduce([np.asarray(v) for v in ok.values()])
     fields = dict(edge=e_f, zgv=z_f, lam=l_f, drop=d_f, ngap=n_f)
     best = _best_point(scene, ctx, tol, ok, region, fields, F_f, F0_f, Df, Hf, pols, supports, drives, gaps, fine)
+    if magnets is not None:
+        best = replace(best, claims=_flex_claims(scene, magnets, best, Dc, Hc, H_short) + best.claims)
     variants = tuple(sorted({(pols[p], supports[s], drives[k]) for p, s, k in
                              zip(*np.nonzero(region.any(axis=(3, 4))))}, key=str))
     if region.any():
@@ -745,6 +747,23 @@ def _freq_check(name, m: Measurement, pred, tol_rel, ok) -> JointCheck:
     if not np.isfinite(pred):
         return JointCheck(name, m.value, None, None, tol_rel, False, "Hz")
     return JointCheck(name, m.value, pred, pred / m.value - 1, tol_rel, bool(ok), "Hz")
+
+
+def _flex_claims(scene, magnets: JointMagnets, best: JointPoint, Dc, Hc, H_short) -> tuple:
+    """The paper's FEM frequencies against the grid's magnets nearest the best point (its support, or the
+    first for rigid-magnet hypotheses): "agrees with the paper's FEM?", within 3 %."""
+    from .. import paper
+
+    D = float(Dc[np.abs(Dc - best.D_mm).argmin()])
+    H = float(Hc[np.abs(np.log(Hc / best.H_mm)).argmin()])
+    sup = best.support or scene.joint.supports[0]
+    out = []
+    for name, h, claim in ((f"tall f_flex1 (D {D:g} x H {H:g} mm, {sup})", H, paper.TALL_FLEX1_HZ),
+                           (f"short f_flex1 (D {D:g} x H {H_short:g} mm, {sup})", H_short, paper.SHORT_FLEX1_HZ)):
+        f1 = float(magnets.get(D, h, sup).f_flex1_Hz)
+        r = f1 / claim - 1
+        out.append(JointCheck(name, claim, f1, r, 0.03, abs(r) <= 0.03, "Hz"))
+    return tuple(out)
 
 
 def _claims(gaps) -> tuple:
