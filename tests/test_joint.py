@@ -32,7 +32,7 @@ H_GRID = np.array([4.0, 8.0, 16.0, 32.0, 64.0])
 
 def _paper(**joint):
     sc = load_scene(default_scene_path())
-    kw = dict(heights_mm=(8.0, 16.0, 32.0, 64.0), force_heights_mm=(4.0, 8.0, 16.0, 32.0, 64.0))
+    kw = dict(diameters_mm=tuple(D_GRID), heights_mm=(8.0, 16.0, 32.0, 64.0), force_heights_mm=tuple(H_GRID))
     js = replace(sc.joint, **{**kw, **joint})
     return replace(sc, joint=js)
 
@@ -100,6 +100,27 @@ def test_planted_truth_is_recovered_to_two_percent():
     assert not res.region("H0").consistent
     assert "edge" in res.region("H0").best.failing
     assert res.region("H1").judged is False  # no FEM magnets given
+
+
+def test_forces_that_contradict_the_model_are_said_and_the_rest_still_judged():
+    """The same planted truth with a measured F0 no magnet of the grid gives: no hypothesis meets every
+    measurement, the sentence says so, and without the forces H2's region still holds the truth."""
+    truth = dict(D=9.3, H=21.0, lam=3.3, drive="force")
+    scene = _paper(polarities=("alternating",), drive_kinds=("force",), fine_points=61, lambda_range_um=(1.0, 5.0))
+    meas = list(_planted(scene, truth["D"], truth["H"], truth["lam"], truth["drive"]))
+    meas[1] = Measurement("F0", 40.0, "N", 0.4, "far above every predicted F0")
+    zero = {k: (0.0, 0.0) for k in FORCE_MODEL_SPREAD}
+    res = joint_test(scene, _grid(), None, measurements=tuple(meas), force_spread=zero)
+    h2 = res.region("H2")
+    assert not h2.consistent and "F0" in h2.best.failing
+    free = h2.without_forces
+    assert free.any and free.mask.sum() >= h2.region.sum()
+    assert (free.mask | ~h2.region).all()  # dropping measurements only widens the region
+    i = int(np.abs(res.D_mm - truth["D"]).argmin())
+    j = int(np.abs(np.log(res.H_mm / truth["H"])).argmin())
+    assert free.mask[0, 0, 0, i, j]
+    assert "without the two measured forces, H2" in res.sentence()
+    assert "Without F and F0, H2 meets every other measurement" in h2.summary_without_forces()
 
 
 def test_repelling_beads_never_meet_an_attracting_measurement():

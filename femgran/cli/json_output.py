@@ -496,6 +496,7 @@ _JOINT = K("joint", "object", "", "the joint test: every hypothesis on every mea
                        K("D_mm", "array<number>|null", "mm", "its D range"),
                        K("H_mm", "array<number>|null", "mm", "its H range"),
                        K("lambda_um", "array<number>|null", "um", "its λ range (rough contact)"),
+                       K("at_grid_edge", "array<string>", "", "the grid's bounds it reaches (it may continue beyond)"),
                        K("variants", "array<object>", "", "the polarity, support and drive it holds under", keys=(
                            K("polarity", "string", "", "alternating or equal"),
                            K("support", "string|null", "", "clamped or glue (null: rigid magnets)"),
@@ -503,6 +504,26 @@ _JOINT = K("joint", "object", "", "the joint test: every hypothesis on every mea
                        )),
                    )),
                    K("lambda_fitted_um", "array<number>|null", "um", "the λ the edge fit gives over the grid"),
+                   K("without_forces", "object|null", "", "the same search without the F and F0 measurements (the "
+                     "weakest assumption)", keys=(
+                         K("consistent", "boolean", "", "every other measurement holds somewhere"),
+                         K("summary", "string|null", "", "one sentence"),
+                         K("D_mm", "array<number>|null", "mm", "its D range"),
+                         K("H_mm", "array<number>|null", "mm", "its H range"),
+                         K("lambda_um", "array<number>|null", "um", "its λ range"),
+                         K("at_grid_edge", "array<string>", "", "the grid's bounds it reaches"),
+                         K("best", "object", "", "its best point", keys=(
+                             K("D_mm", "number", "mm", "diameter"),
+                             K("H_mm", "number", "mm", "height"),
+                             K("polarity", "string", "", "polarity"),
+                             K("support", "string|null", "", "support"),
+                             K("drive_kind", "string", "", "drive"),
+                             K("lambda_um", "number|null", "um", "λ (rough contact)"),
+                             K("F_N", "number", "N", "the array model's F there"),
+                             K("F0_N", "number", "N", "the array model's F0 there"),
+                             K("failing", "array<string>", "", "what fails there"),
+                         )),
+                     )),
                    K("best", "object|null", "", "its best point", keys=(
                        K("D_mm", "number", "mm", "diameter"),
                        K("H_mm", "number", "mm", "the tall magnets' height"),

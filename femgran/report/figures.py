@@ -145,17 +145,21 @@ def joint_map_figure(D_mm, H_mm, polarities, F_N, F0_N, F_ok, F0_ok, bands_by_po
     from matplotlib.figure import Figure
 
     n = len(polarities)
-    fig = Figure(figsize=(5.6 * n, 5.2))
+    fig = Figure(figsize=(5.6 * n, 6.4))
+    ax = None
     for p, (ax, pol) in enumerate(zip(fig.subplots(1, n, squeeze=False)[0], polarities)):
-        plots.plot_joint_map(D_mm, H_mm, F_N[p], F0_N[p], F_ok[p], F0_ok[p], bands_by_polarity[p], pol, ax)
-    fig.suptitle("where each measurement holds, and where each explanation meets all of them", fontsize=10)
+        plots.plot_joint_map(D_mm, H_mm, F_N[p], F0_N[p], F_ok[p], F0_ok[p], bands_by_polarity[p], pol, ax,
+                             legend=False)
+    fig.legend(handles=ax.joint_handles, loc="lower center", ncol=2, fontsize=7, frameon=False)
+    fig.suptitle("where each measurement holds, and where each explanation meets all of them (any support, drive)",
+                 fontsize=10)
     return fig
 
 
 #: The builders a figure job may name, with their fixed margins (fractions of the figure),
 #: checked by eye on the paper's study.
 BUILDERS = {
-    "joint_map_figure": (joint_map_figure, dict(left=0.07, right=0.98, bottom=0.1, top=0.9, wspace=0.2)),
+    "joint_map_figure": (joint_map_figure, dict(left=0.07, right=0.98, bottom=0.27, top=0.91, wspace=0.2)),
     "paper_layout_figure": (plots.paper_layout_figure,
                             dict(left=0.065, right=0.985, bottom=0.11, top=0.86, wspace=0.22)),
     "dispersion_figure": (plots.dispersion_figure, dict(left=0.08, right=0.98, bottom=0.1, top=0.87, wspace=0.25)),

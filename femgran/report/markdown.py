@@ -299,6 +299,11 @@ def _joint(r: _Report, result) -> None:
                     + ["**yes**" if reg.consistent else "no"])
     r.md += _md_table(["explanation", "best point", *names, "consistent somewhere"], rows)
     r.md += [f"- {reg.summary()}" for reg in jt.regions]
+    r.md += ["", "**The weakest assumption: the forces.** F and F0 enter twice — as measurements, against the array "
+             "model, and through the contact stiffnesses. The dynamometer's pull-off force need not be the chain's "
+             "static contact force, and the model's forces depend on the steel's curve. The same search with the two "
+             "force measurements dropped (the array model's forces still in the contacts):", ""]
+    r.md += [f"- {reg.summary_without_forces()}" for reg in jt.regions if reg.summary_without_forces()]
     for reg in jt.regions:
         if reg.lambda_fitted_um:
             lo, hi = reg.lambda_fitted_um
@@ -331,15 +336,24 @@ def _joint(r: _Report, result) -> None:
         per = {}
         for reg in jt.regions:
             if reg.judged:
-                per[reg.name] = (reg.ok["edge"][p].any(axis=(0, 1)), reg.ok["dip"][p].any(axis=(0, 1)),
-                                 reg.region[p].any(axis=(0, 1)))
+                rough = "lambda" in reg.ok
+                per[reg.name] = {
+                    "fit": reg.ok["lambda" if rough else "edge"][p].any(axis=(0, 1)),
+                    "fit_label": "λ in its plausible range" if rough else "edge",
+                    "dip": reg.ok["dip"][p].any(axis=(0, 1)), "region": reg.region[p].any(axis=(0, 1)),
+                    "free": reg.without_forces.mask[p].any(axis=(0, 1)),
+                    "what": ("meets every measurement (filled)" if reg.consistent else
+                             "meets all but the forces (hatched)" if reg.without_forces.any else
+                             "meets them nowhere")}
         bands.append(per)
     r.figure(("joint_map.png", "joint_map_figure", (jt.D_mm, jt.H_mm, jt.polarities, jt.F_N, jt.F0_N, jt.F_ok,
                                                      jt.F0_ok, bands), 2))
     r.md += ["![the joint test's (D, H) map](joint_map.png)", "",
-             "The map: where F and F0 meet their measurements (shaded, with the measured level's line), where each "
-             "explanation meets the edge (dashed outline) and the dip (dotted), and its consistent region "
-             "(hatched), for each polarity; any support and drive.", ""]
+             "The map: where F and F0 meet their measurements (shaded, with the model's line at the measured level); "
+             "for each explanation where it meets the edge (Hertz contact) or has its fitted λ in the plausible "
+             "range (rough contact; it meets the edge by construction) — dashed — and the dip — dotted —, where it "
+             "meets every measurement (filled) and every one but the forces (hatched); for each polarity, any "
+             "support and drive.", ""]
     r.csv("joint.csv", ["hypothesis", "consistent", "D_min_mm", "D_max_mm", "H_min_mm", "H_max_mm",
                         "lambda_min_um", "lambda_max_um", "best_point", "failing_at_best"],
           [(reg.name, reg.consistent, *(reg.D_range_mm or ("", "")), *(reg.H_range_mm or ("", "")),

@@ -407,13 +407,16 @@ HYPOTHESIS_COLOURS = {"H0": "tab:gray", "H1": "tab:red", "H2": "tab:green", "H3"
 
 
 def plot_joint_map(D_mm, H_mm, F_N, F0_N, F_ok, F0_ok, bands: dict, polarity: str, ax=None, *,
-                   F_measured_N: float = paper.F_N, F0_measured_N: float = paper.F0_N):
+                   F_measured_N: float = paper.F_N, F0_measured_N: float = paper.F0_N, legend: bool = True):
     """The joint test's (D, H) map at one polarity: each measurement's band and each hypothesis's region.
 
-    ``F_N``, ``F0_N``, ``F_ok``, ``F0_ok``: (nD, nH) on the fine grid; ``bands[name]`` = (edge_ok, dip_ok,
-    region), boolean (nD, nH) masks of one hypothesis (any support and drive). The forces' bands are
-    shaded, each hypothesis's edge band outlined dashed, its dip band dotted and its consistent region
-    filled and hatched.
+    ``F_N``, ``F0_N``, ``F_ok``, ``F0_ok``: (nD, nH) on the fine grid. ``bands[name]`` is a dict of boolean
+    (nD, nH) masks of one hypothesis (any support and drive): ``fit`` (where its fitted quantity holds: the
+    edge for Hertz contact, λ in its plausible range for rough contact, with ``fit_label``), ``dip``,
+    ``region`` (every measurement) and ``free`` (every measurement but the forces). The forces' bands are
+    shaded with the measured level's line; a hypothesis's fit band is outlined dashed, its dip band dotted,
+    its region filled and its region without the forces hatched. Returns the Axes; the legend's handles are
+    on ``ax.joint_handles``.
     """
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
@@ -429,28 +432,35 @@ def plot_joint_map(D_mm, H_mm, F_N, F0_N, F_ok, F0_ok, bands: dict, polarity: st
                                           (F0_ok, F0_N, F0_measured_N, "tab:orange", "F0")):
         ok = np.asarray(ok, float)
         if ok.any():
-            ax.contourf(X, Y, ok, levels=[0.5, 1.5], colors=[colour], alpha=0.18)
+            ax.contourf(X, Y, ok, levels=[0.5, 1.5], colors=[colour], alpha=0.25)
         val = np.asarray(val, float)
         if np.nanmin(val) < level < np.nanmax(val):
-            ax.contour(X, Y, val, levels=[level], colors=[colour], linewidths=1.2)
-        handles.append(Patch(facecolor=colour, alpha=0.3, edgecolor=colour,
-                             label=f"{label} = {level:g} N within its tolerance (line: {level:g} N)"))
-    for name, (edge_ok, dip_ok, region) in bands.items():
+            ax.contour(X, Y, val, levels=[level], colors=[colour], linewidths=1.4)
+        handles.append(Patch(facecolor=colour, alpha=0.35, edgecolor=colour,
+                             label=f"{label} = {level:g} N within its tolerance (solid line: the model's {level:g} N)"))
+    for name, b in bands.items():
         c = HYPOTHESIS_COLOURS.get(name, "k")
-        for mask, style in ((edge_ok, "--"), (dip_ok, ":")):
+        for mask, style in ((b["fit"], "--"), (b["dip"], ":")):
             m = np.asarray(mask, float)
             if 0 < m.sum() < m.size:
                 ax.contour(X, Y, m, levels=[0.5], colors=[c], linestyles=style, linewidths=1.1)
-        reg = np.asarray(region, float)
+        free = np.asarray(b["free"], float)
+        if free.any():
+            ax.contourf(X, Y, free, levels=[0.5, 1.5], colors="none", hatches=["////"])
+            ax.contour(X, Y, free, levels=[0.5], colors=[c], linewidths=1.6)
+        reg = np.asarray(b["region"], float)
         if reg.any():
-            ax.contourf(X, Y, reg, levels=[0.5, 1.5], colors=[c], alpha=0.35, hatches=["//"])
-        handles.append(Line2D([], [], color=c, ls="--", label=f"{name}: edge band (dashed), dip band (dotted)"
-                              + (", consistent region (hatched)" if reg.any() else ", no consistent region")))
+            ax.contourf(X, Y, reg, levels=[0.5, 1.5], colors=[c], alpha=0.6)
+        what = b.get("what") or ("meets every measurement (filled)" if reg.any() else
+                                  "meets all but the forces (hatched)" if free.any() else "meets them nowhere")
+        handles.append(Line2D([], [], color=c, ls="--", label=f"{name}: {b['fit_label']} (dashed), dip (dotted); {what}"))
     ax.set_yscale("log")
     ax.set_xlabel("magnet diameter D (mm)")
     ax.set_ylabel("tall magnet height H (mm)")
     ax.set_title(f"{polarity} polarity", fontsize=10)
-    ax.legend(handles=handles, fontsize=6.5, loc="upper left", framealpha=0.85)
+    if legend:
+        ax.legend(handles=handles, fontsize=6.5, loc="upper left", framealpha=0.85)
+    ax.joint_handles = handles
     return ax
 
 

@@ -360,6 +360,11 @@ def _joint_check_json(c) -> dict:
             "consistent": bool(c.consistent), "unit": c.unit}
 
 
+def _joint_point_json(b) -> dict:
+    return {"D_mm": b.D_mm, "H_mm": b.H_mm, "polarity": b.polarity, "support": b.support, "drive_kind": b.drive_kind,
+            "lambda_um": b.lambda_um, "F_N": b.F_N, "F0_N": b.F0_N, "failing": list(b.failing)}
+
+
 def joint_json(jt) -> dict:
     """The ``joint`` object of ``femgran run --json``: the answer sentence, the measurements with their
     tolerances, and per hypothesis its consistent region, best point and model-claim checks."""
@@ -373,9 +378,15 @@ def joint_json(jt) -> dict:
             "name": reg.name, "title": reg.title, "judged": reg.judged, "note": reg.note,
             "consistent": reg.consistent, "summary": reg.summary(),
             "region": {"D_mm": rng(reg.D_range_mm), "H_mm": rng(reg.H_range_mm),
-                       "lambda_um": rng(reg.lambda_range_um),
+                       "lambda_um": rng(reg.lambda_range_um), "at_grid_edge": list(reg.at_edge),
                        "variants": [{"polarity": p, "support": s, "drive_kind": k} for p, s, k in reg.variants]},
             "lambda_fitted_um": rng(reg.lambda_fitted_um),
+            "without_forces": None if reg.without_forces is None else {
+                "consistent": reg.without_forces.any, "summary": reg.summary_without_forces(),
+                "D_mm": rng(reg.without_forces.D_range_mm), "H_mm": rng(reg.without_forces.H_range_mm),
+                "lambda_um": rng(reg.without_forces.lambda_range_um),
+                "at_grid_edge": list(reg.without_forces.at_edge),
+                "best": _joint_point_json(reg.without_forces.best)},
             "best": None if b is None else {
                 "D_mm": b.D_mm, "H_mm": b.H_mm, "polarity": b.polarity, "support": b.support,
                 "drive_kind": b.drive_kind, "lambda_um": b.lambda_um, "F_N": b.F_N, "F0_N": b.F0_N,

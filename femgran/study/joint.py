@@ -39,7 +39,7 @@ from .scene import Scene
 
 __all__ = ["JOINT_HYPOTHESES", "FORCE_MODEL_SPREAD", "ForceGrid", "JointMagnets", "Tolerance", "JointCheck",
            "JointPoint", "HypothesisRegion", "Discriminator", "JointResult", "frequency_tolerances",
-           "closed_stop_bands", "joint_test", "JointContext", "LAMBDA_SCAN_UM", "fit_lambda_um", "ModelFactory", "short_height_mm"]
+           "closed_stop_bands", "joint_test", "JointContext", "LAMBDA_SCAN_UM", "Region", "fit_lambda_um", "ModelFactory", "short_height_mm"]
 
 #: name -> (title, contact model, on the FEM magnets?)
 JOINT_HYPOTHESES = {
@@ -394,6 +394,10 @@ class HypothesisRegion:
     #: the predictions on the fine grid, (nP, nS, nK, nD, nH): ``edge``, ``zgv``, ``lam`` [Hz, Hz, µm], ``drop``
     #: (the short magnets' edge against Hertz, relative) and ``ngap`` (closed stop bands, nearest grid point)
     fields: dict = field(default_factory=dict)
+    #: the same search without the two force measurements (the weakest assumption: see the report)
+    without_forces: "Region | None" = None
+    #: the grid's bounds the consistent region reaches (it may continue beyond them)
+    at_edge: tuple = ()
 
     @property
     def consistent(self) -> bool:
@@ -405,14 +409,26 @@ class HypothesisRegion:
         if not self.judged:
             return f"{self.name}: not judged ({self.note})."
         if self.consistent:
-            lam = (f", λ {self.lambda_range_um[0]:.3g}-{self.lambda_range_um[1]:.3g} µm"
-                   if self.lambda_range_um else "")
-            kinds = sorted({f"{p}{'/' + s if s else ''}/{k}" for p, s, k in self.variants})
-            return (f"{self.name} meets every measurement for D {self.D_range_mm[0]:.2f}-{self.D_range_mm[1]:.2f} mm, "
-                    f"H {self.H_range_mm[0]:.3g}-{self.H_range_mm[1]:.3g} mm{lam} ({'; '.join(kinds)}).")
+            return (f"{self.name} meets every measurement for "
+                    f"{_extent(self.D_range_mm, self.H_range_mm, self.lambda_range_um, self.variants)}"
+                    f"{_edge_note(self.at_edge)}.")
         b = self.best
         return (f"{self.name} meets every measurement nowhere on the grid; at its closest ({b.describe()}) it "
                 f"fails {', '.join(b.failing)}.")
+
+    def summary_without_forces(self) -> str | None:
+        """One sentence: the verdict when the two force measurements are not held against the model."""
+        w = self.without_forces
+        if not self.judged or w is None:
+            return None
+        if w.any:
+            return (f"Without F and F0, {self.name} meets every other measurement for "
+                    f"{_extent(w.D_range_mm, w.H_range_mm, w.lambda_range_um, w.variants)}{_edge_note(w.at_edge)}; "
+                    f"the array model puts "
+                    f"F = {w.best.F_N:.1f} N and F0 = {w.best.F0_N:.2f} N at its best point ({w.best.describe()}).")
+        rest = [f for f in w.best.failing if f in w.measurements]
+        return (f"Without F and F0, {self.name} still meets the rest nowhere; at its closest ({w.best.describe()}) it "
+                f"fails {', '.join(rest)}.")
 
 
 @dataclass(frozen=True)
@@ -479,8 +495,23 @@ class JointResult:
         closest = min(judged, key=lambda r: len(r.best.failing)) if judged else None
         if closest is None:
             return "No explanation could be judged."
+        free = [r for r in judged if r.without_forces is not None and r.without_forces.any]
+        tail = (f"; without the two measured forces, {', '.join(r.name for r in free)} "
+                f"{'meets' if len(free) == 1 else 'meet'} every other measurement" if free else
+                "; even without the two measured forces none meets the rest")
         return (f"No explanation meets every measurement at once: the closest, {closest.name} ({closest.title}), "
-                f"still fails {', '.join(closest.best.failing)} at {closest.best.describe()}.")
+                f"still fails {', '.join(closest.best.failing)} at {closest.best.describe()}{tail}.")
+
+
+def _edge_note(edges) -> str:
+    return f" (it reaches the grid's {' and '.join(edges)}: it may continue beyond)" if edges else ""
+
+
+def _extent(D, H, lam, variants) -> str:
+    """D, H (and λ) ranges and the variants, in words."""
+    lam_txt = f", λ {lam[0]:.3g}-{lam[1]:.3g} µm" if lam else ""
+    kinds = sorted({f"{p}{'/' + s if s else ''}/{k}" for p, s, k in variants})
+    return f"D {D[0]:.2f}-{D[1]:.2f} mm, H {H[0]:.3g}-{H[1]:.3g} mm{lam_txt} ({'; '.join(kinds)})"
 
 
 # ----------------------------------------------------------------------------- the test
@@ -645,25 +676,63 @@ def _hypothesis_region(scene, ctx, tol, name, title, shear, fem, forces, magnets
     lr = js.lambda_range_um
     if shear == "rough":
         ok["lambda"] = (l_f >= lr[0]) & (l_f <= lr[1])
-    region = np.logical_and.reduce([np.asarray(v) for v in ok.values()])
     fields = dict(edge=e_f, zgv=z_f, lam=l_f, drop=d_f, ngap=n_f)
-    best = _best_point(scene, ctx, tol, ok, region, fields, F_f, F0_f, Df, Hf, pols, supports, drives, gaps, fine)
+    args = (scene, ctx, tol, fields, F_f, F0_f, Df, Hf, pols, supports, drives, gaps, fine, magnets, Dc, Hc, H_short,
+            shear)
+    full = _region_of(ok, tuple(ok), *args)
+    # the forces are the weakest assumption (a dynamometer's pull-off force against the model's static
+    # contact force, the steel's curve): the same search without them
+    free = _region_of(ok, tuple(k for k in ok if k not in ("F", "F0")), *args)
+    fitted = l_f[np.isfinite(l_f)]
+    lam_fitted = (float(fitted.min()), float(fitted.max())) if shear == "rough" and fitted.size else None
+    return HypothesisRegion(name, title, True, "", supports, ok, full.mask, full.best, full.D_range_mm,
+                            full.H_range_mm, full.lambda_range_um, lam_fitted, full.variants, fields, free,
+                            full.at_edge)
+
+
+@dataclass(frozen=True, eq=False)
+class Region:
+    """Where a set of measurements all hold: the mask (nP, nS, nK, nD, nH), its best point and its extent."""
+
+    measurements: tuple  # the names judged
+    mask: np.ndarray
+    best: JointPoint
+    D_range_mm: tuple | None
+    H_range_mm: tuple | None
+    lambda_range_um: tuple | None
+    variants: tuple
+    at_edge: tuple = ()  # the grid's bounds the region reaches ("smallest D", ...): it may continue beyond
+
+    @property
+    def any(self) -> bool:
+        """Whether some point meets every one of ``measurements``."""
+        return bool(self.mask.any())
+
+
+def _region_of(ok, judged, scene, ctx, tol, fields, F_f, F0_f, Df, Hf, pols, supports, drives, gaps, fine, magnets,
+               Dc, Hc, H_short, shear) -> Region:
+    """The region where every measurement named in ``judged`` holds, its best point (with every check and the
+    model claims there)."""
+    mask = np.logical_and.reduce([np.asarray(ok[k]) for k in judged])
+    best = _best_point(scene, ctx, tol, ok, judged, mask, fields, F_f, F0_f, Df, Hf, pols, supports, drives, gaps,
+                       fine)
     if magnets is not None:
         best = replace(best, claims=_flex_claims(scene, magnets, best, Dc, Hc, H_short) + best.claims)
     variants = tuple(sorted({(pols[p], supports[s], drives[k]) for p, s, k in
-                             zip(*np.nonzero(region.any(axis=(3, 4))))}, key=str))
-    if region.any():
-        ii, jj = np.nonzero(region.any(axis=(0, 1, 2)))
+                             zip(*np.nonzero(mask.any(axis=(3, 4))))}, key=str))
+    if mask.any():
+        ii, jj = np.nonzero(mask.any(axis=(0, 1, 2)))
         D_range = (float(Df[ii.min()]), float(Df[ii.max()]))
         H_range = (float(Hf[jj.min()]), float(Hf[jj.max()]))
-        lam_in = l_f[region] if shear == "rough" else np.array([])
+        lam_in = fields["lam"][mask] if shear == "rough" else np.array([])
         lam_range = (float(np.nanmin(lam_in)), float(np.nanmax(lam_in))) if lam_in.size else None
+        edges = tuple(name for name, hit in (("smallest D", ii.min() == 0), ("largest D", ii.max() == Df.size - 1),
+                                             ("smallest H", jj.min() == 0), ("largest H", jj.max() == Hf.size - 1))
+                      if hit)
     else:
         D_range = H_range = lam_range = None
-    fitted = l_f[np.isfinite(l_f)]
-    lam_fitted = (float(fitted.min()), float(fitted.max())) if shear == "rough" and fitted.size else None
-    return HypothesisRegion(name, title, True, "", supports, ok, region, best, D_range, H_range, lam_range,
-                            lam_fitted, variants, fields)
+        edges = ()
+    return Region(tuple(judged), mask, best, D_range, H_range, lam_range, variants, edges)
 
 
 @dataclass(frozen=True, eq=False)
@@ -701,9 +770,11 @@ class _Fine:
         return (int(np.abs(self.Dc - self.Df[fi]).argmin()), int(np.abs(np.log(self.Hc / self.Hf[fj])).argmin()))
 
 
-def _best_point(scene, ctx, tol, ok, region, fields, F_f, F0_f, Df, Hf, pols, supports, drives, gaps, fine) -> JointPoint:
-    """The region's most central point (smallest worst normalised residual); outside any region, the point
-    failing the fewest measurements, then with the smallest worst normalised residual."""
+def _best_point(scene, ctx, tol, ok, judged, region, fields, F_f, F0_f, Df, Hf, pols, supports, drives, gaps,
+                fine) -> JointPoint:
+    """The region's most central point (smallest worst normalised residual of the ``judged`` measurements);
+    outside any region, the point failing the fewest of them, then with the smallest worst residual. Every
+    check of ``ok`` is reported there."""
     me, md, mF, mF0 = (ctx.measured[n] for n in ("edge", "dip", "F", "F0"))
     shape = region.shape
     with np.errstate(invalid="ignore"):
@@ -713,8 +784,9 @@ def _best_point(scene, ctx, tol, ok, region, fields, F_f, F0_f, Df, Hf, pols, su
                               shape)
         r_F0 = np.broadcast_to((np.abs(F0_f / mF0.value - 1) / _force_tolerance(ctx, "F0", pols))[:, None, None],
                                shape)
-        worst = np.nan_to_num(np.maximum.reduce([r_edge, r_dip, r_F, r_F0]), nan=1e9)
-    n_fail = sum((~np.asarray(v)).astype(int) for v in ok.values())
+        parts = [r_edge, r_dip] + ([r_F] if "F" in judged else []) + ([r_F0] if "F0" in judged else [])
+        worst = np.nan_to_num(np.maximum.reduce(parts), nan=1e9)
+    n_fail = sum((~np.asarray(ok[k])).astype(int) for k in judged)
     score = np.where(region, worst, 1e12 + n_fail * 1e10 + np.minimum(worst, 1e9))
     idx = np.unravel_index(int(np.argmin(score)), shape)
     p, s, k, fi, fj = idx
@@ -785,15 +857,17 @@ def _claims(gaps) -> tuple:
 
 def _discriminators(scene, ctx, tol, regions, forces, magnets, Dc, Hc, H_short) -> list:
     """The 15-bead edge, the short magnets' 5-bead edge and the edge at half the bead-magnet force, each
-    hypothesis at the grid point nearest its best point (consistent ones; all judged if fewer than two are)."""
+    hypothesis at the grid point nearest its best point: among the consistent ones; if fewer than two are,
+    among those that meet every measurement but the forces (at their best point without them); else all."""
     judged = [r for r in regions if r.judged and r.best is not None]
-    chosen = [r for r in judged if r.consistent]
+    chosen = [(r, r.best) for r in judged if r.consistent]
+    if len(chosen) < 2:  # those that meet everything but the forces, at their best point without them
+        chosen = [(r, r.without_forces.best) for r in judged if r.without_forces is not None and r.without_forces.any]
     if len(chosen) < 2:
-        chosen = judged
+        chosen = [(r, r.best) for r in judged]
     rows = {"15-bead edge": [], "short-magnet edge": [], "edge at F / 2": []}
     e15 = replace(_EDGE, beads=(15,))
-    for r in chosen:
-        b = r.best
+    for r, b in chosen:
         D = float(Dc[np.abs(Dc - b.D_mm).argmin()])
         H = float(Hc[np.abs(np.log(Hc / b.H_mm)).argmin()])
         shear = JOINT_HYPOTHESES[r.name][1]
