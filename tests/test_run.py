@@ -272,8 +272,21 @@ def test_paper_study(tmp_path, cache, capsys):
     assert [c["D_mm"] for c in contour] == [6.0, 8.0, 10.0, 12.0, 14.0, 16.0]
     assert all(a["F_N"] < b["F_N"] for a, b in zip(contour, contour[1:]))
     assert all(a["H_mm"] < b["H_mm"] for a, b in zip(contour, contour[1:]))
-    figures = ["explanations.png", "gap_edges.png", "dispersion.png", "coupled_tall.png", "coupled_short.png",
-               "complex_bands.png", "chain_rigid.png", "chain_tall.png", "chain_short.png"]
+    # the joint test, the study's answer: every hypothesis judged on the paper's measurements over D, H,
+    # polarity, support and drive; Hertz on rigid magnets misses the edge by far at any magnet of the grid
+    joint = res["joint"]
+    jh = {h["name"]: h for h in joint["hypotheses"]}
+    assert set(jh) == {"H0", "H1", "H2", "H3"} and all(h["judged"] for h in jh.values())
+    assert jh["H0"]["consistent"] is False and "edge" in jh["H0"]["best"]["failing"]
+    edge0 = next(c for c in jh["H0"]["best"]["checks"] if c["name"] == "edge")
+    assert edge0["predicted"] > 1.4 * 1870
+    assert 0.01 < joint["tolerances"]["edge"]["total_rel"] < 0.03
+    assert [m["name"] for m in joint["measurements"]] == ["F", "F0", "edge", "dip", "gaps", "short-weaker"]
+    report_text = (out / "report.md").read_text()
+    assert report_text.split("\n\n")[1] == "**Answer.** " + joint["answer"]  # the report opens with it
+    assert (out / "joint.csv").exists()
+    figures = ["joint_map.png", "explanations.png", "gap_edges.png", "dispersion.png", "coupled_tall.png",
+               "coupled_short.png", "complex_bands.png", "chain_rigid.png", "chain_tall.png", "chain_short.png"]
     for f in figures:
         assert _png_ok(out / f), f
     report = (out / "report.md").read_text()

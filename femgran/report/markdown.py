@@ -63,6 +63,8 @@ def write_report(result, out: Path, *, total_s: float | None = None, renderer=No
     plan, scene = result.plan, result.plan.scene
     r = _Report(out, renderer or FigureRenderer(workers=1))
     r.md += [f"# femgran report: {scene.study.name}", ""]
+    if result.joint is not None:  # the report opens with the answer, in one sentence
+        r.md += [f"**Answer.** {result.joint.sentence()}", ""]
     if scene.study.title:
         r.md += [f"*{scene.study.title}*", ""]
     r.md += [f"Scene `{scene.source}`; computed: {', '.join(plan.items)}. "
@@ -251,8 +253,7 @@ def _joint(r: _Report, result) -> None:
     if jt is None:
         return
     js = jt.settings
-    r.md += [f"**Answer.** {jt.sentence()}", "",
-             "## The joint test: every measurement, the unknowns searched together", "",
+    r.md += ["## The joint test: every measurement, the unknowns searched together", "",
              f"Each explanation is judged on what the paper measured, nothing else. The tall magnets' diameter D "
              f"and height H are both free ({js.diameters_mm[0]:g}–{js.diameters_mm[-1]:g} mm and "
              f"{js.heights_mm[0]:g}–{js.heights_mm[-1]:g} mm; the 4 mm magnets share D), and so are the "

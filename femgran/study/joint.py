@@ -808,7 +808,7 @@ def _best_point(scene, ctx, tol, ok, judged, region, fields, F_f, F0_f, Df, Hf, 
         lr = scene.joint.lambda_range_um
         checks += (JointCheck("lambda", 0.5 * (lr[0] + lr[1]), None if not np.isfinite(lam) else float(lam), None,
                               None, bool(ok["lambda"][idx]), "µm"),)
-    claims = _claims(gaps[p, s, k, ci, cj])
+    claims = _claims(gaps[p, s, k, ci, cj], f"D {fine.Dc[ci]:g} x H {fine.Hc[cj]:g} mm")
     return JointPoint(float(Df[fi]), float(Hf[fj]), pols[p], supports[s], drives[k],
                       None if not np.isfinite(lam) else float(lam), float(F_f[p, fi, fj]), float(F0_f[p, fi, fj]),
                       checks, claims)
@@ -838,8 +838,9 @@ def _flex_claims(scene, magnets: JointMagnets, best: JointPoint, Dc, Hc, H_short
     return tuple(out)
 
 
-def _claims(gaps) -> tuple:
-    """The paper's fitted-model gaps against the model's closed stop bands (at the nearest grid point)."""
+def _claims(gaps, where: str) -> tuple:
+    """The paper's fitted-model gaps against the model's closed stop bands at the grid point ``where`` (the one
+    nearest the best point: the gaps are computed exactly there, not interpolated)."""
     from .. import paper
 
     out = []
@@ -848,10 +849,10 @@ def _claims(gaps) -> tuple:
         c = 0.5 * (lo + hi)
         near = min(gaps, key=lambda g: abs(0.5 * (g[0] + g[1]) - c), default=None)
         if near is None:
-            out.append(JointCheck(f"gap [{lo:g}, {hi:g}] Hz", hi, None, None, None, False, "Hz"))
+            out.append(JointCheck(f"gap [{lo:g}, {hi:g}] Hz ({where})", hi, None, None, None, False, "Hz"))
             continue
         r = max(abs(near[1] / hi - 1), 0.0 if lo == 0 else abs(near[0] / lo - 1))
-        out.append(JointCheck(f"gap [{lo:g}, {hi:g}] Hz", hi, float(near[1]), r, 0.03, r <= 0.03, "Hz"))
+        out.append(JointCheck(f"gap [{lo:g}, {hi:g}] Hz ({where})", hi, float(near[1]), r, 0.03, r <= 0.03, "Hz"))
     return tuple(out)
 
 
