@@ -121,6 +121,9 @@ def test_forces_that_contradict_the_model_are_said_and_the_rest_still_judged():
     assert free.mask[0, 0, 0, i, j]
     assert "without the two measured forces, H2" in res.sentence()
     assert "Without F and F0, H2 meets every other measurement" in h2.summary_without_forces()
+    # the finite chains' dip, read beside the lattice's ZGV at three windows on 5 and 15 beads, never judged
+    assert [(d.beads, d.window_rel) for d in h2.chain_dips] == [(n, w) for n in (5, 15) for w in (0.10, 0.15, 0.20)]
+    assert "dip" not in [c for c in h2.without_forces.best.failing]
 
 
 def test_repelling_beads_never_meet_an_attracting_measurement():

@@ -504,6 +504,12 @@ _JOINT = K("joint", "object", "", "the joint test: every hypothesis on every mea
                        )),
                    )),
                    K("lambda_fitted_um", "array<number>|null", "um", "the λ the edge fit gives over the grid"),
+                   K("chain_dips", "array<object>", "", "the finite chains' dip readings at the best point (not "
+                     "judged)", keys=(
+                         K("beads", "integer", "count", "the chain"),
+                         K("window_rel", "number", "1", "the window's half-width around the measured dip"),
+                         K("f_Hz", "number|null", "Hz", "the dip read (null: none in the window)"),
+                     )),
                    K("without_forces", "object|null", "", "the same search without the F and F0 measurements (the "
                      "weakest assumption)", keys=(
                          K("consistent", "boolean", "", "every other measurement holds somewhere"),

@@ -300,6 +300,21 @@ def _joint(r: _Report, result) -> None:
                     + ["**yes**" if reg.consistent else "no"])
     r.md += _md_table(["explanation", "best point", *names, "consistent somewhere"], rows)
     r.md += [f"- {reg.summary()}" for reg in jt.regions]
+    dips = [reg for reg in jt.regions if reg.chain_dips]
+    if dips:
+        r.md += ["", "Not judged, beside the lattice's ZGV (how the paper compared its dip): the dip read on the finite "
+                 "chains at each explanation's closest point, over windows of ±10 % to ±20 % around 4570 Hz (the "
+                 "range shown is the reading's spread over the windows). On 5 beads the narrow gap attenuates only "
+                 "a few dB and the 15-bead chain has end modes inside it, so a finite chain's minimum need not be "
+                 "the ZGV gap:", ""]
+        for reg in dips:
+            parts = []
+            for n in (5, 15):
+                v = [d.f_Hz for d in reg.chain_dips if d.beads == n]
+                got = [x for x in v if x is not None]
+                parts.append(f"{n} beads " + (f"{min(got):.0f}–{max(got):.0f} Hz" if got else "no dip")
+                             + (f" ({len(v) - len(got)} window(s) without one)" if got and len(got) < len(v) else ""))
+            r.md.append(f"- {reg.name}: " + "; ".join(parts) + ".")
     r.md += ["", "**The weakest assumption: the forces.** F and F0 enter twice — as measurements, against the array "
              "model, and through the contact stiffnesses. The dynamometer's pull-off force need not be the chain's "
              "static contact force, and the model's forces depend on the steel's curve. The same search with the two "

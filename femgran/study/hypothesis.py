@@ -381,6 +381,8 @@ def joint_json(jt) -> dict:
                        "lambda_um": rng(reg.lambda_range_um), "at_grid_edge": list(reg.at_edge),
                        "variants": [{"polarity": p, "support": s, "drive_kind": k} for p, s, k in reg.variants]},
             "lambda_fitted_um": rng(reg.lambda_fitted_um),
+            "chain_dips": [{"beads": d.beads, "window_rel": d.window_rel, "f_Hz": _json_value(d.f_Hz)}
+                           for d in reg.chain_dips],
             "without_forces": None if reg.without_forces is None else {
                 "consistent": reg.without_forces.any, "summary": reg.summary_without_forces(),
                 "D_mm": rng(reg.without_forces.D_range_mm), "H_mm": rng(reg.without_forces.H_range_mm),

@@ -39,7 +39,7 @@ from .scene import Scene
 
 __all__ = ["JOINT_HYPOTHESES", "FORCE_MODEL_SPREAD", "ForceGrid", "JointMagnets", "Tolerance", "JointCheck",
            "JointPoint", "HypothesisRegion", "Discriminator", "JointResult", "frequency_tolerances",
-           "closed_stop_bands", "joint_test", "JointContext", "LAMBDA_SCAN_UM", "Region", "fit_lambda_um", "ModelFactory", "short_height_mm"]
+           "closed_stop_bands", "joint_test", "JointContext", "LAMBDA_SCAN_UM", "Region", "ChainDip", "DIP_WINDOWS", "fit_lambda_um", "ModelFactory", "short_height_mm"]
 
 #: name -> (title, contact model, on the FEM magnets?)
 JOINT_HYPOTHESES = {
@@ -398,6 +398,8 @@ class HypothesisRegion:
     without_forces: "Region | None" = None
     #: the grid's bounds the consistent region reaches (it may continue beyond them)
     at_edge: tuple = ()
+    #: the finite chains' dip readings at the best point (:class:`ChainDip`), reported, not judged
+    chain_dips: tuple = ()
 
     @property
     def consistent(self) -> bool:
@@ -571,6 +573,9 @@ def joint_test(scene: Scene, forces: ForceGrid, magnets: JointMagnets | None = N
                  + (f", {len(js.supports)} supports" if fem else "") + f", {len(js.drive_kinds)} drives")
         regions.append(_hypothesis_region(scene, ctx, tol, name, title, shear, fem, forces, magnets, Dc, Hc,
                                           H_short, Df, Hf, F_f, F0_f, F_ok, F0_ok))
+    progress("joint test: the finite chains' dip readings, beside the lattice's")
+    regions = [replace(r, chain_dips=_chain_dips(scene, ctx, r, forces, magnets, Dc, Hc, H_short)) if r.judged else r
+               for r in regions]
     progress("joint test: what would tell the survivors apart")
     disc = _discriminators(scene, ctx, tol, regions, forces, magnets, Dc, Hc, H_short)
     return JointResult(tuple(measurements), PAPER_MODEL_CLAIMS, tol, js, Df, Hf, pols, js.drive_kinds, F_f, F0_f,
@@ -856,6 +861,57 @@ def _claims(gaps, where: str) -> tuple:
     return tuple(out)
 
 
+def _models_at(scene, ctx, name, b: JointPoint, forces, magnets, Dc, Hc, H_short):
+    """(tall, short, λ) of hypothesis ``name`` at the grid point nearest ``b`` — the ModelFactory of its tall
+    and its 4 mm magnets at their forces there, and λ fitted to the edge (rough contact) — or None when no λ
+    reaches the edge there."""
+    D = float(Dc[np.abs(Dc - b.D_mm).argmin()])
+    H = float(Hc[np.abs(np.log(Hc / b.H_mm)).argmin()])
+    _, shear, fem = JOINT_HYPOTHESES[name]
+    F, F0, _, _ = (float(x) for x in forces.at(b.polarity, D, H))
+    Fs, F0s, _, _ = (float(x) for x in forces.at(b.polarity, D, H_short))
+    loss = scene.hypotheses.magnet_loss_factor
+    fac = ModelFactory(scene, shear, F, F0, magnets.get(D, H, b.support) if fem else None, loss)
+    short = ModelFactory(scene, shear, Fs, F0s, magnets.get(D, H_short, b.support) if fem else None, loss)
+    lam = fit_lambda_um(fac, ctx.measured["edge"].value, b.drive_kind, ctx) if shear == "rough" else None
+    if shear == "rough" and lam is None:
+        return None
+    return fac, short, lam
+
+
+#: The windows (relative half-widths around the measured dip) the finite chains' dip is read in.
+DIP_WINDOWS = (0.10, 0.15, 0.20)
+
+
+@dataclass(frozen=True)
+class ChainDip:
+    """The dip read on a finite chain (the deepest minimum within ``window_rel`` of the measured one) [Hz]."""
+
+    beads: int
+    window_rel: float
+    f_Hz: float | None
+
+
+def _chain_dips(scene, ctx, r, forces, magnets, Dc, Hc, H_short) -> tuple:
+    """The 5- and 15-bead chains' dip readings at the hypothesis's closest point, per window: reported beside the
+    lattice's ZGV (how the paper compared the dip), not judged — a finite chain's reading moves with its window."""
+    from .explanations import _chain_dip_Hz
+
+    b = r.best
+    at = _models_at(scene, ctx, r.name, b, forces, magnets, Dc, Hc, H_short)
+    if at is None:
+        return ()
+    fac, _, lam = at
+    cell = fac.cell(lam)
+    obs = Observable("dip", "dip", value_Hz=ctx.measured["dip"].value, beads=(5, 15), drive="x", velocity="x")
+    out = []
+    for n in (5, 15):
+        for w in DIP_WINDOWS:
+            c = replace(ctx, settings=replace(ctx.settings, window_rel=w))
+            out.append(ChainDip(n, w, _chain_dip_Hz(cell, n, obs, b.drive_kind, c)))
+    return tuple(out)
+
+
 def _discriminators(scene, ctx, tol, regions, forces, magnets, Dc, Hc, H_short) -> list:
     """The 15-bead edge, the short magnets' 5-bead edge and the edge at half the bead-magnet force, each
     hypothesis at the grid point nearest its best point: among the consistent ones; if fewer than two are,
@@ -869,21 +925,12 @@ def _discriminators(scene, ctx, tol, regions, forces, magnets, Dc, Hc, H_short) 
     rows = {"15-bead edge": [], "short-magnet edge": [], "edge at F / 2": []}
     e15 = replace(_EDGE, beads=(15,))
     for r, b in chosen:
-        D = float(Dc[np.abs(Dc - b.D_mm).argmin()])
-        H = float(Hc[np.abs(np.log(Hc / b.H_mm)).argmin()])
-        shear = JOINT_HYPOTHESES[r.name][1]
-        fem = JOINT_HYPOTHESES[r.name][2]
-        F, F0, _, _ = (float(x) for x in forces.at(b.polarity, D, H))
-        Fs, F0s, _, _ = (float(x) for x in forces.at(b.polarity, D, H_short))
-        sol = magnets.get(D, H, b.support) if fem else None
-        ssol = magnets.get(D, H_short, b.support) if fem else None
-        loss = scene.hypotheses.magnet_loss_factor
-        fac = ModelFactory(scene, shear, F, F0, sol, loss)
-        lam = fit_lambda_um(fac, ctx.measured["edge"].value, b.drive_kind, ctx) if shear == "rough" else None
-        if shear == "rough" and lam is None:
+        at = _models_at(scene, ctx, r.name, b, forces, magnets, Dc, Hc, H_short)
+        if at is None:
             continue
+        fac, short, lam = at
+        F = fac.F_N
         rows["15-bead edge"].append((r.name, chain_first_resonance_Hz(fac.cell(lam), 15, e15, b.drive_kind, ctx)))
-        short = ModelFactory(scene, shear, Fs, F0s, ssol, loss)
         rows["short-magnet edge"].append((r.name, chain_first_resonance_Hz(short.cell(lam), 5, _EDGE,
                                                                             b.drive_kind, ctx)))
         half = replace(fac, F_N=0.5 * F)
