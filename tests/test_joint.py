@@ -126,6 +126,55 @@ def test_forces_that_contradict_the_model_are_said_and_the_rest_still_judged():
     assert "dip" not in [c for c in h2.without_forces.best.failing]
 
 
+def _toy_cantilever(D, H):
+    """A reduced magnet of a smooth (D, H) family: first mode 3.4 kHz at 10 x 42.94 mm growing as D / H^2, its
+    compliances as 1 / f^2 (a stand-in for the FEM grid, exact at any (D, H))."""
+    f = 3400.0 * (D / 10) * (42.94 / H) ** 2
+    return _stiff_magnet((3400.0 / f) ** 2)
+
+
+def test_planted_truth_on_the_fem_path_is_recovered_to_two_percent():
+    """H3 (rough contact on compliant magnets) planted at (D, H, λ) between grid points, the magnets of a smooth
+    family solved only at the grid points: H3's region holds the truth and its best point is within 2 % of it.
+
+    The truth's magnet resonates near 14 kHz, above the bands it would hybridise with: where a magnet mode
+    crosses the chain's bands (H1 near 3.4 kHz) the ZGV appears and vanishes between grid points, and no
+    interpolation follows it. The gap count is taken from the nearest grid point, so the truth sits where the
+    count does not change between its neighbours (between D = 8 and 10 mm one gap narrows below 2η and is
+    dropped: a truth at D = 9.3 mm fails the count by the grid, not by the physics)."""
+    from femgran.study.explanations import k0_edge_Hz
+    from femgran.study.joint import _zgv_near
+
+    truth = dict(D=10.8, H=20.0, lam=3.3)
+    heights = (8.0, 16.0, 24.0, 32.0, 45.0, 64.0)
+    scene = _paper(polarities=("alternating",), supports=("clamped",), drive_kinds=("force",), fine_points=121,
+                   heights_mm=heights, lambda_range_um=(1.0, 5.0))
+    ctx = _ctx(scene)
+    F, F0 = _forces(truth["D"], truth["H"])
+    cell = ModelFactory(scene, "rough", F, F0, _Sol(_toy_cantilever(truth["D"], truth["H"])), 1e-3).cell(truth["lam"])
+    edge = chain_first_resonance_Hz(cell, 5, EDGE, "force", ctx)
+    zgv = _zgv_near(cell, ctx, 4570.0)
+    Fs, F0s = _forces(truth["D"], 4.0)
+    short = ModelFactory(scene, "rough", Fs, F0s, _Sol(_toy_cantilever(truth["D"], 4.0)), 1e-3)
+    weaker = k0_edge_Hz(short.cell(truth["lam"])) / short.hertz_rigid_edge_Hz() - 1 < -0.01
+    meas = (Measurement("F", F, "N", 0.01 * F, ""), Measurement("F0", F0, "N", 0.01 * F0, ""),
+            Measurement("edge", edge, "Hz", 0.002 * edge, ""), Measurement("dip", zgv, "Hz", 0.002 * zgv, ""),
+            Measurement("gaps", float(len(closed_stop_bands(cell, ctx))), "", 0.0, ""),
+            Measurement("short-weaker", 1.0 if weaker else 0.0, "", 0.0, ""))
+    sols = {(D, H, "clamped"): _Sol(_toy_cantilever(D, H)) for D in D_GRID for H in (4.0,) + heights}
+    zero = {k: (0.0, 0.0) for k in FORCE_MODEL_SPREAD}
+    res = joint_test(scene, _grid(), JointMagnets(sols), measurements=meas, force_spread=zero)
+    h3 = res.region("H3")
+    assert h3.consistent, h3.summary()
+    i = int(np.abs(res.D_mm - truth["D"]).argmin())
+    j = int(np.abs(np.log(res.H_mm / truth["H"])).argmin())
+    assert h3.region[0, 0, 0, i, j]
+    assert h3.fields["lam"][0, 0, 0, i, j] == pytest.approx(truth["lam"], rel=0.02)
+    assert h3.best.D_mm == pytest.approx(truth["D"], rel=0.02)
+    assert h3.best.H_mm == pytest.approx(truth["H"], rel=0.02)
+    assert h3.best.lambda_um == pytest.approx(truth["lam"], rel=0.02)
+
+
 def test_repelling_beads_never_meet_an_attracting_measurement():
     """Equal polarity makes neighbouring beads repel (F0 < 0): no point of it meets the measured F0 = 4 N."""
     scene = _paper(polarities=("alternating", "equal"), drive_kinds=("force",), fine_points=31)

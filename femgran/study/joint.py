@@ -676,7 +676,9 @@ def _hypothesis_region(scene, ctx, tol, name, title, shear, fem, forces, magnets
         "edge": np.abs(e_f / me.value - 1) <= tol["edge"].total_rel,
         "dip": np.abs(z_f / md.value - 1) <= tol["dip"].total_rel,
         "gaps": n_f == ctx.measured["gaps"].value,
-        "short-weaker": d_f < -tol["edge"].total_rel,
+        # measured 1: the 4 mm magnets' edge lies below Hertz's by more than the edge tolerance; 0: it does not
+        "short-weaker": (d_f < -tol["edge"].total_rel if ctx.measured["short-weaker"].value >= 0.5
+                         else d_f >= -tol["edge"].total_rel),
     }
     lr = js.lambda_range_um
     if shear == "rough":

@@ -45,7 +45,8 @@ class Measurement:
     name : str
         ``F``, ``F0``, ``edge``, ``dip``, ``gaps`` or ``short-weaker``.
     value : float
-        The measured value in ``unit`` (a count for ``gaps``; 1 for the qualitative ``short-weaker``).
+        The measured value in ``unit`` (a count for ``gaps``; for the qualitative ``short-weaker`` 1 when the
+        4 mm magnets' K̃_S was found weaker than Hertz, as the paper's was, 0 when it was not).
     unit : str
     uncertainty : float
         The measurement's own uncertainty, absolute, in ``unit`` (the paper's ± for the forces; the
