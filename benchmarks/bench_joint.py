@@ -4,7 +4,8 @@ The joint test computes every feature exactly on a coarse (D, H) grid and interp
 (log D, log H) onto a fine grid. Here, for the rough contact on rigid magnets (H2; its λ fitted to the
 edge at every point), with a smooth force model that is not a power law (F saturating in H as the
 field of a finite cylinder does), the interpolated λ, ZGV and short-magnet drop are compared with the
-same features computed exactly at 7 x 7 points of the fine grid, for each coarse grid; the joint test's
+same features computed exactly at 7 x 7 points of each fine grid (every coarse grid point is also a fine
+point, so the fine axes differ between grids), for each coarse grid; the joint test's
 wall time is printed beside. Run: ``python benchmarks/bench_joint.py``.
 """
 
@@ -63,15 +64,16 @@ def main():
         for i in sub:
             for j in sub:
                 D, H = float(res.D_mm[i]), float(res.H_mm[j])
-                if (i, j) not in exact:
+                key = (round(D, 9), round(H, 9))  # the fine axes differ between grids: key by the point
+                if key not in exact:
                     F, F0 = forces(D, H)
                     Fs, F0s = forces(D, 4.0)
                     fac = ModelFactory(scene, "rough", float(F), float(F0))
                     lam = fit_lambda_um(fac, 1870.0, "force", ctx)
                     short = ModelFactory(scene, "rough", float(Fs), float(F0s))
-                    exact[(i, j)] = (lam, _zgv_near(fac.cell(lam), ctx, 4570.0),
+                    exact[key] = (lam, _zgv_near(fac.cell(lam), ctx, 4570.0),
                                      k0_edge_Hz(short.cell(lam)) / short.hertz_rigid_edge_Hz() - 1)
-                lam, zgv, drop = exact[(i, j)]
+                lam, zgv, drop = exact[key]
                 errs["lam"].append(abs(f["lam"][0, 0, 0, i, j] / lam - 1))
                 if zgv is not None and np.isfinite(f["zgv"][0, 0, 0, i, j]):
                     errs["zgv"].append(abs(f["zgv"][0, 0, 0, i, j] / zgv - 1))

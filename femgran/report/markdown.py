@@ -265,8 +265,10 @@ def _joint(r: _Report, result) -> None:
              f"magnetostatics ({js.array_beads} beads on {js.array_beads} magnets, mesh level {js.force_level:g}), "
              "so a magnet size predicts them: they are measurements like the frequencies. A hypothesis's "
              "**consistent region** is where every measurement holds at once, under some polarity, support and "
-             f"drive; it is read on a {js.fine_points} x {js.fine_points} grid interpolated linearly in "
-             f"(log D, log H) between {len(js.diameters_mm)} x {len(js.heights_mm)} exact solves per variant.", ""]
+             f"drive; it is read on a {jt.D_mm.size} x {jt.H_mm.size} grid interpolated linearly in "
+             f"(log D, log H) between {len(js.diameters_mm)} x {len(js.heights_mm)} exact solves per variant (every "
+             "grid point is a point of it, taken exactly); a grid cell across which the fitted λ jumps from one "
+             "branch to another (its λ / F changes by more than 2x) is not judged rather than interpolated.", ""]
     r.md += ["### The measurements and their tolerances", ""]
     rows = []
     for m in jt.measurements:

@@ -60,6 +60,10 @@ FORCE_MODEL_SPREAD = {("F", "alternating"): (-0.127, 0.036), ("F0", "alternating
 _EDGE = Observable("edge", "gap_edge", value_Hz=1870.0, beads=(5,), drive="x", velocity="x")
 #: Where the ZGV of a model is looked for around the measured dip (relative).
 _ZGV_WINDOW = 0.3
+#: Where the edge's needed shear compliance λ / F differs by more than this factor over a grid cell's four
+#: corners, the λ fit has jumped between branches (e.g. at D 12 mm λ is 10 µm at H 32 mm and 1 µm at H 45 mm,
+#: where a magnet mode pulls the band down): that cell's fine points are not judged rather than interpolated.
+JUMP_RATIO = 2.0
 
 
 # ----------------------------------------------------------------------------- inputs
@@ -550,11 +554,10 @@ def joint_test(scene: Scene, forces: ForceGrid, magnets: JointMagnets | None = N
     Dc, Hc = np.array(js.diameters_mm, float), np.array(js.heights_mm, float)
     H_short = short_height_mm(scene)
     nf = js.fine_points
-    Df = np.exp(np.linspace(math.log(Dc[0]), math.log(Dc[-1]), nf))
-    Hf = np.exp(np.linspace(math.log(Hc[0]), math.log(Hc[-1]), nf))
+    Df, Hf = fine_axis(Dc, nf), fine_axis(Hc, nf)
     DD, HH = np.meshgrid(Df, Hf, indexing="ij")
     pols = js.polarities
-    F_f = np.empty((len(pols), nf, nf))
+    F_f = np.empty((len(pols), Df.size, Hf.size))
     F0_f = np.empty_like(F_f)
     F_ok = np.empty(F_f.shape, bool)
     F0_ok = np.empty_like(F_ok)
@@ -638,6 +641,7 @@ def _hypothesis_region(scene, ctx, tol, name, title, shear, fem, forces, magnets
     supports = js.supports if fem else (None,)
     shape = (len(pols), len(supports), len(drives), len(Dc), len(Hc))
     lam, edge, zgv, ngap, drop = (np.full(shape, np.nan) for _ in range(5))
+    F_c = np.full((len(pols), len(Dc), len(Hc)), np.nan)  # the array's F at the grid points
     gaps = np.empty(shape, object)
     loss = scene.hypotheses.magnet_loss_factor
     for p, pol in enumerate(pols):
@@ -645,6 +649,7 @@ def _hypothesis_region(scene, ctx, tol, name, title, shear, fem, forces, magnets
             Fs, F0s, _, _ = (float(x) for x in forces.at(pol, D, H_short))
             for j, H in enumerate(Hc):
                 F, F0, _, _ = (float(x) for x in forces.at(pol, D, H))
+                F_c[p, i, j] = F
                 if F <= 0 or F0 <= 0 or Fs <= 0 or F0s <= 0:  # the beads repel: no chain to predict
                     continue
                 for s, sup in enumerate(supports):
@@ -666,7 +671,8 @@ def _hypothesis_region(scene, ctx, tol, name, title, shear, fem, forces, magnets
     fine = _Fine(Dc, Hc, Df, Hf)
     e_f = fine.positive(edge)
     z_f = fine.positive(zgv)
-    l_f = fine.positive(lam)
+    # λ / F is the shear compliance the edge needs: smooth on one branch, a jump where the fit changes branch
+    l_f = fine.positive(lam, jump=lam / F_c[:, None, None], max_ratio=JUMP_RATIO)
     d_f = fine.linear(drop)
     n_f = fine.nearest(ngap)
     me, md = ctx.measured["edge"], ctx.measured["dip"]
@@ -742,31 +748,79 @@ def _region_of(ok, judged, scene, ctx, tol, fields, F_f, F0_f, Df, Hf, pols, sup
     return Region(tuple(judged), mask, best, D_range, H_range, lam_range, variants, edges)
 
 
+def fine_axis(coarse: np.ndarray, n: int) -> np.ndarray:
+    """About ``n`` points log-spaced over ``coarse``'s range that include every coarse value: each coarse
+    interval is divided alike in log, so every grid point, solved exactly, is also a fine point."""
+    per = max(1, math.ceil((n - 1) / (coarse.size - 1)))
+    logs = [np.linspace(math.log(a), math.log(b), per + 1)[:-1] for a, b in zip(coarse[:-1], coarse[1:])]
+    out = np.exp(np.concatenate(logs + [[math.log(coarse[-1])]]))
+    out[::per] = coarse  # the grid points themselves, not their round-off
+    return out
+
+
 @dataclass(frozen=True, eq=False)
 class _Fine:
-    """Interpolation of coarse (..., nD, nH) fields onto the fine (D, log H) grid."""
+    """Interpolation of coarse (..., nD, nH) fields onto the fine grid: bilinear in (log D, log H).
+
+    Only the corners with a positive weight take part, so a fine point on a grid line or at a grid point
+    takes the exact values there even when a neighbour across the line has none (NaN).
+    """
 
     Dc: np.ndarray
     Hc: np.ndarray
     Df: np.ndarray
     Hf: np.ndarray
 
-    def linear(self, a: np.ndarray) -> np.ndarray:
-        """Linear in (log D, log H)."""
-        from scipy.interpolate import RegularGridInterpolator
+    def _weights(self):
+        def axis(c, f):
+            i = np.clip(np.searchsorted(c, f, side="right") - 1, 0, c.size - 2)
+            t = (np.log(f) - np.log(c[i])) / (np.log(c[i + 1]) - np.log(c[i]))
+            return i, np.clip(t, 0.0, 1.0)
+        i, t = axis(self.Dc, self.Df)
+        j, u = axis(self.Hc, self.Hf)
+        corners = [(0, 0, (1 - t)[:, None] * (1 - u)[None, :]), (1, 0, t[:, None] * (1 - u)[None, :]),
+                   (0, 1, (1 - t)[:, None] * u[None, :]), (1, 1, t[:, None] * u[None, :])]
+        return i, j, corners
 
-        lead = a.shape[:-2]
-        pts = np.stack(np.meshgrid(np.log(self.Df), np.log(self.Hf), indexing="ij"), axis=-1)
-        out = np.empty(lead + (self.Df.size, self.Hf.size))
-        for idx in np.ndindex(*lead):
-            f = RegularGridInterpolator((np.log(self.Dc), np.log(self.Hc)), a[idx], method="linear")
-            out[idx] = f(pts)
+    def linear(self, a: np.ndarray) -> np.ndarray:
+        """Bilinear in (log D, log H); NaN where a corner of positive weight is NaN."""
+        i, j, corners = self._weights()
+        out = np.zeros(a.shape[:-2] + (self.Df.size, self.Hf.size))
+        for di, dj, w in corners:
+            v = a[..., i[:, None] + di, j[None, :] + dj]
+            out += np.where(w > 0, w * np.where(np.isnan(v), 0.0, v), 0.0)
+            out[..., (w > 0) & np.isnan(v)] = np.nan
         return out
 
-    def positive(self, a: np.ndarray) -> np.ndarray:
-        """Linear in the logs of (D, H) and of the (positive) values: exact for a power law."""
+    def positive(self, a: np.ndarray, jump: np.ndarray | None = None, max_ratio: float = 2.0) -> np.ndarray:
+        """Bilinear in the logs of (D, H) and of the (positive) values: exact for a power law.
+
+        ``jump``: a positive grid quantity (shaped like ``a``) that varies slowly on one branch of ``a``; a fine
+        point whose corners of positive weight differ in it by more than ``max_ratio`` is NaN — ``a`` jumps
+        there (a fitted λ from one branch to another) and no interpolation follows a jump: it is not judged.
+        """
         with np.errstate(invalid="ignore", divide="ignore"):
-            return np.exp(self.linear(np.log(a)))
+            out = np.exp(self.linear(np.log(a)))
+            if jump is not None:
+                out[self.cell_ratio(jump) > max_ratio] = np.nan
+        return out
+
+    def cell_ratio(self, a: np.ndarray) -> np.ndarray:
+        """max / min of ``a`` over each fine point's corners of positive weight (a NaN one counts as a jump)."""
+        i, j, corners = self._weights()
+        hi = np.full(a.shape[:-2] + (self.Df.size, self.Hf.size), -np.inf)
+        lo = np.full_like(hi, np.inf)
+        nan = np.zeros(hi.shape, bool)
+        for di, dj, w in corners:
+            v = a[..., i[:, None] + di, j[None, :] + dj]
+            used = np.broadcast_to(w > 0, v.shape)
+            nan |= used & np.isnan(v)
+            vv = np.where(used & ~np.isnan(v), v, np.nan)
+            hi = np.fmax(hi, vv)
+            lo = np.fmin(lo, vv)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            r = hi / lo
+        return np.where(nan, np.inf, r)
 
     def nearest(self, a: np.ndarray) -> np.ndarray:
         i = np.abs(np.log(self.Df)[:, None] - np.log(self.Dc)[None, :]).argmin(axis=1)
