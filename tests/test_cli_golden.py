@@ -297,11 +297,11 @@ def test_compare_takes_a_degenerate_pair_as_a_set():
 
 
 def test_run_checks_what_it_prints_against_its_schema(monkeypatch, tmp_path, capsys):
-    """``run``'s object is still built by the study layer: ``femgran run --json`` checks it before printing."""
-    import femgran.cli.run as run_cli
+    """``femgran run --json`` checks the object its builder made before printing it: a key no schema lists fails."""
+    from femgran.cli import json_output
 
-    built = run_cli.hypothesis_json
-    monkeypatch.setattr(run_cli, "hypothesis_json", lambda result: {**built(result), "unlisted": 1})
+    built = json_output.run
+    monkeypatch.setattr(json_output, "run", lambda result: {**built(result), "unlisted": 1})
     assert main(["run", str(scenes_dir() / "rigid.toml"), "--out", str(tmp_path / "out"), "--json"]) == 1
     out, err = capsys.readouterr()
     assert out == "" and "$.unlisted: not in the schema" in err and "json_output.py" in err

@@ -15,11 +15,9 @@ added. This module is that contract's one home:
   types. ``tests/test_cli_golden.py`` runs both on every command's golden output and checks
   that each schema lists exactly the keys the commands emit.
 
-``run`` and ``run --dry-run`` are registered here too, but their objects are still built in the
-study layer (``femgran.study.hypothesis.hypothesis_json`` and ``femgran.study.plan.Plan.as_dict``,
-being rewritten at the time of writing); ``femgran run`` checks what they return against
-:data:`SCHEMAS` (:func:`check_keys`) before printing it. Moving those builders here is left for
-when that rewrite has landed.
+``run`` and ``run --dry-run`` are built here too (:func:`run`, :func:`dry_run`, from a
+``StudyResult`` and a ``Plan``); ``femgran run`` checks what it prints against :data:`SCHEMAS`
+(:func:`check_keys`) and hands the same objects to the report for ``provenance.json``.
 
 Imports nothing heavy (stdlib and :mod:`femgran.paper`): ``stiffness --json`` must stay light.
 Units: SI unless the key's name says otherwise (``_mm``, ``_um``, ``_Hz``); ``1`` marks a
@@ -924,3 +922,167 @@ def array_force_table(n_rows: int, wall_s: float, csv: str, figure: str, n_cache
     """``array-force-table``: what was written; ``contours``: per polarity {"F", "F0"} -> [(D_mm, H_mm), ...]."""
     return {"rows": n_rows, "wall_s": wall_s, "csv": csv, "figure": figure, "cached": n_cached,
             "contours_mm": {pol: {k: [list(x) for x in v] for k, v in c.items()} for pol, c in contours.items()}}
+
+
+# ----------------------------------------------------------------------------- run and run --dry-run
+
+
+def run(result) -> dict:
+    """``femgran run --json`` of a :class:`~femgran.study.run.StudyResult` (keys fixed by issue 6; the
+    hypothesis test's by issue 14; the rest are additions, each in :data:`SCHEMAS` ``["run"]``)."""
+    hyp = result.hypothesis
+    scene = result.plan.scene
+    if hyp is None:
+        return {"scene": scene.study.name, "items": list(result.plan.items), "magnets": [],
+                "measured_gap_edge_Hz": scene.study.measured_gap_edge_Hz, "fitted_Kt_S": None}
+    mags = []
+    for r in hyp.magnets:
+        by = {c.model: c for c in r.contacts}
+        mags.append({
+            "name": r.name, "D_mm": r.D_mm, "H_mm": r.H_mm,
+            "f_flex1_Hz": r.f_flex1_Hz, "f_flex1_error_rel": r.f_flex1_error_rel,
+            "Kt_S_eff": by["hertz"].Kt_S_eff,
+            "gap_edge_Hz": {f"{m}_{where}": getattr(by[m], f"edge_{where}_Hz")
+                            for m in ("hertz", "rough") for where in ("rigid", "fem")},
+            "verdict": r.verdict,
+            # additions
+            "paper_f_flex1_Hz": r.paper_f_flex1_Hz, "explains": r.explains,
+            "Kt_S_contact": {m: c.Kt_S_contact for m, c in by.items()},
+            "Kt_S_eff_by_model": {m: c.Kt_S_eff for m, c in by.items()},
+            "gap_edge_fitted_fem_Hz": by["fitted"].edge_fem_Hz, "gap_edge_coupled_Hz": r.gap_edge_coupled_Hz,
+            "gap_edge_error_rel": {f"{m}_fem": c.edge_fem_error_rel for m, c in by.items()
+                                   if c.edge_fem_error_rel is not None},
+            "F_N": r.F_N, "F_magnetic_N": r.F_magnetic_N, "F_magnetic_error_rel": r.F_magnetic_error_rel,
+            "gap_edge_dynamic_Hz": r.gap_edge_dynamic_Hz, "gap_edge_static_Hz": by["hertz"].edge_fem_Hz,
+        })
+    out = {"magnets": mags, "measured_gap_edge_Hz": hyp.measured_gap_edge_Hz, "fitted_Kt_S": hyp.fitted_Kt_S,
+           "scene": scene.study.name}
+    ex = result.explanations
+    if ex is not None:
+        out.update(_explanations(ex))
+    if result.joint is not None:
+        out["joint"] = _joint(result.joint)
+    pm = hyp.paper_magnet
+    if pm is not None:
+        out["paper_magnet"] = {"f_flex1_Hz": pm.f_target_Hz, "F_N": pm.F_target_N, "D_mm": pm.D_at_target_mm,
+                               "H_mm": pm.H_at_target_mm,
+                               "contour": [{"D_mm": d, "H_mm": h, "F_N": f} for d, h, f in zip(
+                                   pm.D_mm.tolist(), pm.H_mm.tolist(), pm.F_N.tolist())]}
+    return out
+
+
+def _value(x):
+    if isinstance(x, (bool, int, str)) or x is None:
+        return x
+    return float(x)
+
+
+def _checks(checks) -> list:
+    return [{"name": c.name, "measured": _value(c.measured), "predicted": _value(c.predicted),
+             "residual_rel": _value(c.residual_rel), "consistent": bool(c.consistent),
+             # additions
+             "observable": c.observable, "kind": c.kind, "where": c.where, "tolerance": c.tolerance,
+             "lattice_Hz": _value(c.lattice_Hz)} for c in checks]
+
+
+def _explanations(ex) -> dict:
+    """The ``hypotheses`` list (keys fixed by issue 14) and the sweep, observables and chain bias (additions)."""
+    hyps = []
+    for v in ex.verdicts:
+        nom = v.nominal
+        hyps.append({
+            "name": v.name,
+            "free_parameter": {"name": v.parameter_name, "value": nom.parameter,
+                               "range": None if v.plausible_range is None else list(v.plausible_range),
+                               "in_range": bool(nom.in_range)},
+            "observables": _checks(nom.checks),
+            "consistent": bool(v.consistent),
+            # additions
+            "title": v.title, "summary": v.summary(), "nominal_variant": nom.variant.describe(),
+            "fitted_range": None if v.fitted_range() is None else list(v.fitted_range()),
+            "variants": [{"drive_kind": f.variant.drive_kind, "force": f.variant.force.describe(), "support": f.variant.support,
+                          "D_mm": f.variant.D_mm, "parameter": f.parameter, "in_range": bool(f.in_range),
+                          "consistent": bool(f.consistent), "consistent_over": [list(i) for i in f.consistent_over],
+                          "note": f.note, "observables": _checks(f.checks)} for f in v.fits],
+        })
+    return {"hypotheses": hyps,
+            "observed": [{"name": o.name, "kind": o.kind, "measured": _value(o.measured),
+                          "tolerance": o.tolerance, "magnet": o.magnet, "beads": list(o.beads),
+                          "description": o.describe()} for o in ex.observables],
+            "sweep": [{"magnet": s.magnet, "D_mm": s.D_mm, "support": s.support, "H_mm": s.H_mm,
+                       "f_flex1_Hz": s.f_flex1_Hz, "calibrated_to_Hz": s.calibrated_to_Hz,
+                       "gap_edge_static_Hz": s.edge_static_Hz, "gap_edge_dynamic_Hz": s.edge_dynamic_Hz,
+                       "F_magnetic_N": s.F_magnetic_N} for s in ex.sweep],
+            "finite_chain_bias": [{"model": b.model, "beads": b.n_beads, "drive_kind": b.drive_kind,
+                                   "chain_edge_Hz": b.chain_edge_Hz, "lattice_edge_Hz": b.lattice_edge_Hz,
+                                   "bias_rel": b.bias_rel} for b in ex.bias],
+            "magnet_loss_factor": ex.magnet_loss_factor}
+
+
+def _joint_check(c) -> dict:
+    return {"name": c.name, "measured": _value(c.measured), "predicted": _value(c.predicted),
+            "residual_rel": _value(c.residual_rel), "tolerance_rel": _value(c.tolerance_rel),
+            "consistent": bool(c.consistent), "unit": c.unit}
+
+
+def _joint_point(b) -> dict:
+    return {"D_mm": b.D_mm, "H_mm": b.H_mm, "polarity": b.polarity, "support": b.support, "drive_kind": b.drive_kind,
+            "lambda_um": b.lambda_um, "F_N": b.F_N, "F0_N": b.F0_N, "failing": list(b.failing)}
+
+
+def _joint(jt) -> dict:
+    """The ``joint`` object of ``femgran run --json``: the answer sentence, the measurements with their
+    tolerances, and per hypothesis its consistent region, best point and model-claim checks."""
+    def rng(x):
+        return None if x is None else [float(x[0]), float(x[1])]
+
+    hyps = []
+    for reg in jt.regions:
+        b = reg.best
+        hyps.append({
+            "name": reg.name, "title": reg.title, "judged": reg.judged, "note": reg.note,
+            "consistent": reg.consistent, "summary": reg.summary(),
+            "region": {"D_mm": rng(reg.D_range_mm), "H_mm": rng(reg.H_range_mm),
+                       "lambda_um": rng(reg.lambda_range_um), "at_grid_edge": list(reg.at_edge),
+                       "variants": [{"polarity": p, "support": s, "drive_kind": k} for p, s, k in reg.variants]},
+            "lambda_fitted_um": rng(reg.lambda_fitted_um),
+            "chain_dips": [{"beads": d.beads, "window_rel": d.window_rel, "f_Hz": _value(d.f_Hz)}
+                           for d in reg.chain_dips],
+            "without_forces": None if reg.without_forces is None else {
+                "consistent": reg.without_forces.any, "summary": reg.summary_without_forces(),
+                "D_mm": rng(reg.without_forces.D_range_mm), "H_mm": rng(reg.without_forces.H_range_mm),
+                "lambda_um": rng(reg.without_forces.lambda_range_um),
+                "at_grid_edge": list(reg.without_forces.at_edge),
+                "best": _joint_point(reg.without_forces.best)},
+            "best": None if b is None else {
+                "D_mm": b.D_mm, "H_mm": b.H_mm, "polarity": b.polarity, "support": b.support,
+                "drive_kind": b.drive_kind, "lambda_um": b.lambda_um, "F_N": b.F_N, "F0_N": b.F0_N,
+                "checks": [_joint_check(c) for c in b.checks],
+                "model_claims": [_joint_check(c) for c in b.claims], "failing": list(b.failing)},
+        })
+    return {
+        "answer": jt.sentence(),
+        "measurements": [{"name": m.name, "value": m.value, "unit": m.unit, "uncertainty": m.uncertainty,
+                          "what": m.what} for m in jt.measurements],
+        "tolerances": {n: {"total_rel": t.total_rel, "measurement_rel": t.measurement_rel,
+                           "inputs": [{"what": w, "rel": r} for w, r in t.inputs]} for n, t in jt.tolerances.items()},
+        "model_claims": [{"name": c.name, "value": c.value, "unit": c.unit, "what": c.what} for c in jt.claims],
+        "hypotheses": hyps,
+        "discriminators": [{"name": d.name, "what": d.what,
+                            "predicted_Hz": {h: _value(v) for h, v in d.predicted_Hz},
+                            "spread_rel": _value(d.spread_rel), "separates": d.separates}
+                           for d in jt.discriminators],
+        "grid": {"D_mm": [float(x) for x in jt.settings.diameters_mm], "H_mm": [float(x) for x in jt.settings.heights_mm],
+                 "polarities": list(jt.polarities), "drive_kinds": list(jt.drive_kinds)},
+    }
+
+
+def dry_run(plan) -> dict:
+    """``femgran run --dry-run --json`` of a :class:`~femgran.study.plan.Plan`."""
+    return {"scene": plan.scene.study.name, "items": list(plan.items), "planes": list(plan.planes),
+            "f_cutoff_Hz": plan.f_cutoff_Hz,
+            "fem_jobs": [{"role": j.role, "label": j.label, "D_mm": j.spec.diameter * 1e3,
+                          "H_mm": j.spec.height * 1e3, "mesh_size_mm": j.spec.cylinder().mesh_size * 1e3,
+                          "f_cutoff_Hz": j.f_cutoff_Hz, "cached": j.cached, "key": j.key}
+                         for j in plan.fem_jobs],
+            "lattice_steps": list(plan.lattice_steps)}

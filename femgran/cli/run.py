@@ -10,7 +10,7 @@ from pathlib import Path
 from .._cache import ResultCache
 from .._parallel import check_scheduler
 from ..report import FigureRenderer, write_report
-from ..study import default_scene_path, hypothesis_json, load_scene, plan_scene, run_study
+from ..study import default_scene_path, load_scene, plan_scene, run_study
 from ..study.plan import check_plan_budget
 from . import json_output
 from ._options import output_folder
@@ -57,9 +57,7 @@ def cmd_run(args) -> dict:
         plan = plan_scene(scene, ResultCache(enabled=not args.no_cache))
         if not args.json:
             print(plan.describe())
-        # built by the study layer for now (femgran.study.plan, being rewritten); what --json prints is
-        # checked here against its schema in json_output, the contract's one home
-        out = plan.as_dict()
+        out = json_output.dry_run(plan)
         if args.json:
             json_output.check_keys("run --dry-run", out)
         return out
@@ -77,10 +75,9 @@ def cmd_run(args) -> dict:
                            scheduler_timeout_s=args.scheduler_timeout_s)
         if progress:
             print("femgran: writing the report", file=sys.stderr, flush=True)
-        write_report(result, args.out, total_s=time.perf_counter() - t0, renderer=renderer)
-    # built by the study layer for now (femgran.study.hypothesis, being rewritten); what --json prints is
-    # checked here against its schema in json_output, the contract's one home
-    out = hypothesis_json(result)
+        out = json_output.run(result)
+        write_report(result, args.out, total_s=time.perf_counter() - t0, renderer=renderer, run_json=out,
+                     plan_json=json_output.dry_run(plan))
     if args.json:
         json_output.check_keys("run", out)
     if not args.json:

@@ -18,7 +18,6 @@ import numpy as np
 
 from .._io import atomic_write_text, provenance, write_csv, write_json
 from ..coupling import axisymmetric_compliance
-from ..study.hypothesis import hypothesis_json
 from .figures import FigureRenderer, percent
 from .tables import COUPLED_COLUMNS, DISPERSION_COLUMNS, STIFFNESS_UNITS, coupled_rows, dispersion_rows, stiffness_rows
 
@@ -50,14 +49,17 @@ class _Report:
         self.renderer.add(self.out, job)
 
 
-def write_report(result, out: Path, *, total_s: float | None = None, renderer=None) -> list:
+def write_report(result, out: Path, *, total_s: float | None = None, renderer=None, run_json: dict | None = None,
+                 plan_json: dict | None = None) -> list:
     """Write the report of ``result`` into ``out``; returns the file names written.
 
     Files: ``report.md``, ``provenance.json``, CSVs per item (``stiffness.csv``,
     ``dispersion.csv``, ``magnet_modes.csv``, ``hypothesis.csv``, ``hypothesis_map.csv``,
     ``substrate_table.csv``, ``coupled_<magnet>.csv``, ``complex_bands.csv``,
     ``chain_spectra.csv``) and PNG figures. ``renderer``: a :class:`FigureRenderer`
-    (default: render in this process).
+    (default: render in this process). ``run_json`` and ``plan_json`` (``femgran run --json`` and
+    ``--dry-run --json`` of this run, built by :mod:`femgran.cli.json_output`) go into
+    ``provenance.json`` as ``hypothesis`` and ``plan`` when given.
     """
     out = Path(out)
     plan, scene = result.plan, result.plan.scene
@@ -89,10 +91,10 @@ def write_report(result, out: Path, *, total_s: float | None = None, renderer=No
              + f", figures {t_fig:.2f}.", ""]
     atomic_write_text(out / "report.md", "\n".join(r.md))
     r.written.append("report.md")
+    extra = {k: v for k, v in (("plan", plan_json), ("hypothesis", run_json)) if v is not None}
     write_json(out / "provenance.json", provenance(
         "run", {"scene": scene.source, "scene_name": scene.study.name}, dict(result.timings_s, figures=t_fig),
-        plan=plan.as_dict(), reused_fem_solves=result.reused, files=sorted(r.written + ["provenance.json"]),
-        hypothesis=hypothesis_json(result)))
+        reused_fem_solves=result.reused, files=sorted(r.written + ["provenance.json"]), **extra))
     r.written.append("provenance.json")
     return r.written
 

@@ -11,7 +11,7 @@ single-unknown sweep's :class:`~femgran.study.competing.CompetingExplanations`, 
 
 from .competing import CompetingExplanations, competing_explanations
 from .explanations import HypothesisVerdict, ObservableCheck, Variant, VariantFit
-from .hypothesis import Hypothesis, MagnetHypothesis, hypothesis_json
+from .hypothesis import Hypothesis, MagnetHypothesis
 from .joint import HypothesisRegion, JointResult, joint_test
 from .measurements import PAPER_MEASUREMENTS, JointSettings, Measurement
 from .observables import PAPER_OBSERVABLES, HypothesesSettings, Observable
@@ -21,7 +21,7 @@ from .scene import Scene, SceneError, default_scene_path, load_scene, parse_scen
 
 __all__ = ["Scene", "SceneError", "load_scene", "parse_scene", "default_scene_path", "FemJob", "Plan",
            "plan_scene", "setup_for", "MagnetResult", "StudyResult", "run_study", "Hypothesis",
-           "MagnetHypothesis", "hypothesis_json", "CompetingExplanations", "competing_explanations",
+           "MagnetHypothesis", "CompetingExplanations", "competing_explanations",
            "HypothesisVerdict", "ObservableCheck", "Variant", "VariantFit", "Observable", "HypothesesSettings",
            "PAPER_OBSERVABLES", "JointResult", "HypothesisRegion", "joint_test", "JointSettings", "Measurement",
            "PAPER_MEASUREMENTS"]

@@ -138,16 +138,6 @@ class Plan:
         lines += [f"  {st}" for st in self.lattice_steps]
         return "\n".join(lines)
 
-    def as_dict(self) -> dict:
-        """JSON-ready plan."""
-        return {"scene": self.scene.study.name, "items": list(self.items), "planes": list(self.planes),
-                "f_cutoff_Hz": self.f_cutoff_Hz,
-                "fem_jobs": [{"role": j.role, "label": j.label, "D_mm": j.spec.diameter * 1e3,
-                              "H_mm": j.spec.height * 1e3, "mesh_size_mm": j.spec.cylinder().mesh_size * 1e3,
-                              "f_cutoff_Hz": j.f_cutoff_Hz, "cached": j.cached, "key": j.key}
-                             for j in self.fem_jobs],
-                "lattice_steps": list(self.lattice_steps)}
-
 
 def setup_for(scene: Scene, magnet_material=None, F_N: float | None = None, shear_model: str | None = None,
               lambda_um: float | None = None, F0_N: float | None = None) -> ChainSetup:
