@@ -10,12 +10,15 @@ displacement, or the transducer's glued bead touching bead 1), and for H2/H3 the
 λ, fitted to the edge at every other unknown and then held to its plausible range.
 
 How (DESIGN §6): on a coarse (D, H) grid, at every polarity, support and drive, the forces come
-from the array's magnetostatics (:class:`ForceGrid`, interpolated in log H), each hypothesis's
-cell is built at those forces and its features are computed exactly; every feature is then
-interpolated linearly in (log D, log H) onto a fine grid (in the log of each positive feature), where each measurement's tolerance (its own
-uncertainty plus the spread of the prediction over the inputs' uncertainties,
-:func:`frequency_tolerances`) is applied. A hypothesis's **consistent region** is the set of fine
-points where every measurement holds under some polarity, support and drive.
+from the array's magnetostatics (:class:`ForceGrid`, interpolated in (log D, log H)), each
+hypothesis's cell is built at those forces and its features are computed exactly; every feature
+is then interpolated bilinearly in (log D, log H) onto a fine grid that holds every grid point (in
+the log of each positive feature; a cell across which the fitted λ jumps branch is not judged),
+where each measurement's tolerance (its own uncertainty plus the spread of the prediction over the
+inputs' uncertainties, :func:`frequency_tolerances`) is applied. A hypothesis's **consistent
+region** is the set of fine points where every measurement holds under some polarity, support and
+drive; the same search without the two force measurements (the weakest assumption) is reported
+beside it.
 
 The paper's model claims (its FEM's 3.4 kHz and 22.7 kHz, its fitted model's gaps) are checked in
 their own rows at each hypothesis's best point, never as constraints.
@@ -37,9 +40,10 @@ from .observables import Observable
 from .plan import setup_for
 from .scene import Scene
 
-__all__ = ["JOINT_HYPOTHESES", "FORCE_MODEL_SPREAD", "ForceGrid", "JointMagnets", "Tolerance", "JointCheck",
-           "JointPoint", "HypothesisRegion", "Discriminator", "JointResult", "frequency_tolerances",
-           "closed_stop_bands", "joint_test", "JointContext", "LAMBDA_SCAN_UM", "Region", "ChainDip", "DIP_WINDOWS", "fit_lambda_um", "ModelFactory", "short_height_mm"]
+__all__ = ["JOINT_HYPOTHESES", "FORCE_MODEL_SPREAD", "JUMP_RATIO", "LAMBDA_SCAN_UM", "DIP_WINDOWS", "ForceGrid",
+           "JointMagnets", "JointContext", "ModelFactory", "Tolerance", "JointCheck", "JointPoint", "Region",
+           "HypothesisRegion", "ChainDip", "Discriminator", "JointResult", "frequency_tolerances",
+           "closed_stop_bands", "fit_lambda_um", "fine_axis", "joint_test", "short_height_mm"]
 
 #: name -> (title, contact model, on the FEM magnets?)
 JOINT_HYPOTHESES = {
