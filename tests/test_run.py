@@ -202,6 +202,7 @@ def test_paper_study(tmp_path, cache, capsys):
     import shutil
 
     from femgran.lattice.contact import paper_setup
+    from femgran.lattice.features import ExtractorSettings
     from femgran.lattice import fit_substrate_shear, lower_gap_edge_Hz
 
     seed = os.environ.get("FEMGRAN_TEST_SEED_CACHE")
@@ -282,6 +283,22 @@ def test_paper_study(tmp_path, cache, capsys):
     assert edge0["predicted"] > 1.4 * 1870
     assert 0.01 < joint["tolerances"]["edge"]["total_rel"] < 0.03
     assert [m["name"] for m in joint["measurements"]] == ["F", "F0", "edge", "dip", "gaps", "short-weaker"]
+    # numbers of the answer reproduced from their inputs: the tolerances, and λ at a best point that is a grid
+    # point (solved exactly there: the fit at its forces and FEM magnet gives the same λ)
+    from femgran.study.joint import JointContext, ModelFactory, fit_lambda_um, frequency_tolerances
+    from femgran.study.scene import default_scene_path, load_scene
+
+    scene = load_scene(default_scene_path())
+    hs = scene.hypotheses
+    ctx = JointContext(scene.study.f_range_Hz, scene.chain.loss_factor,
+                       ExtractorSettings(prominence_dB=hs.prominence_dB, depth_dB=hs.depth_dB), nk=scene.study.nk)
+    tol = frequency_tolerances(scene, ctx)
+    for name in ("edge", "dip"):
+        assert joint["tolerances"][name]["total_rel"] == pytest.approx(tol[name].total_rel, rel=1e-7)
+    free = jh["H2"]["without_forces"]["best"]
+    if free["D_mm"] in scene.joint.diameters_mm and free["H_mm"] in scene.joint.heights_mm:
+        lam = fit_lambda_um(ModelFactory(scene, "rough", free["F_N"], free["F0_N"]), 1870.0, free["drive_kind"], ctx)
+        assert lam == pytest.approx(free["lambda_um"], rel=1e-6)
     report_text = (out / "report.md").read_text()
     assert report_text.split("\n\n")[1] == "**Answer.** " + joint["answer"]  # the report opens with it
     assert (out / "joint.csv").exists()
