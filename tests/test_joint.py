@@ -283,7 +283,7 @@ def test_joint_table_is_read_and_checked():
     bad = text.replace('drive_kinds = ["force", "displacement", "transducer-bead"]', 'drive_kinds = ["push"]')
     with pytest.raises(SceneError, match="drive_kinds"):
         parse_scene(bad)
-    bad = text.replace("heights_mm = [8.0, 16.0, 32.0, 45.0, 64.0]", "heights_mm = [64.0, 8.0, 16.0]")
+    bad = text.replace("heights_mm = [8.0, 12.0, 16.0, 24.0, 32.0, 45.0, 64.0]", "heights_mm = [64.0, 8.0, 16.0]")
     with pytest.raises(SceneError, match="heights_mm"):
         parse_scene(bad)
     assert not parse_scene(text.split("[joint]")[0]).joint.enabled
