@@ -459,6 +459,17 @@ _JOINT_CHECK = (
     K("consistent", "boolean", "", "within its tolerance"),
     K("unit", "string", "", "the unit of measured and predicted"),
 )
+_JOINT_POINT = (  # a point of the joint test's unknowns (a best point)
+    K("D_mm", "number", "mm", "diameter"),
+    K("H_mm", "number", "mm", "the tall magnets' height"),
+    K("polarity", "string", "", "polarity"),
+    K("support", "string|null", "", "support (null: rigid magnets)"),
+    K("drive_kind", "string", "", "drive"),
+    K("lambda_um", "number|null", "um", "λ (rough contact)"),
+    K("F_N", "number", "N", "the array model's bead-magnet force there"),
+    K("F0_N", "number", "N", "the array model's bead-bead force there"),
+    K("failing", "array<string>", "", "the measurements failing there"),
+)
 _JOINT = K("joint", "object", "", "the joint test: every hypothesis on every measurement, the unknowns searched "
            "together", when="the scene has a [joint] table", keys=(
                K("answer", "string", "", "the answer in one sentence"),
@@ -516,30 +527,11 @@ _JOINT = K("joint", "object", "", "the joint test: every hypothesis on every mea
                          K("H_mm", "array<number>|null", "mm", "its H range"),
                          K("lambda_um", "array<number>|null", "um", "its λ range"),
                          K("at_grid_edge", "array<string>", "", "the grid's bounds it reaches"),
-                         K("best", "object", "", "its best point", keys=(
-                             K("D_mm", "number", "mm", "diameter"),
-                             K("H_mm", "number", "mm", "height"),
-                             K("polarity", "string", "", "polarity"),
-                             K("support", "string|null", "", "support"),
-                             K("drive_kind", "string", "", "drive"),
-                             K("lambda_um", "number|null", "um", "λ (rough contact)"),
-                             K("F_N", "number", "N", "the array model's F there"),
-                             K("F0_N", "number", "N", "the array model's F0 there"),
-                             K("failing", "array<string>", "", "what fails there"),
-                         )),
+                         K("best", "object", "", "its best point", keys=_JOINT_POINT),
                      )),
-                   K("best", "object|null", "", "its best point", keys=(
-                       K("D_mm", "number", "mm", "diameter"),
-                       K("H_mm", "number", "mm", "the tall magnets' height"),
-                       K("polarity", "string", "", "polarity"),
-                       K("support", "string|null", "", "support"),
-                       K("drive_kind", "string", "", "drive"),
-                       K("lambda_um", "number|null", "um", "λ (rough contact)"),
-                       K("F_N", "number", "N", "the array's bead-magnet force there"),
-                       K("F0_N", "number", "N", "the array's bead-bead force there"),
+                   K("best", "object|null", "", "its best point", keys=_JOINT_POINT + (
                        K("checks", "array<object>", "", "every measurement there", keys=_JOINT_CHECK),
                        K("model_claims", "array<object>", "", "the paper's fitted-model gaps there", keys=_JOINT_CHECK),
-                       K("failing", "array<string>", "", "the measurements failing there"),
                    )),
                )),
                K("discriminators", "array<object>", "", "measurements that would tell the survivors apart", keys=(
@@ -1055,10 +1047,8 @@ def _joint(jt) -> dict:
                 "at_grid_edge": list(reg.without_forces.at_edge),
                 "best": _joint_point(reg.without_forces.best)},
             "best": None if b is None else {
-                "D_mm": b.D_mm, "H_mm": b.H_mm, "polarity": b.polarity, "support": b.support,
-                "drive_kind": b.drive_kind, "lambda_um": b.lambda_um, "F_N": b.F_N, "F0_N": b.F0_N,
-                "checks": [_joint_check(c) for c in b.checks],
-                "model_claims": [_joint_check(c) for c in b.claims], "failing": list(b.failing)},
+                **_joint_point(b), "checks": [_joint_check(c) for c in b.checks],
+                "model_claims": [_joint_check(c) for c in b.claims]},
         })
     return {
         "answer": jt.sentence(),

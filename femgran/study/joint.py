@@ -243,17 +243,23 @@ def closed_stop_bands(cell, ctx: Context) -> tuple:
     measured range, is not a gap a measured spectrum could show closing, for a rigid cell and a coupled
     one alike. Gaps narrower than twice the chain's loss factor are left out (a damped spectrum hides them).
     """
-    lf = lattice_features(cell, "sagittal", ctx.nk, f_max_Hz=None, min_width_rel=2 * ctx.chain_loss)
-    return tuple(g for g in lf.gaps_Hz if g[1] <= ctx.f_range_Hz[1])
+    return _lattice_reading(cell, ctx, None)[0]
 
 
 def _zgv_near(cell, ctx: Context, near_Hz: float) -> float | None:
     """The lower edge of the lattice's narrow ZGV gap near ``near_Hz``: the lowest ZGV frequency within
     ±30 % of it (the ZGV points come in pairs bounding that gap, as the paper's fitted model's [4591, 4962] Hz;
     always taking the lower keeps the prediction continuous over the unknowns, where the nearest one jumps)."""
-    lf = lattice_features(cell, "sagittal", ctx.nk, f_max_Hz=ctx.f_range_Hz[1])
-    z = [x for x in lf.zgv_Hz if abs(x / near_Hz - 1) <= _ZGV_WINDOW]
-    return min(z) if z else None
+    return _lattice_reading(cell, ctx, near_Hz)[1]
+
+
+def _lattice_reading(cell, ctx: Context, near_Hz: float | None) -> tuple:
+    """(closed stop bands, the ZGV gap's lower edge near ``near_Hz``) from one band structure of ``cell``
+    (the ZGV points do not depend on which gaps are kept)."""
+    lf = lattice_features(cell, "sagittal", ctx.nk, f_max_Hz=None, min_width_rel=2 * ctx.chain_loss)
+    gaps = tuple(g for g in lf.gaps_Hz if g[1] <= ctx.f_range_Hz[1])
+    z = [x for x in lf.zgv_Hz if near_Hz is not None and abs(x / near_Hz - 1) <= _ZGV_WINDOW]
+    return gaps, (min(z) if z else None)
 
 
 @dataclass(frozen=True, eq=False)
@@ -630,8 +636,7 @@ def _point_features(fac: ModelFactory, short: ModelFactory, drive_kind: str, ctx
     cell = fac.cell(lam)
     edge = chain_first_resonance_Hz(cell, _EDGE.beads[0], _EDGE, drive_kind, ctx)
     if key not in lattice_memo:  # the lattice does not depend on the drive
-        gaps = closed_stop_bands(cell, ctx)
-        zgv = _zgv_near(cell, ctx, ctx.measured["dip"].value)
+        gaps, zgv = _lattice_reading(cell, ctx, ctx.measured["dip"].value)  # one band structure for both
         drop = k0_edge_Hz(short.cell(lam)) / short.hertz_rigid_edge_Hz() - 1
         lattice_memo[key] = (zgv, len(gaps), gaps, drop)
     zgv, n, gaps, drop = lattice_memo[key]
