@@ -111,8 +111,10 @@ def test_prescribed_displacement_drive(paper):
         disp = finite_chain_spectrum(paper, 5, f, drive=drive, loss_factor=0.02, drive_kind="displacement")
         assert disp.drive_kind == "displacement"
         u1 = _driven_dof_response(paper, 5, f, drive)  # independent dense solve, unscaled matrices
+        # the other plane's axes are zero in exact arithmetic: an absolute bound at the response's scale
+        scale = max(float(np.max(force.velocity[a] / u1)) for a in "xyz")
         for a in "xyz":
-            np.testing.assert_allclose(disp.velocity[a], force.velocity[a] / u1, rtol=1e-9, atol=1e-300)
+            np.testing.assert_allclose(disp.velocity[a], force.velocity[a] / u1, rtol=1e-9, atol=1e-12 * scale)
     # one bead: its own prescribed motion, v = omega * 1 along the drive
     one = finite_chain_spectrum(paper, 1, f, drive="y", drive_kind="displacement")
     np.testing.assert_allclose(one.velocity["y"], 2 * np.pi * f, rtol=LATTICE_RTOL)

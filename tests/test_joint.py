@@ -277,7 +277,7 @@ def test_joint_table_is_read_and_checked():
     base = load_scene(default_scene_path())
     assert base.joint.enabled and base.joint.drive_kinds == ("force", "displacement", "transducer-bead")
     text = default_scene_path().read_text()
-    bad = text.replace("force_level = 2.5", "force_level = 0.1")
+    bad = text.replace("force_level = 2.0", "force_level = 0.1")
     with pytest.raises(SceneError, match="force_level"):
         parse_scene(bad)
     bad = text.replace('drive_kinds = ["force", "displacement", "transducer-bead"]', 'drive_kinds = ["push"]')

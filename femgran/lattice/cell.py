@@ -22,6 +22,7 @@ reduced magnet (:mod:`femgran.coupling.cells`).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, replace
 
@@ -281,18 +282,28 @@ class BlochCell:
         are merged into the ``sagittal`` block and those of horizontal DOFs into
         ``horizontal`` (``dof_planes``). Other components are ``block<i>``.
         """
-        ncomp, label = connected_components(self.pattern, directed=False)
-        planes = self.dof_planes or ("",) * self.ndof
-        groups: dict[str, list[int]] = {}
-        for c in range(ncomp):
-            idx = np.flatnonzero(label == c)
-            kinds = {planes[i] for i in idx}
-            name = kinds.pop() if len(kinds) == 1 and "" not in kinds else f"block{c}"
-            groups.setdefault(name, []).extend(idx.tolist())
-        order = {"sagittal": 0, "horizontal": 1}
-        names = sorted(groups, key=lambda n: (order.get(n, 2), n))
-        return [(n, np.array(sorted(groups[n]))) for n in names]
+        # a study builds thousands of cells of a few patterns: the components are computed once per pattern
+        p = np.ascontiguousarray(self.pattern, dtype=bool)
+        return list(_pattern_blocks(p.shape[0], p.tobytes(), tuple(self.dof_planes or ("",) * self.ndof)))
 
+
+@functools.lru_cache(maxsize=256)
+def _pattern_blocks(n: int, pattern: bytes, planes: tuple) -> tuple:
+    """:meth:`BlochCell.blocks` of an (n, n) boolean pattern given as bytes (read-only index arrays)."""
+    ncomp, label = connected_components(np.frombuffer(pattern, dtype=bool).reshape(n, n), directed=False)
+    groups: dict[str, list[int]] = {}
+    for c in range(ncomp):
+        idx = np.flatnonzero(label == c)
+        kinds = {planes[i] for i in idx}
+        name = kinds.pop() if len(kinds) == 1 and "" not in kinds else f"block{c}"
+        groups.setdefault(name, []).extend(idx.tolist())
+    order = {"sagittal": 0, "horizontal": 1}
+    out = []
+    for name in sorted(groups, key=lambda g: (order.get(g, 2), g)):
+        idx = np.array(sorted(groups[name]))
+        idx.setflags(write=False)
+        out.append((name, idx))
+    return tuple(out)
 
 def assemble_cell(
     bodies: list[Body],

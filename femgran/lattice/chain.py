@@ -155,6 +155,21 @@ def finite_chain_spectrum(chain, n_beads: int, f_Hz, *, drive: str = "x",
                       -s1 * cell.K1[sel][p_drive, :] * (1 + 1j * loss_factor))
     out_idx = {a: d * (n - 1) + int(local[a][0]) for a in axes}
     vel = {a: np.empty(f.size) for a in axes}
+    if substrate is None and d * n <= _MODAL_MAX_N:  # one eigendecomposition serves every frequency
+        A = base.copy()
+        K0c = cell.K0[sel] * (1 + 1j * loss_factor)
+        if S is not None:
+            K0c = K0c + 1j * (cell.structural_loss - loss_factor) * S
+        for b in range(n):
+            bl = slice(d * b, d * b + d)
+            A[bl, bl] += s[bl, None] * K0c * s[None, bl]
+        with _one_blas_thread():
+            x = _modal_response(A, f, p_drive, drive_kind, s, d, transducer, list(out_idx.values()))
+        if x is not None:
+            w = 2 * math.pi * f
+            for a, row in zip(out_idx, x):
+                vel[a][:] = np.abs(w * s[out_idx[a]] * row)
+            return ChainSpectrum(f, vel, n, drive, float(loss_factor), drive_kind)
     # batched dense solves over frequency chunks (LAPACK gesv on a stack): a 15-bead
     # plane is 45 x 45, so a stack of 256 costs a few ms; chunks bound the memory
     chunk = max(1, int(2**22 // (N * N)))
@@ -162,6 +177,48 @@ def finite_chain_spectrum(chain, n_beads: int, f_Hz, *, drive: str = "x",
         _solve_chunks(f, chunk, base, K0s, S, s, d, n, N, p_drive, drive_kind, loss_factor, cell, out_idx, vel,
                       transducer)
     return ChainSpectrum(f, vel, n, drive, float(loss_factor), drive_kind)
+
+
+#: Above this condition number of the eigenvectors the modal route gives way to block elimination
+#: (its round-off grows as the condition number; a near-defective pair of modes can make it large).
+_MODAL_COND_MAX = 1e6
+#: Up to this many unknowns the modal route is the faster (an N x N eigendecomposition costs ~N^3, block
+#: elimination ~n d^3 per frequency): measured in benchmarks/bench_chain_spectrum.py.
+_MODAL_MAX_N = 72
+
+
+def _modal_response(A, f, p_drive, drive_kind, s, d, transducer, out) -> np.ndarray | None:
+    """The scaled responses x_out(f) of (A - omega^2 I) x = b, b set by the drive (None: ill-conditioned).
+
+    A (the mass-scaled dynamic stiffness at omega = 0, complex) does not depend on frequency, so with
+    A = W diag(mu) W^-1, x(omega) = W diag(1 / (mu - omega^2)) W^-1 b for every frequency: exact, and
+    one N x N eigendecomposition instead of a solve per frequency.
+    """
+    N = A.shape[0]
+    b = np.zeros(N, dtype=complex)
+    keep = np.arange(N)
+    if drive_kind == "force":
+        b[p_drive] = s[p_drive]
+    elif drive_kind == "transducer-bead":
+        A[:d, :d] += transducer[0]
+        b[:d] = transducer[1]
+    else:  # u_p = 1 prescribed (x_p = 1 / s_p): the other DOFs see -A[:, p] x_p
+        keep = np.flatnonzero(keep != p_drive)
+        b = -A[keep, p_drive] / s[p_drive]
+        A = A[np.ix_(keep, keep)]
+    mu, W = np.linalg.eig(A)
+    if not np.all(np.isfinite(mu)) or np.linalg.cond(W) > _MODAL_COND_MAX:
+        return None
+    c = np.linalg.solve(W, b)
+    w2 = (2 * math.pi * np.asarray(f)) ** 2
+    rows = []
+    for i in out:
+        if drive_kind == "displacement" and i == p_drive:
+            rows.append(np.full(w2.size, 1.0 / s[p_drive], dtype=complex))
+            continue
+        j = int(np.flatnonzero(keep == i)[0])
+        rows.append((W[j] * c) @ (1.0 / (mu[:, None] - w2[None, :])))
+    return np.array(rows)
 
 
 _CONTROLLER = []

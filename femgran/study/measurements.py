@@ -132,7 +132,7 @@ class JointSettings:
     supports: tuple = ("clamped", "glue")
     drive_kinds: tuple = JOINT_DRIVE_KINDS
     lambda_range_um: tuple = (0.5, 2.0)
-    force_level: float = 2.5
+    force_level: float = 2.0
     array_beads: int = 5
     mesh_factor: float = 1.5
     fine_points: int = 61

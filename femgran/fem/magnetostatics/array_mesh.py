@@ -93,6 +93,12 @@ _SAG = 0.005
 #: halving one part at a time (F's change: facet sag +2.5 %, magnet edges +1 %, bead +0.5 %, magnet
 #: and far air +0.3 %, contacts -0.1 % at 4x the unknowns): ``benchmarks/bench_array_force.py``.
 _FACTORS = {"far": 1.0, "magnet": 1.0, "edge": 0.35, "bead": 0.7, "sag": 0.35, "contact": 2.0}
+#: gmsh's 3D algorithm (HXT, 10) and the quality below which its optimiser reworks a tetrahedron. At
+#: gmsh's default threshold (0.3) optimising took 85 % of an entry's time; at 0.1 it still removes the
+#: slivers (without it Newton stalls) in a seventh of the time, and F and F0 stay as accurate for the
+#: size (benchmarks/bench_array_force.py, 5.).
+_ALGORITHM_3D = 10
+_OPTIMIZE_THRESHOLD = 0.1
 
 
 def _size_expr(g: _ArrayGeometry, scale: float) -> str:
@@ -175,10 +181,10 @@ def _gmsh_array_mesh(g: _ArrayGeometry):
         gmsh.model.mesh.field.setString(fld, "F", _size_expr(g, L))
         gmsh.model.mesh.field.setAsBackgroundMesh(fld)
         for opt, v in (("MeshSizeExtendFromBoundary", 0), ("MeshSizeFromPoints", 0), ("MeshSizeFromCurvature", 0),
-                       ("Algorithm", 6), ("Algorithm3D", 10), ("Optimize", 1),
+                       ("Algorithm", 6), ("Algorithm3D", _ALGORITHM_3D), ("Optimize", 1), ("OptimizeThreshold", _OPTIMIZE_THRESHOLD),
                        ("LcIntegrationPrecision", 1e-3)):
             gmsh.option.setNumber(f"Mesh.{opt}", v)
-        gmsh.option.setNumber("General.NumThreads", 1)  # reproducible meshes (HXT with threads is not)
+        gmsh.option.setNumber("General.NumThreads", 1)  # reproducible meshes
         try:
             gmsh.model.mesh.generate(3)
         except Exception as exc:  # gmsh raises bare Exceptions
