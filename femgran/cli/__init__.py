@@ -26,8 +26,8 @@ import sys
 import threading
 
 from .._version import __version__
-from .._io import staged_output, to_json
 from ..errors import ComputationError
+# _options imports no numpy (nor femgran._io here, which does): `femgran --version` needs none (issue 22)
 from ._options import Parser, UsageError, magnet_from_args, setup_from_args
 
 __all__ = ["main", "build_parser", "setup_from_args", "magnet_from_args", "EXIT_BAD_INPUT", "EXIT_FAILED"]
@@ -107,6 +107,9 @@ def _one_line(message) -> str:
 
 
 def _run_command(args):
+    """Run the parsed command, its --out folder staged and renamed into place when it succeeds."""
+    from .._io import staged_output  # numpy: only once a command runs
+
     if args.out is not None and not getattr(args, "dry_run", False):
         args.final_out = args.out
         with staged_output(args.final_out, force=getattr(args, "force", False)) as stage:
@@ -126,6 +129,8 @@ def main(argv: list[str] | None = None) -> int:
         _terminate_as_interrupt()
         result = _run_command(args)
         if args.json:
+            from .._io import to_json  # numpy: only once a command has run
+
             print(to_json(result))
         elif getattr(args, "epilogue", None):
             print(args.epilogue)

@@ -11,17 +11,17 @@ import argparse
 import math
 from pathlib import Path
 
-import numpy as np
-
 from .. import paper
 from ..limits import (ASPECT_RANGE, MAGNET_SIZE_RANGE_MM, check_budget, BEAD_DIAMETER_RANGE_MM, HERTZ_RADIUS_MAX, MAX_FREQUENCIES, MAX_FREQUENCY_HZ,
                       MAX_MAGNET_MODES,
                       P_RANGE, P_REASON, SUBSTRATE_RATIO_MAX, modes_below)
 from typing import TYPE_CHECKING
 
-from ..fem.geometry import DEFAULT_DIAMETER_M, TALL_HEIGHT_M, TOPS  # numpy only
-
+# numpy and femgran.fem.geometry (numpy, hashlib) are imported where used: the top-level parser
+# (`femgran --version`) comes from this module and needs neither (issue 22)
 if TYPE_CHECKING:  # the FEM modules import scikit-fem: only the magnet commands load them (lazily, below)
+    import numpy as np
+
     from ..fem.magnet import MagnetSpec
 from ..lattice import SHEAR_MODELS, ChainSetup, ContactStiffness, paper_setup, substrate_contact
 from ..lattice.contact import contact_radius, effective_modulus
@@ -52,6 +52,7 @@ def output_folder(text: str) -> Path:
 
 
 def add_common(p: argparse.ArgumentParser) -> None:
+    """--json, --out, --debug and --force, which every command takes."""
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout, nothing else")
     p.add_argument("--out", metavar="DIR", type=output_folder, help="write tables, figures and provenance.json in this folder (none by default)")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -115,6 +116,7 @@ def add_chain_options(p: argparse.ArgumentParser, *, value_model: bool = False) 
 
 
 def materials_from_args(args) -> tuple[Material, Material]:
+    """The bead's and the magnet's :class:`~femgran.materials.Material` of the chain options."""
     bead = Material(E=args.bead_E_GPa * 1e9, nu=args.bead_nu, rho=args.bead_rho_kg_m3, name="bead")
     magnet = Material(E=args.magnet_E_GPa * 1e9, nu=args.magnet_nu, rho=args.magnet_rho_kg_m3, name="magnet")
     return bead, magnet
@@ -196,6 +198,9 @@ def chain_inputs(args) -> dict:
 
 
 def add_magnet_options(p: argparse.ArgumentParser, geometry: bool = True) -> None:
+    """The FEM magnet's options (``geometry``: with --diameter-mm and --height-mm)."""
+    from ..fem.geometry import DEFAULT_DIAMETER_M, TALL_HEIGHT_M
+
     g = p.add_argument_group("magnet (default: the tall preset, D = 10 mm assumed)")
     if geometry:
         g.add_argument("--diameter-mm", type=float, default=DEFAULT_DIAMETER_M * 1e3,
@@ -229,6 +234,8 @@ def add_magnet_options(p: argparse.ArgumentParser, geometry: bool = True) -> Non
 
 def add_top_options(p: argparse.ArgumentParser) -> None:
     """--top and the bead's options (the bead on the magnet's top face, femgran.fem.attachments)."""
+    from ..fem.geometry import TOPS
+
     g = p.add_argument_group("top face (default: free)")
     g.add_argument("--top", choices=TOPS, default="free",
                    help="free top face; the bead bonded as a rigid body (bead-bonded); the bead as a "
@@ -363,6 +370,8 @@ def magnet_inputs(args) -> dict:
 
 def assumption_note(spec: MagnetSpec) -> str | None:
     """The sentence every magnet output carries when D is the assumed 10 mm."""
+    from ..fem.geometry import DEFAULT_DIAMETER_M
+
     if abs(spec.diameter - DEFAULT_DIAMETER_M) < 1e-12:
         return "magnet diameter D = 10 mm is an assumption: the paper does not give it"
     return None
@@ -370,6 +379,8 @@ def assumption_note(spec: MagnetSpec) -> str | None:
 
 def frequencies(args, default) -> np.ndarray:
     """--f-range-Hz LO HI N, else --f-Hz, else ``default`` [Hz]; at most MAX_FREQUENCIES of them."""
+    import numpy as np
+
     if getattr(args, "f_range_Hz", None):
         lo, hi, n = args.f_range_Hz
         if not (0 < lo < hi) or n < 1 or n != int(n):
