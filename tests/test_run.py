@@ -301,6 +301,24 @@ def test_paper_study(tmp_path, cache, capsys):
         assert lam == pytest.approx(free["lambda_um"], rel=1e-6)
     report_text = (out / "report.md").read_text()
     assert report_text.split("\n\n")[1] == "**Answer.** " + joint["answer"]  # the report opens with it
+    # the README quotes the answer and its table as this run computes them, number for number
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    assert "> " + joint["answer"] in readme.splitlines()
+    table = report_text.split("\n\n")[2].splitlines()
+    assert table[0].startswith("| hypothesis | every measurement |") and len(table) == 6
+    assert all(line in readme.splitlines() for line in table), "README.md's answer table is not this run's"
+    flat = " ".join(readme.split())
+    for d in joint["discriminators"]:  # "the 15-bead edge (2148 against 1962 Hz)"
+        h1, h3 = (f"{d['predicted_Hz'][h]:.0f}" for h in ("H1", "H3"))
+        assert f"({h1} against {h3} Hz)" in flat, d["name"]
+    # the closest point's forces, solved there directly, agree with the grid's interpolation within the
+    # direct solve's own error estimate (the grid's entries have theirs too)
+    from femgran.fem.magnetostatics.array import array_force
+
+    b1 = jh["H1"]["best"]
+    direct = array_force(b1["D_mm"] * 1e-3, b1["H_mm"] * 1e-3, polarity=b1["polarity"], level=scene.joint.force_level)
+    assert abs(direct.F_N / b1["F_N"] - 1) <= 2 * direct.F_error_estimate_rel
+    assert abs(direct.F0_N / b1["F0_N"] - 1) <= 2 * direct.F0_error_estimate_rel
     assert (out / "joint.csv").exists()
     figures = ["joint_map.png", "explanations.png", "gap_edges.png", "dispersion.png", "coupled_tall.png",
                "coupled_short.png", "complex_bands.png", "chain_rigid.png", "chain_tall.png", "chain_short.png"]

@@ -126,6 +126,15 @@ def finite_chain_spectrum(chain, n_beads: int, f_Hz, *, drive: str = "x",
     f = check_frequencies(f_Hz)
     n = int(n_beads)
     dofs = cell_dofs(cell, planes)
+    if substrate is None:  # the planes decouple: solve the drive's alone, the others do not move (exact zeros)
+        drive_block = next((name for name, idx in cell.blocks() if DOF_NAMES.index(f"u_{drive}") in idx), None)
+        sub = cell_dofs(cell, [drive_block]) if drive_block is not None else dofs
+        if sub.size < dofs.size and np.isin(sub, dofs).all():
+            part = finite_chain_spectrum(cell, n, f, drive=drive, loss_factor=loss_factor, planes=[drive_block],
+                                         drive_kind=drive_kind)
+            axes = [a for a in AXES if np.isin(DOF_NAMES.index(f"u_{a}"), dofs)]
+            vel = {a: part.velocity.get(a, np.zeros(f.size)) for a in axes}
+            return ChainSpectrum(f, vel, n, drive, float(loss_factor), drive_kind)
     d = dofs.size
     # the bead's translation u_<axis> is DOF DOF_NAMES.index(...) of the cell's first body
     local = {a: np.flatnonzero(dofs == DOF_NAMES.index(f"u_{a}")) for a in AXES}

@@ -21,7 +21,7 @@ from ..coupling import axisymmetric_compliance
 from .figures import FigureRenderer, percent
 from .tables import COUPLED_COLUMNS, DISPERSION_COLUMNS, STIFFNESS_UNITS, coupled_rows, dispersion_rows, stiffness_rows
 
-__all__ = ["write_report", "coupled_rows", "dispersion_rows", "stiffness_rows", "COUPLED_COLUMNS",
+__all__ = ["write_report", "answer_table", "coupled_rows", "dispersion_rows", "stiffness_rows", "COUPLED_COLUMNS",
            "DISPERSION_COLUMNS", "STIFFNESS_UNITS"]  # the rows re-exported from .tables, their home
 
 def _md_table(header, rows) -> list:
@@ -49,6 +49,49 @@ class _Report:
         self.renderer.add(self.out, job)
 
 
+def _ranges(D, H, lam) -> str:
+    span = lambda r, fmt: f"{r[0]:{fmt}}" if r[0] == r[1] else f"{r[0]:{fmt}}–{r[1]:{fmt}}"
+    lam_txt = f", λ {span(lam, '.2g')} µm" if lam else ""
+    return f"D {span(D, '.1f')} mm, H {span(H, '.0f')} mm{lam_txt}" + (" (one grid point)" if D[0] == D[1] and
+                                                                      H[0] == H[1] else "")
+
+
+def _failing(point) -> str:
+    """The measurements failing at a point, each with the model's value there."""
+    parts = []
+    for c in point.checks:
+        if c.consistent:
+            continue
+        if c.predicted is None:
+            parts.append(f"{c.name} (none)")
+        elif c.name in ("gaps", "short-weaker"):
+            parts.append(f"{c.name} ({c.predicted:g})")
+        else:
+            unit = "µm" if c.name == "lambda" else c.unit
+            value = f"{c.predicted:.0f}" if unit == "Hz" else f"{c.predicted:.3g}"
+            parts.append(f"{c.name} ({value} {unit}".rstrip() + (
+                f", {100 * c.residual_rel:+.0f} %)" if c.residual_rel is not None and c.name != "lambda" else ")"))
+    return ", ".join(parts) or "nothing"
+
+
+def answer_table(jt) -> list:
+    """The answer's table (Markdown lines): per hypothesis, where it meets every measurement, where every one
+    but the two forces, and its closest point with what fails there (the model's values). README.md quotes
+    it verbatim (a slow test compares the two)."""
+    rows = []
+    for reg in jt.regions:
+        if not reg.judged:
+            rows.append([f"{reg.name} {reg.title}", "not judged", "not judged", reg.note])
+            continue
+        every = _ranges(reg.D_range_mm, reg.H_range_mm, reg.lambda_range_um) if reg.consistent else "nowhere"
+        w = reg.without_forces
+        free = _ranges(w.D_range_mm, w.H_range_mm, w.lambda_range_um) if w is not None and w.any else "nowhere"
+        b = reg.best
+        closest = f"{b.describe()}: " + ("meets every measurement" if reg.consistent else f"fails {_failing(b)}")
+        rows.append([f"{reg.name} {reg.title}", every, free, closest])
+    return _md_table(["hypothesis", "every measurement", "without F and F0", "closest point"], rows)
+
+
 def write_report(result, out: Path, *, total_s: float | None = None, renderer=None, run_json: dict | None = None,
                  plan_json: dict | None = None) -> list:
     """Write the report of ``result`` into ``out``; returns the file names written.
@@ -66,7 +109,7 @@ def write_report(result, out: Path, *, total_s: float | None = None, renderer=No
     r = _Report(out, renderer or FigureRenderer(workers=1))
     r.md += [f"# femgran report: {scene.study.name}", ""]
     if result.joint is not None:  # the report opens with the answer, in one sentence
-        r.md += [f"**Answer.** {result.joint.sentence()}", ""]
+        r.md += [f"**Answer.** {result.joint.sentence()}", "", *answer_table(result.joint)]
     if scene.study.title:
         r.md += [f"*{scene.study.title}*", ""]
     r.md += [f"Scene `{scene.source}`; computed: {', '.join(plan.items)}. "

@@ -217,21 +217,32 @@ def _spectrum(cell, n, f, obs: Observable, drive_kind, ctx) -> np.ndarray:
     return sp.velocity[obs.velocity]
 
 
-def chain_first_resonance_Hz(cell: BlochCell, n: int, obs: Observable, drive_kind: str, ctx: Context) -> float | None:
-    """The first resonance of the n-bead chain's spectrum [Hz]: searched up to 2.5x the lattice's k = 0
-    edge on ``n_points`` frequencies, then refined on a 20x finer grid around it."""
+def _coarse_first_resonance(cell, n, obs, drive_kind, ctx) -> tuple:
+    """(peak, step, lo, hi) [Hz]: the first resonance on ``n_points`` frequencies up to 2.5x the lattice's
+    k = 0 edge (peak None: no resonance there)."""
     lo = ctx.f_range_Hz[0]
     hi = min(ctx.f_range_Hz[1], max(2.5 * k0_edge_Hz(cell), 4 * lo))
     f = np.linspace(lo, hi, ctx.n_points)
     res = resonances(f, _spectrum(cell, n, f, obs, drive_kind, ctx), ctx.settings.prominence_dB)
-    if not res:
-        return None
+    return (res[0] if res else None), f[1] - f[0], lo, hi
+
+
+def _refined_resonance(cell, n, obs, drive_kind, ctx, coarse: tuple) -> float | None:
     # one refinement on 41 points over +-1 coarse step: the parabola through the finest samples then
     # locates the vertex to ~1e-6 relative (a resonance's top is parabolic in dB inside its half-power width)
-    peak, df = res[0], f[1] - f[0]
+    peak, df, lo, hi = coarse
+    if peak is None:
+        return None
     ff = np.linspace(max(lo, peak - df), min(hi, peak + df), 41)
     fine = resonances(ff, _spectrum(cell, n, ff, obs, drive_kind, ctx), 0.0)
     return min(fine, key=lambda x: abs(x - peak)) if fine else peak
+
+
+def chain_first_resonance_Hz(cell: BlochCell, n: int, obs: Observable, drive_kind: str, ctx: Context) -> float | None:
+    """The first resonance of the n-bead chain's spectrum [Hz]: searched up to 2.5x the lattice's k = 0
+    edge on ``n_points`` frequencies, then refined on a 20x finer grid around it (within one coarse step
+    of the coarse peak)."""
+    return _refined_resonance(cell, n, obs, drive_kind, ctx, _coarse_first_resonance(cell, n, obs, drive_kind, ctx))
 
 
 def _chain_dip_Hz(cell, n, obs, drive_kind, ctx) -> float | None:

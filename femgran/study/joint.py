@@ -34,7 +34,7 @@ import numpy as np
 from ..coupling import coupled_cell
 from ..lattice import bead_chain_cell
 from ..lattice.features import ExtractorSettings, lattice_features
-from .explanations import Context, chain_first_resonance_Hz, k0_edge_Hz
+from .explanations import Context, _coarse_first_resonance, _refined_resonance, chain_first_resonance_Hz, k0_edge_Hz
 from .measurements import PAPER_MEASUREMENTS, PAPER_MODEL_CLAIMS, JointSettings, Measurement
 from .observables import Observable
 from .plan import setup_for
@@ -304,20 +304,33 @@ def fit_lambda_um(factory: ModelFactory, target_Hz: float, drive_kind: str, ctx:
     target, the one at the largest λ (the softest contact that reproduces the edge, on the branch where E
     falls as the contact softens) is refined by secant steps on log E(log λ) (E ∝ λ^(-1/2) there).
     """
-    def edge(lam):
-        return chain_first_resonance_Hz(factory.cell(lam), _EDGE.beads[0], _EDGE, drive_kind, ctx)
+    n = _EDGE.beads[0]
 
+    def edge(lam):
+        return chain_first_resonance_Hz(factory.cell(lam), n, _EDGE, drive_kind, ctx)
+
+    # The scan reads each first resonance on the coarse grid; the refinement moves it by at most one coarse
+    # step, so it is refined only where that could move it across the target: the brackets (and so the
+    # root) are those of fully refined readings.
     lams = list(scan_um)
-    Es = [edge(x) for x in lams]
+    Es = []
+    for lam in lams:
+        cell = factory.cell(lam)
+        coarse = _coarse_first_resonance(cell, n, _EDGE, drive_kind, ctx)
+        near = coarse[0] is not None and abs(coarse[0] - target_Hz) <= 2 * coarse[1]
+        Es.append((_refined_resonance(cell, n, _EDGE, drive_kind, ctx, coarse) if near else coarse[0], cell, coarse))
     bracket = None
     for i in range(len(lams) - 1, 0, -1):
-        a, b = Es[i - 1], Es[i]
+        a, b = Es[i - 1][0], Es[i][0]
         if a is not None and b is not None and a >= target_Hz >= b and a > b:
-            bracket = (lams[i - 1], a, lams[i], b)
+            bracket = (i - 1, i)
             break
     if bracket is None:
         return None
-    a, Ea, b, Eb = bracket
+    # the bracket's ends enter the secant steps: their refined readings
+    (a, Ea), (b, Eb) = ((lams[i], _refined_resonance(Es[i][1], n, _EDGE, drive_kind, ctx, Es[i][2])) for i in bracket)
+    if Ea is None or Eb is None:
+        return None
     for _ in range(20):
         s = (math.log(Eb) - math.log(Ea)) / (math.log(b) - math.log(a))
         c = math.exp(math.log(b) + (math.log(target_Hz) - math.log(Eb)) / s)
