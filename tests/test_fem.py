@@ -1,6 +1,7 @@
 """Magnet FEM: assembly against scikit-fem, closed forms, Timoshenko, convergence, stability, I/O."""
 
 import math
+import os
 
 import numpy as np
 import pytest
@@ -318,3 +319,21 @@ def test_gmsh_prints_nothing(capfd):
     build_cylinder_mesh(CylinderSpec(D, 10e-3, mesh_size=4e-3))
     out, err = capfd.readouterr()
     assert out == "" and err == ""
+
+
+def test_pardiso_library_is_searched_for_once(monkeypatch):
+    """pypardiso globs the environment for MKL on every solver it makes unless PYPARDISO_MKL_RT names it:
+    the first solver femgran makes names it, so later ones (and worker processes) skip the search."""
+    pytest.importorskip("pypardiso")
+    import glob
+
+    from femgran.fem.solvers import pardiso_solver
+
+    monkeypatch.setenv("PYPARDISO_MKL_RT", "")
+    monkeypatch.delenv("PYPARDISO_MKL_RT")
+    pardiso_solver()
+    assert os.path.exists(os.environ["PYPARDISO_MKL_RT"])
+    searched = []
+    monkeypatch.setattr(glob, "glob", lambda *a, **k: searched.append(a) or [])
+    pardiso_solver(2).free_memory(everything=True)
+    assert searched == []

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import importlib.util
 import logging
+import os
 
 import numpy as np
 import scipy.sparse as sp
@@ -19,7 +20,7 @@ import scipy.sparse.linalg as sla
 
 from ..errors import ComputationError
 
-__all__ = ["Factorization", "factorize", "available_backends", "check_backend"]
+__all__ = ["Factorization", "factorize", "available_backends", "check_backend", "pardiso_solver"]
 
 logger = logging.getLogger(__name__)
 
@@ -30,6 +31,22 @@ _ORDER = ("pardiso", "cholmod", "superlu")
 _INSTALL = {"pardiso": "pip install pypardiso (x86_64 only)",
             "cholmod": "pip install 'femgran[cholmod]' (scikit-sparse; needs Debian's libsuitesparse-dev: "
                        "apt-get install libsuitesparse-dev)"}
+
+
+def pardiso_solver(mtype: int = 11):
+    """A new ``pypardiso.PyPardisoSolver`` of matrix type ``mtype`` (2: SPD, -2: symmetric indefinite, 11: real).
+
+    pypardiso looks for MKL on every construction, by a recursive glob of the environment when
+    ``ctypes`` cannot find it (0.4 s each; a magnet solve makes four): the first construction's library
+    path is put in ``PYPARDISO_MKL_RT``, which pypardiso reads first (and worker processes inherit).
+    """
+    import pypardiso
+
+    ps = pypardiso.PyPardisoSolver(mtype=mtype)
+    path = getattr(ps.libmkl, "_name", None)
+    if path and "PYPARDISO_MKL_RT" not in os.environ:
+        os.environ["PYPARDISO_MKL_RT"] = path
+    return ps
 
 
 def check_backend(backend: str) -> None:
@@ -68,8 +85,6 @@ class Factorization:
         if indefinite and backend == "cholmod":
             backend = self.backend = "superlu"  # CHOLMOD's Cholesky needs a definite matrix
         if backend == "pardiso":
-            import pypardiso
-
             self._A = sp.triu(A, format="csr")
             if indefinite:
                 # PARDISO wants every diagonal entry stored, zeros included (saddle-point blocks)
@@ -81,7 +96,7 @@ class Factorization:
                 self._A.sum_duplicates()
             self._A.sort_indices()
             # real symmetric: positive definite (2) or indefinite (-2, Bunch-Kaufman pivoting)
-            self._ps = pypardiso.PyPardisoSolver(mtype=-2 if indefinite else 2)
+            self._ps = pardiso_solver(mtype=-2 if indefinite else 2)
             self._ps.set_iparm(1, 1)  # user-set parameters
             self._ps.factorize(self._A)
         elif backend == "cholmod":

@@ -47,6 +47,7 @@ import scipy.sparse as sp
 from ... import paper
 from ...errors import ComputationError
 from ...materials import NDFEB, STEEL_440C
+from ..solvers import pardiso_solver
 from .api import _num, _sphere_model
 from .array_mesh import _ArrayGeometry, _gmsh_array_mesh
 from .model import BR_T, MU0, RECOIL_MU, FrohlichCurve, _BEAD_D
@@ -196,7 +197,7 @@ def _tet_gradients(p: np.ndarray, t: np.ndarray):
     return G, det / 6.0
 
 
-_PARDISO = []  # one PyPardisoSolver per process: creating one searches the disk for MKL (~0.5 s)
+_PARDISO = []  # one PyPardisoSolver per process, its analysis reused (fem.solvers.pardiso_solver)
 #: Below this many unknowns SuperLU (the axisymmetric model's :func:`_spd_solve`) beats PARDISO's overhead.
 _SMALL = 8000
 
@@ -209,12 +210,12 @@ class _Factor:
         self.pardiso = None
         if n >= _SMALL:
             try:
-                import pypardiso
+                import pypardiso  # noqa: F401 (installed?)
             except ImportError:  # pragma: no cover - non-x86 machines
                 pass
             else:
                 if not _PARDISO:
-                    _PARDISO.append(pypardiso.PyPardisoSolver())
+                    _PARDISO.append(pardiso_solver())
                 self.pardiso = _PARDISO[0]
                 self.pardiso.free_memory(everything=True)
         self.analysed = False
