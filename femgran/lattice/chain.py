@@ -2,8 +2,10 @@
 
 The paper's "linear spectrum": a harmonic force on bead 1 along x, y or z and the
 velocity amplitude of bead N along each axis, from 100 Hz to 15 kHz. Dynamic
-stiffness K (1 + i eta) - omega^2 M (hysteretic loss factor eta) solved directly
-at every frequency. The chain is N copies of any Bloch cell (its first body is the
+stiffness K (1 + i eta) - omega^2 M (hysteretic loss factor eta) solved exactly:
+for a frequency-independent stiffness of up to ``_MODAL_MAX_N`` unknowns by one
+eigendecomposition that serves every frequency, otherwise by block elimination at
+every frequency. Planes that decouple are solved apart. The chain is N copies of any Bloch cell (its first body is the
 bead that is driven and observed): the rigid-substrate bead chain, or beads on
 reduced magnets; for a bead chain the substrate may depend on frequency (a contact
 in series with the magnet's dynamic compliance). The end cells lack the springs
@@ -226,8 +228,11 @@ def _modal_response(A, f, p_drive, drive_kind, s, d, transducer, out) -> np.ndar
             rows.append(np.full(w2.size, 1.0 / s[p_drive], dtype=complex))
             continue
         j = int(np.flatnonzero(keep == i)[0])
-        rows.append((W[j] * c) @ (1.0 / (mu[:, None] - w2[None, :])))
-    return np.array(rows)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rows.append((W[j] * c) @ (1.0 / (mu[:, None] - w2[None, :])))
+    x = np.array(rows)
+    # a lossless chain driven exactly at an eigenfrequency: block elimination says so (singular)
+    return x if np.all(np.isfinite(x)) else None
 
 
 _CONTROLLER = []
