@@ -305,6 +305,7 @@ def _pattern_blocks(n: int, pattern: bytes, planes: tuple) -> tuple:
         out.append((name, idx))
     return tuple(out)
 
+
 def assemble_cell(
     bodies: list[Body],
     springs: list[ContactSpring],

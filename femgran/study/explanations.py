@@ -217,9 +217,10 @@ def _spectrum(cell, n, f, obs: Observable, drive_kind, ctx) -> np.ndarray:
     return sp.velocity[obs.velocity]
 
 
-def _coarse_first_resonance(cell, n, obs, drive_kind, ctx) -> tuple:
-    """(peak, step, lo, hi) [Hz]: the first resonance on ``n_points`` frequencies up to 2.5x the lattice's
-    k = 0 edge (peak None: no resonance there)."""
+def coarse_first_resonance(cell, n, obs, drive_kind, ctx) -> tuple:
+    """(peak, step, lo, hi) [Hz]: the n-bead chain's first resonance read on ``n_points`` frequencies from lo
+    up to hi = 2.5x the lattice's k = 0 edge (peak None: no resonance there); :func:`refine_resonance`
+    moves the peak by at most one step."""
     lo = ctx.f_range_Hz[0]
     hi = min(ctx.f_range_Hz[1], max(2.5 * k0_edge_Hz(cell), 4 * lo))
     f = np.linspace(lo, hi, ctx.n_points)
@@ -227,7 +228,8 @@ def _coarse_first_resonance(cell, n, obs, drive_kind, ctx) -> tuple:
     return (res[0] if res else None), f[1] - f[0], lo, hi
 
 
-def _refined_resonance(cell, n, obs, drive_kind, ctx, coarse: tuple) -> float | None:
+def refine_resonance(cell, n, obs, drive_kind, ctx, coarse: tuple) -> float | None:
+    """The resonance of a :func:`coarse_first_resonance` reading refined on 41 points over +-1 coarse step [Hz]."""
     # one refinement on 41 points over +-1 coarse step: the parabola through the finest samples then
     # locates the vertex to ~1e-6 relative (a resonance's top is parabolic in dB inside its half-power width)
     peak, df, lo, hi = coarse
@@ -242,7 +244,7 @@ def chain_first_resonance_Hz(cell: BlochCell, n: int, obs: Observable, drive_kin
     """The first resonance of the n-bead chain's spectrum [Hz]: searched up to 2.5x the lattice's k = 0
     edge on ``n_points`` frequencies, then refined on a 20x finer grid around it (within one coarse step
     of the coarse peak)."""
-    return _refined_resonance(cell, n, obs, drive_kind, ctx, _coarse_first_resonance(cell, n, obs, drive_kind, ctx))
+    return refine_resonance(cell, n, obs, drive_kind, ctx, coarse_first_resonance(cell, n, obs, drive_kind, ctx))
 
 
 def _chain_dip_Hz(cell, n, obs, drive_kind, ctx) -> float | None:

@@ -34,7 +34,7 @@ import numpy as np
 from ..coupling import coupled_cell
 from ..lattice import bead_chain_cell
 from ..lattice.features import ExtractorSettings, lattice_features
-from .explanations import Context, _coarse_first_resonance, _refined_resonance, chain_first_resonance_Hz, k0_edge_Hz
+from .explanations import Context, chain_first_resonance_Hz, coarse_first_resonance, k0_edge_Hz, refine_resonance
 from .measurements import PAPER_MEASUREMENTS, PAPER_MODEL_CLAIMS, JointSettings, Measurement
 from .observables import Observable
 from .plan import setup_for
@@ -313,22 +313,26 @@ def fit_lambda_um(factory: ModelFactory, target_Hz: float, drive_kind: str, ctx:
     # step, so it is refined only where that could move it across the target: the brackets (and so the
     # root) are those of fully refined readings.
     lams = list(scan_um)
-    Es = []
+    Es, pending = [], []  # pending: (cell, coarse reading) of a reading not yet refined, else None
     for lam in lams:
         cell = factory.cell(lam)
-        coarse = _coarse_first_resonance(cell, n, _EDGE, drive_kind, ctx)
+        coarse = coarse_first_resonance(cell, n, _EDGE, drive_kind, ctx)
         near = coarse[0] is not None and abs(coarse[0] - target_Hz) <= 2 * coarse[1]
-        Es.append((_refined_resonance(cell, n, _EDGE, drive_kind, ctx, coarse) if near else coarse[0], cell, coarse))
+        Es.append(refine_resonance(cell, n, _EDGE, drive_kind, ctx, coarse) if near else coarse[0])
+        pending.append(None if near else (cell, coarse))
     bracket = None
     for i in range(len(lams) - 1, 0, -1):
-        a, b = Es[i - 1][0], Es[i][0]
+        a, b = Es[i - 1], Es[i]
         if a is not None and b is not None and a >= target_Hz >= b and a > b:
             bracket = (i - 1, i)
             break
     if bracket is None:
         return None
     # the bracket's ends enter the secant steps: their refined readings
-    (a, Ea), (b, Eb) = ((lams[i], _refined_resonance(Es[i][1], n, _EDGE, drive_kind, ctx, Es[i][2])) for i in bracket)
+    def final(i):
+        return Es[i] if pending[i] is None else refine_resonance(pending[i][0], n, _EDGE, drive_kind, ctx, pending[i][1])
+
+    (a, Ea), (b, Eb) = ((lams[i], final(i)) for i in bracket)
     if Ea is None or Eb is None:
         return None
     for _ in range(20):
