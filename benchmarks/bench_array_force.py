@@ -7,9 +7,9 @@
    the finest pair's extrapolation, and wall time. Target: N = 5 to 1 % (F) / 3 % (F0) in <= 60 s.
 3. The contact separation of the flats and the air box: F and F0 must stop moving.
 4. The mesh rule's parts, one at a time (periodic cell): which refinement buys accuracy.
-5. gmsh's 3D algorithm (HXT against Delaunay) at the joint test's level 2.5 and at level 1: F and F0
-   (Richardson values, the ``array_force`` result) against a reference (Delaunay, Richardson of levels
-   0.8 / 1.2), and wall time split into meshing and the rest.
+5. gmsh's 3D mesher (HXT at its default optimiser threshold and at femgran's, Delaunay) at levels 2.5
+   and 2.0 (the joint test's): F and F0 (Richardson values, the ``array_force`` result) against the
+   default mesher at level 0.8, with their error estimates, and wall time with its meshing share.
 
     python benchmarks/bench_array_force.py [1 2 3 4 5]
 """
@@ -99,23 +99,26 @@ def mesh_parts():
 def mesh_algorithm():
     from femgran.fem.magnetostatics import array_force
 
-    print("\n5. gmsh's 3D algorithm: N = 5 on D x H magnets, 440C, touching; error against Delaunay at levels 0.8/1.2")
-    base = am._ALGORITHM_3D
-    for Dm, Hm, pol in ((6e-3, 16e-3, "alternating"), (10e-3, 45e-3, "alternating"), (8e-3, 8e-3, "equal")):
-        am._ALGORITHM_3D = 1
+    print("\n5. gmsh's 3D mesher: N = 5 on D x H magnets, 440C, touching; F and F0 (the array_force result) against "
+          "the default mesher at level 0.8 (its Richardson value with level 1.2)")
+    base = (am._ALGORITHM_3D, am._OPTIMIZE_THRESHOLD)
+    variants = (("HXT, optimiser threshold 0.3 (gmsh's default)", 10, 0.3), ("HXT, threshold 0.1 (femgran's)", 10, 0.1),
+                ("Delaunay, threshold 0.3", 1, 0.3))
+    for Dm, Hm, pol in ((6e-3, 16e-3, "alternating"), (10e-3, 45e-3, "alternating")):
+        am._ALGORITHM_3D, am._OPTIMIZE_THRESHOLD = base
         ref = array_force(Dm, Hm, polarity=pol, level=0.8)
         print(f"   D {Dm * 1e3:g} x H {Hm * 1e3:g} mm, {pol}: reference F = {ref.F_N:.3f} N, F0 = {ref.F0_N:.3f} N "
               f"({ref.timings_s['total']:.0f} s)")
-        print(f"   {'algorithm':<9} {'level':>5} {'ndof':>6} {'wall_s':>6} {'mesh_s':>6} {'F err':>8} {'est':>6} "
+        print(f"   {'mesher':<46} {'level':>5} {'ndof':>6} {'wall_s':>6} {'mesh_s':>6} {'F err':>8} {'est':>6} "
               f"{'F0 err':>8} {'est':>6}")
-        for name, alg in (("HXT", 10), ("Delaunay", 1)):
-            am._ALGORITHM_3D = alg
-            for level in (2.5, 1.0):
+        for name, alg, thr in variants:
+            am._ALGORITHM_3D, am._OPTIMIZE_THRESHOLD = alg, thr
+            for level in (2.5, 2.0):
                 r = array_force(Dm, Hm, polarity=pol, level=level)
-                print(f"   {name:<9} {level:5.1f} {r.ndof:6d} {r.timings_s['total']:6.1f} {r.timings_s['mesh']:6.1f} "
+                print(f"   {name:<46} {level:5.1f} {r.ndof:6d} {r.timings_s['total']:6.1f} {r.timings_s['mesh']:6.1f} "
                       f"{r.F_N / ref.F_N - 1:+8.1e} {r.F_error_estimate_rel:6.3f} {r.F0_N / ref.F0_N - 1:+8.1e} "
-                      f"{r.F0_error_estimate_rel:6.3f}")
-    am._ALGORITHM_3D = base
+                      f"{r.F0_error_estimate_rel:6.3f}", flush=True)
+    am._ALGORITHM_3D, am._OPTIMIZE_THRESHOLD = base
 
 
 if __name__ == "__main__":
