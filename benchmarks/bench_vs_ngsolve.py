@@ -1,0 +1,432 @@
+"""femgran against NGSolve (issue 22): f1 error against wall time on three clamped NdFeB magnets.
+
+For each magnet (D 10 x H 42 mm, D 10 x H 4 mm and the thin disc D 10 x H 1 mm, H/D = 0.1), clamped
+at its base (zero displacement on the bottom face, the rest free), material femgran.materials.NDFEB:
+
+* femgran as ``femgran modes --diameter-mm D --height-mm H --support clamped`` runs it (the CLI's own
+  command function, in process): default settings with and without its two-level error estimate,
+  ``--resolution fine`` with and without it, and, as an extra row, the default run's two levels
+  Richardson-extrapolated (with the rate 2 that femgran's estimate assumes);
+* NGSolve p2 and p3 (``VectorH1``, curved), and p4 as an extra row, on a mesh graded geometrically
+  toward the clamped edge (netgen's hp refinement, the bottom circle marked singular), maxh a fraction
+  of min(D, H) (0.4 with 2 hp levels, 0.5 with 3: 4 and 5 mm on the tall magnet), solved by NGSolve's
+  shift-and-invert ``ArnoldiSolver`` (sparse Cholesky, shift 0) for ten eigenpairs as femgran computes
+  ten modes -- more where f1's residual says ten leave it unconverged (the Arnoldi space does not
+  restart; the vectors needed are found in an untimed first solve);
+* a p-converged reference f1 (the lowest eigenfrequency): NGSolve on one hp-graded mesh at orders
+  5, 6, ... until two successive orders agree to < 1e-6 (the tall magnet's is printed beside the
+  3549.56 Hz issue 22 quotes), in real arithmetic (NGSolve's sparse Cholesky as the operator of
+  SciPy's ARPACK: the complex one of ArnoldiSolver does not fit in memory at p = 8 on the disc).
+
+Each row gives the unknowns (free DOF), the wall time (time.perf_counter around mesh + assembly +
+solve, the error estimate's second solve included where there is one; imports and first calls are
+not timed: each tool runs once untimed first), f1, its error against the reference and femgran's own
+error estimate. Wall times are medians of --reps runs, the rows run round-robin (so that a burst of
+load hits them alike); femgran's mesh cache points at an empty folder for every run, so every run
+meshes. Then, per magnet, the ratio femgran wall / NGSolve p3 wall (the faster p3 row), whether
+femgran meets the issue's target (f1 error <= 1e-4 in <= 0.5 x NGSolve p3's wall time) and whether
+its error estimate is honest (within 2x of the true error).
+
+The load average is printed at the start, per magnet and at the end: the timings are only as good
+as the machine was quiet (the development machine has 2 cores and is shared with CI jobs).
+
+    pip install "femgran[bench]"      # NGSolve, the optional 'bench' extra
+    python benchmarks/bench_vs_ngsolve.py [--reps 3] [--ref-orders 5 8] [--magnets tall short disc]
+
+It takes about an hour on 2 cores (the references at p = 7-8 half of it) and up to 12 GB of memory.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import math
+import os
+import statistics
+import sys
+import tempfile
+import time
+from contextlib import contextmanager
+from importlib import metadata
+
+#: key: (name, D [mm], H [mm]) of the three magnets.
+MAGNETS = {"tall": ("tall D 10 x H 42 mm", 10.0, 42.0), "short": ("D 10 x H 4 mm", 10.0, 4.0),
+           "disc": ("thin disc D 10 x H 1 mm", 10.0, 1.0)}
+#: The tall magnet's reference quoted by issue 22 [Hz]: printed beside ours, never used.
+ISSUE_TALL_REFERENCE_HZ = 3549.56
+#: The issue's target: f1 error at most this, in at most this fraction of NGSolve p3's wall time.
+TARGET_ERROR, TARGET_RATIO = 1e-4, 0.5
+#: An error estimate is honest within this factor of the true error.
+HONEST_FACTOR = 2.0
+#: Modes computed by every solve (femgran modes' default --n).
+N_MODES = 10
+#: netgen's hp refinement: each level puts the new points this fraction of the way toward the edge.
+HP_FACTOR = 0.125
+#: NGSolve settings timed: (label, order, maxh / min(D, H), hp levels).
+#: The p4 row is an extra: what NGSolve's accuracy near the 1e-4 target costs on the short magnets.
+NGSOLVE_SETTINGS = [("NGSolve p2, hp 2 levels", 2, 0.4, 2), ("NGSolve p3, hp 2 levels", 3, 0.4, 2),
+                    ("NGSolve p3, hp 3 levels", 3, 0.5, 3), ("NGSolve p4, hp 3 levels (extra)", 4, 0.5, 3)]
+#: The reference's mesh: maxh / min(D, H) (see reference_maxh) and hp levels (3 levels and 4 agree to 5e-9
+#: on the tall magnet at p = 4-6).
+REFERENCE_MAXH, REFERENCE_LEVELS = 0.5, 3
+#: Two successive reference orders must agree to this.
+REFERENCE_AGREEMENT = 1e-6
+#: f1's eigenpair is converged when ||K x - lam M x|| / ||K x|| is below this (on the free DOFs).
+ARNOLDI_RESIDUAL_MAX = 1e-8
+MAX_ARNOLDI_VECTORS = 80
+
+
+def require_ngsolve():
+    try:
+        import ngsolve  # noqa: F401
+    except ImportError:
+        sys.exit('bench_vs_ngsolve.py needs NGSolve: pip install "femgran[bench]" (the optional "bench" extra)')
+
+
+# ----------------------------------------------------------------------------------------------- NGSolve
+
+def ngsolve_problem(D_mm: float, H_mm: float, order: int, maxh_mm: float, hp_levels: int, complex_: bool):
+    """(fes, K, M) of the clamped cylinder in NGSolve: P``order`` on an hp-graded mesh curved to that order.
+
+    Lengths in mm (netgen's tolerances are absolute), E in Pa and the mass scaled by 1e-6, so the
+    eigenvalues are omega^2 in rad^2/s^2. The cylinder's axis is y, its base (y = 0) clamped, as femgran's.
+    Call inside ``ngsolve.TaskManager()``.
+    """
+    import ngsolve as ngs
+    from netgen.occ import Cylinder, OCCGeometry, Pnt, Y
+
+    from femgran.materials import NDFEB
+
+    cyl = Cylinder(Pnt(0, 0, 0), Y, r=D_mm / 2, h=H_mm)
+    base = cyl.faces.Min(Y)
+    base.name = "base"
+    if hp_levels:
+        base.edges.hpref = 1  # the clamped circle carries the stress singularity
+    mesh = ngs.Mesh(OCCGeometry(cyl).GenerateMesh(maxh=maxh_mm))
+    if hp_levels:
+        mesh.RefineHP(levels=hp_levels, factor=HP_FACTOR)
+    mesh.Curve(order)
+    fes = ngs.VectorH1(mesh, order=order, dirichlet="base", complex=complex_)
+    u, v = fes.TnT()
+    E, nu, rho = NDFEB.E, NDFEB.nu, NDFEB.rho
+    mu, lam = E / (2 * (1 + nu)), E * nu / ((1 + nu) * (1 - 2 * nu))
+    eps_u, eps_v = ngs.Sym(ngs.Grad(u)), ngs.Sym(ngs.Grad(v))
+    a = ngs.BilinearForm(fes, symmetric=True)
+    a += (2 * mu * ngs.InnerProduct(eps_u, eps_v) + lam * ngs.Trace(eps_u) * ngs.Trace(eps_v)) * ngs.dx
+    m = ngs.BilinearForm(fes, symmetric=True)
+    m += rho * 1e-6 * u * v * ngs.dx  # mm -> m: omega^2 = K / (1e-6 M)
+    a.Assemble()
+    m.Assemble()
+    return fes, a.mat, m.mat
+
+
+def ngsolve_f1(D_mm: float, H_mm: float, order: int, maxh_mm: float, hp_levels: int, n_vectors: int = N_MODES) -> dict:
+    """f1 [Hz] by NGSolve's shift-and-invert ``ArnoldiSolver`` (sparse Cholesky, shift 0).
+
+    ``n_vectors`` eigenpairs nearest the shift (a Krylov space of 2 n_vectors + 1, no restart).
+    ArnoldiSolver works on complex vectors: the space is complex (the matrices stay real-valued).
+    """
+    import ngsolve as ngs
+
+    t0 = time.perf_counter()
+    with ngs.TaskManager():
+        fes, K, M = ngsolve_problem(D_mm, H_mm, order, maxh_mm, hp_levels, complex_=True)
+        gf = ngs.GridFunction(fes, multidim=n_vectors)
+        lams = ngs.ArnoldiSolver(K, M, fes.FreeDofs(), list(gf.vecs), shift=0.0, inverse="sparsecholesky")
+    wall = time.perf_counter() - t0
+    # Arnoldi does not restart: the Ritz values of its last vectors need not have converged (nor be > 0)
+    lams = [complex(x).real for x in lams]
+    i = min((j for j in range(len(lams)) if lams[j] > 0), key=lams.__getitem__)
+    return {"f1": math.sqrt(lams[i]) / (2 * math.pi), "ndof": int(sum(fes.FreeDofs())), "wall": wall,
+            "residual": _residual(ngs, K, M, fes.FreeDofs(), gf.vecs[i], lams[i]), "vectors": n_vectors}
+
+
+def converged_ngsolve_f1(D_mm, H_mm, order, maxh_mm, hp_levels, n_vectors: int = N_MODES) -> dict:
+    """:func:`ngsolve_f1` with the Arnoldi space doubled until f1's residual is below ARNOLDI_RESIDUAL_MAX.
+
+    ArnoldiSolver does not restart: where the spectrum above f1 is dense (the thin disc) ten vectors
+    leave f1 unconverged (errors up to 1e-3 measured), and a user would ask for more.
+    """
+    while True:
+        r = ngsolve_f1(D_mm, H_mm, order, maxh_mm, hp_levels, n_vectors)
+        if r["residual"] <= ARNOLDI_RESIDUAL_MAX or n_vectors >= MAX_ARNOLDI_VECTORS:
+            return r
+        n_vectors *= 2
+
+
+def _residual(ngs, K, M, free, x, lam) -> float:
+    """||K x - lam M x|| / ||K x|| on the free DOFs: how well the eigensolver converged this pair."""
+    P = ngs.Projector(free, True)
+    Kx, Mx = K.CreateColVector(), M.CreateColVector()
+    Kx.data = P * (K * x)
+    Mx.data = P * (M * x)
+    r = Kx.CreateVector()
+    r.data = Kx - float(lam) * Mx  # a NumPy scalar times a BaseVector would make an array
+    return ngs.Norm(r) / ngs.Norm(Kx)
+
+
+def ngsolve_f1_arpack(D_mm: float, H_mm: float, order: int, maxh_mm: float, hp_levels: int,
+                      n_modes: int = N_MODES) -> dict:
+    """f1 [Hz] of the same NGSolve problem in real arithmetic: NGSolve's sparse Cholesky of K (real, half
+    the memory and work of the complex one ArnoldiSolver needs) as the operator of SciPy's ARPACK
+    shift-invert Lanczos (sigma = 0, restarted to convergence: no Krylov size to choose)."""
+    import ngsolve as ngs
+    import numpy as np
+    import scipy.sparse.linalg as sla
+
+    t0 = time.perf_counter()
+    with ngs.TaskManager():
+        fes, K, M = ngsolve_problem(D_mm, H_mm, order, maxh_mm, hp_levels, complex_=False)
+        free_bits = fes.FreeDofs()
+        free = np.array([free_bits[i] for i in range(fes.ndof)], dtype=bool)
+        Kinv = K.Inverse(free_bits, inverse="sparsecholesky")
+        x, y = K.CreateColVector(), K.CreateColVector()
+
+        def apply(op, v):
+            x.FV().NumPy()[:] = 0.0
+            x.FV().NumPy()[free] = v
+            y.data = op * x
+            return y.FV().NumPy()[free].copy()
+
+        n = int(free.sum())
+        op = lambda f: sla.LinearOperator((n, n), matvec=f, dtype=float)
+        lams, vecs = sla.eigsh(op(lambda v: apply(K, v)), k=n_modes, M=op(lambda v: apply(M, v)), sigma=0.0,
+                               OPinv=op(lambda v: apply(Kinv, v)))
+    wall = time.perf_counter() - t0
+    i = int(np.argmin(lams))
+    x.FV().NumPy()[:] = 0.0
+    x.FV().NumPy()[free] = vecs[:, i]
+    return {"f1": math.sqrt(lams[i]) / (2 * math.pi), "ndof": n, "wall": wall,
+            "residual": _residual(ngs, K, M, free_bits, x, float(lams[i]))}
+
+
+def reference_f1(D_mm: float, H_mm: float, start_order: int, max_order: int) -> dict:
+    """The p-converged f1: NGSolve on one hp-graded mesh at orders start_order, start_order + 1, ... until two
+    successive orders agree to REFERENCE_AGREEMENT (or max_order); the highest order's value.
+
+    Solved in real arithmetic (:func:`ngsolve_f1_arpack`): the complex factorisation ArnoldiSolver needs
+    takes 8.5 GB at p = 6 on the thin disc, more than the machine has at p = 8."""
+    import ngsolve as ngs
+
+    ngs.SetHeapSize(int(1e9))  # p >= 7 overflows the default local heap of the assembly
+    maxh = reference_maxh(D_mm, H_mm)
+    runs = []
+    for p in range(start_order, max_order + 1):
+        runs.append((p, ngsolve_f1_arpack(D_mm, H_mm, p, maxh, REFERENCE_LEVELS, n_modes=4)))
+        if len(runs) > 1 and abs(runs[-1][1]["f1"] / runs[-2][1]["f1"] - 1) < REFERENCE_AGREEMENT:
+            break
+    agreement = abs(runs[-1][1]["f1"] / runs[-2][1]["f1"] - 1) if len(runs) > 1 else math.inf
+    return {"f1": runs[-1][1]["f1"], "runs": runs, "maxh": maxh, "agreement": agreement}
+
+
+def reference_maxh(D_mm: float, H_mm: float) -> float:
+    """The reference mesh's maxh [mm]: half the thinner dimension, but no finer than D/5 (the thin disc's
+    elements are then wider than thick: at p >= 5 that costs no accuracy, and halves the DOF)."""
+    return max(REFERENCE_MAXH * min(D_mm, H_mm), D_mm / 5)
+
+
+# ----------------------------------------------------------------------------------------------- femgran
+
+@contextmanager
+def empty_mesh_cache():
+    """femgran's user cache pointed at a new empty folder: the run meshes as a first run does."""
+    old = os.environ.get("FEMGRAN_CACHE_DIR")
+    with tempfile.TemporaryDirectory(prefix="femgran-bench-") as folder:
+        os.environ["FEMGRAN_CACHE_DIR"] = folder
+        try:
+            yield
+        finally:
+            if old is None:
+                os.environ.pop("FEMGRAN_CACHE_DIR", None)
+            else:
+                os.environ["FEMGRAN_CACHE_DIR"] = old
+
+
+def modes_args(D_mm: float, H_mm: float, *options: str):
+    """The parsed command line ``femgran modes --diameter-mm D --height-mm H --support clamped OPTIONS --json``."""
+    from femgran.cli import build_parser
+
+    argv = ["modes", "--diameter-mm", f"{D_mm:g}", "--height-mm", f"{H_mm:g}", "--support", "clamped", *options,
+            "--json"]
+    args = build_parser(("magnet",)).parse_args(argv)
+    args.out = None  # what femgran.cli._run_command does without --out
+    return args
+
+
+def femgran_modes(D_mm: float, H_mm: float, *options: str) -> dict:
+    """``femgran modes`` (the CLI's own command function): f1, DOF, its error estimate (None without one)."""
+    args = modes_args(D_mm, H_mm, *options)
+    with empty_mesh_cache():
+        t0 = time.perf_counter()
+        result = args.func(args)
+        wall = time.perf_counter() - t0
+    return {"f1": result["f_flex1_Hz"], "ndof": result["ndof"], "wall": wall,
+            "estimate": result.get("f_flex1_error_estimate_rel"), "lowest_Hz": result["modes"][0]["f_Hz"]}
+
+
+def femgran_richardson(D_mm: float, H_mm: float, *options: str) -> dict:
+    """femgran's two levels (the default solve and the 1.5x coarser one of its error estimate) extrapolated.
+
+    The same calls as ``cmd_modes`` and its ``_f1_error`` (femgran.cli.magnet), the coarse f1 kept:
+    f_R = f + (f - f_coarse) / (1.5^2 - 1), the rate 2 that femgran.fem.solution.two_level_error assumes
+    (so |f_R - f| / f is exactly the estimate femgran reports).
+    """
+    from femgran.cli._options import magnet_from_args
+    from femgran.fem.magnet import build_magnet
+    from femgran.fem.modes import solve_modes
+    from femgran.fem.solution import coarse_spec, two_level_error
+
+    args = modes_args(D_mm, H_mm, *options)
+    t0 = time.perf_counter()
+    spec = magnet_from_args(args)
+    model, _ = build_magnet(spec, cache=False)
+    f1 = solve_modes(model, args.n, backend=args.backend, classify="beam").first_flexural_Hz()
+    coarse, _ = build_magnet(coarse_spec(spec, 1.5), cache=False)
+    fc = solve_modes(coarse, min(args.n, 4), backend=args.backend).first_flexural_Hz()
+    wall = time.perf_counter() - t0
+    return {"f1": f1 + (f1 - fc) / (1.5**2 - 1), "ndof": model.ndof, "wall": wall, "estimate": None,
+            "fine_f1": f1, "fine_estimate": two_level_error(f1, fc, 1.5)}
+
+
+# ----------------------------------------------------------------------------------------------- the table
+
+def interleaved_medians(rows, reps: int) -> list:
+    """Run every row's function ``reps`` times, round-robin (a burst of load hits every row alike);
+    each row's last result with its wall time replaced by the median (and the min and max kept)."""
+    walls = {label: [] for label, _ in rows}
+    last = {}
+    for _ in range(reps):
+        for label, fn in rows:
+            last[label] = fn()
+            walls[label].append(last[label]["wall"])
+    return [(label, dict(last[label], wall=statistics.median(walls[label]), wall_min=min(walls[label]),
+                         wall_max=max(walls[label]))) for label, _ in rows]
+
+
+def load() -> str:
+    return "load average (1, 5, 15 min) " + ", ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def honesty(estimate, error) -> str:
+    if estimate is None:
+        return ""
+    r = estimate / error
+    if r < 1 / HONEST_FACTOR:
+        return f"est/err {r:.2f}: NOT honest (below the true error by more than {HONEST_FACTOR:g}x)"
+    if r > HONEST_FACTOR:
+        return f"est/err {r:.2f}: safe, but not within {HONEST_FACTOR:g}x (over-estimates)"
+    return f"est/err {r:.2f}: honest (within {HONEST_FACTOR:g}x)"
+
+
+FEMGRAN_ROWS = [("femgran default (with its error estimate)", ()),
+                ("femgran default, --no-error-estimate", ("--no-error-estimate",)),
+                ("femgran --resolution fine (with estimate)", ("--resolution", "fine")),
+                ("femgran --resolution fine --no-error-estimate", ("--resolution", "fine", "--no-error-estimate"))]
+DEFAULT_ROW, RICHARDSON_ROW = FEMGRAN_ROWS[0][0], "femgran default, 2 levels Richardson (extra)"
+
+
+def bench_magnet(name: str, D: float, H: float, reps: int, ref_orders: tuple) -> dict:
+    """Time every row on one magnet, compute its reference, print its table and verdicts."""
+    print(f"\n## {name}, clamped base  ({load()} at its start)", flush=True)
+    ref = reference_f1(D, H, *ref_orders)
+    for p, r in ref["runs"]:
+        print(f"reference run: NGSolve p{p}, hp {REFERENCE_LEVELS} levels, maxh {ref['maxh']:g} mm: {r['ndof']} DOF, "
+              f"{r['wall']:.1f} s, f1 = {r['f1']:.7f} Hz (residual {r['residual']:.1e})")
+    ok = f"agree to < {REFERENCE_AGREEMENT:g}" if ref["agreement"] < REFERENCE_AGREEMENT else \
+        f"DO NOT agree to {REFERENCE_AGREEMENT:g}: the errors below are uncertain at that level"
+    beside = f"; issue 22 quotes {ISSUE_TALL_REFERENCE_HZ} Hz" if H / D > 2 else ""
+    print(f"reference f1 = {ref['f1']:.6f} Hz (p{ref['runs'][-2][0]} and p{ref['runs'][-1][0]} differ by "
+          f"{ref['agreement']:.1e}: {ok}{beside})", flush=True)
+
+    rows = [(label, lambda options=options: femgran_modes(D, H, *options)) for label, options in FEMGRAN_ROWS]
+    rows.append((RICHARDSON_ROW, lambda: femgran_richardson(D, H)))
+    for label, p, maxh_factor, levels in NGSOLVE_SETTINGS:
+        maxh = maxh_factor * min(D, H)
+        # the Arnoldi space f1 needs here, found once (untimed; the first solve is the tool's warm-up)
+        n = converged_ngsolve_f1(D, H, p, maxh, levels)["vectors"]
+        rows.append((f"{label}, maxh {maxh:g} mm, {n} Arnoldi vectors",
+                     lambda p=p, maxh=maxh, levels=levels, n=n: ngsolve_f1(D, H, p, maxh, levels, n)))
+    rows = interleaved_medians(rows, reps)
+
+    ref_f1 = ref["f1"]
+    print(f"\n| tool / setting | DOF | wall (s), median of {reps} [min-max] | f1 (Hz) | f1 error | femgran's estimate |")
+    print("|---|---|---|---|---|---|")
+    for label, r in rows:
+        r["error"] = abs(r["f1"] / ref_f1 - 1)
+        est = "" if r.get("estimate") is None else f"{r['estimate']:.1e}"
+        print(f"| {label} | {r['ndof']} | {r['wall']:.2f} [{r['wall_min']:.2f}-{r['wall_max']:.2f}] | "
+              f"{r['f1']:.4f} | {r['error']:.1e} | {est} |")
+    res = ", ".join(f"{r['residual']:.0e}" for _, r in rows if "residual" in r)
+    print(f"NGSolve rows' Arnoldi residuals of f1 (||Kx - lam Mx|| / ||Kx||): {res}")
+    if any(abs(r["lowest_Hz"] / r["f1"] - 1) > 1e-12 for _, r in rows if "lowest_Hz" in r):
+        print("note: femgran's first flexural mode is not its lowest mode here (f1 compared is the flexural one)")
+    by_label = dict(rows)
+    rich, base = by_label[RICHARDSON_ROW], by_label[DEFAULT_ROW]
+    if abs(rich["fine_f1"] / base["f1"] - 1) > 1e-9 or abs(rich["fine_estimate"] / base["estimate"] - 1) > 1e-6:
+        print("note: the Richardson row's two levels do not reproduce femgran modes' f1 and estimate")
+
+    p3_label, p3 = min(((label, r) for label, r in rows if label.startswith("NGSolve p3")), key=lambda lr: lr[1]["wall"])
+    print(f"\nagainst the faster NGSolve p3 row ({p3_label}: {p3['wall']:.2f} s, f1 error {p3['error']:.1e}):")
+    verdicts = {}
+    for label, r in rows:
+        if not label.startswith("femgran"):
+            continue
+        ratio = r["wall"] / p3["wall"]
+        meets = r["error"] <= TARGET_ERROR and ratio <= TARGET_RATIO
+        verdicts[label] = (ratio, meets)
+        why = ([f"error {r['error']:.1e} > {TARGET_ERROR:g}"] if r["error"] > TARGET_ERROR else []) + (
+            [f"ratio {ratio:.2f} > {TARGET_RATIO:g}"] if ratio > TARGET_RATIO else [])
+        line = (f"  {label}: femgran_wall / NGSolve_p3_wall = {ratio:.2f}; target (error <= {TARGET_ERROR:g} in "
+                f"<= {TARGET_RATIO:g}x): {'MET' if meets else 'not met (' + ', '.join(why) + ')'}")
+        if r.get("estimate") is not None:
+            line += f"; estimate {honesty(r['estimate'], r['error'])}"
+        print(line)
+    return {"name": name, "reference": ref, "rows": rows, "verdicts": verdicts}
+
+
+def versions() -> str:
+    import ngsolve
+
+    def v(dist):
+        try:
+            return metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            return "not installed"
+
+    return (f"femgran {v('femgran')} (scikit-fem {v('scikit-fem')}, scipy {v('scipy')}, numpy {v('numpy')}, "
+            f"gmsh {v('gmsh')}, pypardiso {v('pypardiso')}); NGSolve {ngsolve.__version__} "
+            f"(netgen-mesher {v('netgen-mesher')}); Python {sys.version.split()[0]}")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--reps", type=int, default=3, help="timed runs per row, the median reported (%(default)s)")
+    ap.add_argument("--ref-orders", type=int, nargs=2, default=[5, 8], metavar=("P_START", "P_MAX"),
+                    help="the reference's NGSolve orders: from P_START up until two agree, at most P_MAX (%(default)s)")
+    ap.add_argument("--magnets", nargs="+", choices=tuple(MAGNETS), default=list(MAGNETS),
+                    help="which magnets (%(default)s)")
+    args = ap.parse_args()
+    require_ngsolve()
+    start = load()
+    print(f"# femgran against NGSolve (issue 22), {datetime.date.today().isoformat()}")
+    print(f"{os.cpu_count()} cores; at the start: {start}")
+    print("the machine is shared (CI jobs run beside this): the timings were taken under that load, read them with it")
+    print(versions())
+    print("warm-up (untimed): one femgran modes run and one NGSolve p2 solve", flush=True)
+    femgran_modes(10.0, 4.0)
+    ngsolve_f1(10.0, 4.0, 2, 1.6, 2)
+    results = [bench_magnet(*MAGNETS[key], args.reps, tuple(args.ref_orders)) for key in args.magnets]
+
+    print(f"\n## summary: {DEFAULT_ROW} against the faster NGSolve p3 row")
+    for res in results:
+        ratio, meets = res["verdicts"][DEFAULT_ROW]
+        r = dict(res["rows"])[DEFAULT_ROW]
+        print(f"  {res['name']}: f1 error {r['error']:.1e}, femgran_wall / NGSolve_p3_wall = {ratio:.2f}: "
+              f"target {'MET' if meets else 'not met'}; estimate {honesty(r['estimate'], r['error'])}")
+    met = [f"{res['name']}: {label}" for res in results for label, (_, m) in res["verdicts"].items() if m]
+    print("femgran settings meeting the target: " + ("; ".join(met) if met else "none"))
+    print(f"at the start: {start}; at the end: {load()}")
+
+
+if __name__ == "__main__":
+    main()
