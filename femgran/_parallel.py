@@ -97,10 +97,12 @@ def run_on_processes(fn, calls: list, workers: int, on_result, names: list | Non
         return
     todo = list(range(len(calls)))
     for attempt in (1, 2):
+        # the pool spawns its workers on submit, not on construction: both inside, or they would start with
+        # the parent's thread counts (2 workers x 2 MKL threads on 2 cores made every solve ~3x slower)
         with single_threaded_children():
             pool = cf.ProcessPoolExecutor(min(workers, len(todo)), mp_context=mp.get_context("spawn"),
                                           initializer=die_with_parent, initargs=(os.getpid(),))
-        futures = {pool.submit(_call, (i, fn, calls[i])): i for i in todo}
+            futures = {pool.submit(_call, (i, fn, calls[i])): i for i in todo}
         lost = []
         try:
             for fut in cf.as_completed(futures):

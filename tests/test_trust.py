@@ -174,6 +174,20 @@ def test_a_worker_that_dies_twice_fails_the_job_by_name(tmp_path):
     assert 3 not in solved and len(solved) >= 1
 
 
+def test_spawned_workers_run_one_thread_each(monkeypatch):
+    """run_on_processes' workers see one BLAS/OpenMP/MKL thread each whatever the parent has: the pool spawns
+    them on submit, and workers started with the parent's counts (2 workers x 2 MKL threads on 2 cores) made
+    every FEM solve of the study about 3x slower."""
+    from femgran import _parallel
+
+    for var in _parallel.THREAD_VARS:
+        monkeypatch.setenv(var, "2")
+    got = {}
+    _parallel.run_on_processes(os.getenv, [(v,) for v in _parallel.THREAD_VARS] * 2, 2, got.__setitem__)
+    assert sorted(got.values()) == ["1"] * (2 * len(_parallel.THREAD_VARS))
+    assert all(os.environ[v] == "2" for v in _parallel.THREAD_VARS)  # the parent's own are put back
+
+
 def test_forked_map_equals_the_serial_one_and_runs_in_children(monkeypatch):
     """map_forked: the children inherit a closure over data that does not pickle; the results come back in
     order; with a fork-unsafe module loaded (gmsh, MKL through pypardiso) everything runs in this process."""
