@@ -7,7 +7,8 @@ array-force, array-force-table, the --mesh and --top variants) when they were ad
 commands gained since (``rotation_residual``, the run-dependent keys below) were merged into the
 recorded cases without touching their numbers; ``array-force`` was regenerated when the array mesh's
 optimiser threshold changed: its level-8 mesh (about 600 unknowns, chosen for speed, far from
-converged: F0's own error estimate was 61 %) moved F from 13.2 to 10.3 N and F0 from 1.37 to 5.89 N. It pins the contract and the physics, not one
+converged: F0's own error estimate was 61 %) moved F from 13.2 to 10.3 N and F0 from 1.37 to 5.89 N, and again when the Hertz flats were rounded to
+3 digits (unrounded, the first solve's last bit reshaped that mesh): F 10.3 -> 11.5 N, F0 5.89 -> 2.70 N. It pins the contract and the physics, not one
 BLAS build's round-off: the KEY SETS are compared exactly at every depth (a renamed, dropped or
 added key fails: change the schema and regenerate on purpose), lengths and strings exactly, and
 a number may move by no more than what the number is allows -- lattice quantities by

@@ -224,7 +224,8 @@ class _Factor:
         if self.pardiso is None:
             return _spd_solve(K, b)
         K = sp.csr_matrix(K)
-        K.sort_indices()
+        if not K.has_sorted_indices:
+            K.sort_indices()
         s = self.pardiso
         s.set_phase(22 if self.analysed else 12)
         s._call_pardiso(K, b)
@@ -275,9 +276,6 @@ class _ArrayModel:
                     mu[sel] = MU0 * bead
         self.mu_lin = mu
         self.nonlinear = isinstance(bead, FrohlichCurve)
-        # rows/cols of the 4x4 element blocks
-        self.rows = np.repeat(tets, 4, axis=1).ravel()
-        self.cols = np.tile(tets, (1, 4)).ravel()
         f = np.einsum("ec,eac,e->ea", src, self.G, self.V)
         self.f = np.bincount(tets.ravel(), f.ravel(), minlength=n)
         # Dirichlet nodes: the outer box and the ψ = 0 symmetry planes
@@ -294,7 +292,24 @@ class _ArrayModel:
             if len(xs) % 2 == 0 and polarity == "alternating":
                 fixed |= np.abs(x) < tol
         self.free = np.flatnonzero(~fixed)
+        self._pattern()
         self.t_assemble = time.perf_counter() - t0 - self.t_mesh
+
+    def _pattern(self) -> None:
+        """The free-free CSR pattern of the 4x4 element blocks, built once: every Newton tangent has it, so an
+        assembly is one weighted bincount into its data (no COO sort, no duplicate sum, no slicing to the free
+        unknowns per iteration)."""
+        self._GG = np.einsum("eac,ebc->eab", self.G, self.G)  # ∇φa·∇φb per element, every form's kernel
+        reduced = np.full(self.n, -1, dtype=np.int64)
+        reduced[self.free] = np.arange(len(self.free))
+        rt = reduced[self.tets]  # (m, 4): -1 on fixed nodes
+        rows, cols = np.repeat(rt, 4, axis=1).ravel(), np.tile(rt, (1, 4)).ravel()
+        self._keep = np.flatnonzero((rows >= 0) & (cols >= 0))  # entries of the (m, 4, 4) blocks kept
+        nf = len(self.free)
+        lin = rows[self._keep] * nf + cols[self._keep]
+        uniq, self._slot = np.unique(lin, return_inverse=True)  # sorted: CSR order
+        self._indices = (uniq % nf).astype(np.int32)
+        self._indptr = np.searchsorted(uniq // nf, np.arange(nf + 1)).astype(np.int32)
 
     @property
     def ndof(self) -> int:
@@ -318,14 +333,21 @@ class _ArrayModel:
         h = np.linalg.norm(self.H(psi), axis=1)
         return float(np.sum(self._material(h)[2] * self.V) - self.f @ psi)
 
-    def _matrix(self, coef, extra=None):
-        """∫ ∇u·(coef I + extra ĤĤ)∇v: the (tangent) permeability form."""
-        K = np.einsum("eac,ebc,e->eab", self.G, self.G, coef * self.V)
+    def _matrix(self, coef, extra=None) -> sp.csr_matrix:
+        """∫ ∇u·(coef I + extra ĤĤ)∇v on the free unknowns: the (tangent) permeability form."""
+        K = self._GG * (coef * self.V)[:, None, None]
         if extra is not None:
             d, c = extra
             P = np.einsum("eac,ec->ea", self.G, d)
             K += np.einsum("ea,eb,e->eab", P, P, c * self.V)
-        return sp.csr_matrix((K.ravel(), (self.rows, self.cols)), shape=(self.n, self.n))
+        data = np.bincount(self._slot, K.ravel()[self._keep], minlength=len(self._indices))
+        nf = len(self.free)
+        return sp.csr_matrix((data, self._indices, self._indptr), shape=(nf, nf))
+
+    def _residual(self, mu, Hv) -> np.ndarray:
+        """The gradient of Π at ψ on the free unknowns: ∫ μ ∇ψ·∇v - f(v), element by element (H = -∇ψ)."""
+        r = -np.einsum("eac,ec->ea", self.G, (mu * self.V)[:, None] * Hv)
+        return (np.bincount(self.tets.ravel(), r.ravel(), minlength=self.n) - self.f)[self.free]
 
     def solve(self, tol: float = 1e-5, maxit: int = 60):
         fr = self.free
@@ -338,8 +360,7 @@ class _ArrayModel:
 
     def _solve(self, fr, psi, fac, tol, maxit):
         if not self.nonlinear:
-            K = self._matrix(self.mu_lin)
-            psi[fr] = fac.solve(K[fr][:, fr], self.f[fr])
+            psi[fr] = fac.solve(self._matrix(self.mu_lin), self.f[fr])
             return psi, 1
         t = 1.0
         for it in range(1, maxit + 1):
@@ -347,10 +368,9 @@ class _ArrayModel:
             h = np.linalg.norm(Hv, axis=1)
             mu, mud, _ = self._material(h)
             Hhat = Hv / np.where(h > 0, h, 1.0)[:, None]
-            R = (self._matrix(mu) @ psi - self.f)[fr]
-            Kt = self._matrix(mu, (Hhat, mud - mu))
+            R = self._residual(mu, Hv)
             d = np.zeros(self.n)
-            d[fr] = fac.solve(Kt[fr][:, fr], -R)
+            d[fr] = fac.solve(self._matrix(mu, (Hhat, mud - mu)), -R)
             t, e0, slope = 1.0, self.energy(psi), float(R @ d[fr])
             while self.energy(psi + t * d) > e0 + 1e-4 * t * slope + 1e-14 * abs(e0) and t > 1e-6:
                 t *= 0.5
@@ -505,6 +525,9 @@ def array_force(diameter, height, *, beads=5, polarity="alternating", Br_T=BR_T,
             first = _solve_once(replace(geo, flat_m=fm, flat_b=fb, level=2 * level), *args)
             runs.append(first)
             fm, fb = _flats(_middle(first.F), _middle_contact(first.F0) if len(first.F0) else paper.F0_N, Rb)
+            # to 3 digits (0.3 % of the force, below its error): the flats shape the mesh, and unrounded they carried
+            # the first solve's round-off into it, so one BLAS build's last bit moved F by up to its mesh error
+            fm, fb = (float(f"{r:.3g}") for r in (fm, fb))
         else:
             fm, fb = (_num("flat_radii", r, "m", strict=False, high=0.5 * Rb) for r in flat_radii)
         fm, fb = (r if r > 1e-3 * Rb else 0.0 for r in (fm, fb))

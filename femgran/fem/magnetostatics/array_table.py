@@ -28,7 +28,7 @@ __all__ = ["ArrayForceTable", "array_force_table", "array_entries_to_compute", "
 
 ARRAY_CACHE_KIND = "array-force"
 #: Bump when an entry's meaning changes (the solver, its defaults, the record's layout).
-ARRAY_FORMAT = 2  # 2: optimiser threshold 0.1 (1: gmsh default 0.3)
+ARRAY_FORMAT = 3  # 3: Hertz flats rounded to 3 digits; 2: optimiser threshold 0.1 (1: gmsh default 0.3)
 #: The largest |force| [N] a cached entry may hold (a 1 m magnet pulls far less on a bead).
 _F_MAX_N = 1e5
 
