@@ -758,6 +758,24 @@ def _grid_column(scene, ctx, shear, fem, forces, magnets, Dc, Hc, H_short, p, i)
     return found, F_col
 
 
+def _model_checks(ctx, tol, lambda_range_um, shear, edge, zgv, n_gaps, drop, lam) -> dict:
+    """Every measurement but the forces, judged on a model's features (arrays or numbers; NaN, a feature the
+    model does not have, fails): {name: bool array} in the order edge, dip, gaps, short-weaker, (lambda)."""
+    edge, zgv, n_gaps, drop, lam = (np.asarray(x, dtype=float) for x in (edge, zgv, n_gaps, drop, lam))
+    me, md = ctx.measured["edge"], ctx.measured["dip"]
+    ok = {
+        "edge": np.abs(edge / me.value - 1) <= tol["edge"].total_rel,
+        "dip": np.abs(zgv / md.value - 1) <= tol["dip"].total_rel,
+        "gaps": n_gaps == ctx.measured["gaps"].value,
+        # measured 1: the 4 mm magnets' edge lies below Hertz's by more than the edge tolerance; 0: it does not
+        "short-weaker": (drop < -tol["edge"].total_rel if ctx.measured["short-weaker"].value >= 0.5
+                         else drop >= -tol["edge"].total_rel),
+    }
+    if shear == "rough":
+        ok["lambda"] = (lam >= lambda_range_um[0]) & (lam <= lambda_range_um[1])
+    return ok
+
+
 def _hypothesis_region(scene, ctx, tol, name, title, shear, fem, columns, magnets, Dc, Hc, H_short, Df, Hf,
                        F_f, F0_f, F_ok, F0_ok) -> HypothesisRegion:
     """One hypothesis judged over the fine grid from its grid ``columns`` ({(p, i): :func:`_grid_column`})."""
@@ -785,20 +803,9 @@ def _hypothesis_region(scene, ctx, tol, name, title, shear, fem, columns, magnet
     l_f = fine.positive(lam, jump=lam / F_c[:, None, None], max_ratio=JUMP_RATIO)
     d_f = fine.linear(drop)
     n_f = fine.nearest(ngap)
-    me, md = ctx.measured["edge"], ctx.measured["dip"]
-    ok = {
-        "F": np.broadcast_to(F_ok[:, None, None], e_f.shape),
-        "F0": np.broadcast_to(F0_ok[:, None, None], e_f.shape),
-        "edge": np.abs(e_f / me.value - 1) <= tol["edge"].total_rel,
-        "dip": np.abs(z_f / md.value - 1) <= tol["dip"].total_rel,
-        "gaps": n_f == ctx.measured["gaps"].value,
-        # measured 1: the 4 mm magnets' edge lies below Hertz's by more than the edge tolerance; 0: it does not
-        "short-weaker": (d_f < -tol["edge"].total_rel if ctx.measured["short-weaker"].value >= 0.5
-                         else d_f >= -tol["edge"].total_rel),
-    }
-    lr = js.lambda_range_um
-    if shear == "rough":
-        ok["lambda"] = (l_f >= lr[0]) & (l_f <= lr[1])
+    ok = {"F": np.broadcast_to(F_ok[:, None, None], e_f.shape),
+          "F0": np.broadcast_to(F0_ok[:, None, None], e_f.shape),
+          **_model_checks(ctx, tol, js.lambda_range_um, shear, e_f, z_f, n_f, d_f, l_f)}
     fields = dict(edge=e_f, zgv=z_f, lam=l_f, drop=d_f, ngap=n_f)
     args = (scene, ctx, tol, fields, F_f, F0_f, Df, Hf, pols, supports, drives, gaps, fine, magnets, Dc, Hc, H_short,
             shear)
@@ -1109,26 +1116,14 @@ def _loss_sweep(scene, ctx, tol, r, forces, magnets, Dc, Hc, H_short) -> tuple:
     b = r.best
     # one pair of factories: the cells do not depend on the loss, the readings are remembered per context
     fac, short = _factories_at(scene, r.name, b, forces, magnets, Dc, Hc, H_short)
-    shear = fac.shear
-    me, md, mg = ctx.measured["edge"], ctx.measured["dip"], ctx.measured["gaps"]
-    lr = scene.joint.lambda_range_um
+    nan = lambda x: np.nan if x is None else x
     out = []
     for f in LOSS_FACTORS_REL:
         c = replace(ctx, chain_loss=ctx.chain_loss * f)
         lam, edge, zgv, n, _, drop = _point_features(fac, short, b.drive_kind, c, {})
-        fails = []
-        if edge is None or abs(edge / me.value - 1) > tol["edge"].total_rel:
-            fails.append("edge")
-        if zgv is None or abs(zgv / md.value - 1) > tol["dip"].total_rel:
-            fails.append("dip")
-        if n != mg.value:
-            fails.append("gaps")
-        weaker = drop is not None and drop < -tol["edge"].total_rel
-        if drop is None or weaker != (ctx.measured["short-weaker"].value >= 0.5):
-            fails.append("short-weaker")
-        if shear == "rough" and (lam is None or not lr[0] <= lam <= lr[1]):
-            fails.append("lambda")
-        out.append(LossPoint(c.chain_loss, lam, edge, zgv, n, drop, tuple(fails)))
+        checks = _model_checks(c, tol, scene.joint.lambda_range_um, fac.shear, nan(edge), nan(zgv), nan(n),
+                               nan(drop), nan(lam))
+        out.append(LossPoint(c.chain_loss, lam, edge, zgv, n, drop, tuple(k for k, v in checks.items() if not v)))
     return tuple(out)
 
 
