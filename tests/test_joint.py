@@ -190,6 +190,19 @@ def test_planted_truth_on_the_fem_path_is_recovered_to_two_percent():
     assert h3.best.D_mm == pytest.approx(truth["D"], rel=0.02)
     assert h3.best.H_mm == pytest.approx(truth["H"], rel=0.02)
     assert h3.best.lambda_um == pytest.approx(truth["lam"], rel=0.02)
+    # what would tell it from another explanation, predicted over its region (solved at the grid points around
+    # it, interpolated between): the truth's own 15-bead edge and spacer edge are inside, the best point's within 2 %
+    from femgran.study.joint import _Fine, _over_region
+
+    planted = replace(ctx, measured={m.name: m for m in meas})  # λ is fitted to the planted edge
+    on, at_best = _over_region(scene, planted, h3, h3.region, h3.best, _grid(), JointMagnets(sols), D_GRID,
+                               np.array(heights), 4.0, _Fine(D_GRID, np.array(heights), res.D_mm, res.H_mm))
+    half = ModelFactory(scene, "rough", 0.5 * F, F0, _Sol(_toy_cantilever(truth["D"], truth["H"])), 1e-3)
+    want = {"15-bead edge": chain_first_resonance_Hz(cell, 15, replace(EDGE, beads=(15,)), "force", ctx),
+            "edge at F / 2": chain_first_resonance_Hz(half.cell(truth["lam"]), 5, EDGE, "force", ctx)}
+    for key, v in want.items():
+        assert at_best[key] == pytest.approx(v, rel=0.02), key
+        assert np.nanmin(on[key]) * 0.99 <= v <= np.nanmax(on[key]) * 1.01, key
 
 
 def test_repelling_beads_never_meet_an_attracting_measurement():
@@ -304,3 +317,18 @@ def test_joint_table_is_read_and_checked():
     with pytest.raises(SceneError, match="heights_mm"):
         parse_scene(bad)
     assert not parse_scene(text.split("[joint]")[0]).joint.enabled
+
+
+def test_a_measurement_separates_only_where_the_regions_ranges_stay_apart():
+    """Discriminator: the best points 20 % apart separate at a 1 % tolerance only while the ranges over the two
+    regions stay more than 2 % apart; overlapping ranges (one region's range holding the other's value) do not."""
+    from femgran.study.joint import Discriminator
+
+    apart = Discriminator("e", "", (("H1", 1000.0), ("H3", 1200.0)), 0.01,
+                          (("H1", 990.0, 1010.0, 5), ("H3", 1190.0, 1210.0, 3)))
+    assert apart.separation_rel == pytest.approx(180.0 / 1100.0)
+    assert apart.separates
+    overlap = replace(apart, predicted_range_Hz=(("H1", 900.0, 1250.0, 5), ("H3", 1190.0, 1210.0, 3)))
+    assert overlap.separation_rel < 0 and not overlap.separates
+    assert replace(apart, predicted_range_Hz=()).separates  # no ranges: the best points decide
+    assert not replace(apart, predicted_Hz=(("H1", 1000.0), ("H3", 1010.0))).separates

@@ -308,9 +308,15 @@ def test_paper_study(tmp_path, cache, capsys):
     assert table[0].startswith("| hypothesis | every measurement |") and len(table) == 6
     assert all(line in readme.splitlines() for line in table), "README.md's answer table is not this run's"
     flat = " ".join(readme.split())
-    for d in joint["discriminators"]:  # "the 15-bead edge (2148 against 1962 Hz)"
+    for d in joint["discriminators"]:  # "the 15-bead edge (1638 against 1962 Hz) ... spans 1592–1987 Hz"
         h1, h3 = (f"{d['predicted_Hz'][h]:.0f}" for h in ("H1", "H3"))
-        assert f"({h1} against {h3} Hz)" in flat, d["name"]
+        assert f"({h1} against {h3} Hz" in flat, d["name"]
+        r1 = d["predicted_range_Hz"]["H1"]
+        assert f"{r1['lowest']:.0f}–{r1['highest']:.0f} Hz" in flat, d["name"]
+        # a range holds its best point's value (the best point is a point of the region)
+        for h in ("H1", "H3"):
+            r = d["predicted_range_Hz"][h]
+            assert r["lowest"] * (1 - 1e-9) <= d["predicted_Hz"][h] <= r["highest"] * (1 + 1e-9), (d["name"], h)
     # the closest point's forces, solved there directly, agree with the grid's interpolation within the
     # direct solve's own error estimate (the grid's entries have theirs too)
     from femgran.fem.magnetostatics.array import array_force

@@ -549,7 +549,16 @@ _JOINT = K("joint", "object", "", "the joint test: every hypothesis on every mea
                    K("what", "string", "", "what it is"),
                    K("predicted_Hz", "map<number|null>", "Hz", "per hypothesis its prediction"),
                    K("spread_rel", "number|null", "1", "(max - min) / mean"),
-                   K("separates", "boolean", "", "more than twice the edge tolerance"),
+                   K("separates", "boolean", "", "more than twice the edge tolerance, at the best points and over "
+                     "the regions"),
+                   K("predicted_range_Hz", "map<object>", "Hz", "per hypothesis its predictions over the exact grid "
+                     "points of its region", keys=(
+                         K("lowest", "number", "Hz", "the lowest"),
+                         K("highest", "number", "Hz", "the highest"),
+                         K("points", "integer", "", "the grid points"),
+                     )),
+                   K("separation_rel", "number|null", "1", "the narrowest gap between two hypotheses' ranges over "
+                     "the mean (negative: they overlap)"),
                )),
                K("grid", "object", "", "the exact-solve grid", keys=(
                    K("D_mm", "array<number>", "mm", "diameters"),
@@ -1074,7 +1083,10 @@ def _joint(jt) -> dict:
         "hypotheses": hyps,
         "discriminators": [{"name": d.name, "what": d.what,
                             "predicted_Hz": {h: _value(v) for h, v in d.predicted_Hz},
-                            "spread_rel": _value(d.spread_rel), "separates": d.separates}
+                            "spread_rel": _value(d.spread_rel), "separates": d.separates,
+                            "predicted_range_Hz": {h: {"lowest": lo, "highest": hi, "points": n}
+                                                   for h, lo, hi, n in d.predicted_range_Hz},
+                            "separation_rel": _value(d.separation_rel)}
                            for d in jt.discriminators],
         "grid": {"D_mm": [float(x) for x in jt.settings.diameters_mm], "H_mm": [float(x) for x in jt.settings.heights_mm],
                  "polarities": list(jt.polarities), "drive_kinds": list(jt.drive_kinds)},

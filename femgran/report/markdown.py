@@ -411,14 +411,26 @@ def _joint(r: _Report, result) -> None:
                        "f_flex1)", "worst difference", "within 3 %"], rows)
     if jt.discriminators:
         r.md += ["### What would tell them apart", "",
-                 "Predicted by each explanation at its best point (the nearest exact grid point), for "
-                 "measurements the paper did not make:", ""]
+                 "Predicted by each explanation, for measurements the paper did not make, at its best point and, in "
+                 "brackets, over its whole region (every fine point of it, in D, H, polarity, support and drive; "
+                 "solved exactly at the grid points around the region and interpolated between them as the edge "
+                 "is): a prediction is only as sharp as the region is small. A measurement separates two "
+                 "explanations when their best points differ by more than twice the edge tolerance and their "
+                 "ranges stay that far apart (the gap between the ranges: negative or zero where they overlap):",
+                 ""]
         hyps = [n for n, _ in jt.discriminators[0].predicted_Hz]
-        rows = [[d.what] + [("–" if v is None else f"{v:.0f} Hz") for _, v in d.predicted_Hz]
+
+        def cell(d, h, v):
+            rng = next(((lo, hi, n) for name, lo, hi, n in d.predicted_range_Hz if name == h), None)
+            text = "–" if v is None else f"{v:.0f} Hz"
+            return text if rng is None else f"{text} [{rng[0]:.0f}–{rng[1]:.0f} over {rng[2]} points]"
+
+        rows = [[d.what] + [cell(d, h, v) for h, v in d.predicted_Hz]
                 + ["–" if d.spread_rel is None else f"{100 * d.spread_rel:.0f} %",
+                   "–" if d.separation_rel is None else f"{100 * d.separation_rel:+.0f} %",
                    "yes" if d.separates else "no"] for d in jt.discriminators]
-        r.md += _md_table(["measurement", *hyps, "spread", f"separates (> 2 x the edge tolerance "
-                           f"{100 * jt.tolerances['edge'].total_rel:.1f} %)"], rows)
+        r.md += _md_table(["measurement", *hyps, "spread", "gap between the ranges", f"separates (> 2 x the edge "
+                           f"tolerance {100 * jt.tolerances['edge'].total_rel:.1f} %)"], rows)
     bands = []
     for p in range(len(jt.polarities)):
         per = {}

@@ -524,24 +524,37 @@ class HypothesisRegion:
 
 @dataclass(frozen=True)
 class Discriminator:
-    """A measurement not yet made, predicted by each surviving hypothesis (at its best point)."""
+    """A measurement not yet made, predicted by each surviving hypothesis: at its best point, and over the
+    exact grid points of its region (``predicted_range_Hz``: ((hypothesis, lowest, highest, points), ...))."""
 
     name: str
     what: str
     predicted_Hz: tuple  # ((hypothesis, value or None), ...)
     tolerance_rel: float
+    predicted_range_Hz: tuple = ()
 
     @property
     def spread_rel(self) -> float | None:
-        """(max - min) / mean of the predictions."""
+        """(max - min) / mean of the best points' predictions."""
         v = [x for _, x in self.predicted_Hz if x is not None]
         return None if len(v) < 2 else (max(v) - min(v)) / (sum(v) / len(v))
 
     @property
+    def separation_rel(self) -> float | None:
+        """The narrowest gap between two hypotheses' ranges over their regions, over the mean prediction
+        (negative: the ranges overlap); None without two ranges."""
+        rs = [(lo, hi) for _, lo, hi, _ in self.predicted_range_Hz]
+        if len(rs) < 2:
+            return None
+        mean = sum(lo + hi for lo, hi in rs) / (2 * len(rs))
+        return min(max(a[0], b[0]) - min(a[1], b[1]) for k, a in enumerate(rs) for b in rs[k + 1:]) / mean
+
+    @property
     def separates(self) -> bool:
-        """Whether the hypotheses differ by more than twice the measurement's tolerance."""
-        s = self.spread_rel
-        return s is not None and s > 2 * self.tolerance_rel
+        """Whether the hypotheses differ by more than twice the measurement's tolerance: at their best points
+        and, when ranges exist, everywhere in their regions (the ranges that far apart)."""
+        s, g = self.spread_rel, self.separation_rel
+        return s is not None and s > 2 * self.tolerance_rel and (g is None or g > 2 * self.tolerance_rel)
 
 
 @dataclass(frozen=True, eq=False)
@@ -681,7 +694,7 @@ def joint_test(scene: Scene, forces: ForceGrid, magnets: JointMagnets | None = N
     regions = [replace(r, loss_sweep=_loss_sweep(scene, ctx, tol, r, forces, magnets, Dc, Hc, H_short))
                if r.judged else r for r in regions]
     progress("joint test: what would tell the survivors apart")
-    disc = _discriminators(scene, ctx, tol, regions, forces, magnets, Dc, Hc, H_short)
+    disc = _discriminators(scene, ctx, tol, regions, forces, magnets, Dc, Hc, H_short, Df, Hf)
     return JointResult(tuple(measurements), PAPER_MODEL_CLAIMS, tol, js, Df, Hf, pols, js.drive_kinds, F_f, F0_f,
                        F_ok, F0_ok, tuple(regions), tuple(disc), forces)
 
@@ -1127,31 +1140,85 @@ def _loss_sweep(scene, ctx, tol, r, forces, magnets, Dc, Hc, H_short) -> tuple:
     return tuple(out)
 
 
-def _discriminators(scene, ctx, tol, regions, forces, magnets, Dc, Hc, H_short) -> list:
+_DISCRIMINATORS = {"15-bead edge": "the 15-bead chain's first resonance (x drive, x velocity)",
+                   "short-magnet edge": "the 5-bead chain's first resonance on the 4 mm magnets",
+                   "edge at F / 2": "the 5-bead edge with the bead-magnet force halved (a spacer on the magnets)"}
+
+
+def _discriminating_values(scene, ctx, name, b: JointPoint, forces, magnets, Dc, Hc, H_short) -> tuple:
+    """({discriminator: predicted Hz or None}, λ / F or None) of hypothesis ``name`` at the grid point nearest
+    ``b``; (None, None) when no λ reaches the edge there."""
+    at = _models_at(scene, ctx, name, b, forces, magnets, Dc, Hc, H_short)
+    if at is None:
+        return None, None
+    fac, short, lam = at
+    half = replace(fac, F_N=0.5 * fac.F_N)
+    return ({"15-bead edge": chain_first_resonance_Hz(fac.cell(lam), 15, replace(_EDGE, beads=(15,)), b.drive_kind,
+                                                      ctx),
+             "short-magnet edge": chain_first_resonance_Hz(short.cell(lam), 5, _EDGE, b.drive_kind, ctx),
+             "edge at F / 2": chain_first_resonance_Hz(half.cell(lam), 5, _EDGE, b.drive_kind, ctx)},
+            None if lam is None else lam / fac.F_N)
+
+
+def _over_region(scene, ctx, r, mask, best: JointPoint, forces, magnets, Dc, Hc, H_short, fine) -> tuple:
+    """({discriminator: its values on the fine points of ``mask``}, {discriminator: its value at ``best``}): each
+    solved exactly at the grid points around the region (the corners of its fine points, in its variants) and
+    interpolated between them as the edge is (in the logs; a λ / F jump of more than :data:`JUMP_RATIO` across a
+    cell is not interpolated)."""
+    js = scene.joint
+    gi, gj, corners = fine._weights()
+    need = set()
+    for p, s, k, fi, fj in zip(*np.nonzero(mask)):
+        need |= {(p, s, k, gi[fi] + di, gj[fj] + dj) for di, dj, w in corners if w[fi, fj] > 0}
+    shape = mask.shape[:3] + (Dc.size, Hc.size)
+    vals = {k: np.full(shape, np.nan) for k in _DISCRIMINATORS}
+    jump = np.full(shape, np.nan)
+    for p, s, k, a, c in sorted(need):
+        q = replace(best, D_mm=float(Dc[a]), H_mm=float(Hc[c]), polarity=js.polarities[p], support=r.supports[s],
+                    drive_kind=js.drive_kinds[k])
+        v, lf = _discriminating_values(scene, ctx, r.name, q, forces, magnets, Dc, Hc, H_short)
+        for key in _DISCRIMINATORS:
+            vals[key][p, s, k, a, c] = np.nan if v is None or v[key] is None else v[key]
+        jump[p, s, k, a, c] = np.nan if lf is None else lf
+    rough = JOINT_HYPOTHESES[r.name][1] == "rough"
+    at = (js.polarities.index(best.polarity), r.supports.index(best.support), js.drive_kinds.index(best.drive_kind),
+          int(np.abs(fine.Df - best.D_mm).argmin()), int(np.abs(np.log(fine.Hf / best.H_mm)).argmin()))
+    on, at_best = {}, {}
+    for key, v in vals.items():
+        f = fine.positive(v, jump=jump if rough else None, max_ratio=JUMP_RATIO)
+        on[key] = f[mask]
+        at_best[key] = None if not np.isfinite(f[at]) else float(f[at])
+    return on, at_best
+
+
+def _discriminators(scene, ctx, tol, regions, forces, magnets, Dc, Hc, H_short, Df, Hf) -> list:
     """The 15-bead edge, the short magnets' 5-bead edge and the edge at half the bead-magnet force, each
-    hypothesis at the grid point nearest its best point: among the consistent ones; if fewer than two are,
-    among those that meet every measurement but the forces (at their best point without them); else all."""
+    hypothesis at its best point and over its region (:func:`_over_region`): among the consistent ones; if
+    fewer than two are, among those that meet every measurement but the forces (their best point and region
+    without them); else all, at the grid point nearest their best point."""
     judged = [r for r in regions if r.judged and r.best is not None]
-    chosen = [(r, r.best) for r in judged if r.consistent]
+    chosen = [(r, r.best, r.region) for r in judged if r.consistent]
     if len(chosen) < 2:  # those that meet everything but the forces, at their best point without them
-        chosen = [(r, r.without_forces.best) for r in judged if r.without_forces is not None and r.without_forces.any]
+        chosen = [(r, r.without_forces.best, r.without_forces.mask) for r in judged
+                  if r.without_forces is not None and r.without_forces.any]
     if len(chosen) < 2:
-        chosen = [(r, r.best) for r in judged]
-    rows = {"15-bead edge": [], "short-magnet edge": [], "edge at F / 2": []}
-    e15 = replace(_EDGE, beads=(15,))
-    for r, b in chosen:
-        at = _models_at(scene, ctx, r.name, b, forces, magnets, Dc, Hc, H_short)
-        if at is None:
+        chosen = [(r, r.best, None) for r in judged]
+    fine = _Fine(Dc, Hc, Df, Hf)
+    rows = {k: [] for k in _DISCRIMINATORS}
+    ranges = {k: [] for k in _DISCRIMINATORS}
+    for r, b, mask in chosen:
+        if mask is None:  # no region: the grid point nearest the best point
+            at_best, _ = _discriminating_values(scene, ctx, r.name, b, forces, magnets, Dc, Hc, H_short)
+            on = {}
+        else:
+            on, at_best = _over_region(scene, ctx, r, mask, b, forces, magnets, Dc, Hc, H_short, fine)
+        if at_best is None:
             continue
-        fac, short, lam = at
-        F = fac.F_N
-        rows["15-bead edge"].append((r.name, chain_first_resonance_Hz(fac.cell(lam), 15, e15, b.drive_kind, ctx)))
-        rows["short-magnet edge"].append((r.name, chain_first_resonance_Hz(short.cell(lam), 5, _EDGE,
-                                                                            b.drive_kind, ctx)))
-        half = replace(fac, F_N=0.5 * F)
-        rows["edge at F / 2"].append((r.name, chain_first_resonance_Hz(half.cell(lam), 5, _EDGE, b.drive_kind,
-                                                                        ctx)))
-    what = {"15-bead edge": "the 15-bead chain's first resonance (x drive, x velocity)",
-            "short-magnet edge": "the 5-bead chain's first resonance on the 4 mm magnets",
-            "edge at F / 2": "the 5-bead edge with the bead-magnet force halved (a spacer on the magnets)"}
-    return [Discriminator(k, what[k], tuple(v), tol["edge"].total_rel) for k, v in rows.items() if v]
+        for k in _DISCRIMINATORS:
+            rows[k].append((r.name, at_best[k]))
+            vals = on.get(k, np.array([]))
+            vals = vals[np.isfinite(vals)]
+            if vals.size:
+                ranges[k].append((r.name, float(vals.min()), float(vals.max()), int(vals.size)))
+    return [Discriminator(k, _DISCRIMINATORS[k], tuple(v), tol["edge"].total_rel, tuple(ranges[k]))
+            for k, v in rows.items() if v]
