@@ -8,7 +8,9 @@ commands gained since (``rotation_residual``, the run-dependent keys below) were
 recorded cases without touching their numbers; ``array-force`` was regenerated when the array mesh's
 optimiser threshold changed: its level-8 mesh (about 600 unknowns, chosen for speed, far from
 converged: F0's own error estimate was 61 %) moved F from 13.2 to 10.3 N and F0 from 1.37 to 5.89 N, and again when the Hertz flats were rounded to
-3 digits (unrounded, the first solve's last bit reshaped that mesh): F 10.3 -> 11.5 N, F0 5.89 -> 2.70 N. It pins the contract and the physics, not one
+3 digits (unrounded, the first solve's last bit reshaped that mesh): F 10.3 -> 11.5 N, F0 5.89 -> 2.70 N,
+beyond both its old and new error estimates (32 % and 13 %): on so coarse a mesh the two-level estimate does
+not bound the sensitivity to the mesh's shape, and the case is there for the contract, not the value. It pins the contract and the physics, not one
 BLAS build's round-off: the KEY SETS are compared exactly at every depth (a renamed, dropped or
 added key fails: change the schema and regenerate on purpose), lengths and strings exactly, and
 a number may move by no more than what the number is allows -- lattice quantities by

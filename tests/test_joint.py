@@ -199,6 +199,7 @@ def test_planted_truth_on_the_fem_path_is_recovered_to_two_percent():
                                np.array(heights), 4.0, _Fine(D_GRID, np.array(heights), res.D_mm, res.H_mm))
     half = ModelFactory(scene, "rough", 0.5 * F, F0, _Sol(_toy_cantilever(truth["D"], truth["H"])), 1e-3)
     want = {"15-bead edge": chain_first_resonance_Hz(cell, 15, replace(EDGE, beads=(15,)), "force", ctx),
+            "short-magnet edge": chain_first_resonance_Hz(short.cell(truth["lam"]), 5, EDGE, "force", ctx),
             "edge at F / 2": chain_first_resonance_Hz(half.cell(truth["lam"]), 5, EDGE, "force", ctx)}
     for key, v in want.items():
         assert at_best[key] == pytest.approx(v, rel=0.02), key
@@ -325,10 +326,20 @@ def test_a_measurement_separates_only_where_the_regions_ranges_stay_apart():
     from femgran.study.joint import Discriminator
 
     apart = Discriminator("e", "", (("H1", 1000.0), ("H3", 1200.0)), 0.01,
-                          (("H1", 990.0, 1010.0, 5), ("H3", 1190.0, 1210.0, 3)))
+                          (("H1", 990.0, 1010.0, 5, 5), ("H3", 1190.0, 1210.0, 3, 3)))
     assert apart.separation_rel == pytest.approx(180.0 / 1100.0)
     assert apart.separates
-    overlap = replace(apart, predicted_range_Hz=(("H1", 900.0, 1250.0, 5), ("H3", 1190.0, 1210.0, 3)))
+    overlap = replace(apart, predicted_range_Hz=(("H1", 900.0, 1250.0, 5, 5), ("H3", 1190.0, 1210.0, 3, 3)))
     assert overlap.separation_rel < 0 and not overlap.separates
-    assert replace(apart, predicted_range_Hz=()).separates  # no ranges: the best points decide
+    assert replace(apart, predicted_range_Hz=()).separates  # no regions: the best points decide
     assert not replace(apart, predicted_Hz=(("H1", 1000.0), ("H3", 1010.0))).separates
+    # a region with points it cannot predict (a jump across a cell) separates nothing: nothing is known there
+    unknown = replace(apart, predicted_range_Hz=(("H1", 990.0, 1010.0, 4, 5), ("H3", 1190.0, 1210.0, 3, 3)))
+    assert unknown.separation_rel is None and not unknown.separates
+    assert not replace(apart, predicted_range_Hz=(("H1", None, None, 0, 5), ("H3", 1190.0, 1210.0, 3, 3))).separates
+    # three: every pair must be apart (the narrowest pair, over its own mean, decides)
+    three = replace(apart, predicted_Hz=(("H0", 600.0), ("H1", 1000.0), ("H3", 1200.0)),
+                    predicted_range_Hz=(("H0", 590.0, 610.0, 2, 2),) + apart.predicted_range_Hz)
+    assert three.separation_rel == pytest.approx(180.0 / 1100.0) and three.separates
+    close = replace(three, predicted_range_Hz=(("H0", 590.0, 1000.0, 2, 2),) + apart.predicted_range_Hz)
+    assert close.separation_rel < 0 and not close.separates

@@ -313,10 +313,6 @@ def test_paper_study(tmp_path, cache, capsys):
         assert f"({h1} against {h3} Hz" in flat, d["name"]
         r1 = d["predicted_range_Hz"]["H1"]
         assert f"{r1['lowest']:.0f}–{r1['highest']:.0f} Hz" in flat, d["name"]
-        # a range holds its best point's value (the best point is a point of the region)
-        for h in ("H1", "H3"):
-            r = d["predicted_range_Hz"][h]
-            assert r["lowest"] * (1 - 1e-9) <= d["predicted_Hz"][h] <= r["highest"] * (1 + 1e-9), (d["name"], h)
     # the closest point's forces, solved there directly, agree with the grid's interpolation within the
     # direct solve's own error estimate (the grid's entries have theirs too)
     from femgran.fem.magnetostatics.array import array_force

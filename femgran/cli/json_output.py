@@ -551,14 +551,15 @@ _JOINT = K("joint", "object", "", "the joint test: every hypothesis on every mea
                    K("spread_rel", "number|null", "1", "(max - min) / mean"),
                    K("separates", "boolean", "", "more than twice the edge tolerance, at the best points and over "
                      "the regions"),
-                   K("predicted_range_Hz", "map<object>", "Hz", "per hypothesis its predictions over the exact grid "
-                     "points of its region", keys=(
-                         K("lowest", "number", "Hz", "the lowest"),
-                         K("highest", "number", "Hz", "the highest"),
-                         K("points", "integer", "", "the grid points"),
+                   K("predicted_range_Hz", "map<object>", "Hz", "per hypothesis its predictions over the fine points "
+                     "of its region, interpolated from the grid points around it", keys=(
+                         K("lowest", "number|null", "Hz", "the lowest (null: no point predicted)"),
+                         K("highest", "number|null", "Hz", "the highest"),
+                         K("points", "integer", "", "the region's fine points with a prediction"),
+                         K("region_points", "integer", "", "the region's fine points"),
                      )),
                    K("separation_rel", "number|null", "1", "the narrowest gap between two hypotheses' ranges over "
-                     "the mean (negative: they overlap)"),
+                     "that pair's mean (<= 0: they overlap; null: fewer than two ranges, or a point unpredicted)"),
                )),
                K("grid", "object", "", "the exact-solve grid", keys=(
                    K("D_mm", "array<number>", "mm", "diameters"),
@@ -1084,8 +1085,9 @@ def _joint(jt) -> dict:
         "discriminators": [{"name": d.name, "what": d.what,
                             "predicted_Hz": {h: _value(v) for h, v in d.predicted_Hz},
                             "spread_rel": _value(d.spread_rel), "separates": d.separates,
-                            "predicted_range_Hz": {h: {"lowest": lo, "highest": hi, "points": n}
-                                                   for h, lo, hi, n in d.predicted_range_Hz},
+                            "predicted_range_Hz": {h: {"lowest": _value(lo), "highest": _value(hi), "points": n,
+                                                       "region_points": total}
+                                                   for h, lo, hi, n, total in d.predicted_range_Hz},
                             "separation_rel": _value(d.separation_rel)}
                            for d in jt.discriminators],
         "grid": {"D_mm": [float(x) for x in jt.settings.diameters_mm], "H_mm": [float(x) for x in jt.settings.heights_mm],

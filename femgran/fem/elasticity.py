@@ -74,6 +74,7 @@ import scipy.sparse as sp
 
 from ..materials import Material, lame_parameters
 from .geometry import TetMesh, to_skfem
+from .pattern import ElementPattern
 
 __all__ = ["ElasticModel", "to_skfem", "assemble_elasticity", "check_supports", "parse_fix", "count_dofs", "QUADRATURE_ORDER",
            "NU_LOCK", "FORMULATIONS", "COMPONENTS"]
@@ -396,7 +397,7 @@ def assemble_elasticity(
     nb = len(bk.basis)
     Phi = np.stack([np.asarray(bm.basis[i][0]) for i in range(nb)])  # (nb, nel, nqp)
     Ms = np.einsum("eq,ieq,jeq->eij", bm.dx, Phi, Phi, optimize=True) * rho_e[:, None, None]
-    pattern = _ScalarPattern(bk.element_dofs, bk.N)
+    pattern = ElementPattern(bk.element_dofs, bk.N)
     K = pattern.block_matrix(Ke)
     M = sp.kron(pattern.matrix(Ms), sp.identity(3), format="csr")  # DOF 3 s + c: kron ordering
     n = K.shape[0]
@@ -464,37 +465,3 @@ def _element_stiffness(bk, lam_e, mu_e, proj_e) -> tuple[np.ndarray, float]:
     w = (lam_e[p] / dx.sum(axis=1))[:, None, None, None, None]  # lam / |e|, |e| by the same rule
     Ke[p] += w * np.einsum("eia,ejb->eijab", b, b)
     return Ke, time.perf_counter() - t0
-
-
-class _ScalarPattern:
-    """Sparsity of the scalar element DOFs, shared by every matrix assembled on it.
-
-    Vector matrices are assembled as 3x3 blocks on the scalar pattern (BSR), which
-    sorts 9x fewer index pairs than a plain COO assembly of the vector DOFs.
-    """
-
-    def __init__(self, element_dofs: np.ndarray, n: int):
-        nb, nel = element_dofs.shape
-        rows = np.repeat(element_dofs.T, nb, axis=1).ravel()  # (nel * nb * nb,) in (e, i, j) order
-        cols = np.tile(element_dofs.T, (1, nb)).ravel()
-        keys = rows.astype(np.int64) * n + cols
-        uniq, self.pos = np.unique(keys, return_inverse=True)
-        self.indices = (uniq % n).astype(np.int32)
-        self.indptr = np.searchsorted(uniq // n, np.arange(n + 1)).astype(np.int32)
-        self.n = n
-        self.nnz = uniq.size
-
-    def matrix(self, Ae: np.ndarray) -> sp.csr_matrix:
-        """Scalar matrix from element matrices (nel, nb, nb)."""
-        data = np.bincount(self.pos, weights=Ae.ravel(), minlength=self.nnz)
-        return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
-
-    def block_matrix(self, Ae: np.ndarray) -> sp.csr_matrix:
-        """Vector matrix (DOF 3 s + c) from element blocks (nel, nb, nb, 3, 3)."""
-        blocks = np.empty((self.nnz, 3, 3))
-        flat = Ae.reshape(-1, 3, 3)
-        for a in range(3):
-            for b in range(3):
-                blocks[:, a, b] = np.bincount(self.pos, weights=flat[:, a, b], minlength=self.nnz)
-        bsr = sp.bsr_matrix((blocks, self.indices, self.indptr), shape=(3 * self.n, 3 * self.n))
-        return bsr.tocsr()

@@ -414,20 +414,28 @@ def _joint(r: _Report, result) -> None:
                  "Predicted by each explanation, for measurements the paper did not make, at its best point and, in "
                  "brackets, over its whole region (every fine point of it, in D, H, polarity, support and drive; "
                  "solved exactly at the grid points around the region and interpolated between them as the edge "
-                 "is): a prediction is only as sharp as the region is small. A measurement separates two "
-                 "explanations when their best points differ by more than twice the edge tolerance and their "
-                 "ranges stay that far apart (the gap between the ranges: negative or zero where they overlap):",
+                 "is; not across a cell where it jumps): a prediction is only as sharp as the region is small. A "
+                 "measurement separates the explanations when every two best points differ by more than twice the "
+                 "edge tolerance and every two ranges stay that far apart, every point of the regions predicted "
+                 "(the gap between the ranges, over their mean):",
                  ""]
         hyps = [n for n, _ in jt.discriminators[0].predicted_Hz]
 
         def cell(d, h, v):
-            rng = next(((lo, hi, n) for name, lo, hi, n in d.predicted_range_Hz if name == h), None)
+            rng = next((x[1:] for x in d.predicted_range_Hz if x[0] == h), None)
             text = "–" if v is None else f"{v:.0f} Hz"
-            return text if rng is None else f"{text} [{rng[0]:.0f}–{rng[1]:.0f} over {rng[2]} points]"
+            if rng is None:
+                return text
+            lo, hi, n, total = rng
+            if lo is None:
+                return f"{text} [no point of its {total} predicted]"
+            over = f"{total} point{'s' if total != 1 else ''}" if n == total else f"{n} of its {total} points"
+            return f"{text} [{lo:.0f}–{hi:.0f} over {over}]"
 
         rows = [[d.what] + [cell(d, h, v) for h, v in d.predicted_Hz]
                 + ["–" if d.spread_rel is None else f"{100 * d.spread_rel:.0f} %",
-                   "–" if d.separation_rel is None else f"{100 * d.separation_rel:+.0f} %",
+                   "–" if d.separation_rel is None else ("they overlap" if d.separation_rel <= 0
+                                                          else f"{100 * d.separation_rel:.0f} %"),
                    "yes" if d.separates else "no"] for d in jt.discriminators]
         r.md += _md_table(["measurement", *hyps, "spread", "gap between the ranges", f"separates (> 2 x the edge "
                            f"tolerance {100 * jt.tolerances['edge'].total_rel:.1f} %)"], rows)

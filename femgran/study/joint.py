@@ -524,8 +524,10 @@ class HypothesisRegion:
 
 @dataclass(frozen=True)
 class Discriminator:
-    """A measurement not yet made, predicted by each surviving hypothesis: at its best point, and over the
-    exact grid points of its region (``predicted_range_Hz``: ((hypothesis, lowest, highest, points), ...))."""
+    """A measurement not yet made, predicted by each surviving hypothesis: at its best point, and over the fine
+    points of its region, interpolated from the grid points around it (``predicted_range_Hz``: ((hypothesis,
+    lowest, highest, points predicted, points in the region), ...); lowest and highest None where no point has
+    a prediction)."""
 
     name: str
     what: str
@@ -541,20 +543,28 @@ class Discriminator:
 
     @property
     def separation_rel(self) -> float | None:
-        """The narrowest gap between two hypotheses' ranges over their regions, over the mean prediction
-        (negative: the ranges overlap); None without two ranges."""
-        rs = [(lo, hi) for _, lo, hi, _ in self.predicted_range_Hz]
-        if len(rs) < 2:
+        """The narrowest gap between any two hypotheses' ranges, over that pair's mean (negative or zero: they
+        overlap); None without two ranges, or when a region has points without a prediction (nothing is then
+        known of them)."""
+        if len(self.predicted_range_Hz) < 2 or any(lo is None or n < total
+                                                   for _, lo, _, n, total in self.predicted_range_Hz):
             return None
-        mean = sum(lo + hi for lo, hi in rs) / (2 * len(rs))
-        return min(max(a[0], b[0]) - min(a[1], b[1]) for k, a in enumerate(rs) for b in rs[k + 1:]) / mean
+        rs = [(lo, hi) for _, lo, hi, _, _ in self.predicted_range_Hz]
+        return min((max(p[0], q[0]) - min(p[1], q[1])) / (0.25 * (p[0] + p[1] + q[0] + q[1]))
+                   for k, p in enumerate(rs) for q in rs[k + 1:])
 
     @property
     def separates(self) -> bool:
-        """Whether the hypotheses differ by more than twice the measurement's tolerance: at their best points
-        and, when ranges exist, everywhere in their regions (the ranges that far apart)."""
-        s, g = self.spread_rel, self.separation_rel
-        return s is not None and s > 2 * self.tolerance_rel and (g is None or g > 2 * self.tolerance_rel)
+        """Whether every two hypotheses differ by more than twice the measurement's tolerance: at their best
+        points and, when they have regions, everywhere in them (every point predicted, the ranges that far
+        apart)."""
+        s = self.spread_rel
+        if s is None or s <= 2 * self.tolerance_rel:
+            return False
+        if not self.predicted_range_Hz:
+            return True
+        g = self.separation_rel
+        return g is not None and g > 2 * self.tolerance_rel
 
 
 @dataclass(frozen=True, eq=False)
@@ -957,6 +967,17 @@ class _Fine:
         j = np.abs(np.log(self.Hf)[:, None] - np.log(self.Hc)[None, :]).argmin(axis=1)
         return a[..., i[:, None], j[None, :]]
 
+    def corners(self, mask: np.ndarray) -> list:
+        """The grid points (..., i, j) whose values reach the fine points where ``mask`` (..., nDf, nHf) holds:
+        the corners of positive weight of each, sorted, without repeats."""
+        gi, gj, corners = self._weights()
+        idx = np.argwhere(mask)
+        lead, fi, fj = idx[:, :-2], idx[:, -2], idx[:, -1]
+        parts = [np.column_stack([lead[w[fi, fj] > 0], gi[fi][w[fi, fj] > 0] + di, gj[fj][w[fi, fj] > 0] + dj])
+                 for di, dj, w in corners]
+        allc = np.concatenate(parts) if parts else np.empty((0, mask.ndim), int)
+        return [tuple(int(x) for x in row) for row in np.unique(allc, axis=0)]
+
     def nearest_index(self, fi: int, fj: int) -> tuple:
         return (int(np.abs(self.Dc - self.Df[fi]).argmin()), int(np.abs(np.log(self.Hc / self.Hf[fj])).argmin()))
 
@@ -1146,46 +1167,48 @@ _DISCRIMINATORS = {"15-bead edge": "the 15-bead chain's first resonance (x drive
 
 
 def _discriminating_values(scene, ctx, name, b: JointPoint, forces, magnets, Dc, Hc, H_short) -> tuple:
-    """({discriminator: predicted Hz or None}, λ / F or None) of hypothesis ``name`` at the grid point nearest
-    ``b``; (None, None) when no λ reaches the edge there."""
+    """({discriminator: predicted Hz or None}, the 5-bead edge there [Hz] or None, λ / F or None) of hypothesis
+    ``name`` at the grid point nearest ``b``; (None, None, None) when no λ reaches the edge there."""
     at = _models_at(scene, ctx, name, b, forces, magnets, Dc, Hc, H_short)
     if at is None:
-        return None, None
+        return None, None, None
     fac, short, lam = at
     half = replace(fac, F_N=0.5 * fac.F_N)
     return ({"15-bead edge": chain_first_resonance_Hz(fac.cell(lam), 15, replace(_EDGE, beads=(15,)), b.drive_kind,
                                                       ctx),
              "short-magnet edge": chain_first_resonance_Hz(short.cell(lam), 5, _EDGE, b.drive_kind, ctx),
              "edge at F / 2": chain_first_resonance_Hz(half.cell(lam), 5, _EDGE, b.drive_kind, ctx)},
-            None if lam is None else lam / fac.F_N)
+            fac.first_resonance_Hz(lam, _EDGE.beads[0], _EDGE, b.drive_kind, ctx), None if lam is None else lam / fac.F_N)
 
 
 def _over_region(scene, ctx, r, mask, best: JointPoint, forces, magnets, Dc, Hc, H_short, fine) -> tuple:
-    """({discriminator: its values on the fine points of ``mask``}, {discriminator: its value at ``best``}): each
-    solved exactly at the grid points around the region (the corners of its fine points, in its variants) and
-    interpolated between them as the edge is (in the logs; a λ / F jump of more than :data:`JUMP_RATIO` across a
-    cell is not interpolated)."""
+    """({discriminator: its values on the fine points of ``mask``, NaN where not predicted}, {discriminator: its
+    value at ``best``}): each solved exactly at the grid points around the region (the corners of its fine
+    points, in its variants) and interpolated between them as the edge is, in the logs. Across a cell where its
+    ratio to the 5-bead edge (smooth while one mode family is the first resonance: the region follows the edge)
+    or, for rough contact, the fitted λ / F changes by more than :data:`JUMP_RATIO`, it jumps (another mode
+    becomes the first resonance, λ changes branch) and no interpolation follows: those points are not
+    predicted."""
     js = scene.joint
-    gi, gj, corners = fine._weights()
-    need = set()
-    for p, s, k, fi, fj in zip(*np.nonzero(mask)):
-        need |= {(p, s, k, gi[fi] + di, gj[fj] + dj) for di, dj, w in corners if w[fi, fj] > 0}
     shape = mask.shape[:3] + (Dc.size, Hc.size)
     vals = {k: np.full(shape, np.nan) for k in _DISCRIMINATORS}
-    jump = np.full(shape, np.nan)
-    for p, s, k, a, c in sorted(need):
+    jump, edge5 = np.full(shape, np.nan), np.full(shape, np.nan)
+    for p, s, k, a, c in fine.corners(mask):
         q = replace(best, D_mm=float(Dc[a]), H_mm=float(Hc[c]), polarity=js.polarities[p], support=r.supports[s],
                     drive_kind=js.drive_kinds[k])
-        v, lf = _discriminating_values(scene, ctx, r.name, q, forces, magnets, Dc, Hc, H_short)
+        v, e5, lf = _discriminating_values(scene, ctx, r.name, q, forces, magnets, Dc, Hc, H_short)
         for key in _DISCRIMINATORS:
             vals[key][p, s, k, a, c] = np.nan if v is None or v[key] is None else v[key]
+        edge5[p, s, k, a, c] = np.nan if e5 is None else e5
         jump[p, s, k, a, c] = np.nan if lf is None else lf
     rough = JOINT_HYPOTHESES[r.name][1] == "rough"
     at = (js.polarities.index(best.polarity), r.supports.index(best.support), js.drive_kinds.index(best.drive_kind),
           int(np.abs(fine.Df - best.D_mm).argmin()), int(np.abs(np.log(fine.Hf / best.H_mm)).argmin()))
     on, at_best = {}, {}
     for key, v in vals.items():
-        f = fine.positive(v, jump=jump if rough else None, max_ratio=JUMP_RATIO)
+        f = fine.positive(v, jump=v / edge5, max_ratio=JUMP_RATIO)
+        if rough:
+            f[fine.cell_ratio(jump) > JUMP_RATIO] = np.nan
         on[key] = f[mask]
         at_best[key] = None if not np.isfinite(f[at]) else float(f[at])
     return on, at_best
@@ -1208,7 +1231,7 @@ def _discriminators(scene, ctx, tol, regions, forces, magnets, Dc, Hc, H_short, 
     ranges = {k: [] for k in _DISCRIMINATORS}
     for r, b, mask in chosen:
         if mask is None:  # no region: the grid point nearest the best point
-            at_best, _ = _discriminating_values(scene, ctx, r.name, b, forces, magnets, Dc, Hc, H_short)
+            at_best = _discriminating_values(scene, ctx, r.name, b, forces, magnets, Dc, Hc, H_short)[0]
             on = {}
         else:
             on, at_best = _over_region(scene, ctx, r, mask, b, forces, magnets, Dc, Hc, H_short, fine)
@@ -1216,9 +1239,9 @@ def _discriminators(scene, ctx, tol, regions, forces, magnets, Dc, Hc, H_short, 
             continue
         for k in _DISCRIMINATORS:
             rows[k].append((r.name, at_best[k]))
-            vals = on.get(k, np.array([]))
-            vals = vals[np.isfinite(vals)]
-            if vals.size:
-                ranges[k].append((r.name, float(vals.min()), float(vals.max()), int(vals.size)))
+            if k in on:
+                vals = on[k][np.isfinite(on[k])]
+                lo, hi = (float(vals.min()), float(vals.max())) if vals.size else (None, None)
+                ranges[k].append((r.name, lo, hi, int(vals.size), int(on[k].size)))
     return [Discriminator(k, _DISCRIMINATORS[k], tuple(v), tol["edge"].total_rel, tuple(ranges[k]))
             for k, v in rows.items() if v]

@@ -47,6 +47,7 @@ import scipy.sparse as sp
 from ... import paper
 from ...errors import ComputationError
 from ...materials import NDFEB, STEEL_440C
+from ..pattern import ElementPattern
 from ..solvers import pardiso_solver
 from .api import _num, _sphere_model
 from .array_mesh import _ArrayGeometry, _gmsh_array_mesh
@@ -296,20 +297,12 @@ class _ArrayModel:
         self.t_assemble = time.perf_counter() - t0 - self.t_mesh
 
     def _pattern(self) -> None:
-        """The free-free CSR pattern of the 4x4 element blocks, built once: every Newton tangent has it, so an
-        assembly is one weighted bincount into its data (no COO sort, no duplicate sum, no slicing to the free
-        unknowns per iteration)."""
+        """The free-free pattern of the 4x4 element blocks (:class:`~femgran.fem.pattern.ElementPattern`), built
+        once: every Newton tangent has it."""
         self._GG = np.einsum("eac,ebc->eab", self.G, self.G)  # ∇φa·∇φb per element, every form's kernel
         reduced = np.full(self.n, -1, dtype=np.int64)
         reduced[self.free] = np.arange(len(self.free))
-        rt = reduced[self.tets]  # (m, 4): -1 on fixed nodes
-        rows, cols = np.repeat(rt, 4, axis=1).ravel(), np.tile(rt, (1, 4)).ravel()
-        self._keep = np.flatnonzero((rows >= 0) & (cols >= 0))  # entries of the (m, 4, 4) blocks kept
-        nf = len(self.free)
-        lin = rows[self._keep] * nf + cols[self._keep]
-        uniq, self._slot = np.unique(lin, return_inverse=True)  # sorted: CSR order
-        self._indices = (uniq % nf).astype(np.int32)
-        self._indptr = np.searchsorted(uniq // nf, np.arange(nf + 1)).astype(np.int32)
+        self._sparsity = ElementPattern(reduced[self.tets].T, len(self.free))
 
     @property
     def ndof(self) -> int:
@@ -340,9 +333,7 @@ class _ArrayModel:
             d, c = extra
             P = np.einsum("eac,ec->ea", self.G, d)
             K += np.einsum("ea,eb,e->eab", P, P, c * self.V)
-        data = np.bincount(self._slot, K.ravel()[self._keep], minlength=len(self._indices))
-        nf = len(self.free)
-        return sp.csr_matrix((data, self._indices, self._indptr), shape=(nf, nf))
+        return self._sparsity.matrix(K)
 
     def _residual(self, mu, Hv) -> np.ndarray:
         """The gradient of Π at ψ on the free unknowns: ∫ μ ∇ψ·∇v - f(v), element by element (H = -∇ψ)."""
@@ -525,8 +516,9 @@ def array_force(diameter, height, *, beads=5, polarity="alternating", Br_T=BR_T,
             first = _solve_once(replace(geo, flat_m=fm, flat_b=fb, level=2 * level), *args)
             runs.append(first)
             fm, fb = _flats(_middle(first.F), _middle_contact(first.F0) if len(first.F0) else paper.F0_N, Rb)
-            # to 3 digits (0.3 % of the force, below its error): the flats shape the mesh, and unrounded they carried
-            # the first solve's round-off into it, so one BLAS build's last bit moved F by up to its mesh error
+            # to 3 digits (<= 0.05 % of the radius): the flats shape the mesh, and unrounded they carried the first
+            # solve's round-off into it (one BLAS build's last bit moved F within its error estimate); a radius at a
+            # rounding boundary can still flip, far more rarely
             fm, fb = (float(f"{r:.3g}") for r in (fm, fb))
         else:
             fm, fb = (_num("flat_radii", r, "m", strict=False, high=0.5 * Rb) for r in flat_radii)
