@@ -18,7 +18,7 @@ import signal
 import sys
 from contextlib import contextmanager
 
-__all__ = ["THREAD_VARS", "single_threaded_children", "run_on_processes", "run_on_dask", "check_scheduler",
+__all__ = ["THREAD_VARS", "single_threaded_children", "one_blas_thread", "run_on_processes", "run_on_dask", "check_scheduler",
            "die_with_parent", "map_forked", "fork_is_safe"]
 
 #: Thread-count variables of MKL (PARDISO), OpenMP and OpenBLAS.
@@ -39,6 +39,21 @@ def single_threaded_children():
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
+
+
+_CONTROLLER = []
+
+
+def one_blas_thread():
+    """A context with one BLAS thread in this process (threadpoolctl): for stacks of small dense problems
+    (a chain's tens of unknowns), where threads only contend — with each other, and on a loaded machine with
+    every other process (OpenBLAS's spinning threads made the study's lattice side up to 3x slower there).
+    The libraries are looked up once per process (that reads /proc and costs milliseconds)."""
+    if not _CONTROLLER:
+        from threadpoolctl import ThreadpoolController
+
+        _CONTROLLER.append(ThreadpoolController())
+    return _CONTROLLER[0].limit(limits=1, user_api="blas")
 
 
 def die_with_parent(parent_pid: int | None = None) -> None:

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._parallel import one_blas_thread
 from .cell import DOF_NAMES, BlochCell
 from .complex import as_cell, cell_dofs, check_frequencies
 
@@ -255,7 +256,7 @@ class _ChainSystem:
         for b in range(n):
             bl = slice(d * b, d * b + d)
             A[bl, bl] += s[bl, None] * K0c * s[None, bl]
-        with _one_blas_thread():
+        with one_blas_thread():
             return _modal_decomposition(A, self.p_drive, self.drive_kind, s, d, tr, self.out_idx, c)
 
     def solve(self, f: np.ndarray) -> ChainSpectrum:
@@ -272,7 +273,7 @@ class _ChainSystem:
         # batched dense solves over frequency chunks (LAPACK gesv on a stack): a 15-bead
         # plane is 45 x 45, so a stack of 256 costs a few ms; chunks bound the memory
         chunk = max(1, int(2**22 // (N * N)))
-        with _one_blas_thread():  # a stack of small solves: BLAS threads only contend
+        with one_blas_thread():  # a stack of small solves: BLAS threads only contend
             _solve_chunks(f, chunk, self.stiff * (1 + 1j * eta), K0s, S, s, d, n, N, self.p_drive, self.drive_kind,
                           eta, cell, self.out_idx, vel, tr)
         return ChainSpectrum(f, vel, n, self.drive, eta, self.drive_kind)
@@ -334,19 +335,6 @@ def _modal_decomposition(A, p_drive, drive_kind, s, d, transducer, out_idx, fact
         j = int(np.flatnonzero(keep == i)[0])
         rows[a] = (s[i], W[j] * coef)
     return factor * mu, rows
-
-
-_CONTROLLER = []
-
-
-def _one_blas_thread():
-    """A context with one BLAS thread; the libraries are looked up once per process (that look-up
-    reads /proc and costs milliseconds: a chain spectrum may take less)."""
-    if not _CONTROLLER:
-        from threadpoolctl import ThreadpoolController
-
-        _CONTROLLER.append(ThreadpoolController())
-    return _CONTROLLER[0].limit(limits=1, user_api="blas")
 
 
 def _solve_chunks(f, chunk, base, K0s, S, s, d, n, N, p_drive, drive_kind, loss_factor, cell, out_idx, vel,

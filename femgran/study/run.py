@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._cache import ResultCache
-from .._parallel import run_on_dask, run_on_processes
+from .._parallel import one_blas_thread, run_on_dask, run_on_processes
 from ..coupling import coupled_cell, dynamic_substrate, magnet_participation
 from ..coupling.tables import TABLE_COLUMNS, SweepSpec, table_rows
 from ..fem.solution import MagnetSolution, solve_calibrated, solve_magnet, two_level_error
@@ -270,11 +270,16 @@ def _run_fem_jobs(plan: Plan, cache, workers: int | None, progress: bool, schedu
 
 
 @contextmanager
-def _timed(timings: dict, name: str):
-    """Record the wall time of a block as ``timings[name]``."""
+def _timed(timings: dict, name: str, lattice: bool = False):
+    """Record the wall time of a block as ``timings[name]``; ``lattice``: on one BLAS thread (the lattice's
+    matrices are tens of unknowns: threads only contend, and on a loaded machine they tripled the time)."""
     t = time.perf_counter()
     try:
-        yield
+        if lattice:
+            with one_blas_thread():
+                yield
+        else:
+            yield
     finally:
         timings[name] = time.perf_counter() - t
 
@@ -303,34 +308,34 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
     with _timed(timings, "forces"):
         magnets = _magnet_results(scene, items, solved, cache, progress)
 
-    with _timed(timings, "dispersion"):
+    with _timed(timings, "dispersion", lattice=True):
         dispersion = None
         if "dispersion" in items:
             _progress("rigid-substrate dispersion", progress)
             dispersion = analyse_dispersion(bead_chain_cell(setup), nk=scene.study.nk, planes=planes)
-    with _timed(timings, "coupled"):
+    with _timed(timings, "coupled", lattice=True):
         coupled = {}
         for mr in magnets if "coupled-dispersion" in items else ():
             _progress(f"coupled dispersion on magnet {mr.name}", progress)
             d = analyse_dispersion(coupled_cell(mr.setup, mr.solution.reduced), nk=scene.study.nk, planes=planes)
             coupled[mr.name] = CoupledDispersion(d, magnet_participation(d.bands))
-    with _timed(timings, "hypothesis"):
+    with _timed(timings, "hypothesis", lattice=True):
         hyp = None
         if "hypothesis" in items:
             hyp = hypothesis(scene, magnets, solved, {n: c.lower_edge_Hz for n, c in coupled.items()}, cache)
     expl = None
     if "hypothesis" in items:
-        with _timed(timings, "explanations"):
+        with _timed(timings, "explanations", lattice=True):
             expl = competing_explanations(scene, magnets, solved, cache, lambda m: _progress(m, progress))
     joint = None
     if "hypothesis" in items and scene.joint.enabled and scene.magnets:
         with _timed(timings, "joint-forces"):
             forces = joint_forces(scene, cache, workers, progress, scheduler, scheduler_timeout_s)
-        with _timed(timings, "joint"):
+        with _timed(timings, "joint", lattice=True):
             grid = solved.joint()
             joint = joint_test(scene, forces, JointMagnets(grid) if grid else None, lambda m: _progress(m, progress))
     cbands, cbands_by_plane, spectra = _waves(scene, items, planes, setup, magnets, timings, progress)
-    with _timed(timings, "table"):
+    with _timed(timings, "table", lattice=True):
         table = _table(scene, magnets, solved.table()) if "substrate-table" in items else None
     return StudyResult(plan, setup, magnets, dispersion, coupled, cbands, spectra, table, hyp, timings,
                        reused=plan.n_solves - n_solved, explanations=expl, complex_bands_by_plane=cbands_by_plane,
@@ -391,14 +396,14 @@ def _waves(scene: Scene, items, planes, setup: ChainSetup, magnets: list, timing
             chains[mr.name] = (mr.setup, dynamic_substrate(mr.setup, mr.solution.compliance, f_complex))
             damped[mr.name] = dynamic_substrate(mr.setup, mr.solution.compliance, f_chain, loss_factor=eta)
     cbands, cbands_by_plane, spectra = {}, {}, {}
-    with _timed(timings, "complex_bands"):
+    with _timed(timings, "complex_bands", lattice=True):
         if "complex-bands" in items:
             _progress("complex bands", progress)
             # per plane, so the report can tell them apart (the planes decouple: nothing is lost)
             cbands_by_plane = {name: {p: complex_bands(s, f_complex, substrate=sub, planes=[p]) for p in planes}
                                for name, (s, sub) in chains.items()}
             cbands = {name: _all_planes(by) for name, by in cbands_by_plane.items()}
-    with _timed(timings, "chain"):
+    with _timed(timings, "chain", lattice=True):
         if "chain-spectrum" in items:
             _progress("finite-chain spectra", progress)
             ch = scene.chain
