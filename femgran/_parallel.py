@@ -18,7 +18,7 @@ import signal
 import sys
 from contextlib import contextmanager
 
-__all__ = ["THREAD_VARS", "single_threaded_children", "one_blas_thread", "run_on_processes", "run_on_dask", "check_scheduler",
+__all__ = ["THREAD_VARS", "single_threaded_children", "one_blas_thread", "refuse_in_a_bootstrapping_worker", "run_on_processes", "run_on_dask", "check_scheduler",
            "die_with_parent", "map_forked", "fork_is_safe"]
 
 #: Thread-count variables of MKL (PARDISO), OpenMP and OpenBLAS.
@@ -39,6 +39,17 @@ def single_threaded_children():
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
+
+
+def refuse_in_a_bootstrapping_worker(what: str) -> None:
+    """A RuntimeError when called while a spawned worker imports the main module (a user's script without
+    ``if __name__ == "__main__":`` re-runs itself in every worker): the worker would wait for the cache entries
+    its parent has claimed, and the parent for the worker — a hang, never an answer. The stdlib's own test
+    (``multiprocessing.spawn._check_not_importing_main``)."""
+    if getattr(mp.current_process(), "_inheriting", False):
+        raise RuntimeError(f"{what} was called while a spawned worker imported the main module: a script that "
+                           "runs it with workers > 1 needs `if __name__ == '__main__':` (else each worker would "
+                           "wait for the entries its parent is computing)")
 
 
 _CONTROLLER = []
@@ -106,6 +117,7 @@ def run_on_processes(fn, calls: list, workers: int, on_result, names: list | Non
 
     from .errors import ComputationError
 
+    refuse_in_a_bootstrapping_worker("run_on_processes")
     if workers <= 1 or len(calls) <= 1:
         for i, args in enumerate(calls):
             on_result(i, fn(*args))

@@ -637,3 +637,27 @@ def test_a_newline_in_a_scene_name_keeps_the_error_on_one_line(tmp_path, monkeyp
     monkeypatch.chdir(tmp_path)
     line = _refused(["run", "bad\nname.toml", "--dry-run"], capsys)
     assert "bad\\nname.toml" in line
+
+
+_NO_MAIN_GUARD = """
+from femgran._cache import ResultCache
+from femgran.fem.magnetostatics.array_table import array_force_table
+
+# no `if __name__ == "__main__":` - every spawned worker runs this again
+array_force_table([0.004], [0.004, 0.008], polarities=("alternating",), beads=1, level=8.0, workers=2,
+                  cache=ResultCache({folder!r}), progress=False)
+print("finished")
+"""
+
+
+def test_a_script_without_a_main_guard_fails_instead_of_hanging(tmp_path):
+    """A user's script that runs a cached table on workers without ``if __name__ == "__main__":``: each spawned
+    worker re-runs it and would wait forever for the entries its parent has claimed. It must stop, saying why."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "no_guard.py"
+    script.write_text(_NO_MAIN_GUARD.format(folder=str(tmp_path / "cache")))
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=180, cwd=tmp_path)
+    assert out.returncode != 0 and "finished" not in out.stdout
+    assert "if __name__ == '__main__':" in out.stderr, out.stderr[-2000:]

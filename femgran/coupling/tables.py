@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._parallel import run_on_dask, run_on_processes
+from .._parallel import refuse_in_a_bootstrapping_worker, run_on_dask, run_on_processes
 from ..fem.magnet import MagnetSpec
 from ..fem.solution import MagnetSolution, solve_magnet
 from ..lattice import SHEAR_MODELS, ChainSetup, substrate_contact
@@ -135,6 +135,7 @@ def substrate_table(sweep: SweepSpec, *, workers: int | None = None, scheduler: 
     """
     from tqdm import tqdm
 
+    refuse_in_a_bootstrapping_worker("substrate_table")
     geoms = sweep.geometries
     f_max = max(max(sweep.frequencies), 1.0)
     args = [(D, H, f_max, sweep.magnet_fields) for D, H in geoms]

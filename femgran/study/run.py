@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._cache import ResultCache
-from .._parallel import one_blas_thread, run_on_dask, run_on_processes
+from .._parallel import one_blas_thread, refuse_in_a_bootstrapping_worker, run_on_dask, run_on_processes
 from ..coupling import coupled_cell, dynamic_substrate, magnet_participation
 from ..coupling.tables import TABLE_COLUMNS, SweepSpec, table_rows
 from ..fem.solution import MagnetSolution, solve_calibrated, solve_magnet, two_level_error
@@ -294,6 +294,7 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
     cluster's do), and are stored in the cache as each finishes. Everything the report shows is
     computed here: the report only renders it.
     """
+    refuse_in_a_bootstrapping_worker("run_study")
     cache = cache if cache is not None else ResultCache()
     if cache.problem and plan.fem_jobs:
         _progress(cache.problem, progress)

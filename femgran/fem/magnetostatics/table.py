@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 
 import inspect
-import multiprocessing as mp
 import os
 import sys
 import time
@@ -22,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..._cache import ResultCache, result_key
-from ..._parallel import run_on_dask, run_on_processes
+from ..._parallel import refuse_in_a_bootstrapping_worker, run_on_dask, run_on_processes
 from .api import _check_proportions, _num, _sphere_model, bead_force
 from .model import BR_T, GAP_RANGE_REL, RATIO_RANGE, RECOIL_MU, _BEAD_D, ForceResult, _Setup  # noqa: F401 (re-exported)
 
@@ -212,10 +211,6 @@ def force_table(diameters, heights, *, Br_T=BR_T, recoil_mu=RECOIL_MU, bead_diam
     ValueError
         For any bad input (naming the parameter), before anything is computed.
     """
-    if getattr(mp.current_process(), "_inheriting", False):  # the stdlib's own test (spawn._check_not_importing_main)
-        raise RuntimeError("force_table was called while a spawned worker imported the main module: a script that "
-                           "runs it with workers > 1 needs `if __name__ == '__main__':` (else each worker would "
-                           "wait for the entries its parent is computing)")
     t0 = time.perf_counter()
     D, H = check_table_inputs(diameters, heights, Br_T=Br_T, recoil_mu=recoil_mu, bead_diameter=bead_diameter,
                               bead_mu_r=bead_mu_r, bead_bh=bead_bh, gap=gap, level=level)
@@ -280,6 +275,7 @@ class CachedEntries:
         """
         from tqdm import tqdm
 
+        refuse_in_a_bootstrapping_worker(f"the {self.desc} table")
         args = dict(zip(keys, calls))
         found, todo = {}, []
         for eid in keys:
