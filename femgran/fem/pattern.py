@@ -17,16 +17,20 @@ class ElementPattern:
     """CSR pattern of element matrices whose DOFs are ``element_dofs`` (nb, nel), ``n`` unknowns.
 
     A DOF index of -1 is an eliminated unknown (a Dirichlet node): its rows and columns are left out, so the
-    matrices are those on the free unknowns (their element entries are dropped, not summed).
+    matrices are those on the free unknowns (their element entries are dropped, not summed). ``upper``: the
+    upper triangle only, diagonal included (what a symmetric factorisation reads: PARDISO's SPD type).
     """
 
-    def __init__(self, element_dofs: np.ndarray, n: int):
+    def __init__(self, element_dofs: np.ndarray, n: int, upper: bool = False):
         nb, nel = element_dofs.shape
         rows = np.repeat(element_dofs.T, nb, axis=1).ravel()  # (nel * nb * nb,) in (e, i, j) order
         cols = np.tile(element_dofs.T, (1, nb)).ravel()
         self.keep = None
-        if (element_dofs < 0).any():
-            self.keep = np.flatnonzero((rows >= 0) & (cols >= 0))
+        if upper or (element_dofs < 0).any():
+            keep = (rows >= 0) & (cols >= 0)
+            if upper:
+                keep &= rows <= cols
+            self.keep = np.flatnonzero(keep)
             rows, cols = rows[self.keep], cols[self.keep]
         keys = rows.astype(np.int64) * n + cols
         uniq, self.pos = np.unique(keys, return_inverse=True)

@@ -37,6 +37,7 @@ Contacts
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import time
 from dataclasses import dataclass, field, replace
@@ -203,22 +204,23 @@ _PARDISO = []  # one PyPardisoSolver per process, its analysis reused (fem.solve
 _SMALL = 8000
 
 
+def _uses_pardiso(n: int) -> bool:
+    """Whether :class:`_Factor` solves ``n`` unknowns with PARDISO (then it reads the upper triangle only)."""
+    return n >= _SMALL and importlib.util.find_spec("pypardiso") is not None
+
+
 class _Factor:
-    """Solves with one sparsity pattern: MKL PARDISO with its ordering and symbolic analysis done once
-    (Newton's tangents share the pattern); SuperLU for small systems or without pypardiso."""
+    """Solves with one sparsity pattern: MKL PARDISO's Cholesky (the tangents are SPD: the energy is convex)
+    with its ordering and symbolic analysis done once (Newton's tangents share the pattern), given the upper
+    triangle; SuperLU, given the whole matrix, for small systems or without pypardiso."""
 
     def __init__(self, n: int):
         self.pardiso = None
-        if n >= _SMALL:
-            try:
-                import pypardiso  # noqa: F401 (installed?)
-            except ImportError:  # pragma: no cover - non-x86 machines
-                pass
-            else:
-                if not _PARDISO:
-                    _PARDISO.append(pardiso_solver())
-                self.pardiso = _PARDISO[0]
-                self.pardiso.free_memory(everything=True)
+        if _uses_pardiso(n):
+            if not _PARDISO:
+                _PARDISO.append(pardiso_solver(mtype=2))
+            self.pardiso = _PARDISO[0]
+            self.pardiso.free_memory(everything=True)
         self.analysed = False
 
     def solve(self, K, b) -> np.ndarray:
@@ -302,7 +304,7 @@ class _ArrayModel:
         self._GG = np.einsum("eac,ebc->eab", self.G, self.G)  # ∇φa·∇φb per element, every form's kernel
         reduced = np.full(self.n, -1, dtype=np.int64)
         reduced[self.free] = np.arange(len(self.free))
-        self._sparsity = ElementPattern(reduced[self.tets].T, len(self.free))
+        self._sparsity = ElementPattern(reduced[self.tets].T, len(self.free), upper=_uses_pardiso(len(self.free)))
 
     @property
     def ndof(self) -> int:
@@ -327,7 +329,8 @@ class _ArrayModel:
         return float(np.sum(self._material(h)[2] * self.V) - self.f @ psi)
 
     def _matrix(self, coef, extra=None) -> sp.csr_matrix:
-        """∫ ∇u·(coef I + extra ĤĤ)∇v on the free unknowns: the (tangent) permeability form."""
+        """∫ ∇u·(coef I + extra ĤĤ)∇v on the free unknowns: the (tangent) permeability form (its upper triangle
+        where :class:`_Factor` uses PARDISO)."""
         K = self._GG * (coef * self.V)[:, None, None]
         if extra is not None:
             d, c = extra
