@@ -36,7 +36,7 @@ def _planted(D, H, polarity, kw):
 def planted(monkeypatch):
     calls = []
 
-    def entry(D, H, polarity, kw):
+    def entry(D, H, polarity, kw, mesh_folder=None):
         calls.append((D, H, polarity))
         return _planted(D, H, polarity, kw)
 
@@ -128,6 +128,20 @@ def test_a_real_entry_is_array_force_itself(tmp_path):
     assert tab.F_N[0, 0, 0] == pytest.approx(direct.F_N, rel=1e-7)  # one solve, two routes to it: round-off
 
 
+def test_the_polarities_share_the_first_mesh_and_nothing_else(tmp_path):
+    """The flat-finding solve's mesh depends on the geometry only: the second polarity reads the first's from the
+    cache (one array-mesh entry for the two), and its forces are those of meshing it anew, to the last bit."""
+    from femgran.fem.magnetostatics.array import ARRAY_MESH_KIND, array_force
+
+    kw = dict(beads=2, level=8.0)
+    cache = ResultCache(tmp_path)
+    tab = at.array_force_table([10e-3], [4e-3], workers=1, cache=cache, progress=False, **kw)
+    assert len(list((cache.folder / ARRAY_MESH_KIND).glob("*.npz"))) == 1
+    for p, pol in enumerate(tab.polarities):
+        fresh = array_force(10e-3, 4e-3, polarity=pol, **kw)
+        assert (tab.F_N[p, 0, 0], tab.F0_N[p, 0, 0]) == (fresh.F_N, fresh.F0_N), pol
+
+
 # ----------------------------------------------------------------------------- the scene: F_N = "magnetic-array"
 
 ARRAY_SCENE = """
@@ -183,7 +197,7 @@ def test_polarity_without_the_array_force_is_refused():
         parse_scene(ARRAY_SCENE.format(polarity="equal").replace('F_N = "magnetic-array"\n', ""))
 
 
-def _planted_entry(D, H, polarity, kw):  # module level: a Dask worker unpickles it by name
+def _planted_entry(D, H, polarity, kw, mesh_folder=None):  # module level: a Dask worker unpickles it by name
     return _planted(D, H, polarity, kw)
 
 

@@ -40,7 +40,7 @@ from __future__ import annotations
 import importlib.util
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 import scipy.sparse as sp
@@ -247,10 +247,10 @@ class _Factor:
 class _ArrayModel:
     """The assembled P1 problem of one geometry and mesh."""
 
-    def __init__(self, g: _ArrayGeometry, polarity: str, Br: float, mu_rec: float, bead):
+    def __init__(self, g: _ArrayGeometry, polarity: str, Br: float, mu_rec: float, bead, mesh_cache=None):
         t0 = time.perf_counter()
         self.g, self.bead = g, bead
-        p, tets, lab, regions = _gmsh_array_mesh(g)
+        p, tets, lab, regions = _gmsh_array_mesh(g) if mesh_cache is None else _cached_mesh(g, mesh_cache)
         self.t_mesh = time.perf_counter() - t0
         self.p, self.regions = p, regions
         self.G, self.V = _tet_gradients(p, tets)
@@ -391,9 +391,9 @@ class _ArrayModel:
         return out
 
 
-def _solve_once(g: _ArrayGeometry, polarity, Br, mu_rec, bead, keep: bool = False) -> _Solve:
+def _solve_once(g: _ArrayGeometry, polarity, Br, mu_rec, bead, keep: bool = False, mesh_cache=None) -> _Solve:
     t0 = time.perf_counter()
-    model = _ArrayModel(g, polarity, Br, mu_rec, bead)
+    model = _ArrayModel(g, polarity, Br, mu_rec, bead, mesh_cache)
     t1 = time.perf_counter()
     psi, its = model.solve()
     t2 = time.perf_counter()
@@ -424,6 +424,39 @@ def _solve_once(g: _ArrayGeometry, polarity, Br, mu_rec, bead, keep: bool = Fals
                   t={"mesh": model.t_mesh, "assemble": t1 - t0 - model.t_mesh, "solve": t2 - t1, "force": t3 - t2})
 
 
+#: The cache kind of the first solves' meshes, and the number bumped when the mesher changes what it makes.
+ARRAY_MESH_KIND = "array-mesh"
+ARRAY_MESH_FORMAT = 1
+
+
+def _cached_mesh(g: _ArrayGeometry, cache) -> tuple:
+    """:func:`_gmsh_array_mesh` of ``g`` through ``cache`` (a ResultCache): keyed by the geometry, the mesher's
+    format and gmsh's version (the same inputs mesh alike: gmsh runs on one thread). An entry is checked
+    (shapes, indices and labels in range) before use; a bad or missing one is meshed again."""
+    import gmsh
+
+    from ..._cache import result_key
+
+    key = result_key(ARRAY_MESH_KIND, {"format": ARRAY_MESH_FORMAT, "gmsh": gmsh.__version__,
+                                        "geometry": {k: float(v) for k, v in asdict(g).items()}})
+
+    def build(arrays, meta):
+        p, tets, lab, regions = arrays["points"], arrays["tets"], arrays["label"], list(meta["regions"])
+        if not (p.ndim == 2 and p.shape[1] == 3 and tets.ndim == 2 and tets.shape[1] == 4 and lab.shape == tets.shape[:1]
+                and tets.dtype.kind == "i" and lab.dtype.kind == "i" and all(isinstance(r, str) for r in regions)):
+            raise ValueError("not an array mesh")
+        if tets.size and not (0 <= tets.min() and tets.max() < len(p) and 0 <= lab.min() and lab.max() < len(regions)):
+            raise ValueError("indices out of range")
+        return p, tets, lab, regions
+
+    got = cache.read(ARRAY_MESH_KIND, key, build)
+    if got is None:
+        got = _gmsh_array_mesh(g)
+        p, tets, lab, regions = got
+        cache.store(ARRAY_MESH_KIND, key, {"points": p, "tets": tets.copy(), "label": lab}, {"regions": list(regions)})
+    return got
+
+
 def _middle(v: np.ndarray) -> float:
     return float(v[(len(v) - 1) // 2]) if len(v) % 2 else float(v[len(v) // 2])
 
@@ -436,7 +469,7 @@ def _middle_contact(v: np.ndarray) -> float:
 def array_force(diameter, height, *, beads=5, polarity="alternating", Br_T=BR_T, recoil_mu=RECOIL_MU,
                 bead_diameter=_BEAD_D, bead_mu_r=None, bead_bh="steel-440C", gap=0.0, level=1.0,
                 contact_sep=CONTACT_SEP, flat_radii=None, box=BOX, sep_check=False,
-                keep_field=False) -> ArrayForceResult:
+                keep_field=False, mesh_cache=None) -> ArrayForceResult:
     """F (bead onto magnet) and F0 (bead on bead) of N beads on N coaxial magnets at pitch d [N].
 
     Parameters
@@ -471,6 +504,9 @@ def array_force(diameter, height, *, beads=5, polarity="alternating", Br_T=BR_T,
         Touching: also solve at half the separation (coarse mesh) and add the change to the error.
     keep_field : bool
         Return the finest solve's field (``field``, an :class:`ArrayField`) for export.
+    mesh_cache : ResultCache, optional
+        Where the first, flat-finding solve's mesh is kept (:func:`_cached_mesh`): it depends on the geometry
+        only, so the other polarity of the same magnets reads it instead of meshing again.
 
     Returns
     -------
@@ -516,7 +552,8 @@ def array_force(diameter, height, *, beads=5, polarity="alternating", Br_T=BR_T,
     if g == 0:
         if flat_radii is None:
             fm, fb = _flats(paper.F_N, paper.F0_N, Rb)
-            first = _solve_once(replace(geo, flat_m=fm, flat_b=fb, level=2 * level), *args)
+            # its mesh (the paper's flats) is the same for both polarities: read from ``mesh_cache`` when given
+            first = _solve_once(replace(geo, flat_m=fm, flat_b=fb, level=2 * level), *args, mesh_cache=mesh_cache)
             runs.append(first)
             fm, fb = _flats(_middle(first.F), _middle_contact(first.F0) if len(first.F0) else paper.F0_N, Rb)
             # to 3 digits (<= 0.05 % of the radius): the flats shape the mesh, and unrounded they carried the first

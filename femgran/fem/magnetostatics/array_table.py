@@ -164,9 +164,11 @@ def _load(cache, key: str) -> ArrayForceResult | None:
     return cache.read(ARRAY_CACHE_KIND, key, _checked_record)
 
 
-def _entry(D: float, H: float, polarity: str, kw: dict) -> ArrayForceResult:
-    """One entry (runs in a worker process)."""
-    return array_force(D, H, polarity=polarity, **kw)
+def _entry(D: float, H: float, polarity: str, kw: dict, mesh_folder=None) -> ArrayForceResult:
+    """One entry (runs in a worker process); ``mesh_folder``: the cache folder its first mesh is shared through
+    (the other polarity of the same magnets reads it), None for none."""
+    cache = None if mesh_folder is None else ResultCache(mesh_folder)
+    return array_force(D, H, polarity=polarity, mesh_cache=cache, **kw)
 
 
 def array_force_table(diameters, heights, *, polarities=POLARITIES, beads=5, Br_T=BR_T, recoil_mu=RECOIL_MU,
@@ -220,6 +222,9 @@ def array_force_table(diameters, heights, *, polarities=POLARITIES, beads=5, Br_
               level=float(level))
     cache = cache if cache is not None else ResultCache()
     keys, inputs, calls = _table_keys(D, H, pols, kw)
+    # every polarity's entries in turn (_table_keys' order): the later ones find the first meshes stored
+    shared = str(cache.folder.parent) if cache.enabled and cache.problem is None else None
+    calls = [c + (shared,) for c in calls]
     if scheduler:  # before any entry is claimed or a progress bar drawn
         from ..._parallel import check_scheduler
 
