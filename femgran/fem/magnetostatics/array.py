@@ -41,6 +41,7 @@ import importlib.util
 import math
 import time
 from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 import scipy.sparse as sp
@@ -429,15 +430,28 @@ ARRAY_MESH_KIND = "array-mesh"
 ARRAY_MESH_FORMAT = 1
 
 
+def _mesher_digest() -> str:
+    """SHA-256 of the array mesher's source (``array_mesh.py``): its size field, constants and gmsh options."""
+    import hashlib
+
+    from . import array_mesh
+
+    try:
+        return hashlib.sha256(Path(array_mesh.__file__).read_bytes()).hexdigest()
+    except OSError:  # no source file (a frozen install): the format number alone keys the meshes
+        return "unreadable"
+
+
 def _cached_mesh(g: _ArrayGeometry, cache) -> tuple:
     """:func:`_gmsh_array_mesh` of ``g`` through ``cache`` (a ResultCache): keyed by the geometry, the mesher's
-    format and gmsh's version (the same inputs mesh alike: gmsh runs on one thread). An entry is checked
+    source (:func:`_mesher_digest`: any edit to it re-meshes) and gmsh's version (the same inputs mesh alike:
+    gmsh runs on one thread). An entry is checked
     (shapes, indices and labels in range) before use; a bad or missing one is meshed again."""
     import gmsh
 
     from ..._cache import result_key
 
-    key = result_key(ARRAY_MESH_KIND, {"format": ARRAY_MESH_FORMAT, "gmsh": gmsh.__version__,
+    key = result_key(ARRAY_MESH_KIND, {"format": ARRAY_MESH_FORMAT, "gmsh": gmsh.__version__, "mesher": _mesher_digest(),
                                         "geometry": {k: float(v) for k, v in asdict(g).items()}})
 
     def build(arrays, meta):
