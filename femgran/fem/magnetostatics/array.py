@@ -37,7 +37,6 @@ Contacts
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import time
 from dataclasses import asdict, dataclass, field, replace
@@ -205,9 +204,22 @@ _PARDISO = []  # one PyPardisoSolver per process, its analysis reused (fem.solve
 _SMALL = 8000
 
 
+_HAVE_PARDISO = []  # [bool]: pypardiso imports here (found once per process)
+
+
 def _uses_pardiso(n: int) -> bool:
-    """Whether :class:`_Factor` solves ``n`` unknowns with PARDISO (then it reads the upper triangle only)."""
-    return n >= _SMALL and importlib.util.find_spec("pypardiso") is not None
+    """Whether :class:`_Factor` solves ``n`` unknowns with PARDISO (then it reads the upper triangle only): the
+    pattern and the factorisation ask this one question, so they always agree."""
+    if n < _SMALL:
+        return False
+    if not _HAVE_PARDISO:
+        try:
+            import pypardiso  # noqa: F401 (installed, and its MKL loads?)
+        except (ImportError, OSError):  # pragma: no cover - non-x86 machines, a broken MKL
+            _HAVE_PARDISO.append(False)
+        else:
+            _HAVE_PARDISO.append(True)
+    return _HAVE_PARDISO[0]
 
 
 class _Factor:
@@ -230,12 +242,17 @@ class _Factor:
         K = sp.csr_matrix(K)
         if not K.has_sorted_indices:
             K.sort_indices()
+        from pypardiso.pardiso_wrapper import PyPardisoError
+
         s = self.pardiso
-        s.set_phase(22 if self.analysed else 12)
-        s._call_pardiso(K, b)
-        self.analysed = True
-        s.set_phase(33)
-        x = s._call_pardiso(K, b)
+        try:
+            s.set_phase(22 if self.analysed else 12)
+            s._call_pardiso(K, b)
+            self.analysed = True
+            s.set_phase(33)
+            x = s._call_pardiso(K, b)
+        except PyPardisoError as exc:  # e.g. -4: a tangent that is not positive definite
+            raise ComputationError(f"the magnetostatic solve failed in PARDISO ({exc})") from None
         if not np.all(np.isfinite(x)):
             raise ComputationError("the magnetostatic solve returned non-finite values")
         return x

@@ -19,6 +19,7 @@ from dataclasses import asdict, dataclass, fields
 import numpy as np
 
 from ..._cache import ResultCache, result_key
+from ..._parallel import refuse_in_a_bootstrapping_worker
 from .api import _num, _sphere_model
 from .array import POLARITIES, ArrayForceResult, array_force
 from .model import BR_T, RECOIL_MU, _BEAD_D
@@ -204,6 +205,7 @@ def array_force_table(diameters, heights, *, polarities=POLARITIES, beads=5, Br_
     ValueError
         For any bad input (naming the parameter), before anything is computed.
     """
+    refuse_in_a_bootstrapping_worker("array_force_table")
     t0 = time.perf_counter()
     D, H = _sizes("diameters", diameters), _sizes("heights", heights)
     pols = tuple(polarities)
@@ -222,8 +224,10 @@ def array_force_table(diameters, heights, *, polarities=POLARITIES, beads=5, Br_
               level=float(level))
     cache = cache if cache is not None else ResultCache()
     keys, inputs, calls = _table_keys(D, H, pols, kw)
-    # every polarity's entries in turn (_table_keys' order): the later ones find the first meshes stored
-    shared = str(cache.folder.parent) if cache.enabled and cache.problem is None else None
+    # every polarity's entries in turn (_table_keys' order): the later ones find the first meshes stored (an
+    # absolute folder: a Dask worker may run elsewhere); one polarity shares nothing, so keeps nothing
+    shared = (str(cache.folder.parent.resolve()) if cache.enabled and cache.problem is None and len(pols) > 1
+              else None)
     calls = [c + (shared,) for c in calls]
     if scheduler:  # before any entry is claimed or a progress bar drawn
         from ..._parallel import check_scheduler

@@ -211,6 +211,7 @@ def force_table(diameters, heights, *, Br_T=BR_T, recoil_mu=RECOIL_MU, bead_diam
     ValueError
         For any bad input (naming the parameter), before anything is computed.
     """
+    refuse_in_a_bootstrapping_worker("force_table")
     t0 = time.perf_counter()
     D, H = check_table_inputs(diameters, heights, Br_T=Br_T, recoil_mu=recoil_mu, bead_diameter=bead_diameter,
                               bead_mu_r=bead_mu_r, bead_bh=bead_bh, gap=gap, level=level)
