@@ -86,6 +86,17 @@ class Counted:
         return sla.LinearOperator((n, n), matvec=self.solve, matmat=self.solve, dtype=float)
 
 
+@contextmanager
+def shifted_factor(K, M, backend):
+    """(sigma0, Counted factorisation of K - sigma0 M), freed on exit: the block variants' common start."""
+    sigma = -SHIFT0_RTOL * stiffness_scale(K, M)
+    F = factorize((K - sigma * M).tocsr(), backend)
+    try:
+        yield sigma, Counted(F)
+    finally:
+        F.free()
+
+
 def _m_orthonormal(X, M):
     """X M-orthonormalised (eigen-decomposition of the Gram matrix; drops dependent directions)."""
     G = X.T @ (M @ X)
@@ -194,10 +205,7 @@ def v_subspace(p, rtol=1e-13, max_iter=200):
     by less than rtol (relative) from one step to the next."""
     def run(K, M, model, backend):
         n = K.shape[0]
-        sigma = -SHIFT0_RTOL * stiffness_scale(K, M)
-        F = factorize((K - sigma * M).tocsr(), backend)
-        c = Counted(F)
-        try:
+        with shifted_factor(K, M, backend) as (sigma, c):
             X = np.random.default_rng(0).standard_normal((n, p))
             old = None
             for it in range(1, max_iter + 1):
@@ -206,8 +214,6 @@ def v_subspace(p, rtol=1e-13, max_iter=200):
                 if old is not None and np.max(np.abs(lam / old - 1)) < rtol:
                     break
                 old = lam
-        finally:
-            F.free()
         return lam, X[:, :K_PAIRS], c, f"{it} iterations"
     return run
 
@@ -219,10 +225,7 @@ def v_block_krylov(b, steps, rho=1e-8, max_restarts=10):
     error is of order rho^2), else restarted from the lowest b Ritz vectors."""
     def run(K, M, model, backend):
         n = K.shape[0]
-        sigma = -SHIFT0_RTOL * stiffness_scale(K, M)
-        F = factorize((K - sigma * M).tocsr(), backend)
-        c = Counted(F)
-        try:
+        with shifted_factor(K, M, backend) as (sigma, c):
             start = np.random.default_rng(0).standard_normal((n, b))
             for restart in range(max_restarts + 1):
                 # the first block: one inverse-iteration step from random vectors, or the Ritz vectors
@@ -238,8 +241,6 @@ def v_block_krylov(b, steps, rho=1e-8, max_restarts=10):
                 if _rel_residual(K, M, X, lam).max() < rho:
                     break
                 start = Xall[:, :b]
-        finally:
-            F.free()
         return lam, X, c, f"{restart} restarts, basis {sum(B.shape[1] for B in blocks)}"
     return run
 
@@ -250,10 +251,7 @@ def v_lobpcg(blocksize, rho=1e-8, maxiter=100):
     quotient x its median ||M x||_2."""
     def run(K, M, model, backend):
         n = K.shape[0]
-        sigma = -SHIFT0_RTOL * stiffness_scale(K, M)
-        F = factorize((K - sigma * M).tocsr(), backend)
-        c = Counted(F)
-        try:
+        with shifted_factor(K, M, backend) as (sigma, c):
             X0 = _m_orthonormal(c.solve(M @ np.random.default_rng(0).standard_normal((n, blocksize))), M)
             lam0, X0, _, _ = _ritz(X0, K, M, blocksize)
             tol = rho * lam0[0] * float(np.median(np.linalg.norm(M @ X0, axis=0)))
@@ -261,8 +259,6 @@ def v_lobpcg(blocksize, rho=1e-8, maxiter=100):
                 warnings.simplefilter("ignore")
                 lam, X, hist = sla.lobpcg(K, X0, B=M, M=c.operator(), tol=tol, maxiter=maxiter, largest=False,
                                           retResidualNormsHistory=True)
-        finally:
-            F.free()
         order = np.argsort(lam)
         return lam[order][:K_PAIRS], X[:, order][:, :K_PAIRS], c, f"{len(hist)} iterations"
     return run
@@ -299,12 +295,8 @@ VARIANTS = [
 
 def reference(K, M, backend):
     """Tight eigsh: sigma0, ncv 80, tol 0."""
-    sigma = -SHIFT0_RTOL * stiffness_scale(K, M)
-    F = factorize((K - sigma * M).tocsr(), backend)
-    try:
-        lam, X = sla.eigsh(K, k=K_PAIRS, M=M, sigma=sigma, OPinv=F.as_operator(), which="LM", tol=0, ncv=80)
-    finally:
-        F.free()
+    with shifted_factor(K, M, backend) as (sigma, c):
+        lam, X = sla.eigsh(K, k=K_PAIRS, M=M, sigma=sigma, OPinv=c.operator(), which="LM", tol=0, ncv=80)
     return np.sort(lam)
 
 
