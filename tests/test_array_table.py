@@ -130,7 +130,8 @@ def test_a_real_entry_is_array_force_itself(tmp_path):
 
 def test_the_polarities_share_the_first_mesh_and_nothing_else(tmp_path):
     """The flat-finding solve's mesh depends on the geometry only: the second polarity reads the first's from the
-    cache (one array-mesh entry for the two), and its forces are those of meshing it anew, to the last bit."""
+    cache (one array-mesh entry for the two), and its forces are those of meshing it anew (to 1e-9: a mesh that
+    differed would move them by its discretisation error, 1e-4 and more; PARDISO's threads may move the last bits)."""
     from femgran.fem.magnetostatics.array import ARRAY_MESH_KIND, array_force
 
     kw = dict(beads=2, level=8.0)
@@ -139,7 +140,8 @@ def test_the_polarities_share_the_first_mesh_and_nothing_else(tmp_path):
     assert len(list((cache.folder / ARRAY_MESH_KIND).glob("*.npz"))) == 1
     for p, pol in enumerate(tab.polarities):
         fresh = array_force(10e-3, 4e-3, polarity=pol, **kw)
-        assert (tab.F_N[p, 0, 0], tab.F0_N[p, 0, 0]) == (fresh.F_N, fresh.F0_N), pol
+        assert tab.F_N[p, 0, 0] == pytest.approx(fresh.F_N, rel=1e-9), pol
+        assert tab.F0_N[p, 0, 0] == pytest.approx(fresh.F0_N, rel=1e-9), pol
 
 
 # ----------------------------------------------------------------------------- the scene: F_N = "magnetic-array"
