@@ -19,7 +19,7 @@ import sys
 from contextlib import contextmanager
 
 __all__ = ["THREAD_VARS", "single_threaded_children", "one_blas_thread", "refuse_in_a_bootstrapping_worker", "run_on_processes", "run_on_dask", "check_scheduler",
-           "die_with_parent", "map_forked", "fork_is_safe"]
+           "die_with_parent", "map_forked", "start_forked", "fork_is_safe"]
 
 #: Thread-count variables of MKL (PARDISO), OpenMP and OpenBLAS.
 THREAD_VARS = ("MKL_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")
@@ -203,6 +203,96 @@ def map_forked(fn, n: int, workers: int | None = None) -> list:
     finally:
         _FORKED.pop()
     return out
+
+
+class ForkedCall:
+    """``fn()`` computing in one forked child beside this process's own work (:func:`start_forked`).
+
+    :meth:`result` waits for it and returns ``(value, seconds)``, the child's own compute time; a failure
+    in the child raises there. Where forking is unsafe the call ran in this process at the start. The
+    child is a plain (not daemonic) process, so ``fn`` may start pools of its own.
+    """
+
+    def __init__(self, fn):
+        import time
+
+        self._proc = self._conn = None
+        if not fork_is_safe():
+            t = time.perf_counter()
+            self._done = (fn(), time.perf_counter() - t)
+            return
+        self._done = None
+        ctx = mp.get_context("fork")
+        self._conn, child_end = ctx.Pipe(duplex=False)
+        _FORKED_ONE.append(fn)
+        try:
+            self._proc = ctx.Process(target=_forked_one_call, args=(child_end, os.getpid()), daemon=False)
+            self._proc.start()
+        finally:
+            _FORKED_ONE.pop()  # the child holds its own copy: the parent's stack is left as it was
+            child_end.close()
+
+    def result(self) -> tuple:
+        """(``fn()``, the seconds it took in the child)."""
+        from .errors import ComputationError
+
+        if self._done is None:
+            try:
+                status, value = self._conn.recv()
+            except EOFError:
+                raise ComputationError(f"a forked child died (exit code {self._proc.exitcode}) before it "
+                                       "returned its result (killed, or out of memory)") from None
+            finally:
+                self.close()
+            if status == "error":
+                raise value
+            self._done = value
+        return self._done
+
+    def close(self) -> None:
+        """Stop the child (still computing, its result is dropped)."""
+        if self._proc is not None:
+            if self._proc.is_alive():
+                self._proc.join(timeout=1.0)  # it exits once its result is sent
+            if self._proc.is_alive():
+                self._proc.kill()
+                self._proc.join()
+            self._conn.close()
+            self._proc = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        if exc[0] is not None and self._proc is not None:  # the parent failed: the child's work is moot
+            self._proc.kill()
+        self.close()
+
+
+_FORKED_ONE = []  # the function a ForkedCall's child calls (inherited at the fork, never pickled)
+
+
+def _forked_one_call(conn, parent_pid: int) -> None:
+    import time
+
+    _forked_child(parent_pid)
+    t = time.perf_counter()
+    try:
+        msg = ("ok", (_FORKED_ONE[-1](), time.perf_counter() - t))
+    except BaseException as exc:  # handed to the parent, which raises it
+        msg = ("error", exc)
+    try:
+        conn.send(msg)
+    except Exception as exc:  # the result (or the exception) does not pickle
+        conn.send(("error", RuntimeError(f"a forked child's {msg[0]} could not be sent back: {exc!r}")))
+    conn.close()
+
+
+def start_forked(fn) -> ForkedCall:
+    """Start ``fn()`` in a forked child while this process goes on (as :func:`map_forked`'s children: one
+    BLAS thread, dies with its parent; the result must pickle); where forking is unsafe, run it here now.
+    Use it as a context manager, or call :meth:`ForkedCall.result`: a child not waited for is stopped."""
+    return ForkedCall(fn)
 
 
 def _forked_child(parent_pid: int) -> None:

@@ -10,13 +10,14 @@ from __future__ import annotations
 import os
 import sys
 import time
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .._cache import ResultCache
-from .._parallel import one_blas_thread, refuse_in_a_bootstrapping_worker, run_on_dask, run_on_processes
+from .._parallel import (one_blas_thread, refuse_in_a_bootstrapping_worker, run_on_dask, run_on_processes,
+                         start_forked)
 from ..coupling import coupled_cell, dynamic_substrate, magnet_participation
 from ..coupling.tables import TABLE_COLUMNS, SweepSpec, table_rows
 from ..fem.solution import MagnetSolution, solve_calibrated, solve_magnet, two_level_error
@@ -324,23 +325,35 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
         hyp = None
         if "hypothesis" in items:
             hyp = hypothesis(scene, magnets, solved, {n: c.lower_edge_Hz for n, c in coupled.items()}, cache)
-    expl = None
-    if "hypothesis" in items:
-        with _timed(timings, "explanations", lattice=True):
-            expl = competing_explanations(scene, magnets, solved, cache, lambda m: _progress(m, progress))
-    joint = None
-    if "hypothesis" in items and scene.joint.enabled and scene.magnets:
-        with _timed(timings, "joint-forces"):
-            forces = joint_forces(scene, cache, workers, progress, scheduler, scheduler_timeout_s)
-        with _timed(timings, "joint", lattice=True):
-            grid = solved.joint()
-            joint = joint_test(scene, forces, JointMagnets(grid) if grid else None, lambda m: _progress(m, progress))
+    expl = joint = None
+    run_joint = "hypothesis" in items and scene.joint.enabled and scene.magnets
+    # the single-unknown sweep is independent of the joint test: a forked child computes it beside the joint
+    # stages (its "explanations" timing is the child's own time), else it runs here first
+    with start_forked(lambda: _explanations(scene, magnets, solved, cache, progress)) if run_joint else \
+            nullcontext() as sweep:
+        if "hypothesis" in items and not run_joint:
+            with _timed(timings, "explanations", lattice=True):
+                expl = _explanations(scene, magnets, solved, cache, progress)
+        if run_joint:
+            with _timed(timings, "joint-forces"):
+                forces = joint_forces(scene, cache, workers, progress, scheduler, scheduler_timeout_s)
+            with _timed(timings, "joint", lattice=True):
+                grid = solved.joint()
+                joint = joint_test(scene, forces, JointMagnets(grid) if grid else None,
+                                   lambda m: _progress(m, progress))
+            expl, timings["explanations"] = sweep.result()
     cbands, cbands_by_plane, spectra = _waves(scene, items, planes, setup, magnets, timings, progress)
     with _timed(timings, "table", lattice=True):
         table = _table(scene, magnets, solved.table()) if "substrate-table" in items else None
     return StudyResult(plan, setup, magnets, dispersion, coupled, cbands, spectra, table, hyp, timings,
                        reused=plan.n_solves - n_solved, explanations=expl, complex_bands_by_plane=cbands_by_plane,
                        joint=joint)
+
+
+def _explanations(scene: Scene, magnets: list, solved: Solutions, cache, progress: bool) -> CompetingExplanations:
+    """The single-unknown sweep (:func:`competing_explanations`), on one BLAS thread."""
+    with one_blas_thread():
+        return competing_explanations(scene, magnets, solved, cache, lambda m: _progress(m, progress))
 
 
 def joint_forces(scene: Scene, cache=None, workers: int | None = None, progress: bool = True,
