@@ -19,7 +19,7 @@ import sys
 from contextlib import contextmanager
 
 __all__ = ["THREAD_VARS", "single_threaded_children", "one_blas_thread", "refuse_in_a_bootstrapping_worker", "run_on_processes", "run_on_dask", "check_scheduler",
-           "die_with_parent", "map_forked", "start_forked", "fork_is_safe"]
+           "die_with_parent", "kill_workers", "map_forked", "start_forked", "fork_is_safe"]
 
 #: Thread-count variables of MKL (PARDISO), OpenMP and OpenBLAS.
 THREAD_VARS = ("MKL_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")
@@ -89,7 +89,7 @@ def _call(job):
     return i, fn(*args)
 
 
-def _kill_workers(pool) -> None:
+def kill_workers(pool) -> None:
     """Stop a process pool's workers now (the solves still running are not waited for)."""
     kill = getattr(pool, "kill_workers", None)  # Python >= 3.14
     if kill is not None:
@@ -140,7 +140,7 @@ def run_on_processes(fn, calls: list, workers: int, on_result, names: list | Non
                     continue
                 on_result(i, res)
         except BaseException:
-            _kill_workers(pool)
+            kill_workers(pool)
             raise
         pool.shutdown(wait=True)
         if not lost:

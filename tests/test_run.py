@@ -6,6 +6,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -175,7 +176,17 @@ def test_killed_run_leaves_no_output_and_recovers(tmp_path, sig):
     cmd = [sys.executable, "-m", "femgran", "run", str(scene), "--out", str(out), "--workers", "1"]
     p = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          start_new_session=True)
-    time.sleep(3.0)  # inside the finite-element solves
+    # killed once it says it starts the finite-element solves (a fixed sleep raced a fast machine, or a
+    # mesh another test had just cached: the run was over before the signal)
+    watchdog = threading.Timer(120.0, lambda: os.killpg(p.pid, signal.SIGKILL))
+    watchdog.start()
+    try:
+        for line in p.stderr:
+            if "solves to compute" in line:
+                break
+    finally:
+        watchdog.cancel()
+    time.sleep(0.2)  # inside the first solve
     os.killpg(p.pid, sig)
     p.communicate(timeout=60)
     assert p.returncode != 0

@@ -223,6 +223,40 @@ def test_forked_map_equals_the_serial_one_and_runs_in_children(monkeypatch):
     assert _parallel.fork_is_safe()
 
 
+def test_start_forked_returns_the_childs_value_and_its_failure(monkeypatch):
+    """start_forked: fn() runs in a forked child (another pid) while this process goes on; its value comes
+    back with the child's own time, an exception in the child is raised here, a child that dies is named;
+    where forking is unsafe fn runs here at once."""
+    import os
+    import threading
+
+    from femgran import _parallel
+    from femgran.errors import ComputationError
+
+    monkeypatch.setattr(_parallel, "_FORK_UNSAFE", ())
+    lock = threading.Lock()  # the closure does not pickle: it is inherited, not sent
+
+    def work():
+        with lock:
+            return os.getpid(), [i * i for i in range(5)]
+
+    with _parallel.start_forked(work) as call:
+        mine = os.getpid()  # this process goes on meanwhile
+        (pid, squares), seconds = call.result()
+    assert pid != mine and squares == [0, 1, 4, 9, 16] and seconds >= 0
+
+    def fails():
+        raise ValueError("bad input in the child")
+
+    with pytest.raises(ValueError, match="bad input in the child"):
+        _parallel.start_forked(fails).result()
+    with pytest.raises(ComputationError, match="died"):
+        _parallel.start_forked(lambda: os._exit(3)).result()
+    monkeypatch.setattr(_parallel, "_FORK_UNSAFE", ("os",))  # "loaded": always unsafe
+    (pid, _), _ = _parallel.start_forked(work).result()
+    assert pid == mine
+
+
 # ----------------------------------------------------------------------------- data loss: --out
 
 

@@ -13,7 +13,7 @@ import multiprocessing as mp
 import os
 from pathlib import Path
 
-from .._parallel import die_with_parent
+from .._parallel import die_with_parent, kill_workers
 from . import plots
 from .plots import save_figure
 
@@ -226,7 +226,9 @@ class FigureRenderer:
     def close(self) -> None:
         """Shut the helper process down (pending jobs cancelled)."""
         if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
+            # killed, not shut down: an orderly exit of the idle helper (its interpreter's teardown) cost the
+            # run ~0.15 s, and its jobs are done (finish) or dropped (an error) by now
+            kill_workers(self._pool)
             self._pool = None
 
     def __enter__(self):
