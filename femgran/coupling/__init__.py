@@ -9,7 +9,7 @@
 Depends on :mod:`femgran.lattice` and :mod:`femgran.fem`; neither of them imports it.
 """
 
-from .cells import coupled_cell, craig_bampton_cell, magnet_participation
+from .cells import CoupledCellParts, coupled_cell, coupled_cell_parts, craig_bampton_cell, magnet_participation
 from .substrate import (
     EffectiveSubstrate,
     axisymmetric_compliance,
@@ -24,7 +24,7 @@ from .substrate import (
 )
 
 __all__ = [
-    "coupled_cell", "craig_bampton_cell", "magnet_participation",
+    "CoupledCellParts", "coupled_cell", "coupled_cell_parts", "craig_bampton_cell", "magnet_participation",
     "EffectiveSubstrate", "axisymmetric_compliance", "chain_on_magnet", "dynamic_substrate",
     "effective_setup", "effective_substrate_stiffness", "reduced_substrate", "series_stiffness",
     "series_substrate", "self_consistent_edge_Hz",

@@ -14,13 +14,14 @@ it like any other.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..fem.reduction import CraigBampton, ReducedMagnet
 from ..lattice import BlochCell, ChainSetup, bead_chain_cell, contact_point_map
 
-__all__ = ["coupled_cell", "magnet_participation", "craig_bampton_cell"]
+__all__ = ["coupled_cell", "coupled_cell_parts", "CoupledCellParts", "magnet_participation", "craig_bampton_cell"]
 
 
 def _bead_without_substrate(setup: ChainSetup) -> BlochCell:
@@ -43,40 +44,65 @@ def coupled_cell(setup: ChainSetup, magnet: ReducedMagnet | None, loss_factor: f
     stiffnesses omega_j^2 are the cell's ``structural`` part, damped by it in a
     finite chain (the bands are those of the undamped cell).
     """
+    if magnet is None:
+        _checked_loss(loss_factor)
+        return bead_chain_cell(setup)
+    return coupled_cell_parts(setup, magnet, loss_factor).cell(setup.Kt_S, setup.Kt_N, setup.Kt_T)
+
+
+@dataclass(frozen=True, eq=False)
+class CoupledCellParts:
+    """What :func:`coupled_cell` builds from the bead, the bead–bead contact and the magnet, before the
+    bead–magnet contact: :meth:`cell` adds that contact (a fit of the contact's shear builds the rest once)."""
+
+    free: BlochCell  # the bead with no substrate spring
+    base: BlochCell  # the bead on a rigid substrate (its DOF names, planes, pattern)
+    magnet: ReducedMagnet
+    loss_factor: float
+
+    def cell(self, Kt_S: float, Kt_N: float, Kt_T: float) -> BlochCell:
+        """The coupled cell with the bead–magnet contact stiffnesses K̃_S, K̃_N [N/m] and K̃_T [N·m/rad]."""
+        free, base, magnet = self.free, self.base, self.magnet
+        kt = np.array([Kt_S, Kt_N, Kt_S, Kt_T])
+        with np.errstate(divide="ignore"):
+            ks = np.where(kt > 0, 1.0 / (1.0 / np.where(kt > 0, kt, 1.0) + magnet.residual), 0.0)
+        m = magnet.n_modes
+        T = base.ground_map
+        n = 6 + m
+        K0 = np.zeros((n, n))
+        # bead part without its rigid substrate spring, then the spring K_s to the modal interface motion
+        K0[:6, :6] = free.K0 + T.T @ np.diag(ks) @ T
+        Gm = magnet.gains.T  # (4, m)
+        K0[:6, 6:] = -T.T @ np.diag(ks) @ Gm
+        K0[6:, :6] = K0[:6, 6:].T
+        K0[6:, 6:] = np.diag(magnet.omega**2) + Gm.T @ np.diag(ks) @ Gm
+        mass = np.concatenate([base.mass, np.ones(m)])
+        labels = base.dof_labels + tuple(f"magnet{j}:{p}_mode" for j, p in enumerate(magnet.planes))
+        planes = base.dof_planes + tuple(magnet.planes)
+        pattern = np.zeros((n, n), bool)
+        pattern[:6, :6] = base.pattern
+        for j, p in enumerate(magnet.planes):
+            pattern[6 + j, 6 + j] = True
+            for i, q in enumerate(base.dof_planes):
+                if q == p:
+                    pattern[i, 6 + j] = pattern[6 + j, i] = True
+        S = np.zeros((n, n))
+        S[6:, 6:] = np.diag(magnet.omega**2)
+        return BlochCell(K0, _padded(free.K1, n), mass, base.lattice_constant, labels, pattern, base.omega_ref,
+                         planes, _padded(free.K_next, n), _padded(free.K_prev, n), structural=S,
+                         structural_loss=self.loss_factor)
+
+
+def coupled_cell_parts(setup: ChainSetup, magnet: ReducedMagnet, loss_factor: float = 0.0) -> CoupledCellParts:
+    """The parts of :func:`coupled_cell` that do not depend on ``setup``'s bead–magnet contact
+    (``coupled_cell(setup, ...)`` is ``coupled_cell_parts(setup, ...).cell(setup.Kt_S, setup.Kt_N, setup.Kt_T)``)."""
+    return CoupledCellParts(_bead_without_substrate(setup), bead_chain_cell(setup), magnet, _checked_loss(loss_factor))
+
+
+def _checked_loss(loss_factor) -> float:
     if not (math.isfinite(loss_factor) and loss_factor >= 0):
         raise ValueError(f"magnet loss factor must be >= 0, got {loss_factor!r}")
-    base = bead_chain_cell(setup)
-    if magnet is None:
-        return base
-    kt = np.array([setup.Kt_S, setup.Kt_N, setup.Kt_S, setup.Kt_T])
-    with np.errstate(divide="ignore"):
-        ks = np.where(kt > 0, 1.0 / (1.0 / np.where(kt > 0, kt, 1.0) + magnet.residual), 0.0)
-    m = magnet.n_modes
-    T = contact_point_map(setup.radius)
-    n = 6 + m
-    K0 = np.zeros((n, n))
-    # bead part without its rigid substrate spring, then the spring K_s to the modal interface motion
-    free = _bead_without_substrate(setup)
-    K0[:6, :6] = free.K0 + T.T @ np.diag(ks) @ T
-    Gm = magnet.gains.T  # (4, m)
-    K0[:6, 6:] = -T.T @ np.diag(ks) @ Gm
-    K0[6:, :6] = K0[:6, 6:].T
-    K0[6:, 6:] = np.diag(magnet.omega**2) + Gm.T @ np.diag(ks) @ Gm
-    mass = np.concatenate([base.mass, np.ones(m)])
-    labels = base.dof_labels + tuple(f"magnet{j}:{p}_mode" for j, p in enumerate(magnet.planes))
-    planes = base.dof_planes + tuple(magnet.planes)
-    pattern = np.zeros((n, n), bool)
-    pattern[:6, :6] = base.pattern
-    for j, p in enumerate(magnet.planes):
-        pattern[6 + j, 6 + j] = True
-        for i, q in enumerate(base.dof_planes):
-            if q == p:
-                pattern[i, 6 + j] = pattern[6 + j, i] = True
-    S = np.zeros((n, n))
-    S[6:, 6:] = np.diag(magnet.omega**2)
-    return BlochCell(K0, _padded(free.K1, n), mass, base.lattice_constant, labels, pattern, base.omega_ref,
-                     planes, _padded(free.K_next, n), _padded(free.K_prev, n), structural=S,
-                     structural_loss=float(loss_factor))
+    return float(loss_factor)
 
 
 def magnet_participation(bands, n_bead_dofs: int = 6) -> np.ndarray:

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .._parallel import map_forked
-from ..coupling import coupled_cell
+from ..coupling import coupled_cell_parts
 from ..lattice import bead_chain_cell
 from ..lattice.features import ExtractorSettings, lattice_features
 from .explanations import (
@@ -308,7 +308,9 @@ class ModelFactory:
                       F0_N=self.F0_N)
         if self.solution is None:
             return bead_chain_cell(s)
-        return coupled_cell(s, self.solution.reduced, self.magnet_loss)
+        # only the bead-magnet contact moves with λ: the rest of the coupled cell is built once per factory
+        parts = self._remember(("parts",), lambda: coupled_cell_parts(s, self.solution.reduced, self.magnet_loss))
+        return parts.cell(s.Kt_S, s.Kt_N, s.Kt_T)
 
     def k0_edge_Hz(self, lam_um: float | None = None) -> float:
         """The k = 0 sagittal edge of :meth:`cell` [Hz]."""
@@ -697,14 +699,26 @@ def joint_test(scene: Scene, forces: ForceGrid, magnets: JointMagnets | None = N
             continue
         regions.append(_hypothesis_region(scene, ctx, tol, name, title, shear, fem, columns[name], magnets, Dc,
                                           Hc, H_short, Df, Hf, F_f, F0_f, F_ok, F0_ok))
-    progress("joint test: the finite chains' dip readings, beside the lattice's")
-    regions = [replace(r, chain_dips=_chain_dips(scene, ctx, r, forces, magnets, Dc, Hc, H_short)) if r.judged else r
-               for r in regions]
-    progress("joint test: the chain's loss factor swept at each closest point")
-    regions = [replace(r, loss_sweep=_loss_sweep(scene, ctx, tol, r, forces, magnets, Dc, Hc, H_short))
-               if r.judged else r for r in regions]
-    progress("joint test: what would tell the survivors apart")
-    disc = _discriminators(scene, ctx, tol, regions, forces, magnets, Dc, Hc, H_short, Df, Hf)
+    progress("joint test: the finite chains' dip readings, the loss factor swept at each closest point, and what "
+             "would tell the survivors apart")
+    # independent of each other: one pool of forked workers for every judged region's dips and loss sweep and
+    # every discriminated region's predictions
+    judged_at = [i for i, r in enumerate(regions) if r.judged]
+    chosen = _discriminated(regions)
+    fine = _Fine(Dc, Hc, Df, Hf)
+
+    def tail(t):
+        if t < len(judged_at):
+            r = regions[judged_at[t]]
+            return (_chain_dips(scene, ctx, r, forces, magnets, Dc, Hc, H_short),
+                    _loss_sweep(scene, ctx, tol, r, forces, magnets, Dc, Hc, H_short))
+        r, b, mask = chosen[t - len(judged_at)]
+        return _discriminated_values(scene, ctx, r, b, mask, forces, magnets, Dc, Hc, H_short, fine)
+
+    done = map_forked(tail, len(judged_at) + len(chosen))
+    for i, (dips, sweep) in zip(judged_at, done):
+        regions[i] = replace(regions[i], chain_dips=dips, loss_sweep=sweep)
+    disc = _discriminators(tol, [r for r, _, _ in chosen], done[len(judged_at):])
     return JointResult(tuple(measurements), PAPER_MODEL_CLAIMS, tol, js, Df, Hf, pols, js.drive_kinds, F_f, F0_f,
                        F_ok, F0_ok, tuple(regions), tuple(disc), forces)
 
@@ -1214,11 +1228,10 @@ def _over_region(scene, ctx, r, mask, best: JointPoint, forces, magnets, Dc, Hc,
     return on, at_best
 
 
-def _discriminators(scene, ctx, tol, regions, forces, magnets, Dc, Hc, H_short, Df, Hf) -> list:
-    """The 15-bead edge, the short magnets' 5-bead edge and the edge at half the bead-magnet force, each
-    hypothesis at its best point and over its region (:func:`_over_region`): among the consistent ones; if
-    fewer than two are, among those that meet every measurement but the forces (their best point and region
-    without them); else all, at the grid point nearest their best point."""
+def _discriminated(regions) -> list:
+    """[(region, its best point, its mask or None)] whose predictions the discriminators compare: the consistent
+    hypotheses; if fewer than two are, those that meet every measurement but the forces (their best point and
+    region without them); else every judged one, at the grid point nearest its best point (no mask)."""
     judged = [r for r in regions if r.judged and r.best is not None]
     chosen = [(r, r.best, r.region) for r in judged if r.consistent]
     if len(chosen) < 2:  # those that meet everything but the forces, at their best point without them
@@ -1226,15 +1239,24 @@ def _discriminators(scene, ctx, tol, regions, forces, magnets, Dc, Hc, H_short, 
                   if r.without_forces is not None and r.without_forces.any]
     if len(chosen) < 2:
         chosen = [(r, r.best, None) for r in judged]
-    fine = _Fine(Dc, Hc, Df, Hf)
+    return chosen
+
+
+def _discriminated_values(scene, ctx, r, b, mask, forces, magnets, Dc, Hc, H_short, fine) -> tuple:
+    """(predictions over the region by discriminator, predictions at the best point or None) of one
+    :func:`_discriminated` entry (:func:`_over_region`; with no mask, at the grid point nearest ``b``)."""
+    if mask is None:
+        return {}, _discriminating_values(scene, ctx, r.name, b, forces, magnets, Dc, Hc, H_short)[0]
+    return _over_region(scene, ctx, r, mask, b, forces, magnets, Dc, Hc, H_short, fine)
+
+
+def _discriminators(tol, chosen: list, values: list) -> list:
+    """The 15-bead edge, the short magnets' 5-bead edge and the edge at half the bead-magnet force, each
+    :func:`_discriminated` hypothesis (``chosen``) at its best point and over its region (``values``: their
+    :func:`_discriminated_values`)."""
     rows = {k: [] for k in _DISCRIMINATORS}
     ranges = {k: [] for k in _DISCRIMINATORS}
-    for r, b, mask in chosen:
-        if mask is None:  # no region: the grid point nearest the best point
-            at_best = _discriminating_values(scene, ctx, r.name, b, forces, magnets, Dc, Hc, H_short)[0]
-            on = {}
-        else:
-            on, at_best = _over_region(scene, ctx, r, mask, b, forces, magnets, Dc, Hc, H_short, fine)
+    for r, (on, at_best) in zip(chosen, values):
         if at_best is None:
             continue
         for k in _DISCRIMINATORS:
