@@ -147,8 +147,19 @@ def run_on_processes(fn, calls: list, workers: int, on_result, names: list | Non
             return
         todo = sorted(lost)
     label = [names[i] if names else f"job {i + 1} of {len(calls)}" for i in todo]
-    raise ComputationError(f"a worker process died twice (killed, or out of memory) while solving "
-                           f"{', '.join(label[:3])}{' and others' if len(label) > 3 else ''}")
+    raise ComputationError(f"a worker process died twice (killed, or out of memory{_main_guard_hint()}) while "
+                           f"solving {', '.join(label[:3])}{' and others' if len(label) > 3 else ''}")
+
+
+def _main_guard_hint() -> str:
+    """Where this process runs a user's script, the other reason its spawned workers die at once: a script
+    without ``if __name__ == "__main__":`` re-runs itself in each of them (see the workers' tracebacks)."""
+    main = sys.modules.get("__main__")
+    spec = getattr(main, "__spec__", None)
+    if getattr(main, "__file__", None) is None or (spec is not None and spec.name.startswith("femgran")):
+        return ""
+    return ("; or a script that starts workers without `if __name__ == '__main__':`, which each worker "
+            "re-runs on starting")
 
 
 #: Modules whose state does not survive a fork: MKL's OpenMP runtime (through pypardiso) once loaded,

@@ -695,3 +695,5 @@ def test_a_script_without_a_main_guard_fails_instead_of_hanging(tmp_path):
     out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=180, cwd=tmp_path)
     assert out.returncode != 0 and "finished" not in out.stdout
     assert "if __name__ == '__main__':" in out.stderr, out.stderr[-2000:]
+    # the parent's own error, the last line, names the guard beside the other causes of a dying worker
+    assert "`if __name__ == '__main__':`" in out.stderr.strip().splitlines()[-1], out.stderr[-2000:]
