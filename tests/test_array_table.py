@@ -128,16 +128,23 @@ def test_a_real_entry_is_array_force_itself(tmp_path):
     assert tab.F_N[0, 0, 0] == pytest.approx(direct.F_N, rel=1e-7)  # one solve, two routes to it: round-off
 
 
-def test_the_polarities_share_the_first_mesh_and_nothing_else(tmp_path):
-    """The flat-finding solve's mesh depends on the geometry only: the second polarity reads the first's from the
-    cache (one array-mesh entry for the two), and its forces are those of meshing it anew (to 1e-9: a mesh that
-    differed would move them by its discretisation error, 1e-4 and more; PARDISO's threads may move the last bits)."""
+def test_the_polarities_share_the_first_mesh_and_nothing_else(tmp_path, monkeypatch):
+    """The flat-finding solve's mesh depends on the geometry only: the second polarity reads the first's (5 meshes
+    for the two entries, not 6), the shared meshes are gone when the table is done, and its forces are those of
+    meshing anew (to 1e-9: a mesh that differed would move them by its discretisation error, 1e-4 and more;
+    PARDISO's threads may move the last bits)."""
+    from femgran.fem.magnetostatics import array as arr
     from femgran.fem.magnetostatics.array import ARRAY_MESH_KIND, array_force
 
+    meshed = []
+    mesher = arr._gmsh_array_mesh
+    monkeypatch.setattr(arr, "_gmsh_array_mesh", lambda g: meshed.append(g) or mesher(g))
     kw = dict(beads=2, level=8.0)
     cache = ResultCache(tmp_path)
     tab = at.array_force_table([10e-3], [4e-3], workers=1, cache=cache, progress=False, **kw)
-    assert len(list((cache.folder / ARRAY_MESH_KIND).glob("*.npz"))) == 1
+    assert len(meshed) == 5  # alternating: the flat-finding mesh, the fine and the coarse; equal: the last two
+    assert not list(tmp_path.rglob(f"{ARRAY_MESH_KIND}/*.npz")) and not list(tmp_path.glob(".array-meshes-*"))
+    monkeypatch.setattr(arr, "_gmsh_array_mesh", mesher)
     for p, pol in enumerate(tab.polarities):
         fresh = array_force(10e-3, 4e-3, polarity=pol, **kw)
         assert tab.F_N[p, 0, 0] == pytest.approx(fresh.F_N, rel=1e-9), pol

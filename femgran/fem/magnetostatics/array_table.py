@@ -13,6 +13,8 @@ the (D, H) grid, and the report draws both (:func:`femgran.report.plots.array_fo
 from __future__ import annotations
 
 import math
+import shutil
+import tempfile
 import time
 from dataclasses import asdict, dataclass, fields
 
@@ -224,18 +226,24 @@ def array_force_table(diameters, heights, *, polarities=POLARITIES, beads=5, Br_
               level=float(level))
     cache = cache if cache is not None else ResultCache()
     keys, inputs, calls = _table_keys(D, H, pols, kw)
-    # every polarity's entries in turn (_table_keys' order): the later ones find the first meshes stored (an
-    # absolute folder: a Dask worker may run elsewhere); one polarity shares nothing, so keeps nothing
-    shared = (str(cache.folder.parent.resolve()) if cache.enabled and cache.problem is None and len(pols) > 1
-              else None)
-    calls = [c + (shared,) for c in calls]
     if scheduler:  # before any entry is claimed or a progress bar drawn
         from ..._parallel import check_scheduler
 
         if any(_load(cache, k) is None for k in keys.values()):
             check_scheduler(scheduler, scheduler_timeout_s)
+    # every polarity's entries in turn (_table_keys' order): the later ones find the first meshes stored, in a
+    # folder of this call's own beside the cache (absolute: a Dask worker may run elsewhere), removed when the
+    # table is done (the meshes serve only the polarities computed together; kept, they were ~1 MB per entry
+    # that nothing read again); one polarity shares nothing
+    shared = (tempfile.mkdtemp(prefix=".array-meshes-", dir=cache.folder.parent.resolve())
+              if cache.enabled and cache.problem is None and len(pols) > 1 else None)
+    calls = [c + (shared,) for c in calls]
     entries = CachedEntries(ARRAY_CACHE_KIND, load=_load, record=_record, compute=_entry, desc="array forces")
-    found, n_cached = entries.get(keys, inputs, calls, cache, workers, progress, scheduler, scheduler_timeout_s)
+    try:
+        found, n_cached = entries.get(keys, inputs, calls, cache, workers, progress, scheduler, scheduler_timeout_s)
+    finally:
+        if shared is not None:
+            shutil.rmtree(shared, ignore_errors=True)
 
     def grid(attr):
         a = np.array([[[_nan(getattr(found[(p, Dv, Hv)], attr)) for Hv in H.tolist()] for Dv in D.tolist()]
