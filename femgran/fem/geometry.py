@@ -11,6 +11,7 @@ in scikit-fem's / VTK's node order (tetra10: vertices, then edges 01, 12, 02,
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.metadata
 import json
@@ -208,14 +209,21 @@ class CylinderSpec:
 
     def key(self) -> str:
         """Hash of every input (and of the mesher's version), naming the cache entry."""
-        try:
-            gmsh_version = importlib.metadata.version("gmsh")
-        except importlib.metadata.PackageNotFoundError:  # pragma: no cover
-            gmsh_version = "unknown"
+        gmsh_version = _gmsh_version()
         spec = {k: v for k, v in asdict(self).items()
                 if not (k in _KEY_OMITTED_DEFAULTS and v == _KEY_OMITTED_DEFAULTS[k])}
         payload = json.dumps({"spec": spec, "gmsh": gmsh_version, "format": _MESH_FORMAT}, sort_keys=True)
         return hashlib.sha256(payload.encode()).hexdigest()[:24]
+
+
+@functools.lru_cache(maxsize=1)
+def _gmsh_version() -> str:
+    """gmsh's installed version, looked up once (the package metadata scan cost ~0.5 ms per key: a study plans
+    128 of them)."""
+    try:
+        return importlib.metadata.version("gmsh")
+    except importlib.metadata.PackageNotFoundError:  # pragma: no cover
+        return "unknown"
 
 
 @dataclass(frozen=True, eq=False)
