@@ -154,10 +154,19 @@ def run_on_processes(fn, calls: list, workers: int, on_result, names: list | Non
 def _main_guard_hint() -> str:
     """Where this process runs a user's script, the other reason its spawned workers die at once: a script
     without ``if __name__ == "__main__":`` re-runs itself in each of them (see the workers' tracebacks)."""
+    import re
+
     main = sys.modules.get("__main__")
     spec = getattr(main, "__spec__", None)
-    if getattr(main, "__file__", None) is None or (spec is not None and spec.name.startswith("femgran")):
+    path = getattr(main, "__file__", None)
+    if path is None or (spec is not None and spec.name.startswith("femgran")):
         return ""
+    try:  # a script with the guard (the installed `femgran` command's, say) is not the cause
+        with open(path, encoding="utf-8", errors="replace") as fh:
+            if re.search(r"^\s*if\s+__name__\s*==\s*['\"]__main__['\"]\s*:", fh.read(), re.M):
+                return ""
+    except OSError:
+        pass
     return ("; or a script that starts workers without `if __name__ == '__main__':`, which each worker "
             "re-runs on starting")
 
@@ -220,12 +229,14 @@ class ForkedCall:
     """``fn()`` computing in one forked child beside this process's own work (:func:`start_forked`).
 
     :meth:`result` waits for it and returns ``(value, seconds)``, the child's own compute time; a failure
-    in the child raises there. Where forking is unsafe the call ran in this process at the start. The
-    child is a plain (not daemonic) process, so ``fn`` may start pools of its own.
+    in the child raises there, with the child's traceback as its cause. Where forking is unsafe the call
+    ran in this process at the start. The child is a plain (not daemonic) process, so ``fn`` may start
+    pools of its own; one never waited for is killed when this object goes or the interpreter exits.
     """
 
     def __init__(self, fn):
         import time
+        import weakref
 
         self._proc = self._conn = None
         if not fork_is_safe():
@@ -235,74 +246,101 @@ class ForkedCall:
         self._done = None
         ctx = mp.get_context("fork")
         self._conn, child_end = ctx.Pipe(duplex=False)
-        _FORKED_ONE.append(fn)
+        # fn travels by the fork itself (a forked Process's arguments are not pickled)
+        self._proc = ctx.Process(target=_forked_one_call, args=(child_end, os.getpid(), fn), daemon=False)
         try:
-            self._proc = ctx.Process(target=_forked_one_call, args=(child_end, os.getpid()), daemon=False)
             self._proc.start()
         finally:
-            _FORKED_ONE.pop()  # the child holds its own copy: the parent's stack is left as it was
             child_end.close()
+        # a child nobody waits for would keep the interpreter's exit waiting on its full pipe: killed instead
+        self._reaper = weakref.finalize(self, _kill_process, self._proc)
 
     def result(self) -> tuple:
         """(``fn()``, the seconds it took in the child)."""
+        import pickle
+
         from .errors import ComputationError
 
         if self._done is None:
             try:
-                status, value = self._conn.recv()
+                status, payload, trace = self._conn.recv()
             except EOFError:
+                self._proc.join(timeout=1.0)
                 raise ComputationError(f"a forked child died (exit code {self._proc.exitcode}) before it "
                                        "returned its result (killed, or out of memory)") from None
+            except BaseException:
+                self.close(kill=True)
+                raise
             finally:
                 self.close()
-            if status == "error":
-                raise value
-            self._done = value
+            if status == "ok":
+                self._done = payload
+            else:
+                try:
+                    exc = pickle.loads(payload)
+                except Exception:  # pickled, but it does not rebuild here: say it in words
+                    exc = ComputationError(f"the forked child failed:\n{trace}")
+                raise exc from _ChildTraceback(trace)
         return self._done
 
-    def close(self) -> None:
-        """Stop the child (still computing, its result is dropped)."""
+    def close(self, kill: bool = False) -> None:
+        """Stop the child (still computing, its result is dropped); ``kill``: at once, not after a second's grace."""
         if self._proc is not None:
-            if self._proc.is_alive():
+            if self._proc.is_alive() and not kill:
                 self._proc.join(timeout=1.0)  # it exits once its result is sent
-            if self._proc.is_alive():
-                self._proc.kill()
-                self._proc.join()
+            _kill_process(self._proc)
             self._conn.close()
+            self._reaper.detach()
             self._proc = None
 
     def __enter__(self):
         return self
 
     def __exit__(self, *exc):
-        if exc[0] is not None and self._proc is not None:  # the parent failed: the child's work is moot
-            self._proc.kill()
-        self.close()
+        self.close(kill=exc[0] is not None)  # the parent failed: the child's work is moot
 
 
-_FORKED_ONE = []  # the function a ForkedCall's child calls (inherited at the fork, never pickled)
+class _ChildTraceback(Exception):
+    """The traceback of a forked child's exception, as text (the cause of the exception raised here)."""
+
+    def __str__(self):
+        return "\n" + self.args[0]
 
 
-def _forked_one_call(conn, parent_pid: int) -> None:
+def _kill_process(proc) -> None:
+    if proc.is_alive():
+        proc.kill()
+    proc.join()
+
+
+def _forked_one_call(conn, parent_pid: int, fn) -> None:
+    import pickle
     import time
+    import traceback
 
     _forked_child(parent_pid)
     t = time.perf_counter()
     try:
-        msg = ("ok", (_FORKED_ONE[-1](), time.perf_counter() - t))
+        msg = ("ok", (fn(), time.perf_counter() - t), "")
     except BaseException as exc:  # handed to the parent, which raises it
-        msg = ("error", exc)
+        trace = traceback.format_exc()
+        try:
+            msg = ("error", pickle.dumps(exc), trace)
+        except Exception:  # the exception does not pickle: its words do
+            msg = ("error", pickle.dumps(RuntimeError(f"the forked child failed with {exc!r}")), trace)
     try:
         conn.send(msg)
-    except Exception as exc:  # the result (or the exception) does not pickle
-        conn.send(("error", RuntimeError(f"a forked child's {msg[0]} could not be sent back: {exc!r}")))
+    except Exception as exc:  # the result does not pickle
+        conn.send(("error", pickle.dumps(RuntimeError(f"a forked child's result could not be sent back: "
+                                                      f"{exc!r}")), ""))
     conn.close()
 
 
 def start_forked(fn) -> ForkedCall:
     """Start ``fn()`` in a forked child while this process goes on (as :func:`map_forked`'s children: one
     BLAS thread, dies with its parent; the result must pickle); where forking is unsafe, run it here now.
-    Use it as a context manager, or call :meth:`ForkedCall.result`: a child not waited for is stopped."""
+    Use it as a context manager, or call :meth:`ForkedCall.result`; a child not waited for is killed (on leaving
+    the context, when the call is collected, or at the interpreter's exit)."""
     return ForkedCall(fn)
 
 

@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import json
 import math
+import os
 
 import numpy as np
+
 import pytest
 
 import femgran.fem.magnetostatics.array_table as at
@@ -149,6 +151,26 @@ def test_the_polarities_share_the_first_mesh_and_nothing_else(tmp_path, monkeypa
         fresh = array_force(10e-3, 4e-3, polarity=pol, **kw)
         assert tab.F_N[p, 0, 0] == pytest.approx(fresh.F_N, rel=1e-9), pol
         assert tab.F0_N[p, 0, 0] == pytest.approx(fresh.F0_N, rel=1e-9), pol
+
+
+def test_a_killed_tables_mesh_folder_is_removed_by_the_next(tmp_path):
+    """A table killed mid-way leaves its mesh folder: the next table on this host removes it when its process is
+    gone, and leaves a live process's and another host's alone."""
+    import socket
+    import subprocess
+    import sys
+
+    host = socket.gethostname().replace("@", "_")
+    gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
+                          text=True).stdout.strip()
+    dead = tmp_path / f".array-meshes-{gone}@{host}@abc"
+    live = tmp_path / f".array-meshes-{os.getpid()}@{host}@def"
+    other = tmp_path / f".array-meshes-{gone}@not-{host}@ghi"
+    for d in (dead, live, other):
+        (d / "results").mkdir(parents=True)
+    made = at._mesh_folder(tmp_path)
+    assert not dead.exists() and live.exists() and other.exists()
+    assert made is not None and os.path.isdir(made) and f"{os.getpid()}@{host}@" in made
 
 
 # ----------------------------------------------------------------------------- the scene: F_N = "magnetic-array"

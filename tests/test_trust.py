@@ -223,6 +223,13 @@ def test_forked_map_equals_the_serial_one_and_runs_in_children(monkeypatch):
     assert _parallel.fork_is_safe()
 
 
+class _Unbuildable(Exception):
+    """Pickles, but does not rebuild from its args (its __init__ wants two)."""
+
+    def __init__(self, a, b):
+        super().__init__(f"{a} {b}")
+
+
 def test_start_forked_returns_the_childs_value_and_its_failure(monkeypatch):
     """start_forked: fn() runs in a forked child (another pid) while this process goes on; its value comes
     back with the child's own time, an exception in the child is raised here, a child that dies is named;
@@ -248,10 +255,24 @@ def test_start_forked_returns_the_childs_value_and_its_failure(monkeypatch):
     def fails():
         raise ValueError("bad input in the child")
 
-    with pytest.raises(ValueError, match="bad input in the child"):
+    with pytest.raises(ValueError, match="bad input in the child") as err:
         _parallel.start_forked(fails).result()
-    with pytest.raises(ComputationError, match="died"):
+    assert "in fails" in str(err.value.__cause__)  # the child's traceback, as the cause
+
+    def fails_oddly():
+        raise _Unbuildable("odd", "failure")
+
+    with pytest.raises(ComputationError, match="odd failure"):
+        _parallel.start_forked(fails_oddly).result()
+    with pytest.raises(ComputationError, match="died \\(exit code 3\\)"):
         _parallel.start_forked(lambda: os._exit(3)).result()
+    # a call nobody waits for: its child is killed when the call goes (else the interpreter's exit waits on it)
+    import numpy as np
+
+    left = _parallel.start_forked(lambda: np.ones(200_000))  # a result larger than the pipe holds
+    proc = left._proc
+    del left
+    assert not proc.is_alive()
     monkeypatch.setattr(_parallel, "_FORK_UNSAFE", ("os",))  # "loaded": always unsafe
     (pid, _), _ = _parallel.start_forked(work).result()
     assert pid == mine

@@ -13,10 +13,12 @@ the (D, H) grid, and the report draws both (:func:`femgran.report.plots.array_fo
 from __future__ import annotations
 
 import math
+import os
 import shutil
 import tempfile
 import time
 from dataclasses import asdict, dataclass, fields
+from pathlib import Path
 
 import numpy as np
 
@@ -235,11 +237,12 @@ def array_force_table(diameters, heights, *, polarities=POLARITIES, beads=5, Br_
     # folder of this call's own beside the cache (absolute: a Dask worker may run elsewhere), removed when the
     # table is done (the meshes serve only the polarities computed together; kept, they were ~1 MB per entry
     # that nothing read again); one polarity shares nothing
-    shared = (tempfile.mkdtemp(prefix=".array-meshes-", dir=cache.folder.parent.resolve())
-              if cache.enabled and cache.problem is None and len(pols) > 1 else None)
-    calls = [c + (shared,) for c in calls]
+    shared = None
     entries = CachedEntries(ARRAY_CACHE_KIND, load=_load, record=_record, compute=_entry, desc="array forces")
     try:
+        if cache.enabled and cache.problem is None and len(pols) > 1:
+            shared = _mesh_folder(cache.folder.parent.resolve())
+        calls = [c + (shared,) for c in calls]
         found, n_cached = entries.get(keys, inputs, calls, cache, workers, progress, scheduler, scheduler_timeout_s)
     finally:
         if shared is not None:
@@ -255,6 +258,32 @@ def array_force_table(diameters, heights, *, polarities=POLARITIES, beads=5, Br_
     H.setflags(write=False)
     return ArrayForceTable(pols, D, H, beads, grid("F_N"), grid("F_error_estimate_rel"), grid("F0_N"),
                            grid("F0_error_estimate_rel"), time.perf_counter() - t0, n_cached)
+
+
+_MESH_FOLDER_PREFIX = ".array-meshes-"
+
+
+def _mesh_folder(root: Path) -> str | None:
+    """A new folder in ``root`` for one table's shared meshes, named by this process and host (None if none can
+    be made: the entries then mesh alone). Folders this host's processes left and that are gone (killed
+    mid-table) are removed."""
+    import socket
+
+    host = socket.gethostname().replace("@", "_")
+    for old in root.glob(f"{_MESH_FOLDER_PREFIX}*@*@*"):
+        try:
+            pid, owner, _ = old.name[len(_MESH_FOLDER_PREFIX):].split("@", 2)
+            if owner != host:
+                continue  # another machine's (a cache shared over a network): its process is not ours to ask
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            shutil.rmtree(old, ignore_errors=True)
+        except (ValueError, OSError):  # not ours, or a process we may not signal: left alone
+            pass
+    try:
+        return tempfile.mkdtemp(prefix=f"{_MESH_FOLDER_PREFIX}{os.getpid()}@{host}@", dir=root)
+    except OSError:
+        return None
 
 
 def _table_keys(D, H, pols, kw: dict) -> tuple[dict, dict, list]:
