@@ -283,6 +283,11 @@ class ForkedCall:
                 raise exc from _ChildTraceback(trace)
         return self._done
 
+    def check(self) -> None:
+        """If the child has finished, take its result now: a failure raises here, before the caller's next stage."""
+        if self._done is None and self._proc is not None and self._conn.poll():
+            self.result()
+
     def close(self, kill: bool = False) -> None:
         """Stop the child (still computing, its result is dropped); ``kill``: at once, not after a second's grace."""
         if self._proc is not None:

@@ -255,6 +255,10 @@ def test_start_forked_returns_the_childs_value_and_its_failure(monkeypatch):
     def fails():
         raise ValueError("bad input in the child")
 
+    call = _parallel.start_forked(fails)
+    call._proc.join()
+    with pytest.raises(ValueError, match="bad input in the child"):
+        call.check()  # finished: its failure raises at the first check
     with pytest.raises(ValueError, match="bad input in the child") as err:
         _parallel.start_forked(fails).result()
     assert "in fails" in str(err.value.__cause__)  # the child's traceback, as the cause

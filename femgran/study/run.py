@@ -337,6 +337,7 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
         if run_joint:
             with _timed(timings, "joint-forces"):
                 forces = joint_forces(scene, cache, workers, progress, scheduler, scheduler_timeout_s)
+            sweep.check()  # a failed sweep stops the run here, not after the joint test
             with _timed(timings, "joint", lattice=True):
                 grid = solved.joint()
                 joint = joint_test(scene, forces, JointMagnets(grid) if grid else None,
