@@ -46,7 +46,7 @@ from .explanations import (
 from .measurements import PAPER_MEASUREMENTS, PAPER_MODEL_CLAIMS, JointSettings, Measurement
 from .observables import Observable
 from .plan import setup_for
-from .scene import Scene
+from .scene import Scene, short_height_mm
 
 __all__ = ["JOINT_HYPOTHESES", "FORCE_MODEL_SPREAD", "JUMP_RATIO", "LAMBDA_SCAN_UM", "DIP_WINDOWS", "ForceGrid",
            "JointMagnets", "JointContext", "ModelFactory", "Tolerance", "JointCheck", "JointPoint", "Region",
@@ -721,12 +721,6 @@ def joint_test(scene: Scene, forces: ForceGrid, magnets: JointMagnets | None = N
     disc = _discriminators(tol, [r for r, _, _ in chosen], done[len(judged_at):])
     return JointResult(tuple(measurements), PAPER_MODEL_CLAIMS, tol, js, Df, Hf, pols, js.drive_kinds, F_f, F0_f,
                        F_ok, F0_ok, tuple(regions), tuple(disc), forces)
-
-
-def short_height_mm(scene: Scene) -> float:
-    """The 4 mm magnets' height [mm]: the scene magnet named ``short`` (else the second), else 4 mm."""
-    short = [m for m in scene.magnets if m.name == "short"] or list(scene.magnets[1:2])
-    return short[0].height_mm if short else 4.0
 
 
 def _force_ok(pred, err, m: Measurement, spread: tuple):

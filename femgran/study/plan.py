@@ -28,7 +28,7 @@ from ..fem.solution import coarse_spec, magnet_inputs
 from ..lattice import ChainSetup, paper_setup, solve_frequencies
 from ..limits import SECONDS_PER_FEM_SOLVE, check_budget
 from ..materials import NDFEB
-from .scene import COMPUTE_ITEMS, MagnetEntry, Scene
+from .scene import COMPUTE_ITEMS, MagnetEntry, Scene, short_height_mm
 
 __all__ = ["FemJob", "Plan", "plan_scene", "check_plan_budget", "setup_for", "sweep_specs", "sweep_label", "CALIBRATION_RTOL",
            "convention_fields", "joint_specs", "joint_label", "joint_force_heights", "Solutions"]
@@ -376,8 +376,6 @@ def joint_label(spec: MagnetSpec) -> str:
 
 def joint_force_heights(scene: Scene) -> tuple:
     """The heights of the joint test's array-force grid [mm]: ``force_heights_mm`` and the short magnets'."""
-    from .joint import short_height_mm
-
     return tuple(sorted(set(scene.joint.force_heights_mm) | {short_height_mm(scene)}))
 
 
@@ -387,8 +385,6 @@ def joint_specs(scene: Scene) -> list:
     js = scene.joint
     if not js.enabled or not scene.magnets:
         return []
-    from .joint import short_height_mm
-
     tall = scene.magnets[0]
     out = []
     for D in js.diameters_mm:

@@ -46,7 +46,7 @@ from .observables import HypothesesSettings, Observable, parse_hypotheses, parse
 __all__ = [
     "SceneError", "Scene", "StudySpec", "BeadsSpec", "ContactsSpec", "MagnetEntry", "MeshSettings",
     "ChainSettings", "MapSettings", "TableSettings", "Observable", "HypothesesSettings", "COMPUTE_ITEMS", "FEM_ITEMS", "load_scene",
-    "parse_scene", "default_scene_path", "scenes_dir",
+    "parse_scene", "default_scene_path", "scenes_dir", "short_height_mm",
 ]
 
 #: What a scene can ask for.
@@ -452,3 +452,9 @@ def scenes_dir() -> Path:
 def default_scene_path() -> Path:
     """The paper's study, ``paper.toml``."""
     return scenes_dir() / "paper.toml"
+
+
+def short_height_mm(scene: Scene) -> float:
+    """The 4 mm magnets' height [mm]: the scene magnet named ``short`` (else the second), else 4 mm."""
+    short = [m for m in scene.magnets if m.name == "short"] or list(scene.magnets[1:2])
+    return short[0].height_mm if short else 4.0
