@@ -262,17 +262,16 @@ class ForkedCall:
         from .errors import ComputationError
 
         if self._done is None:
+            received = False
             try:
                 status, payload, trace = self._conn.recv()
+                received = True
             except EOFError:
                 self._proc.join(timeout=1.0)
                 raise ComputationError(f"a forked child died (exit code {self._proc.exitcode}) before it "
                                        "returned its result (killed, or out of memory)") from None
-            except BaseException:
-                self.close(kill=True)
-                raise
             finally:
-                self.close()
+                self.close(kill=not received)  # interrupted while waiting (Ctrl-C): at once
             if status == "ok":
                 self._done = payload
             else:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 import sys
 import time
-from contextlib import contextmanager, nullcontext
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -326,15 +326,10 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
         if "hypothesis" in items:
             hyp = hypothesis(scene, magnets, solved, {n: c.lower_edge_Hz for n, c in coupled.items()}, cache)
     expl = joint = None
-    run_joint = "hypothesis" in items and scene.joint.enabled and scene.magnets
-    # the single-unknown sweep is independent of the joint test: a forked child computes it beside the joint
-    # stages (its "explanations" timing is the child's own time), else it runs here first
-    with start_forked(lambda: _explanations(scene, magnets, solved, cache, progress)) if run_joint else \
-            nullcontext() as sweep:
-        if "hypothesis" in items and not run_joint:
-            with _timed(timings, "explanations", lattice=True):
-                expl = _explanations(scene, magnets, solved, cache, progress)
-        if run_joint:
+    if "hypothesis" in items and scene.joint.enabled and scene.magnets:
+        # the single-unknown sweep is independent of the joint test: a forked child computes it beside the joint
+        # stages (its "explanations" timing is the child's own time)
+        with start_forked(lambda: _explanations(scene, magnets, solved, cache, progress)) as sweep:
             with _timed(timings, "joint-forces"):
                 forces = joint_forces(scene, cache, workers, progress, scheduler, scheduler_timeout_s)
             sweep.check()  # a failed sweep stops the run here, not after the joint test
@@ -343,6 +338,9 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
                 joint = joint_test(scene, forces, JointMagnets(grid) if grid else None,
                                    lambda m: _progress(m, progress))
             expl, timings["explanations"] = sweep.result()
+    elif "hypothesis" in items:
+        with _timed(timings, "explanations"):
+            expl = _explanations(scene, magnets, solved, cache, progress)
     cbands, cbands_by_plane, spectra = _waves(scene, items, planes, setup, magnets, timings, progress)
     with _timed(timings, "table", lattice=True):
         table = _table(scene, magnets, solved.table()) if "substrate-table" in items else None
