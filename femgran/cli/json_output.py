@@ -790,6 +790,27 @@ def modes_magnet(modes, model, spec, timings, rotation_residuals, *, f_flex1_err
     return out
 
 
+def modes_axisymmetric(modes, spec, timings, backend: str, *, f_flex1_error_rel=None, note=None) -> dict:
+    """``modes --method axisymmetric``: an :class:`~femgran.fem.axisymmetric.AxisymmetricModes` of ``spec``.
+
+    The keys of :func:`modes_magnet` (``ndof``: the largest harmonic's free DOF), with ``method``,
+    ``section_order`` and ``ndof_by_harmonic``; each mode record carries its ``harmonic``.
+    """
+    out = {"modes": modes.records(), "ndof": max(modes.ndof.values()),
+           "ndof_by_harmonic": {str(n): d for n, d in modes.ndof.items()}, "mesh": modes.mesh.summary(),
+           "timings_s": timings, "backend": backend, "orthogonality_error": modes.orthogonality_error,
+           "method": "axisymmetric", "section_order": modes.order}
+    if "flexural" in modes.kinds:
+        out["f_flex1_Hz"] = modes.first_flexural_Hz()
+        if f_flex1_error_rel is not None:
+            out["f_flex1_error_estimate_rel"] = f_flex1_error_rel
+    out["top"] = spec.top
+    if note:
+        out["note"] = note
+    out["paper_f_flex1_Hz"] = {"tall": paper.TALL_FLEX1_HZ, "short_4mm": paper.SHORT_FLEX1_HZ}
+    return out
+
+
 def modes_mesh(modes, model, mesh: dict, timings, rotation_residuals) -> dict:
     """``modes --mesh``: the modes of a user's body (``mesh``: its summary with groups and supports)."""
     material = next(iter(model.materials.values()))

@@ -19,6 +19,7 @@ from ..fem.magnet import build_magnet, calibrate_height
 from ..fem.modes import CLASSIFY, solve_modes, solve_modes_up_to
 from ..fem.solvers import check_backend
 from ..limits import ASPECT_RANGE, BYTES_PER_DOF, MAX_FREQUENCIES, MAX_SOLVED_MODES
+from ..fem.axisymmetric import DEFAULT_SECTION_ORDER, FINE_SECTION_ORDER
 from ..materials import NDFEB, PRESETS, Material
 from ..fem.solution import two_level_error
 from ..report.modeshapes import render_mode_png
@@ -29,6 +30,9 @@ from ._options import (add_common, add_magnet_options, add_top_options, assumpti
                        size_guard)
 
 __all__ = ["register", "compliance_of"]
+
+#: ``modes --method``: the whole magnet in tetrahedra, or its section by circumferential harmonics.
+MODE_METHODS = ("3d", "axisymmetric")
 
 
 def register(sub) -> None:
@@ -44,6 +48,15 @@ def register(sub) -> None:
                         "'none'; rigid modes are always 'rigid' (%(default)s)")
     p.add_argument("--no-error-estimate", dest="error_estimate", action="store_false",
                    help="skip the coarser second solve that estimates f1's discretisation error (default: estimate it)")
+    p.add_argument("--method", choices=MODE_METHODS, default="3d",
+                   help="'3d': tetrahedra through the whole magnet (any top, support or --mesh); 'axisymmetric': "
+                        "circumferential harmonics on the magnet's meridional section, quads of order "
+                        "--section-order graded toward the clamped edge (a free top, clamped or glue support; "
+                        "f1 to about 1e-5 in a fraction of the 3D time; --order and --classify unused, no mode "
+                        "shape files) (%(default)s)")
+    p.add_argument("--section-order", type=int, default=None,
+                   help=f"element order p of the axisymmetric section ({DEFAULT_SECTION_ORDER}; "
+                        f"{FINE_SECTION_ORDER} with --resolution fine)")
     add_common(p)
     p.set_defaults(func=cmd_modes)
 
@@ -208,6 +221,10 @@ def cmd_modes(args) -> dict:
     if not 1 <= args.n <= MAX_SOLVED_MODES:
         raise ValueError(f"--n must be in [1, {MAX_SOLVED_MODES}] (one Lanczos solve; split a larger range), "
                          f"got {args.n}")
+    if args.method == "axisymmetric":
+        return cmd_modes_axisymmetric(args)
+    if args.section_order is not None:
+        raise ValueError("--section-order is the axisymmetric method's: add --method axisymmetric")
     if args.mesh is not None:
         return cmd_modes_mesh(args)
     _mesh_only(args, "fix", "material")
@@ -241,6 +258,53 @@ def cmd_modes(args) -> dict:
         if "f_flex1_error_estimate_rel" in result:
             print(f"first flexural {f1:.2f} Hz, estimated discretisation error "
                   f"{result['f_flex1_error_estimate_rel']:.1e} (paper: 3.4 kHz tall, 22.7 kHz for 4 mm)")
+        if note:
+            print(f"note: {note}")
+    return result
+
+
+def cmd_modes_axisymmetric(args) -> dict:
+    """``modes --method axisymmetric``: the magnet's lowest modes from its circumferential harmonics."""
+    from ..fem.axisymmetric import SECTION_BACKEND, axisymmetric_modes, flexural_error_estimate
+
+    if args.mesh is not None:
+        raise ValueError("--method axisymmetric solves the magnet's own cylinder: a --mesh needs --method 3d")
+    _mesh_only(args, "fix", "material")
+    p = args.section_order
+    if p is not None and not 1 <= p <= 12:
+        raise ValueError(f"--section-order must be in [1, 12], got {p}")
+    spec = magnet_from_args(args)
+    if spec.top != "free":
+        raise ValueError(f"--method axisymmetric solves a free top; --top {spec.top} needs --method 3d")
+    backend = SECTION_BACKEND if args.backend == "auto" else args.backend
+    size = None if args.mesh_size_mm is None else args.mesh_size_mm * 1e-3
+    t = time.perf_counter()
+    modes = axisymmetric_modes(spec, args.n, order=p, size=size, backend=backend)
+    timings = dict(modes.timings_s)
+    f1 = modes.first_flexural_Hz() if "flexural" in modes.kinds else None
+    err = None
+    if f1 is not None and args.error_estimate and modes.order >= 3:
+        t1 = time.perf_counter()
+        err = flexural_error_estimate(spec, f1, modes.order, size=size, backend=backend)
+        timings["error_estimate"] = time.perf_counter() - t1
+    timings["total"] = time.perf_counter() - t
+    note = assumption_note(spec)
+    result = json_output.modes_axisymmetric(modes, spec, timings, backend, f_flex1_error_rel=err, note=note)
+    if args.out:
+        rows = [(i, r["f_Hz"], r["kind"], r["polarisation"] or "", r["harmonic"], r["residual"])
+                for i, r in enumerate(result["modes"])]
+        write_csv(args.out / "modes.csv", ["mode", "f_Hz", "kind", "polarisation", "harmonic", "residual"], rows)
+        write_json(args.out / "provenance.json", provenance("modes", magnet_inputs(args), timings, result=result))
+    if not args.json:
+        print(f"magnet D = {spec.diameter * 1e3:g} mm, H = {spec.height * 1e3:g} mm, {spec.support}; axisymmetric "
+              f"section, order {modes.order}, {modes.mesh.n_elements} quads, {result['ndof']} DOF per harmonic "
+              f"(harmonics 0-{max(modes.ndof)})")
+        for i, r in enumerate(result["modes"]):
+            print(f"  {i:2d}  {r['f_Hz']:12.2f} Hz  {r['kind']:<10} {r['polarisation'] or '':<6} "
+                  f"n = {r['harmonic']:<3d} residual {r['residual']:.1e}")
+        if err is not None:
+            print(f"first flexural {f1:.2f} Hz, estimated discretisation error {err:.1e} "
+                  "(paper: 3.4 kHz tall, 22.7 kHz for 4 mm)")
         if note:
             print(f"note: {note}")
     return result

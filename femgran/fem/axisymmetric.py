@@ -1,0 +1,487 @@
+"""Modes of a magnet by circumferential harmonics: its meridional section, high-order quads.
+
+A cylinder (with or without its glue layer) is a body of revolution, so its displacement splits
+into circumferential harmonics n = 0, 1, 2, ... that do not couple. In harmonic n,
+
+    u_r = U(r, z) cos n theta,   u_theta = V(r, z) sin n theta,   u_z = W(r, z) cos n theta
+
+(for n = 0, u_theta = V(r, z): torsion), and the 3D eigenproblem becomes one 2D eigenproblem per
+n on the section [0, R] x [z_0, H], with the strains
+
+    e_rr = U_r,  e_tt = (U + n V) / r,  e_zz = W_z,  g_rz = U_z + W_r,
+    g_rt = V_r - (V + n U) / r,  g_tz = V_z - n W / r,
+
+and the energy and mass integrals weighted by r (the factor integral of cos^2 or sin^2 over theta is
+common to both and cancels). Each n >= 1 eigenvalue is two 3D modes (the cos and the sin family:
+the x- and z-polarised modes of a body along y). The flexural modes are n = 1, torsion and the
+axial (and radial) modes n = 0. On the axis the harmonic must be regular: U = V = 0 for n = 0,
+W = 0 and U + V = 0 for n = 1, U = V = W = 0 for n >= 2.
+
+The section is meshed with tensor-product Lagrange quads of order p (scikit-fem's
+``ElementQuadP``), of about min(R, H) side, refined geometrically toward the singular corners --
+the clamped edge and, with a glue layer, the glue's edges -- as hp-FEM resolves a corner
+singularity: the error then falls geometrically with p (about 7x per order on the three magnets of
+``benchmarks/bench_vs_ngsolve.py``). The element matrices are formed vectorised from the scalar
+basis (K(n) = K0 + n K1 + n^2 K2 is assembled once for all harmonics).
+
+Frame: the section's z is femgran's magnet axis y (base at 0, top at H, a glue layer below 0).
+Only a free top (no bead) and the clamped and glue supports are solved here; anything else needs
+the 3D model (:func:`femgran.fem.magnet.magnet_modes`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ComputationError
+from ..materials import Material, lame_parameters
+from .eigencheck import backward_errors
+
+__all__ = ["SectionMesh", "AxisymmetricModes", "section_mesh", "axisymmetric_modes", "harmonic_frequencies",
+           "DEFAULT_SECTION_ORDER", "FINE_SECTION_ORDER"]
+
+#: Element order p of the section at the default resolution: f1 within 1.3e-5 of NGSolve's p7 reference on
+#: the tall, the 4 mm and the 1 mm magnet (docs/validation.md); ``fine`` uses FINE_SECTION_ORDER.
+DEFAULT_SECTION_ORDER = 4
+FINE_SECTION_ORDER = 6
+#: Geometric refinement toward each singular corner: levels, and the ratio of successive element sizes
+#: (hp-FEM's usual 0.15; 3 levels and 5 agree to 7e-8 at p = 4 on the tall magnet).
+CORNER_LEVELS, CORNER_RATIO = 3, 0.15
+#: The factorisation of a section's K: SciPy's SuperLU factors and solves these 2D systems (2-5k DOF with dense
+#: element blocks) 1.5-3x faster than PARDISO (measured on the tall magnet at p = 4).
+SECTION_BACKEND = "superlu"
+#: Harmonics tried before giving up finding the lowest modes (they rise about linearly with n).
+MAX_HARMONIC = 200
+
+
+@dataclass(frozen=True)
+class SectionMesh:
+    """The meridional section's tensor-product grid: r and z break points [m], and the glue rows.
+
+    Attributes
+    ----------
+    r, z : ndarray
+        Grid lines (r from 0 to R; z from the clamped bottom to H).
+    glue_below : float
+        Rows below this z are glue (-inf without a glue layer).
+    """
+
+    r: np.ndarray
+    z: np.ndarray
+    glue_below: float = -math.inf
+
+    @property
+    def n_elements(self) -> int:
+        """Number of quads."""
+        return (self.r.size - 1) * (self.z.size - 1)
+
+    def summary(self) -> dict:
+        """Element counts, the smallest element side and the largest (``size_mm``), for JSON output."""
+        return {"quads": self.n_elements, "r_lines": int(self.r.size), "z_lines": int(self.z.size),
+                "min_size_mm": float(min(np.diff(self.r).min(), np.diff(self.z).min()) * 1e3),
+                "size_mm": float(max(np.diff(self.r).max(), np.diff(self.z).max()) * 1e3)}
+
+
+def _graded_lines(breaks, size: float, singular, levels: int, ratio: float) -> np.ndarray:
+    """Grid lines through ``breaks``, at most ``size`` apart, refined geometrically toward each
+    point of ``singular`` (both sides): the element next to it is split at ratio^k of its length."""
+    breaks = np.unique(np.asarray(breaks, dtype=float))
+    lines = [breaks[:1]]
+    for a, b in zip(breaks[:-1], breaks[1:]):
+        lines.append(np.linspace(a, b, max(1, math.ceil((b - a) / size - 1e-9)) + 1)[1:])
+    x = np.concatenate(lines)
+    extra = []
+    for s in singular:
+        i = int(np.argmin(np.abs(x - s)))
+        steps = ratio ** np.arange(1, levels + 1)
+        if i > 0:
+            extra.append(s - (s - x[i - 1]) * steps)
+        if i < x.size - 1:
+            extra.append(s + (x[i + 1] - s) * steps)
+    return np.unique(np.concatenate([x, *extra])) if extra else x
+
+
+def section_mesh(diameter: float, height: float, glue_thickness: float = 0.0, *, size: float | None = None,
+                 levels: int = CORNER_LEVELS, ratio: float = CORNER_RATIO) -> SectionMesh:
+    """The section's grid: quads of about ``size`` (default min(R, H)), graded toward the singular corners.
+
+    The clamped edge (r = R at the bottom) is singular; with a glue layer of ``glue_thickness`` (below
+    z = 0, clamped at its bottom) so is the glue's top edge, where two materials meet a free surface.
+    The glue layer is one row of elements, graded toward both its edges.
+    """
+    R, H, t = diameter / 2, height, glue_thickness
+    for name, v in (("diameter", diameter), ("height", height)):
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"magnet {name} must be > 0 m, got {v!r}")
+    if not (math.isfinite(t) and t >= 0):
+        raise ValueError(f"glue thickness must be >= 0 m, got {t!r}")
+    h = min(R, H) if size is None else float(size)
+    if not (math.isfinite(h) and h > 0):
+        raise ValueError(f"section element size must be > 0 m, got {size!r}")
+    if not (isinstance(levels, int) and levels >= 0 and 0 < ratio < 1):
+        raise ValueError(f"corner grading needs levels >= 0 and a ratio in (0, 1), got {levels!r}, {ratio!r}")
+    r = _graded_lines([0.0, R], h, [R], levels, ratio)
+    if t > 0:
+        z = _graded_lines([-t, 0.0, H], h, [-t, 0.0], levels, ratio)
+        return SectionMesh(r=r, z=z, glue_below=0.0)
+    return SectionMesh(r=r, z=_graded_lines([0.0, H], h, [0.0], levels, ratio))
+
+
+# ----------------------------------------------------------------------------- assembly
+
+
+@dataclass(frozen=True, eq=False)
+class _Section:
+    """A section's assembled harmonic matrices: K(n) = K0 + n K1 + n^2 K2, M; the axis and base DOFs."""
+
+    K0: object
+    K1: object
+    K2: object
+    M: object
+    axis: np.ndarray  # scalar DOFs on r = 0
+    base: np.ndarray  # scalar DOFs on the clamped bottom
+    n_scalar: int
+    # the quadrature data the classification reuses: per element, basis values, r, weights and row index
+    phi: np.ndarray  # (nb, nel, nq)
+    elem_dofs: np.ndarray  # (nb, nel)
+    rq: np.ndarray  # (nel, nq)
+    wq: np.ndarray  # (nel, nq): rho r dx
+    row: np.ndarray  # (nel,) the element's z row
+
+
+def _isotropic_D(mat: Material) -> np.ndarray:
+    """The 6x6 matrix of the energy in (e_rr, e_tt, e_zz, g_rz, g_rt, g_tz) (engineering shears)."""
+    lam, mu = lame_parameters(mat.E, mat.nu)
+    D = np.zeros((6, 6))
+    D[:3, :3] = lam
+    D[[0, 1, 2], [0, 1, 2]] += 2 * mu
+    D[[3, 4, 5], [3, 4, 5]] = mu
+    return D
+
+
+def _assemble(mesh: SectionMesh, order: int, magnet: Material, glue: Material | None) -> _Section:
+    from scipy import sparse
+    from skfem import Basis, ElementQuad1, ElementQuad2, ElementQuadP, MeshQuad
+
+    m = MeshQuad.init_tensor(mesh.r, mesh.z)
+    element = {1: ElementQuad1, 2: ElementQuad2}.get(order, lambda: ElementQuadP(order))()  # the same spaces
+    # r-weighted products of degree-p polynomials with 1/r terms: 2p + 2 integrates them to round-off
+    sb = Basis(m, element, intorder=2 * order + 2)
+    nb, nel = sb.element_dofs.shape
+    phi = np.stack([sb.basis[i][0].value for i in range(nb)])  # (nb, nel, nq)
+    grad = np.stack([sb.basis[i][0].grad for i in range(nb)])  # (nb, 2, nel, nq)
+    x = sb.global_coordinates().value  # (2, nel, nq)
+    r, dx = x[0], sb.dx
+    if np.any(r <= 0):
+        raise ComputationError("a quadrature point lies on the axis: the section's 1/r terms are undefined there")
+    zc = m.p[1, m.t].mean(axis=0)
+    in_glue = zc < mesh.glue_below
+    mats = [glue if g else magnet for g in in_glue]
+    Ds = np.stack([_isotropic_D(mt) for mt in mats])  # (nel, 6, 6)
+    rho = np.array([mt.rho for mt in mats])
+    dr, dz = grad[:, 0], grad[:, 1]
+    inv_r = 1.0 / r
+    nq = r.shape[1]
+    # B0, B1: strains of each vector basis function (3 nb, U V W interleaved), n-free and n-coefficient parts
+    B0 = np.zeros((nel, nq, 6, 3 * nb))
+    B1 = np.zeros((nel, nq, 6, 3 * nb))
+    t = lambda a: np.moveaxis(a, 0, -1)  # noqa: E731 (nb, nel, nq) -> (nel, nq, nb)
+    U, V, W = slice(0, None, 3), slice(1, None, 3), slice(2, None, 3)
+    B0[:, :, 0, U] = t(dr)
+    B0[:, :, 1, U] = t(phi * inv_r)
+    B0[:, :, 2, W] = t(dz)
+    B0[:, :, 3, U] = t(dz)
+    B0[:, :, 3, W] = t(dr)
+    B0[:, :, 4, V] = t(dr - phi * inv_r)
+    B0[:, :, 5, V] = t(dz)
+    B1[:, :, 1, V] = t(phi * inv_r)
+    B1[:, :, 4, U] = t(-phi * inv_r)
+    B1[:, :, 5, W] = t(-phi * inv_r)
+    w = r * dx  # (nel, nq)
+    # B^T (w D B) per element as batched matrix products (einsum's loops were 10x slower)
+    DB0 = (Ds[:, None] @ B0 * w[:, :, None, None]).reshape(nel, nq * 6, 3 * nb)
+    DB1 = (Ds[:, None] @ B1 * w[:, :, None, None]).reshape(nel, nq * 6, 3 * nb)
+    B0t = np.swapaxes(B0.reshape(nel, nq * 6, 3 * nb), 1, 2)
+    k0 = B0t @ DB0
+    k1 = B0t @ DB1
+    k1 = k1 + np.swapaxes(k1, 1, 2)
+    k2 = np.swapaxes(B1.reshape(nel, nq * 6, 3 * nb), 1, 2) @ DB1
+    ms = np.einsum("ieq,jeq,eq->eij", phi, phi, w * rho[:, None])  # scalar mass (nel, nb, nb)
+    me = np.zeros((nel, 3 * nb, 3 * nb))
+    for c in range(3):
+        me[:, c::3, c::3] = ms
+    gd = (3 * sb.element_dofs.T[:, :, None] + np.arange(3)[None, None, :]).reshape(nel, 3 * nb)  # (nel, 3nb)
+    rows = np.repeat(gd, 3 * nb, axis=1).ravel()
+    cols = np.tile(gd, (1, 3 * nb)).ravel()
+    N = 3 * sb.N
+
+    def coo(ke):
+        return sparse.csr_matrix((ke.ravel(), (rows, cols)), shape=(N, N))
+
+    scalar = Basis(m, element, intorder=1)
+    axis = scalar.get_dofs(lambda p: p[0] < 1e-12 * mesh.r[-1]).all()
+    zb = mesh.z[0]
+    base = scalar.get_dofs(lambda p: np.abs(p[1] - zb) < 1e-12 * (mesh.z[-1] - zb)).all()
+    row = np.searchsorted(mesh.z, zc) - 1
+    return _Section(K0=coo(k0), K1=coo(k1), K2=coo(k2), M=coo(me), axis=axis, base=base, n_scalar=sb.N,
+                    phi=phi, elem_dofs=sb.element_dofs, rq=r, wq=w * rho[:, None], row=row)
+
+
+def _reduction(sec: _Section, n: int):
+    """The map T from the free DOFs of harmonic n to all: clamped base and the axis' regularity."""
+    from scipy import sparse
+
+    N = 3 * sec.n_scalar
+    fixed = np.zeros(N, dtype=bool)
+    for c in range(3):
+        fixed[3 * sec.base + c] = True
+    ax = sec.axis
+    comps = {0: (0, 1), 1: (2,)}.get(n, (0, 1, 2))
+    for c in comps:
+        fixed[3 * ax + c] = True
+    slave = np.zeros(N, dtype=bool)
+    master = np.array([], dtype=int)
+    if n == 1:  # U + V = 0 on the axis: V follows U
+        master = 3 * ax[~fixed[3 * ax]]
+        slave[master + 1] = True
+    keep = np.flatnonzero(~fixed & ~slave)
+    col = -np.ones(N, dtype=int)
+    col[keep] = np.arange(keep.size)
+    rows = np.concatenate([keep, master + 1])
+    cols = np.concatenate([col[keep], col[master]])
+    vals = np.concatenate([np.ones(keep.size), -np.ones(master.size)])
+    return sparse.csr_matrix((vals, (rows, cols)), shape=(N, keep.size))
+
+
+def _solve_harmonic(sec: _Section, n: int, k: int, backend: str = SECTION_BACKEND):
+    """The k lowest eigenpairs of harmonic n: (omega^2 ascending, vectors on all DOFs, backward errors, DOF)."""
+    from scipy.sparse.linalg import eigsh
+
+    from .solvers import factorize
+
+    T = _reduction(sec, n)
+    K = (T.T @ (sec.K0 + n * sec.K1 + n * n * sec.K2) @ T).tocsr()
+    M = (T.T @ sec.M @ T).tocsr()
+    k = min(k, K.shape[0] - 2)
+    if k < 1:
+        raise ComputationError(f"harmonic {n} has {K.shape[0]} free DOF: too few to solve")
+    fac = factorize(K, backend)  # clamped: K is positive definite, shift 0
+    try:
+        lam, X = eigsh(K, k=k, M=M, sigma=0.0, which="LM", OPinv=fac.as_operator())
+    finally:
+        fac.free()
+    order = np.argsort(lam)
+    lam, X = lam[order], X[:, order]
+    if not np.all(np.isfinite(lam)) or np.any(lam <= 0):
+        raise ComputationError(f"harmonic {n}: non-positive or non-finite eigenvalues {lam[:3]!r} of a clamped body")
+    eta = backward_errors(K, M, X, lam)
+    ortho = float(np.abs(X.T @ (M @ X) - np.eye(X.shape[1])).max())
+    return lam, T @ X, eta, K.shape[0], ortho
+
+
+# ----------------------------------------------------------------------------- classification
+
+
+def _section_shares(sec: _Section, n: int, X: np.ndarray) -> np.ndarray:
+    """Per mode, the kinetic-energy shares of the beam-like section motions (as the 3D classifier's
+    slice fits, :func:`femgran.fem.classify.classify_modes`): columns bending, torsion, axial.
+
+    Each element row of the section is a slice; in it the mode is fitted, mass-weighted, by
+    n = 1: translation + rotation of the section, (U, V, W) = (a, -a, phi r); n = 0: rotation about
+    the axis, V = omega r, and axial translation, W = c. Other harmonics have no beam-like motion.
+    """
+    out = np.zeros((X.shape[1], 3))
+    if n > 1:
+        return out
+    ed = sec.elem_dofs  # (nb, nel)
+    fields = [np.einsum("ieq,iem->eqm", sec.phi, X[3 * ed + c]) for c in range(3)]  # (nel, nq, m)
+    w, r = sec.wq, sec.rq
+    total = sum(np.einsum("eq,eqm->m", w, f * f) for f in fields)
+    one, zero = np.ones_like(r), np.zeros_like(r)
+    if n == 1:
+        families = {0: [(one, -one, zero), (zero, zero, r)]}
+    else:
+        families = {1: [(zero, r, zero)], 2: [(zero, zero, one)]}
+    for col, fam in families.items():
+        cap = np.zeros(X.shape[1])
+        for s in np.unique(sec.row):
+            e = sec.row == s
+            B = [np.stack(b)[:, e] for b in fam]  # each (3, ne, nq)
+            A = np.array([[np.sum(w[e] * np.sum(bi * bj, axis=0)) for bj in B] for bi in B])
+            rhs = np.array([sum(np.einsum("eq,eqm->m", w[e] * bi[c], fields[c][e]) for c in range(3)) for bi in B])
+            cap += np.einsum("im,im->m", rhs, np.linalg.solve(A, rhs))
+        out[:, col] = cap / np.maximum(total, 1e-300)
+    return out
+
+
+def _kinds(n: int, shares: np.ndarray) -> list[str]:
+    kinds = []
+    for s in shares:
+        best = max((s[0], "flexural"), (s[1], "torsional"), (s[2], "axial"))
+        kinds.append(best[1] if best[0] >= 0.5 else "other")
+    return kinds
+
+
+# ----------------------------------------------------------------------------- modes
+
+
+@dataclass(frozen=True, eq=False)
+class AxisymmetricModes:
+    """The lowest modes of a body of revolution, in 3D order (each n >= 1 harmonic mode twice).
+
+    Attributes
+    ----------
+    frequencies : ndarray, shape (n,)
+        [Hz], ascending.
+    harmonics : tuple of int
+        The circumferential harmonic of each mode.
+    kinds : tuple of str
+        ``flexural`` / ``torsional`` / ``axial`` / ``other`` (the beam classification's labels).
+    polarisation : tuple of str or None
+        ``"x"`` (the cos family) / ``"z"`` (the sin family) for flexural modes, else None.
+    fractions : ndarray, shape (n, 3)
+        Kinetic-energy shares of bending, torsion and axial section motions.
+    residuals : ndarray, shape (n,)
+        Normwise backward errors of each harmonic eigenpair (:func:`~femgran.fem.eigencheck.backward_errors`).
+    ndof : dict
+        Free DOF of each harmonic solved.
+    orthogonality_error : float
+        max |X^T M X - I| over the harmonics' eigenvectors.
+    order : int
+        The section's element order p.
+    mesh : SectionMesh
+    timings_s : dict
+        ``assemble`` and ``solve`` wall times [s].
+    """
+
+    frequencies: np.ndarray
+    harmonics: tuple
+    kinds: tuple
+    polarisation: tuple
+    fractions: np.ndarray
+    residuals: np.ndarray
+    ndof: dict
+    order: int
+    mesh: SectionMesh
+    orthogonality_error: float
+    timings_s: dict
+
+    def first_flexural_Hz(self) -> float:
+        """The lowest flexural frequency [Hz] (ComputationError if none was computed)."""
+        for f, k in zip(self.frequencies, self.kinds):
+            if k == "flexural":
+                return float(f)
+        raise ComputationError(f"no flexural mode among the {self.frequencies.size} computed")
+
+    def records(self) -> list[dict]:
+        """One dict per mode (``f_Hz``, ``kind``, ``polarisation``, ``residual``, ``harmonic``), for JSON."""
+        return [{"f_Hz": float(f), "kind": k, "polarisation": p, "residual": float(r), "harmonic": int(h)}
+                for f, k, p, r, h in zip(self.frequencies, self.kinds, self.polarisation, self.residuals,
+                                         self.harmonics)]
+
+
+def _check_spec(spec) -> None:
+    if spec.top != "free":
+        raise ValueError(f"the axisymmetric method solves a free top; top {spec.top!r} (a bead) needs the 3D model")
+    if spec.support not in ("clamped", "glue"):
+        raise ValueError(f"support must be 'clamped' or 'glue', got {spec.support!r}")
+
+
+def _section_of(spec, order: int | None, size: float | None):
+    _check_spec(spec)
+    p = order if order is not None else (FINE_SECTION_ORDER if spec.resolution == "fine" else DEFAULT_SECTION_ORDER)
+    if not (isinstance(p, int) and 1 <= p <= 12):
+        raise ValueError(f"section element order must be an integer in [1, 12], got {p!r}")
+    tg = spec.glue_thickness if spec.support == "glue" else 0.0
+    mesh = section_mesh(spec.diameter, spec.height, tg, size=size)
+    return mesh, p, (spec.glue if tg > 0 else None)
+
+
+def harmonic_frequencies(spec, n: int, k: int, *, order: int | None = None, size: float | None = None,
+                         backend: str = SECTION_BACKEND) -> np.ndarray:
+    """The k lowest frequencies [Hz] of harmonic n of a magnet spec (free top; clamped or glue support)."""
+    mesh, p, glue = _section_of(spec, order, size)
+    sec = _assemble(mesh, p, spec.material, glue)
+    lam = _solve_harmonic(sec, n, k, backend)[0]
+    return np.sqrt(lam) / (2 * math.pi)
+
+
+def axisymmetric_modes(spec, n_modes: int = 10, *, order: int | None = None, size: float | None = None,
+                       backend: str = SECTION_BACKEND) -> AxisymmetricModes:
+    """The ``n_modes`` lowest 3D modes of a magnet (:class:`~femgran.fem.magnet.MagnetSpec`, free top),
+    from its circumferential harmonics.
+
+    Harmonics n = 0, 1, 2, ... are solved for up to ``n_modes`` eigenpairs each until two successive
+    harmonics start above the ``n_modes``-th lowest frequency found (a harmonic's lowest frequency
+    rises with n once n is past the first few). ``order`` is the section's element order p (default
+    :data:`DEFAULT_SECTION_ORDER`, :data:`FINE_SECTION_ORDER` at ``resolution="fine"``), ``size`` its
+    element size [m] (default min(R, H)), ``backend`` the factorisation (:func:`~femgran.fem.solvers.factorize`).
+
+    Raises
+    ------
+    ValueError
+        For a bead top or a bad order or size.
+    ComputationError
+        If no harmonic up to MAX_HARMONIC closes the list, or an eigenvalue is not positive.
+    """
+    if not (isinstance(n_modes, int) and n_modes >= 1):
+        raise ValueError(f"number of modes must be an integer >= 1, got {n_modes!r}")
+    mesh, p, glue = _section_of(spec, order, size)
+    t0 = time.perf_counter()
+    sec = _assemble(mesh, p, spec.material, glue)
+    t1 = time.perf_counter()
+    found = []  # (f, harmonic, kind, polarisation, shares, residual)
+    ndof, above, ortho = {}, 0, 0.0
+    for n in range(MAX_HARMONIC + 1):
+        # every n >= 1 eigenvalue is two 3D modes: half as many pairs close the list
+        lam, X, eta, nd, o = _solve_harmonic(sec, n, n_modes if n == 0 else math.ceil(n_modes / 2), backend)
+        ndof[n], ortho = nd, max(ortho, o)
+        f = np.sqrt(lam) / (2 * math.pi)
+        shares = _section_shares(sec, n, X)
+        for j, kind in enumerate(_kinds(n, shares)):
+            pols = (None,) if n == 0 else (("x", "z") if kind == "flexural" else (None, None))
+            for pol in pols:
+                found.append((f[j], n, kind, pol, shares[j], eta[j]))
+        found.sort(key=lambda m: m[0])
+        cutoff = found[n_modes - 1][0] if len(found) >= n_modes else math.inf
+        above = above + 1 if n >= 1 and f[0] > cutoff else 0
+        if above >= 2:
+            break
+    else:
+        raise ComputationError(f"the {n_modes} lowest modes are not closed by harmonic {MAX_HARMONIC}")
+    t2 = time.perf_counter()
+    keep = found[:n_modes]
+    return AxisymmetricModes(
+        frequencies=np.array([m[0] for m in keep]), harmonics=tuple(m[1] for m in keep),
+        kinds=tuple(m[2] for m in keep), polarisation=tuple(m[3] for m in keep),
+        fractions=np.array([m[4] for m in keep]), residuals=np.array([m[5] for m in keep]), ndof=ndof, order=p,
+        mesh=mesh, orthogonality_error=ortho, timings_s={"assemble": t1 - t0, "solve": t2 - t1})
+
+
+def flexural_error_estimate(spec, f1_Hz: float, order: int, *, size: float | None = None,
+                            backend: str = SECTION_BACKEND) -> float:
+    """Relative error estimate of the first flexural frequency at order p from orders p - 1 and p - 2.
+
+    The spaces are nested in p, so f1 falls monotonically toward the limit; with geometric convergence
+    (differences d_p = f_{p-1} - f_p shrinking by rho = d_p / d_{p-1} per order) the error left at p is
+    d_p rho / (1 - rho) (Aitken). Where the differences do not shrink (rho >= 0.9, pre-asymptotic) the
+    estimate is d_p itself and no smaller. ``f1_Hz`` is harmonic 1's lowest frequency at ``order``
+    (the first flexural mode of :func:`axisymmetric_modes`).
+
+    Measured against NGSolve's p7 reference at the default order 4: estimate / error 0.57 (tall),
+    0.85 (4 mm), 0.66 (1 mm disc) (docs/validation.md).
+    """
+    if order < 3:
+        raise ValueError(f"the error estimate needs order >= 3 (two lower orders), got {order}")
+    f = [harmonic_frequencies(spec, 1, 1, order=q, size=size, backend=backend)[0]
+         for q in (order - 2, order - 1)] + [f1_Hz]
+    d1, d2 = f[0] - f[1], f[1] - f[2]
+    if d2 <= 0 or d1 <= 0:
+        # nested spaces: a rise means round-off dominates the differences, so the error is at that level
+        return abs(d2) / f1_Hz
+    rho = d2 / d1
+    return (d2 * rho / (1 - rho) if rho < 0.9 else d2) / f1_Hz
