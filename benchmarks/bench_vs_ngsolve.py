@@ -7,6 +7,9 @@ at its base (zero displacement on the bottom face, the rest free), material femg
   command function, in process): default settings with and without its two-level error estimate,
   ``--resolution fine`` with and without it, and, as an extra row, the default run's two levels
   Richardson-extrapolated (with the rate 2 that femgran's estimate assumes);
+* femgran ``modes --method axisymmetric`` (the magnet's circumferential harmonics on its meridional section,
+  order-4 quads graded toward the clamped edge; ``--resolution fine``: order 6), with and without its
+  error estimate;
 * NGSolve p2 and p3 (``VectorH1``, curved), and p4 as an extra row, on a mesh graded geometrically
   toward the clamped edge (netgen's hp refinement, the bottom circle marked singular), maxh a fraction
   of min(D, H) (0.4 with 2 hp levels, 0.5 with 3: 4 and 5 mm on the tall magnet), solved by NGSolve's
@@ -34,10 +37,11 @@ The load average is printed at the start, per magnet and at the end: the timings
 as the machine was quiet (the development machine has 2 cores and is shared with CI jobs).
 
     pip install "femgran[bench]"      # NGSolve, the optional 'bench' extra
-    python benchmarks/bench_vs_ngsolve.py [--reps 3] [--ref-orders 4 7] [--magnets tall short disc]
+    python benchmarks/bench_vs_ngsolve.py [--reps 3] [--ref-orders 4 7 | --frozen-reference] [--magnets tall short disc]
     python benchmarks/bench_vs_ngsolve.py --grading [--ref-hz F] [--reps 2]
 
-It takes about an hour on 2 cores. ``--grading`` instead measures, on the tall magnet, f1 error against
+It takes about an hour on 2 cores (``--frozen-reference``, the references of the 2026-12-18 run, skips
+about 45 minutes of it). ``--grading`` instead measures, on the tall magnet, f1 error against
 wall time for each clamped-edge grading of GRADINGS (femgran's linear default, finer edges, size
 proportional to the distance as hp refinement grades, and power laws d^0.75, d^0.5) at three sizes.
 """
@@ -417,26 +421,47 @@ def honesty(estimate, error) -> str:
 FEMGRAN_ROWS = [("femgran default (with its error estimate)", ()),
                 ("femgran default, --no-error-estimate", ("--no-error-estimate",)),
                 ("femgran --resolution fine (with estimate)", ("--resolution", "fine")),
-                ("femgran --resolution fine --no-error-estimate", ("--resolution", "fine", "--no-error-estimate"))]
+                ("femgran --resolution fine --no-error-estimate", ("--resolution", "fine", "--no-error-estimate")),
+                ("femgran --method axisymmetric (with its error estimate)", ("--method", "axisymmetric")),
+                ("femgran --method axisymmetric --no-error-estimate", ("--method", "axisymmetric",
+                                                                       "--no-error-estimate")),
+                ("femgran --method axisymmetric --resolution fine (with estimate)",
+                 ("--method", "axisymmetric", "--resolution", "fine"))]
 DEFAULT_ROW, RICHARDSON_ROW = FEMGRAN_ROWS[0][0], "femgran default, 2 levels Richardson (extra)"
+AXISYMMETRIC_ROW = FEMGRAN_ROWS[4][0]
+#: --frozen-reference: the p7 references of the 2026-12-18 run (docs/validation.md), each with its error bound
+#: (|f_p7 - f_p6|): the hour the reference takes is skipped.
+FROZEN_REFERENCES = {"tall": (3549.557615, 2.0e-7), "short": (155865.3403, 1.1e-6), "disc": (692654.6537, 2.8e-6)}
 
 
-def bench_magnet(name: str, D: float, H: float, reps: int, ref_orders: tuple) -> dict:
-    """Time every row on one magnet, compute its reference, print its table and verdicts."""
+def bench_magnet(name: str, D: float, H: float, reps: int, ref_orders: tuple, frozen=None,
+                 axisymmetric_only: bool = False) -> dict:
+    """Time every row on one magnet, compute its reference (or take ``frozen`` = (f1, bound)), print its table
+    and verdicts; ``axisymmetric_only``: only femgran's axisymmetric rows and NGSolve's p3 rows."""
     print(f"\n## {name}, clamped base  ({load()} at its start)", flush=True)
-    ref = reference_f1(D, H, *ref_orders)
-    for p, r in ref["runs"]:
-        print(f"reference run: NGSolve p{p}, hp {REFERENCE_LEVELS} levels, maxh {ref['maxh']:g} mm: {r['ndof']} DOF, "
-              f"{r['wall']:.1f} s, f1 = {r['f1']:.7f} Hz (residual {r['residual']:.1e})")
-    ok = f"agree to < {REFERENCE_AGREEMENT:g}" if ref["agreement"] < REFERENCE_AGREEMENT else \
-        f"DO NOT agree to {REFERENCE_AGREEMENT:g}: the errors below are uncertain at that level"
-    beside = f"; issue 22 quotes {ISSUE_TALL_REFERENCE_HZ} Hz" if H / D > 2 else ""
-    print(f"reference f1 = {ref['f1']:.6f} Hz (p{ref['runs'][-2][0]} and p{ref['runs'][-1][0]} differ by "
-          f"{ref['agreement']:.1e}: {ok}; ratio of the last two steps {ref['step_ratio']:.2f}{beside})", flush=True)
+    if frozen is not None:
+        ref = {"f1": frozen[0]}
+        print(f"reference f1 = {frozen[0]:.6f} Hz, frozen from the 2026-12-18 run (NGSolve p7; its error <= "
+              f"{frozen[1]:.1e})", flush=True)
+    else:
+        ref = reference_f1(D, H, *ref_orders)
+        for p, r in ref["runs"]:
+            print(f"reference run: NGSolve p{p}, hp {REFERENCE_LEVELS} levels, maxh {ref['maxh']:g} mm: "
+                  f"{r['ndof']} DOF, {r['wall']:.1f} s, f1 = {r['f1']:.7f} Hz (residual {r['residual']:.1e})")
+        ok = f"agree to < {REFERENCE_AGREEMENT:g}" if ref["agreement"] < REFERENCE_AGREEMENT else \
+            f"DO NOT agree to {REFERENCE_AGREEMENT:g}: the errors below are uncertain at that level"
+        beside = f"; issue 22 quotes {ISSUE_TALL_REFERENCE_HZ} Hz" if H / D > 2 else ""
+        print(f"reference f1 = {ref['f1']:.6f} Hz (p{ref['runs'][-2][0]} and p{ref['runs'][-1][0]} differ by "
+              f"{ref['agreement']:.1e}: {ok}; ratio of the last two steps {ref['step_ratio']:.2f}{beside})",
+              flush=True)
 
-    rows = [(label, lambda options=options: femgran_modes(D, H, *options)) for label, options in FEMGRAN_ROWS]
-    rows.append((RICHARDSON_ROW, lambda: femgran_richardson(D, H)))
+    rows = [(label, lambda options=options: femgran_modes(D, H, *options)) for label, options in FEMGRAN_ROWS
+            if "axisymmetric" in label or not axisymmetric_only]
+    if not axisymmetric_only:
+        rows.append((RICHARDSON_ROW, lambda: femgran_richardson(D, H)))
     for label, p, maxh_factor, levels in NGSOLVE_SETTINGS:
+        if axisymmetric_only and p != 3:
+            continue
         maxh = maxh_factor * min(D, H)
         # the Arnoldi space f1 needs here, found once (untimed; the first solve is the tool's warm-up)
         n = converged_ngsolve_f1(D, H, p, maxh, levels)["vectors"]
@@ -457,8 +482,8 @@ def bench_magnet(name: str, D: float, H: float, reps: int, ref_orders: tuple) ->
     if any(abs(r["lowest_Hz"] / r["f1"] - 1) > 1e-12 for _, r in rows if "lowest_Hz" in r):
         print("note: femgran's first flexural mode is not its lowest mode here (f1 compared is the flexural one)")
     by_label = dict(rows)
-    rich, base = by_label[RICHARDSON_ROW], by_label[DEFAULT_ROW]
-    if abs(rich["fine_f1"] / base["f1"] - 1) > 1e-9 or abs(rich["fine_estimate"] / base["estimate"] - 1) > 1e-6:
+    rich, base = by_label.get(RICHARDSON_ROW), by_label.get(DEFAULT_ROW)
+    if rich is not None and abs(rich["fine_f1"] / base["f1"] - 1) > 1e-9 or abs(rich["fine_estimate"] / base["estimate"] - 1) > 1e-6:
         print("note: the Richardson row's two levels do not reproduce femgran modes' f1 and estimate")
 
     p3_label, p3 = min(((label, r) for label, r in rows if label.startswith("NGSolve p3")), key=lambda lr: lr[1]["wall"])
@@ -505,6 +530,11 @@ def main():
                     help="instead: the tall magnet's f1 error against wall time per clamped-edge grading (GRADINGS)")
     ap.add_argument("--ref-hz", type=float, default=None,
                     help="with --grading: the tall magnet's reference f1 [Hz] (else computed)")
+    ap.add_argument("--frozen-reference", action="store_true",
+                    help="take each magnet's reference f1 from the 2026-12-18 run (FROZEN_REFERENCES) instead of "
+                         "computing it (about 45 of the run's 60 minutes)")
+    ap.add_argument("--axisymmetric-only", action="store_true",
+                    help="time only femgran's --method axisymmetric rows and NGSolve's p3 rows (a few minutes)")
     args = ap.parse_args()
     require_ngsolve()
     if args.grading:
@@ -521,14 +551,17 @@ def main():
     print("warm-up (untimed): one femgran modes run and one NGSolve p2 solve", flush=True)
     femgran_modes(10.0, 4.0)
     ngsolve_f1(10.0, 4.0, 2, 1.6, 2)
-    results = [bench_magnet(*MAGNETS[key], args.reps, tuple(args.ref_orders)) for key in args.magnets]
+    results = [bench_magnet(*MAGNETS[key], args.reps, tuple(args.ref_orders),
+                            FROZEN_REFERENCES[key] if args.frozen_reference else None, args.axisymmetric_only)
+               for key in args.magnets]
 
-    print(f"\n## summary: {DEFAULT_ROW} against the faster NGSolve p3 row")
-    for res in results:
-        ratio, meets = res["verdicts"][DEFAULT_ROW]
-        r = dict(res["rows"])[DEFAULT_ROW]
-        print(f"  {res['name']}: f1 error {r['error']:.1e}, femgran_wall / NGSolve_p3_wall = {ratio:.2f}: "
-              f"target {'MET' if meets else 'not met'}; estimate {honesty(r['estimate'], r['error'])}")
+    for row in (AXISYMMETRIC_ROW,) if args.axisymmetric_only else (DEFAULT_ROW, AXISYMMETRIC_ROW):
+        print(f"\n## summary: {row} against the faster NGSolve p3 row")
+        for res in results:
+            ratio, meets = res["verdicts"][row]
+            r = dict(res["rows"])[row]
+            print(f"  {res['name']}: f1 error {r['error']:.1e}, femgran_wall / NGSolve_p3_wall = {ratio:.2f}: "
+                  f"target {'MET' if meets else 'not met'}; estimate {honesty(r['estimate'], r['error'])}")
     met = [f"{res['name']}: {label}" for res in results for label, (_, m) in res["verdicts"].items() if m]
     print("femgran settings meeting the target: " + ("; ".join(met) if met else "none"))
     print(f"at the start: {start}; at the end: {load()}")

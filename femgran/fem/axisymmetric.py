@@ -172,9 +172,9 @@ def _assemble(mesh: SectionMesh, order: int, magnet: Material, glue: Material | 
     # r-weighted products of degree-p polynomials with 1/r terms: 2p + 2 integrates them to round-off
     sb = Basis(m, element, intorder=2 * order + 2)
     nb, nel = sb.element_dofs.shape
-    phi = np.stack([sb.basis[i][0].value for i in range(nb)])  # (nb, nel, nq)
+    phi = np.stack([np.asarray(sb.basis[i][0]) for i in range(nb)])  # (nb, nel, nq)
     grad = np.stack([sb.basis[i][0].grad for i in range(nb)])  # (nb, 2, nel, nq)
-    x = sb.global_coordinates().value  # (2, nel, nq)
+    x = np.asarray(sb.global_coordinates())  # (2, nel, nq)
     r, dx = x[0], sb.dx
     if np.any(r <= 0):
         raise ComputationError("a quadrature point lies on the axis: the section's 1/r terms are undefined there")
@@ -464,24 +464,26 @@ def axisymmetric_modes(spec, n_modes: int = 10, *, order: int | None = None, siz
 
 def flexural_error_estimate(spec, f1_Hz: float, order: int, *, size: float | None = None,
                             backend: str = SECTION_BACKEND) -> float:
-    """Relative error estimate of the first flexural frequency at order p from orders p - 1 and p - 2.
+    """Relative error estimate of the first flexural frequency at order p, from orders p - 1 and p + 1.
 
-    The spaces are nested in p, so f1 falls monotonically toward the limit; with geometric convergence
-    (differences d_p = f_{p-1} - f_p shrinking by rho = d_p / d_{p-1} per order) the error left at p is
-    d_p rho / (1 - rho) (Aitken). Where the differences do not shrink (rho >= 0.9, pre-asymptotic) the
-    estimate is d_p itself and no smaller. ``f1_Hz`` is harmonic 1's lowest frequency at ``order``
+    The spaces are nested in p, so f1 falls monotonically toward the limit, the differences
+    d_q = f_{q-1} - f_q shrinking about geometrically (by rho = d_{p+1} / d_p per order). The error
+    left at p is then d_{p+1} + d_{p+2} + ... = d_{p+1} / (1 - rho), rho capped at 1/2 (below it the
+    sum is within a factor 1 + rho of d_{p+1}, which is why the higher order is solved: Aitken's
+    extrapolation from p - 2, p - 1, p fell 3-5x below the error on a glue layer, whose first
+    differences are not yet geometric). ``f1_Hz`` is harmonic 1's lowest frequency at ``order``
     (the first flexural mode of :func:`axisymmetric_modes`).
 
-    Measured against NGSolve's p7 reference at the default order 4: estimate / error 0.57 (tall),
-    0.85 (4 mm), 0.66 (1 mm disc) (docs/validation.md).
+    Measured against NGSolve's p7 reference at the default order 4: estimate / error 0.98 (tall),
+    0.86 (4 mm), 0.96 (1 mm disc) (docs/validation.md).
     """
-    if order < 3:
-        raise ValueError(f"the error estimate needs order >= 3 (two lower orders), got {order}")
-    f = [harmonic_frequencies(spec, 1, 1, order=q, size=size, backend=backend)[0]
-         for q in (order - 2, order - 1)] + [f1_Hz]
-    d1, d2 = f[0] - f[1], f[1] - f[2]
-    if d2 <= 0 or d1 <= 0:
-        # nested spaces: a rise means round-off dominates the differences, so the error is at that level
-        return abs(d2) / f1_Hz
-    rho = d2 / d1
-    return (d2 * rho / (1 - rho) if rho < 0.9 else d2) / f1_Hz
+    if order < 2:
+        raise ValueError(f"the error estimate needs order >= 2 (a lower order to compare), got {order}")
+    lower, higher = (harmonic_frequencies(spec, 1, 1, order=q, size=size, backend=backend)[0]
+                     for q in (order - 1, order + 1))
+    d_p, d_next = lower - f1_Hz, f1_Hz - higher
+    if d_next <= 0:
+        # nested spaces: no fall means round-off dominates the difference, so the error is at that level
+        return abs(d_next) / f1_Hz
+    rho = min(d_next / d_p, 0.5) if d_p > 0 else 0.5
+    return d_next / (1 - rho) / f1_Hz

@@ -1,0 +1,133 @@
+"""The axisymmetric (circumferential-harmonic) modes of a magnet against independent truth.
+
+References: NGSolve's p-converged f1 of the three clamped magnets of benchmarks/bench_vs_ngsolve.py
+(orders 4-7 on an hp-graded mesh, its own error <= 2.8e-6; docs/validation.md), the exact torsional
+frequencies of a clamped-free circular cylinder, Rayleigh-Ritz monotonicity in p (nested spaces),
+and femgran's own 3D P2 model within its estimated error.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from femgran.cli import main
+from femgran.fem.axisymmetric import (
+    DEFAULT_SECTION_ORDER, axisymmetric_modes, flexural_error_estimate, harmonic_frequencies, section_mesh,
+)
+from femgran.fem.magnet import EPOXY, MagnetSpec, magnet_modes
+from femgran.materials import NDFEB
+
+#: NGSolve p7 (bench_vs_ngsolve.py, 2026-12-18): f1 [Hz] of the clamped D 10 mm magnets, by height [m].
+NGSOLVE_P7_F1_HZ = {42e-3: 3549.557615, 4e-3: 155865.3403, 1e-3: 692654.6537}
+
+
+@pytest.mark.parametrize("height", sorted(NGSOLVE_P7_F1_HZ))
+def test_f1_matches_ngsolve_reference_and_estimate_is_honest(height):
+    spec = MagnetSpec(diameter=10e-3, height=height)
+    modes = axisymmetric_modes(spec, 10)
+    f1 = modes.first_flexural_Hz()
+    err = f1 / NGSOLVE_P7_F1_HZ[height] - 1
+    # measured 2.6e-6 / 1.2e-5 / 8.7e-6; femgran's 3D default is 1.4e-4 / 6.0e-4 / 7.8e-4 off
+    assert 0 < err < 3e-5  # Rayleigh-Ritz: from above (the reference's own error is <= 2.8e-6)
+    est = flexural_error_estimate(spec, f1, modes.order)
+    assert 0.5 <= est / err <= 2.0  # measured 0.98 / 0.86 / 0.96
+
+
+def test_torsional_frequencies_are_the_exact_ones():
+    # u_theta = r sin(k pi z / 2H) is an exact mode of a clamped-free circular cylinder: f = (2k-1) c_s / 4H
+    H = 20e-3
+    spec = MagnetSpec(diameter=10e-3, height=H)
+    f = harmonic_frequencies(spec, 0, 6)
+    c_s = NDFEB.shear_wave_speed
+    exact = [(2 * k - 1) * c_s / (4 * H) for k in (1, 2, 3)]
+    torsional = [x for x in f if min(abs(x / e - 1) for e in exact) < 1e-3]
+    assert len(torsional) == 3
+    np.testing.assert_allclose(sorted(torsional)[0], exact[0], rtol=1e-8)
+    np.testing.assert_allclose(sorted(torsional), exact, rtol=1e-5)  # the third: 3.4e-6 (2.5 waves on 4 quads)
+
+
+def test_frequencies_fall_monotonically_with_order():
+    # Q_p is contained in Q_{p+1} on the same grid: each eigenvalue decreases (or stays) as p rises
+    spec = MagnetSpec(diameter=10e-3, height=8e-3)
+    f = np.array([harmonic_frequencies(spec, n, 3, order=p) for p in (2, 3, 4, 5) for n in (0, 1)])
+    f = f.reshape(4, 2, 3)
+    assert np.all(np.diff(f, axis=0) <= 1e-9 * f[1:])
+    assert np.all(np.diff(f, axis=0)[0] < 0)  # and strictly at the start
+
+
+def test_agrees_with_the_3d_model_within_its_error():
+    spec = MagnetSpec(diameter=10e-3, height=15e-3)
+    ax = axisymmetric_modes(spec, 10)
+    _, modes3d, _ = magnet_modes(spec, 10)
+    # the 3D P2 default is within about 1e-3 of converged on the lowest modes (docs/validation.md, mesh
+    # rule) and less close higher up (measured 4.5e-4 ... 2.9e-3 on these ten)
+    np.testing.assert_allclose(modes3d.frequencies[:4], ax.frequencies[:4], rtol=1e-3)
+    np.testing.assert_allclose(modes3d.frequencies, ax.frequencies, rtol=5e-3)
+    assert np.all(modes3d.frequencies >= ax.frequencies * (1 - 1e-6))  # both from above; the 3D one higher
+    assert modes3d.kinds == ax.kinds
+    flex = [i for i, k in enumerate(ax.kinds) if k == "flexural"]
+    assert sorted(ax.polarisation[i] for i in flex[:2]) == ["x", "z"]
+    assert all(ax.harmonics[i] == 1 for i in flex)
+
+
+def test_glue_layer_converges_and_matches_3d():
+    spec = MagnetSpec(diameter=10e-3, height=42.94e-3, support="glue", glue=EPOXY, glue_thickness=100e-6)
+    f = [harmonic_frequencies(spec, 1, 1, order=p)[0] for p in (3, 4, 5, 6, 7)]
+    d = -np.diff(f)
+    assert np.all(d > 0) and d[-1] < 0.3 * d[0]  # falling, and converging
+    est = flexural_error_estimate(spec, f[1], DEFAULT_SECTION_ORDER)
+    err = f[1] / (f[-1] - d[-1]) - 1  # against p = 7 plus its last step (below the limit's bound)
+    assert 0.5 <= est / err <= 2.0  # measured 0.82
+    # femgran's 3D default: 2955.48 Hz with its own estimate 3.4e-4 (docs/validation.md, every --top and --support)
+    assert f[-1] == pytest.approx(2955.48, rel=1e-3)
+
+
+def test_section_mesh_grades_toward_the_singular_corners():
+    m = section_mesh(10e-3, 4e-3, 100e-6)
+    assert m.r[0] == 0 and m.r[-1] == pytest.approx(5e-3) and m.z[0] == pytest.approx(-100e-6)
+    assert 0.0 in m.z and m.glue_below == 0.0
+    dr = np.diff(m.r)
+    assert dr[-1] < 0.01 * dr[0]  # geometric toward the clamped edge r = R
+    i0 = int(np.flatnonzero(m.z == 0.0)[0])
+    assert np.diff(m.z)[i0] < 0.01 * np.diff(m.z).max()  # and toward the glue's top edge
+
+
+@pytest.mark.parametrize("bad, match", [
+    (dict(top="bead-mass"), "free top"),
+    (dict(order=0), "order"),
+    (dict(size=-1.0), "size"),
+    (dict(n_modes=0), "number of modes"),
+])
+def test_bad_input_names_the_problem(bad, match):
+    spec_fields = {"top": bad.pop("top")} if "top" in bad else {}
+    spec = MagnetSpec(diameter=10e-3, height=10e-3, **spec_fields)
+    with pytest.raises(ValueError, match=match):
+        axisymmetric_modes(spec, **({"n_modes": 4} | bad))
+
+
+def test_cli_json_keys_and_out(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["modes", "--method", "axisymmetric", "--height-mm", "12", "--n", "6", "--json",
+                 "--out", str(out)]) == 0
+    r = json.loads(capsys.readouterr().out)
+    for key in ("modes", "ndof", "mesh", "timings_s", "backend", "orthogonality_error", "f_flex1_Hz",
+                "f_flex1_error_estimate_rel", "top", "paper_f_flex1_Hz", "method", "section_order"):
+        assert key in r
+    assert len(r["modes"]) == 6 and {"f_Hz", "kind", "polarisation", "residual", "harmonic"} <= set(r["modes"][0])
+    assert r["orthogonality_error"] < 1e-8 and max(m["residual"] for m in r["modes"]) < 1e-12
+    assert (out / "modes.csv").read_text().count("\n") == 7 and (out / "provenance.json").exists()
+    assert math.isfinite(r["f_flex1_error_estimate_rel"])
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--section-order", "4"], "--method axisymmetric"),
+    (["--method", "axisymmetric", "--top", "bead-bonded"], "free top"),
+    (["--method", "axisymmetric", "--section-order", "0"], "section-order"),
+])
+def test_cli_refuses_what_the_method_does_not_do(argv, match, capsys):
+    assert main(["modes", "--height-mm", "12", *argv]) != 0
+    assert match in capsys.readouterr().err
