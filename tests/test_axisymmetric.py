@@ -31,23 +31,25 @@ def test_f1_matches_ngsolve_reference_and_estimate_is_honest(height):
     modes = axisymmetric_modes(spec, 10)
     f1 = modes.first_flexural_Hz()
     err = f1 / NGSOLVE_P7_F1_HZ[height] - 1
-    # measured 2.6e-6 / 1.2e-5 / 8.7e-6; femgran's 3D default is 1.4e-4 / 6.0e-4 / 7.8e-4 off
+    # measured 4.3e-6 / 1.9e-5 / 1.2e-5; femgran's 3D default is 1.4e-4 / 6.0e-4 / 7.8e-4 off
     assert 0 < err < 3e-5  # Rayleigh-Ritz: from above (the reference's own error is <= 2.8e-6)
     est = flexural_error_estimate(spec, f1, modes.order)
-    assert 0.5 <= est / err <= 2.0  # measured 0.98 / 0.86 / 0.96
+    assert 0.5 <= est / err <= 2.0  # measured 0.99 / 0.90 / 0.95
 
 
 def test_torsional_frequencies_are_the_exact_ones():
     # u_theta = r sin(k pi z / 2H) is an exact mode of a clamped-free circular cylinder: f = (2k-1) c_s / 4H
     H = 20e-3
     spec = MagnetSpec(diameter=10e-3, height=H)
-    f = harmonic_frequencies(spec, 0, 6)
     c_s = NDFEB.shear_wave_speed
     exact = [(2 * k - 1) * c_s / (4 * H) for k in (1, 2, 3)]
-    torsional = [x for x in f if min(abs(x / e - 1) for e in exact) < 1e-3]
-    assert len(torsional) == 3
-    np.testing.assert_allclose(sorted(torsional)[0], exact[0], rtol=1e-8)
-    np.testing.assert_allclose(sorted(torsional), exact, rtol=1e-5)  # the third: 3.4e-6 (2.5 waves on 4 quads)
+    for order, rtol in ((None, 1e-4), (6, 1e-7)):
+        f = harmonic_frequencies(spec, 0, 6, order=order)
+        torsional = sorted(x for x in f if min(abs(x / e - 1) for e in exact) < 1e-3)
+        assert len(torsional) == 3
+        # default order 4: the third (2.5 quarter-waves on 3 quads) 3.4e-5 off; order 6: all below 1e-7
+        np.testing.assert_allclose(torsional, exact, rtol=rtol)
+        assert abs(torsional[0] / exact[0] - 1) < 1e-7
 
 
 def test_frequencies_fall_monotonically_with_order():

@@ -18,7 +18,7 @@ axial (and radial) modes n = 0. On the axis the harmonic must be regular: U = V 
 W = 0 and U + V = 0 for n = 1, U = V = W = 0 for n >= 2.
 
 The section is meshed with tensor-product Lagrange quads of order p (scikit-fem's
-``ElementQuadP``), of about min(R, H) side, refined geometrically toward the singular corners --
+``ElementQuadP``), of about 1.5 min(R, H) side, refined geometrically toward the singular corners --
 the clamped edge and, with a glue layer, the glue's edges -- as hp-FEM resolves a corner
 singularity: the error then falls geometrically with p (about 7x per order on the three magnets of
 ``benchmarks/bench_vs_ngsolve.py``). The element matrices are formed vectorised from the scalar
@@ -44,10 +44,13 @@ from .eigencheck import backward_errors
 __all__ = ["SectionMesh", "AxisymmetricModes", "section_mesh", "axisymmetric_modes", "harmonic_frequencies",
            "DEFAULT_SECTION_ORDER", "FINE_SECTION_ORDER"]
 
-#: Element order p of the section at the default resolution: f1 within 1.3e-5 of NGSolve's p7 reference on
+#: Element order p of the section at the default resolution: f1 within 1.9e-5 of NGSolve's p7 reference on
 #: the tall, the 4 mm and the 1 mm magnet (docs/validation.md); ``fine`` uses FINE_SECTION_ORDER.
 DEFAULT_SECTION_ORDER = 4
 FINE_SECTION_ORDER = 6
+#: The section's element size over min(R, H): at order 4, 1.5 puts f1 within 1.9e-5 of NGSolve's p7 reference on
+#: the three magnets of bench_vs_ngsolve.py in half the time of 1 (2.6e-6 / 1.2e-5 / 8.7e-6 there).
+SECTION_SIZE_FACTOR = 1.5
 #: Geometric refinement toward each singular corner: levels, and the ratio of successive element sizes
 #: (hp-FEM's usual 0.15; 3 levels and 5 agree to 7e-8 at p = 4 on the tall magnet).
 CORNER_LEVELS, CORNER_RATIO = 3, 0.15
@@ -107,7 +110,7 @@ def _graded_lines(breaks, size: float, singular, levels: int, ratio: float) -> n
 
 def section_mesh(diameter: float, height: float, glue_thickness: float = 0.0, *, size: float | None = None,
                  levels: int = CORNER_LEVELS, ratio: float = CORNER_RATIO) -> SectionMesh:
-    """The section's grid: quads of about ``size`` (default min(R, H)), graded toward the singular corners.
+    """The section's grid: quads of about ``size`` (default 1.5 min(R, H)), graded toward the singular corners.
 
     The clamped edge (r = R at the bottom) is singular; with a glue layer of ``glue_thickness`` (below
     z = 0, clamped at its bottom) so is the glue's top edge, where two materials meet a free surface.
@@ -119,7 +122,7 @@ def section_mesh(diameter: float, height: float, glue_thickness: float = 0.0, *,
             raise ValueError(f"magnet {name} must be > 0 m, got {v!r}")
     if not (math.isfinite(t) and t >= 0):
         raise ValueError(f"glue thickness must be >= 0 m, got {t!r}")
-    h = min(R, H) if size is None else float(size)
+    h = SECTION_SIZE_FACTOR * min(R, H) if size is None else float(size)
     if not (math.isfinite(h) and h > 0):
         raise ValueError(f"section element size must be > 0 m, got {size!r}")
     if not (isinstance(levels, int) and levels >= 0 and 0 < ratio < 1):
@@ -136,12 +139,16 @@ def section_mesh(diameter: float, height: float, glue_thickness: float = 0.0, *,
 
 @dataclass(frozen=True, eq=False)
 class _Section:
-    """A section's assembled harmonic matrices: K(n) = K0 + n K1 + n^2 K2, M; the axis and base DOFs."""
+    """A section's assembled harmonic matrices on one CSR pattern: K(n) = K0 + n K1 + n^2 K2, M; the axis
+    and base DOFs. Assembled for one harmonic only (``harmonic``), K1 and K2 are None and K0 is K(harmonic)."""
 
-    K0: object
-    K1: object
-    K2: object
-    M: object
+    indptr: np.ndarray
+    indices: np.ndarray
+    k0: np.ndarray  # CSR data of K0 (or of K(harmonic))
+    k1: np.ndarray | None
+    k2: np.ndarray | None
+    m: np.ndarray  # CSR data of M
+    harmonic: int | None
     axis: np.ndarray  # scalar DOFs on r = 0
     base: np.ndarray  # scalar DOFs on the clamped bottom
     n_scalar: int
@@ -151,6 +158,24 @@ class _Section:
     rq: np.ndarray  # (nel, nq)
     wq: np.ndarray  # (nel, nq): rho r dx
     row: np.ndarray  # (nel,) the element's z row
+
+    def _csr(self, data):
+        from scipy import sparse
+
+        N = self.indptr.size - 1
+        return sparse.csr_matrix((data, self.indices, self.indptr), shape=(N, N))
+
+    def stiffness(self, n: int):
+        """K(n) (CSR)."""
+        if self.harmonic is not None:
+            if n != self.harmonic:
+                raise ValueError(f"this section was assembled for harmonic {self.harmonic} only, not {n}")
+            return self._csr(self.k0)
+        return self._csr(self.k0 + n * self.k1 + n * n * self.k2)
+
+    def mass(self):
+        """M (CSR)."""
+        return self._csr(self.m)
 
 
 def _isotropic_D(mat: Material) -> np.ndarray:
@@ -163,8 +188,9 @@ def _isotropic_D(mat: Material) -> np.ndarray:
     return D
 
 
-def _assemble(mesh: SectionMesh, order: int, magnet: Material, glue: Material | None) -> _Section:
-    from scipy import sparse
+def _assemble(mesh: SectionMesh, order: int, magnet: Material, glue: Material | None,
+              harmonic: int | None = None) -> _Section:
+    """K0, K1, K2 and M of the section (or, with ``harmonic``, K of that harmonic and M: one product, not three)."""
     from skfem import Basis, ElementQuad1, ElementQuad2, ElementQuadP, MeshQuad
 
     m = MeshQuad.init_tensor(mesh.r, mesh.z)
@@ -205,11 +231,15 @@ def _assemble(mesh: SectionMesh, order: int, magnet: Material, glue: Material | 
     # B^T (w D B) per element as batched matrix products (einsum's loops were 10x slower)
     DB0 = (Ds[:, None] @ B0 * w[:, :, None, None]).reshape(nel, nq * 6, 3 * nb)
     DB1 = (Ds[:, None] @ B1 * w[:, :, None, None]).reshape(nel, nq * 6, 3 * nb)
+    if harmonic is not None:
+        B0 = B0 + harmonic * B1
+        DB0 = DB0 + harmonic * DB1
     B0t = np.swapaxes(B0.reshape(nel, nq * 6, 3 * nb), 1, 2)
     k0 = B0t @ DB0
-    k1 = B0t @ DB1
-    k1 = k1 + np.swapaxes(k1, 1, 2)
-    k2 = np.swapaxes(B1.reshape(nel, nq * 6, 3 * nb), 1, 2) @ DB1
+    if harmonic is None:
+        k1 = B0t @ DB1
+        k1 = k1 + np.swapaxes(k1, 1, 2)
+        k2 = np.swapaxes(B1.reshape(nel, nq * 6, 3 * nb), 1, 2) @ DB1
     ms = np.einsum("ieq,jeq,eq->eij", phi, phi, w * rho[:, None])  # scalar mass (nel, nb, nb)
     me = np.zeros((nel, 3 * nb, 3 * nb))
     for c in range(3):
@@ -218,21 +248,28 @@ def _assemble(mesh: SectionMesh, order: int, magnet: Material, glue: Material | 
     rows = np.repeat(gd, 3 * nb, axis=1).ravel()
     cols = np.tile(gd, (1, 3 * nb)).ravel()
     N = 3 * sb.N
+    # one CSR pattern for every matrix: the harmonics' K(n) are then sums of data arrays
+    entry, which = np.unique(rows.astype(np.int64) * N + cols, return_inverse=True)
+    entry_rows, indices = np.divmod(entry, N)
+    indptr = np.searchsorted(entry_rows, np.arange(N + 1))
 
-    def coo(ke):
-        return sparse.csr_matrix((ke.ravel(), (rows, cols)), shape=(N, N))
+    def summed(ke):
+        return np.bincount(which, weights=ke.ravel(), minlength=entry.size)
 
     scalar = Basis(m, element, intorder=1)
     axis = scalar.get_dofs(lambda p: p[0] < 1e-12 * mesh.r[-1]).all()
     zb = mesh.z[0]
     base = scalar.get_dofs(lambda p: np.abs(p[1] - zb) < 1e-12 * (mesh.z[-1] - zb)).all()
     row = np.searchsorted(mesh.z, zc) - 1
-    return _Section(K0=coo(k0), K1=coo(k1), K2=coo(k2), M=coo(me), axis=axis, base=base, n_scalar=sb.N,
-                    phi=phi, elem_dofs=sb.element_dofs, rq=r, wq=w * rho[:, None], row=row)
+    one = harmonic is None
+    return _Section(indptr=indptr, indices=indices.astype(np.int32), k0=summed(k0),
+                    k1=summed(k1) if one else None, k2=summed(k2) if one else None, m=summed(me),
+                    harmonic=harmonic, axis=axis, base=base, n_scalar=sb.N, phi=phi, elem_dofs=sb.element_dofs, rq=r, wq=w * rho[:, None], row=row)
 
 
 def _reduction(sec: _Section, n: int):
-    """The map T from the free DOFs of harmonic n to all: clamped base and the axis' regularity."""
+    """The free DOFs of harmonic n (clamped base, the axis' regularity) and, for n = 1, the map T from
+    them to all DOFs (U + V = 0 on the axis: V follows U); None for the other harmonics (a selection)."""
     from scipy import sparse
 
     N = 3 * sec.n_scalar
@@ -249,29 +286,43 @@ def _reduction(sec: _Section, n: int):
         master = 3 * ax[~fixed[3 * ax]]
         slave[master + 1] = True
     keep = np.flatnonzero(~fixed & ~slave)
+    if n != 1:
+        return keep, None
     col = -np.ones(N, dtype=int)
     col[keep] = np.arange(keep.size)
     rows = np.concatenate([keep, master + 1])
     cols = np.concatenate([col[keep], col[master]])
     vals = np.concatenate([np.ones(keep.size), -np.ones(master.size)])
-    return sparse.csr_matrix((vals, (rows, cols)), shape=(N, keep.size))
+    return keep, sparse.csr_matrix((vals, (rows, cols)), shape=(N, keep.size))
 
 
-def _solve_harmonic(sec: _Section, n: int, k: int, backend: str = SECTION_BACKEND):
-    """The k lowest eigenpairs of harmonic n: (omega^2 ascending, vectors on all DOFs, backward errors, DOF)."""
+def _solve_harmonic(sec: _Section, n: int, k: int, backend: str = SECTION_BACKEND, above: float = math.inf):
+    """The k lowest eigenpairs of harmonic n: (omega^2 ascending, vectors on all DOFs, backward errors, DOF,
+    M-orthogonality error). With ``above`` [rad^2/s^2], the lowest pair alone when it lies above that (a
+    cheap first solve: 6-12 inverse iterations against 20-45 for k pairs)."""
     from scipy.sparse.linalg import eigsh
 
     from .solvers import factorize
 
-    T = _reduction(sec, n)
-    K = (T.T @ (sec.K0 + n * sec.K1 + n * n * sec.K2) @ T).tocsr()
-    M = (T.T @ sec.M @ T).tocsr()
+    keep, T = _reduction(sec, n)
+    Kf, Mf = sec.stiffness(n), sec.mass()
+    if T is None:
+        K, M = Kf[keep][:, keep], Mf[keep][:, keep]
+    else:
+        K, M = (T.T @ Kf @ T).tocsr(), (T.T @ Mf @ T).tocsr()
     k = min(k, K.shape[0] - 2)
     if k < 1:
         raise ComputationError(f"harmonic {n} has {K.shape[0]} free DOF: too few to solve")
     fac = factorize(K, backend)  # clamped: K is positive definite, shift 0
     try:
-        lam, X = eigsh(K, k=k, M=M, sigma=0.0, which="LM", OPinv=fac.as_operator())
+        op = fac.as_operator()
+        lam = None
+        if math.isfinite(above):
+            lam, X = eigsh(K, k=1, M=M, sigma=0.0, which="LM", OPinv=op, ncv=min(7, K.shape[0] - 1))
+            if lam[0] <= above:
+                lam = None
+        if lam is None:
+            lam, X = eigsh(K, k=k, M=M, sigma=0.0, which="LM", OPinv=op)
     finally:
         fac.free()
     order = np.argsort(lam)
@@ -280,7 +331,12 @@ def _solve_harmonic(sec: _Section, n: int, k: int, backend: str = SECTION_BACKEN
         raise ComputationError(f"harmonic {n}: non-positive or non-finite eigenvalues {lam[:3]!r} of a clamped body")
     eta = backward_errors(K, M, X, lam)
     ortho = float(np.abs(X.T @ (M @ X) - np.eye(X.shape[1])).max())
-    return lam, T @ X, eta, K.shape[0], ortho
+    if T is None:
+        full = np.zeros((3 * sec.n_scalar, X.shape[1]))
+        full[keep] = X
+    else:
+        full = T @ X
+    return lam, full, eta, K.shape[0], ortho
 
 
 # ----------------------------------------------------------------------------- classification
@@ -405,7 +461,7 @@ def harmonic_frequencies(spec, n: int, k: int, *, order: int | None = None, size
                          backend: str = SECTION_BACKEND) -> np.ndarray:
     """The k lowest frequencies [Hz] of harmonic n of a magnet spec (free top; clamped or glue support)."""
     mesh, p, glue = _section_of(spec, order, size)
-    sec = _assemble(mesh, p, spec.material, glue)
+    sec = _assemble(mesh, p, spec.material, glue, harmonic=n)
     lam = _solve_harmonic(sec, n, k, backend)[0]
     return np.sqrt(lam) / (2 * math.pi)
 
@@ -419,7 +475,7 @@ def axisymmetric_modes(spec, n_modes: int = 10, *, order: int | None = None, siz
     harmonics start above the ``n_modes``-th lowest frequency found (a harmonic's lowest frequency
     rises with n once n is past the first few). ``order`` is the section's element order p (default
     :data:`DEFAULT_SECTION_ORDER`, :data:`FINE_SECTION_ORDER` at ``resolution="fine"``), ``size`` its
-    element size [m] (default min(R, H)), ``backend`` the factorisation (:func:`~femgran.fem.solvers.factorize`).
+    element size [m] (default 1.5 min(R, H)), ``backend`` the factorisation (:func:`~femgran.fem.solvers.factorize`).
 
     Raises
     ------
@@ -438,7 +494,9 @@ def axisymmetric_modes(spec, n_modes: int = 10, *, order: int | None = None, siz
     ndof, above, ortho = {}, 0, 0.0
     for n in range(MAX_HARMONIC + 1):
         # every n >= 1 eigenvalue is two 3D modes: half as many pairs close the list
-        lam, X, eta, nd, o = _solve_harmonic(sec, n, n_modes if n == 0 else math.ceil(n_modes / 2), backend)
+        cutoff = found[n_modes - 1][0] if len(found) >= n_modes else math.inf
+        lam, X, eta, nd, o = _solve_harmonic(sec, n, n_modes if n == 0 else math.ceil(n_modes / 2), backend,
+                                             above=(2 * math.pi * cutoff) ** 2)
         ndof[n], ortho = nd, max(ortho, o)
         f = np.sqrt(lam) / (2 * math.pi)
         shares = _section_shares(sec, n, X)
