@@ -483,7 +483,8 @@ def bench_magnet(name: str, D: float, H: float, reps: int, ref_orders: tuple, fr
         print("note: femgran's first flexural mode is not its lowest mode here (f1 compared is the flexural one)")
     by_label = dict(rows)
     rich, base = by_label.get(RICHARDSON_ROW), by_label.get(DEFAULT_ROW)
-    if rich is not None and abs(rich["fine_f1"] / base["f1"] - 1) > 1e-9 or abs(rich["fine_estimate"] / base["estimate"] - 1) > 1e-6:
+    if rich is not None and (abs(rich["fine_f1"] / base["f1"] - 1) > 1e-9
+                             or abs(rich["fine_estimate"] / base["estimate"] - 1) > 1e-6):
         print("note: the Richardson row's two levels do not reproduce femgran modes' f1 and estimate")
 
     p3_label, p3 = min(((label, r) for label, r in rows if label.startswith("NGSolve p3")), key=lambda lr: lr[1]["wall"])

@@ -83,7 +83,7 @@ def test_glue_layer_converges_and_matches_3d():
     assert np.all(d > 0) and d[-1] < 0.3 * d[0]  # falling, and converging
     est = flexural_error_estimate(spec, f[1], DEFAULT_SECTION_ORDER)
     err = f[1] / (f[-1] - d[-1]) - 1  # against p = 7 plus its last step (below the limit's bound)
-    assert 0.5 <= est / err <= 2.0  # measured 0.82
+    assert 0.5 <= est / err <= 2.0  # measured 0.89
     # femgran's 3D default: 2955.48 Hz with its own estimate 3.4e-4 (docs/validation.md, every --top and --support)
     assert f[-1] == pytest.approx(2955.48, rel=1e-3)
 
