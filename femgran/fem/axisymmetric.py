@@ -37,6 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._parallel import one_blas_thread
 from ..errors import ComputationError
 from ..materials import Material, lame_parameters
 from .eigencheck import backward_errors
@@ -463,8 +464,9 @@ def harmonic_frequencies(spec, n: int, k: int, *, order: int | None = None, size
                          backend: str = SECTION_BACKEND) -> np.ndarray:
     """The k lowest frequencies [Hz] of harmonic n of a magnet spec (free top; clamped or glue support)."""
     mesh, p, glue = _section_of(spec, order, size)
-    sec = _assemble(mesh, p, spec.material, glue, harmonic=n)
-    lam = _solve_harmonic(sec, n, k, backend)[0]
+    with one_blas_thread():  # see axisymmetric_modes
+        sec = _assemble(mesh, p, spec.material, glue, harmonic=n)
+        lam = _solve_harmonic(sec, n, k, backend)[0]
     return np.sqrt(lam) / (2 * math.pi)
 
 
@@ -489,14 +491,21 @@ def axisymmetric_modes(spec, n_modes: int = 10, *, order: int | None = None, siz
     if not (isinstance(n_modes, int) and n_modes >= 1):
         raise ValueError(f"number of modes must be an integer >= 1, got {n_modes!r}")
     mesh, p, glue = _section_of(spec, order, size)
+    # one BLAS thread: the batched element products and ARPACK's small dense steps only contend with more
+    # (two threads made the 4 mm magnet's assembly 15x slower on this 2-core machine under load)
+    with one_blas_thread():
+        return _harmonic_modes(spec, n_modes, mesh, p, glue, backend)
+
+
+def _harmonic_modes(spec, n_modes, mesh, p, glue, backend) -> AxisymmetricModes:
+    """:func:`axisymmetric_modes` on a checked section."""
     t0 = time.perf_counter()
     sec = _assemble(mesh, p, spec.material, glue)
     t1 = time.perf_counter()
     found = []  # (f, harmonic, kind, polarisation, shares, residual)
-    ndof, above, ortho = {}, 0, 0.0
+    ndof, above, ortho, cutoff = {}, 0, 0.0, math.inf  # cutoff: the n_modes-th lowest frequency found so far
     for n in range(MAX_HARMONIC + 1):
         # every n >= 1 eigenvalue is two 3D modes: half as many pairs close the list
-        cutoff = found[n_modes - 1][0] if len(found) >= n_modes else math.inf
         lam, X, eta, nd, o = _solve_harmonic(sec, n, n_modes if n == 0 else math.ceil(n_modes / 2), backend,
                                              above=(2 * math.pi * cutoff) ** 2)
         ndof[n], ortho = nd, max(ortho, o)
