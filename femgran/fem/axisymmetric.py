@@ -319,10 +319,12 @@ def _solve_harmonic(sec: _Section, n: int, k: int, backend: str = SECTION_BACKEN
     fac = factorize(K, backend)  # clamped: K is positive definite, shift 0
     try:
         op = fac.as_operator()
+        # one pair: a 7-vector Lanczos space (8-12 solves, against 21 for ARPACK's default 20)
+        one_pair = {"k": 1, "ncv": min(7, K.shape[0] - 1)}
         lam = None
-        if math.isfinite(above):
-            lam, X = eigsh(K, k=1, M=M, sigma=0.0, which="LM", OPinv=op, ncv=min(7, K.shape[0] - 1))
-            if lam[0] <= above:
+        if math.isfinite(above) or k == 1:
+            lam, X = eigsh(K, M=M, sigma=0.0, which="LM", OPinv=op, **one_pair)
+            if k > 1 and lam[0] <= above:
                 lam = None
         if lam is None:
             lam, X = eigsh(K, k=k, M=M, sigma=0.0, which="LM", OPinv=op)
