@@ -129,7 +129,34 @@ def test_cli_json_keys_and_out(tmp_path, capsys):
     (["--section-order", "4"], "--method axisymmetric"),
     (["--method", "axisymmetric", "--top", "bead-bonded"], "free top"),
     (["--method", "axisymmetric", "--section-order", "0"], "section-order"),
+    (["--method", "axisymmetric", "--section-order", "11"], "[1, 10]"),  # refused before any work
+    (["--method", "axisymmetric", "--nu", "0.49999999"], "within 5e-08 of 0.5"),  # round-off: +2.5e-3 there
+    (["--method", "axisymmetric", "--section-order", "1", "--n", "60"], "more than half"),
 ])
 def test_cli_refuses_what_the_method_does_not_do(argv, match, capsys):
     assert main(["modes", "--height-mm", "12", *argv]) != 0
     assert match in capsys.readouterr().err
+
+
+def test_cli_estimates_at_every_order_and_guards_the_section_not_a_3d_mesh(capsys):
+    # order 1 (no lower order: rho at its cap) still reports an estimate, which covers its 11 % error
+    assert main(["modes", "--method", "axisymmetric", "--height-mm", "12", "--section-order", "1", "--n", "2",
+                 "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    f_ref = harmonic_frequencies(MagnetSpec(diameter=10e-3, height=12e-3), 1, 1, order=6)[0]
+    assert r["f_flex1_error_estimate_rel"] >= 0.5 * (r["f_flex1_Hz"] / f_ref - 1) > 0
+    # the 3D estimate of a 0.8 mm mesh (~4e5 P2 DOF) is not what a 2D section of ~1.6e4 DOF costs
+    assert main(["modes", "--method", "axisymmetric", "--height-mm", "12", "--mesh-size-mm", "0.8", "--n", "2",
+                 "--no-error-estimate", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["ndof"] < 5e4
+
+
+def test_poisson_ratio_near_one_half_stays_accurate_or_is_refused():
+    # 1 - 2 nu = 2e-7, the nearest solved: f1 within its estimate of the p = 8 value
+    spec = MagnetSpec(diameter=10e-3, height=20e-3, material=NDFEB.replace(nu=0.4999999))
+    m = axisymmetric_modes(spec, 2)
+    f8 = harmonic_frequencies(spec, 1, 1, order=8)[0]
+    est = flexural_error_estimate(spec, m.first_flexural_Hz(), m.order)
+    assert 0 < m.first_flexural_Hz() / f8 - 1 <= 2 * est < 1e-3
+    with pytest.raises(ValueError, match="within 5e-08 of 0.5"):
+        axisymmetric_modes(MagnetSpec(diameter=10e-3, height=20e-3, material=NDFEB.replace(nu=0.49999999)), 2)

@@ -285,13 +285,14 @@ def dof_guard(args, spec: MagnetSpec) -> None:
     size_guard(args, f"the mesh of the magnet D = {D * 1e3:g} mm, H = {H * 1e3:g} mm", dofs=estimated_dofs(spec))
 
 
-def magnet_from_args(args, height=None, diameter=None) -> MagnetSpec:
+def magnet_from_args(args, height=None, diameter=None, guard: bool = True) -> MagnetSpec:
     """The :class:`~femgran.fem.magnet.MagnetSpec` described by the magnet options.
 
     Every option is checked in its own unit first (the spec's own checks are in SI),
     with the size guard on the estimated number of DOF. ``height``/``diameter`` [m]
     are placeholders for a command that sets the geometry itself (calibrate, table):
-    it checks each geometry with :func:`check_geometry` and :func:`dof_guard`.
+    it checks each geometry with :func:`check_geometry` and :func:`dof_guard`. ``guard=False`` leaves
+    the 3D mesh's size guard to a caller that builds no 3D mesh (``modes --method axisymmetric``).
     """
     from ..fem.magnet import MagnetSpec
     from ..fem.solvers import check_backend
@@ -315,7 +316,7 @@ def magnet_from_args(args, height=None, diameter=None) -> MagnetSpec:
     spec = MagnetSpec(diameter=D, height=H, material=mat, support=args.support,
                       glue_thickness=args.glue_thickness_um * 1e-6, glue=glue, mesh_size=h,
                       element_order=args.order, resolution=args.resolution, **top_from_args(args, D))
-    if own:
+    if own and guard:
         dof_guard(args, spec)
     return spec
 

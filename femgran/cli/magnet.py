@@ -265,25 +265,35 @@ def cmd_modes(args) -> dict:
 
 def cmd_modes_axisymmetric(args) -> dict:
     """``modes --method axisymmetric``: the magnet's lowest modes from its circumferential harmonics."""
-    from ..fem.axisymmetric import SECTION_BACKEND, axisymmetric_modes, flexural_error_estimate
+    from ..fem.axisymmetric import (
+        MAX_SECTION_ORDER, SECTION_BACKEND, axisymmetric_modes, estimated_section_bytes, flexural_error_estimate,
+        section_dofs,
+    )
 
     if args.mesh is not None:
         raise ValueError("--method axisymmetric solves the magnet's own cylinder: a --mesh needs --method 3d")
     _mesh_only(args, "fix", "material")
     p = args.section_order
-    if p is not None and not 1 <= p <= 12:
-        raise ValueError(f"--section-order must be in [1, 12], got {p}")
-    spec = magnet_from_args(args)
+    if p is not None and not 1 <= p <= MAX_SECTION_ORDER:
+        raise ValueError(f"--section-order must be in [1, {MAX_SECTION_ORDER}], got {p}")
+    spec = magnet_from_args(args, guard=False)  # no 3D mesh: the section's own guard below
     if spec.top != "free":
         raise ValueError(f"--method axisymmetric solves a free top; --top {spec.top} needs --method 3d")
     backend = SECTION_BACKEND if args.backend == "auto" else args.backend
     size = None if args.mesh_size_mm is None else args.mesh_size_mm * 1e-3
+    ndof = section_dofs(spec, p, size)
+    size_guard(args, f"the axisymmetric section of the magnet D = {spec.diameter * 1e3:g} mm, "
+                     f"H = {spec.height * 1e3:g} mm ({ndof} DOF per harmonic)",
+               nbytes=estimated_section_bytes(spec, p, size))
+    if args.n >= 0.5 * ndof:
+        raise ValueError(f"--n {args.n} is more than half the {ndof} DOF of a harmonic of this section: a finer "
+                         "--mesh-size-mm or a higher --section-order, or fewer modes")
     t = time.perf_counter()
     modes = axisymmetric_modes(spec, args.n, order=p, size=size, backend=backend)
     timings = dict(modes.timings_s)
     f1 = modes.first_flexural_Hz() if "flexural" in modes.kinds else None
     err = None
-    if f1 is not None and args.error_estimate and modes.order >= 3:
+    if f1 is not None and args.error_estimate:
         t1 = time.perf_counter()
         err = flexural_error_estimate(spec, f1, modes.order, size=size, backend=backend)
         timings["error_estimate"] = time.perf_counter() - t1

@@ -43,7 +43,8 @@ from ..materials import Material, lame_parameters
 from .eigencheck import backward_errors
 
 __all__ = ["SectionMesh", "AxisymmetricModes", "section_mesh", "axisymmetric_modes", "harmonic_frequencies",
-           "DEFAULT_SECTION_ORDER", "FINE_SECTION_ORDER"]
+           "flexural_error_estimate", "section_dofs", "estimated_section_bytes", "DEFAULT_SECTION_ORDER",
+           "FINE_SECTION_ORDER", "MAX_SECTION_ORDER"]
 
 #: Element order p of the section at the default resolution: f1 within 1.9e-5 of NGSolve's p7 reference on
 #: the tall, the 4 mm and the 1 mm magnet (docs/validation.md); ``fine`` uses FINE_SECTION_ORDER.
@@ -58,6 +59,14 @@ CORNER_LEVELS, CORNER_RATIO = 3, 0.15
 #: The factorisation of a section's K: SciPy's SuperLU factors and solves these 2D systems (2-5k DOF with dense
 #: element blocks) 1.5-3x faster than PARDISO (measured on the tall magnet at p = 4).
 SECTION_BACKEND = "superlu"
+#: The highest section order a user may ask for (the error estimate solves one order higher).
+MAX_SECTION_ORDER = 10
+#: The smallest 1 - 2 nu solved: nearer incompressibility the displacement-only section loses the volumetric
+#: stiffness to round-off (f1 +2.5e-3 off at 1 - 2 nu = 2e-8, -24 % at 2e-10; 1.6e-4 at 2e-7, as its estimate says).
+MIN_COMPRESSIBILITY = 1e-7
+#: Bytes per section DOF and stored matrix entry (the CSR data and index of K0, K1, K2, M and one K(n), the LU
+#: factor's fill about twice K's): what the size guard prices.
+BYTES_PER_SECTION_ENTRY = 100
 #: Harmonics tried before giving up finding the lowest modes (they rise about linearly with n).
 MAX_HARMONIC = 200
 
@@ -260,9 +269,10 @@ def _assemble(mesh: SectionMesh, order: int, magnet: Material, glue: Material | 
         return np.bincount(which, weights=ke.ravel(), minlength=entry.size)
 
     scalar = Basis(m, element, intorder=1)
-    axis = scalar.get_dofs(lambda p: p[0] < 1e-12 * mesh.r[-1]).all()
+    axis = scalar.get_dofs(lambda p: p[0] < 1e-6 * mesh.r[1]).all()
     zb = mesh.z[0]
-    base = scalar.get_dofs(lambda p: np.abs(p[1] - zb) < 1e-12 * (mesh.z[-1] - zb)).all()
+    # the bottom line's DOFs lie on it exactly; the next grid line may be very close (a graded 1 um glue layer)
+    base = scalar.get_dofs(lambda p: np.abs(p[1] - zb) < 1e-6 * (mesh.z[1] - zb)).all()
     row = np.searchsorted(mesh.z, zc) - 1
     one = harmonic is None
     return _Section(indptr=indptr, indices=indices.astype(np.int32), k0=summed(k0),
@@ -450,13 +460,30 @@ def _check_spec(spec) -> None:
         raise ValueError(f"the axisymmetric method solves a free top; top {spec.top!r} (a bead) needs the 3D model")
     if spec.support not in ("clamped", "glue"):
         raise ValueError(f"support must be 'clamped' or 'glue', got {spec.support!r}")
+    for name, mat in spec.materials().items():
+        if 1 - 2 * mat.nu < MIN_COMPRESSIBILITY:
+            raise ValueError(f"the {name}'s Poisson's ratio {mat.nu!r} is within {MIN_COMPRESSIBILITY / 2:g} of 0.5: "
+                             "the axisymmetric section (displacements only) loses its volumetric stiffness to "
+                             "round-off there; the 3D method's P2-P0 elements solve it (--method 3d)")
+
+
+def section_dofs(spec, order: int | None = None, size: float | None = None) -> int:
+    """The DOF count (all three components, before the supports) of a spec's section, without assembling it."""
+    mesh, p, _ = _section_of(spec, order, size)
+    return 3 * (p * (mesh.r.size - 1) + 1) * (p * (mesh.z.size - 1) + 1)
+
+
+def estimated_section_bytes(spec, order: int | None = None, size: float | None = None) -> float:
+    """Peak memory [bytes] of :func:`axisymmetric_modes` on a spec, estimated before assembling."""
+    p = _section_of(spec, order, size)[1]
+    return section_dofs(spec, order, size) * 3 * (2 * p + 1) ** 2 * BYTES_PER_SECTION_ENTRY
 
 
 def _section_of(spec, order: int | None, size: float | None):
     _check_spec(spec)
     p = order if order is not None else (FINE_SECTION_ORDER if spec.resolution == "fine" else DEFAULT_SECTION_ORDER)
-    if not (isinstance(p, int) and 1 <= p <= 12):
-        raise ValueError(f"section element order must be an integer in [1, 12], got {p!r}")
+    if not (isinstance(p, int) and 1 <= p <= MAX_SECTION_ORDER + 1):  # + 1: the error estimate's order
+        raise ValueError(f"section element order must be an integer in [1, {MAX_SECTION_ORDER}], got {p!r}")
     tg = spec.glue_thickness if spec.support == "glue" else 0.0
     mesh = section_mesh(spec.diameter, spec.height, tg, size=size)
     return mesh, p, (spec.glue if tg > 0 else None)
@@ -543,18 +570,20 @@ def flexural_error_estimate(spec, f1_Hz: float, order: int, *, size: float | Non
     sum is within a factor 1 + rho of d_{p+1}, which is why the higher order is solved: Aitken's
     extrapolation from p - 2, p - 1, p fell 3-5x below the error on a glue layer, whose first
     differences are not yet geometric). ``f1_Hz`` is harmonic 1's lowest frequency at ``order``
-    (the first flexural mode of :func:`axisymmetric_modes`).
+    (the first flexural mode of :func:`axisymmetric_modes`); at order 1, which has no lower order, rho is
+    taken at its cap.
 
     Measured against NGSolve's p7 reference at the default order 4: estimate / error 0.98 (tall),
     0.86 (4 mm), 0.96 (1 mm disc) (docs/validation.md).
     """
-    if order < 2:
-        raise ValueError(f"the error estimate needs order >= 2 (a lower order to compare), got {order}")
-    lower, higher = (harmonic_frequencies(spec, 1, 1, order=q, size=size, backend=backend)[0]
-                     for q in (order - 1, order + 1))
-    d_p, d_next = lower - f1_Hz, f1_Hz - higher
+    if not (isinstance(order, int) and 1 <= order <= MAX_SECTION_ORDER):
+        raise ValueError(f"section element order must be an integer in [1, {MAX_SECTION_ORDER}], got {order!r}")
+    higher = harmonic_frequencies(spec, 1, 1, order=order + 1, size=size, backend=backend)[0]
+    # order 1 has no lower order: rho is then taken at its cap
+    lower = harmonic_frequencies(spec, 1, 1, order=order - 1, size=size, backend=backend)[0] if order > 1 else None
+    d_p, d_next = (math.nan if lower is None else lower - f1_Hz), f1_Hz - higher
     if d_next <= 0:
         # nested spaces: no fall means round-off dominates the difference, so the error is at that level
         return abs(d_next) / f1_Hz
-    rho = min(d_next / d_p, 0.5) if d_p > 0 else 0.5
+    rho = min(d_next / d_p, 0.5) if d_p > 0 else 0.5  # (nan > 0 is False: order 1)
     return d_next / (1 - rho) / f1_Hz
