@@ -429,8 +429,8 @@ FEMGRAN_ROWS = [("femgran default (with its error estimate)", ()),
                  ("--method", "axisymmetric", "--resolution", "fine"))]
 DEFAULT_ROW, RICHARDSON_ROW = FEMGRAN_ROWS[0][0], "femgran default, 2 levels Richardson (extra)"
 AXISYMMETRIC_ROW = FEMGRAN_ROWS[4][0]
-#: --frozen-reference: the p7 references of the 2026-12-18 run (docs/validation.md), each with its error bound
-#: (|f_p7 - f_p6|): the hour the reference takes is skipped.
+#: --frozen-reference: the p7 references [Hz] of the 2026-12-18 run (docs/validation.md), each with its relative
+#: error bound (|f_p7 / f_p6 - 1|): the hour the reference takes is skipped.
 FROZEN_REFERENCES = {"tall": (3549.557615, 2.0e-7), "short": (155865.3403, 1.1e-6), "disc": (692654.6537, 2.8e-6)}
 
 

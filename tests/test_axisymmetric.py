@@ -33,12 +33,12 @@ def test_f1_matches_ngsolve_reference_and_estimate_is_honest(height):
     err = f1 / NGSOLVE_P7_F1_HZ[height] - 1
     # measured 4.3e-6 / 1.9e-5 / 1.2e-5; femgran's 3D default is 1.4e-4 / 6.0e-4 / 7.8e-4 off
     assert 0 < err < 3e-5  # Rayleigh-Ritz: from above (the reference's own error is <= 2.8e-6)
-    est = flexural_error_estimate(spec, f1, modes.order)
+    est = flexural_error_estimate(spec, modes)
     assert 0.5 <= est / err <= 2.0  # measured 0.99 / 0.90 / 0.95
 
 
 def test_torsional_frequencies_are_the_exact_ones():
-    # u_theta = r sin(k pi z / 2H) is an exact mode of a clamped-free circular cylinder: f = (2k-1) c_s / 4H
+    # u_theta = r sin((2k-1) pi z / 2H) is an exact mode of a clamped-free circular cylinder: f = (2k-1) c_s / 4H
     H = 20e-3
     spec = MagnetSpec(diameter=10e-3, height=H)
     c_s = NDFEB.shear_wave_speed
@@ -47,7 +47,7 @@ def test_torsional_frequencies_are_the_exact_ones():
         f = harmonic_frequencies(spec, 0, 6, order=order)
         torsional = sorted(x for x in f if min(abs(x / e - 1) for e in exact) < 1e-3)
         assert len(torsional) == 3
-        # default order 4: the third (2.5 quarter-waves on 3 quads) 3.4e-5 off; order 6: all below 1e-7
+        # default order 4: the third (5 quarter-waves on 3 quads) 3.4e-5 off; order 6: all below 1e-7
         np.testing.assert_allclose(torsional, exact, rtol=rtol)
         assert abs(torsional[0] / exact[0] - 1) < 1e-7
 
@@ -81,9 +81,12 @@ def test_glue_layer_converges_and_matches_3d():
     f = [harmonic_frequencies(spec, 1, 1, order=p)[0] for p in (3, 4, 5, 6, 7)]
     d = -np.diff(f)
     assert np.all(d > 0) and d[-1] < 0.3 * d[0]  # falling, and converging
-    est = flexural_error_estimate(spec, f[1], DEFAULT_SECTION_ORDER)
-    err = f[1] / (f[-1] - d[-1]) - 1  # against p = 7 plus its last step (below the limit's bound)
-    assert 0.5 <= est / err <= 2.0  # measured 0.89
+    modes = axisymmetric_modes(spec, 2)
+    assert modes.order == DEFAULT_SECTION_ORDER and modes.first_flexural_Hz() == pytest.approx(f[1], rel=1e-8)
+    est = flexural_error_estimate(spec, modes)
+    # against p = 7 less its last step (a limit below the true one: d falls by 0.2-0.4 per order here)
+    err = f[1] / (f[-1] - d[-1]) - 1
+    assert 0.5 <= est / err <= 2.0  # measured 0.89 (0.83 against 5 corner levels at p = 8, validation.md)
     # femgran's 3D default: 2955.48 Hz with its own estimate 3.4e-4 (docs/validation.md, every --top and --support)
     assert f[-1] == pytest.approx(2955.48, rel=1e-3)
 
@@ -105,6 +108,7 @@ def test_section_mesh_grades_toward_the_singular_corners():
     (dict(n_modes=0), "number of modes"),
 ])
 def test_bad_input_names_the_problem(bad, match):
+    bad = dict(bad)  # the parameter is shared between runs
     spec_fields = {"top": bad.pop("top")} if "top" in bad else {}
     spec = MagnetSpec(diameter=10e-3, height=10e-3, **spec_fields)
     with pytest.raises(ValueError, match=match):
@@ -139,13 +143,13 @@ def test_cli_refuses_what_the_method_does_not_do(argv, match, capsys):
 
 
 def test_cli_estimates_at_every_order_and_guards_the_section_not_a_3d_mesh(capsys):
-    # order 1 (no lower order: rho at its cap) still reports an estimate, which covers its 11 % error
+    # order 1 (no lower order: rho taken as 1/2) still reports an estimate, of its 11 % error's size
     assert main(["modes", "--method", "axisymmetric", "--height-mm", "12", "--section-order", "1", "--n", "2",
                  "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
     f_ref = harmonic_frequencies(MagnetSpec(diameter=10e-3, height=12e-3), 1, 1, order=6)[0]
     assert r["f_flex1_error_estimate_rel"] >= 0.5 * (r["f_flex1_Hz"] / f_ref - 1) > 0
-    # the 3D estimate of a 0.8 mm mesh (~4e5 P2 DOF) is not what a 2D section of ~1.6e4 DOF costs
+    # the 3D estimate of a 0.8 mm mesh (~4e5 P2 DOF) is not what a 2D section of ~1e4 DOF costs
     assert main(["modes", "--method", "axisymmetric", "--height-mm", "12", "--mesh-size-mm", "0.8", "--n", "2",
                  "--no-error-estimate", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["ndof"] < 5e4
@@ -156,7 +160,20 @@ def test_poisson_ratio_near_one_half_stays_accurate_or_is_refused():
     spec = MagnetSpec(diameter=10e-3, height=20e-3, material=NDFEB.replace(nu=0.4999999))
     m = axisymmetric_modes(spec, 2)
     f8 = harmonic_frequencies(spec, 1, 1, order=8)[0]
-    est = flexural_error_estimate(spec, m.first_flexural_Hz(), m.order)
+    est = flexural_error_estimate(spec, m)
     assert 0 < m.first_flexural_Hz() / f8 - 1 <= 2 * est < 1e-3
     with pytest.raises(ValueError, match="within 5e-08 of 0.5"):
         axisymmetric_modes(MagnetSpec(diameter=10e-3, height=20e-3, material=NDFEB.replace(nu=0.49999999)), 2)
+
+
+def test_lowest_modes_match_a_solve_of_every_harmonic_and_the_3d_model():
+    # the 4 mm magnet's ten lowest hold harmonics 0, 1 and 2: against every harmonic up to 8 asked for ten pairs
+    # (no probe, no stopping rule) and against the 3D model, whose P2 default is within ~1e-3 on the low modes
+    spec = MagnetSpec(diameter=10e-3, height=4e-3)
+    ax = axisymmetric_modes(spec, 10)
+    assert 2 in ax.harmonics
+    brute = sorted(f for n in range(9) for f in harmonic_frequencies(spec, n, 10) for _ in range(1 if n == 0 else 2))
+    np.testing.assert_allclose(ax.frequencies, brute[:10], rtol=1e-9)
+    _, modes3d, _ = magnet_modes(spec, 10)
+    np.testing.assert_allclose(modes3d.frequencies, ax.frequencies, rtol=3e-3)
+    assert np.all(modes3d.frequencies >= ax.frequencies * (1 - 1e-6))

@@ -778,6 +778,11 @@ def modes_magnet(modes, model, spec, timings, rotation_residuals, *, f_flex1_err
         out["f_flex1_Hz"] = modes.first_flexural_Hz()
         if f_flex1_error_rel is not None:
             out["f_flex1_error_estimate_rel"] = f_flex1_error_rel
+    return _magnet_tail(out, spec, note)
+
+
+def _magnet_tail(out: dict, spec, note) -> dict:
+    """The keys every ``modes`` of a magnet preset ends with: ``top`` (and ``bead``), ``note``, the paper's f1."""
     out["top"] = spec.top
     if spec.top != "free":
         body = spec.bead_body()
@@ -804,11 +809,7 @@ def modes_axisymmetric(modes, spec, timings, backend: str, *, f_flex1_error_rel=
         out["f_flex1_Hz"] = modes.first_flexural_Hz()
         if f_flex1_error_rel is not None:
             out["f_flex1_error_estimate_rel"] = f_flex1_error_rel
-    out["top"] = spec.top
-    if note:
-        out["note"] = note
-    out["paper_f_flex1_Hz"] = {"tall": paper.TALL_FLEX1_HZ, "short_4mm": paper.SHORT_FLEX1_HZ}
-    return out
+    return _magnet_tail(out, spec, note)
 
 
 def modes_mesh(modes, model, mesh: dict, timings, rotation_residuals) -> dict:

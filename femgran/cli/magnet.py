@@ -18,8 +18,8 @@ from ..fem.export import write_mode_vtu
 from ..fem.magnet import build_magnet, calibrate_height
 from ..fem.modes import CLASSIFY, solve_modes, solve_modes_up_to
 from ..fem.solvers import check_backend
-from ..limits import ASPECT_RANGE, BYTES_PER_DOF, MAX_FREQUENCIES, MAX_SOLVED_MODES
 from ..fem.axisymmetric import DEFAULT_SECTION_ORDER, FINE_SECTION_ORDER
+from ..limits import ASPECT_RANGE, BYTES_PER_DOF, MAX_FREQUENCIES, MAX_SOLVED_MODES
 from ..materials import NDFEB, PRESETS, Material
 from ..fem.solution import two_level_error
 from ..report.modeshapes import render_mode_png
@@ -52,8 +52,9 @@ def register(sub) -> None:
                    help="'3d': tetrahedra through the whole magnet (any top, support or --mesh); 'axisymmetric': "
                         "circumferential harmonics on the magnet's meridional section, quads of order "
                         "--section-order graded toward the clamped edge (a free top, clamped or glue support; "
-                        "f1 to about 1e-5 in a fraction of the 3D time; --order and --classify unused, no mode "
-                        "shape files) (%(default)s)")
+                        "f1 to about 1e-5 in a fraction of the 3D time; --mesh-size-mm sets the quads' size, "
+                        "default 1.5 min(D/2, H); --order and --classify unused, no mode shape files) "
+                        "(%(default)s)")
     p.add_argument("--section-order", type=int, default=None,
                    help=f"element order p of the axisymmetric section ({DEFAULT_SECTION_ORDER}; "
                         f"{FINE_SECTION_ORDER} with --resolution fine)")
@@ -282,9 +283,11 @@ def cmd_modes_axisymmetric(args) -> dict:
     backend = SECTION_BACKEND if args.backend == "auto" else args.backend
     size = None if args.mesh_size_mm is None else args.mesh_size_mm * 1e-3
     ndof = section_dofs(spec, p, size)
+    # the error estimate's order p + 1 is the largest section solved
+    priced = (p or (FINE_SECTION_ORDER if spec.resolution == "fine" else DEFAULT_SECTION_ORDER)) + args.error_estimate
     size_guard(args, f"the axisymmetric section of the magnet D = {spec.diameter * 1e3:g} mm, "
                      f"H = {spec.height * 1e3:g} mm ({ndof} DOF per harmonic)",
-               nbytes=estimated_section_bytes(spec, p, size))
+               nbytes=estimated_section_bytes(spec, priced, size, estimate=True))
     if args.n >= 0.5 * ndof:
         raise ValueError(f"--n {args.n} is more than half the {ndof} DOF of a harmonic of this section: a finer "
                          "--mesh-size-mm or a higher --section-order, or fewer modes")
@@ -295,7 +298,7 @@ def cmd_modes_axisymmetric(args) -> dict:
     err = None
     if f1 is not None and args.error_estimate:
         t1 = time.perf_counter()
-        err = flexural_error_estimate(spec, f1, modes.order, size=size, backend=backend)
+        err = flexural_error_estimate(spec, modes, size=size, backend=backend)
         timings["error_estimate"] = time.perf_counter() - t1
     timings["total"] = time.perf_counter() - t
     note = assumption_note(spec)
@@ -304,7 +307,8 @@ def cmd_modes_axisymmetric(args) -> dict:
         rows = [(i, r["f_Hz"], r["kind"], r["polarisation"] or "", r["harmonic"], r["residual"])
                 for i, r in enumerate(result["modes"])]
         write_csv(args.out / "modes.csv", ["mode", "f_Hz", "kind", "polarisation", "harmonic", "residual"], rows)
-        write_json(args.out / "provenance.json", provenance("modes", magnet_inputs(args), timings, result=result))
+        inputs = dict(magnet_inputs(args), method="axisymmetric", section_order=modes.order)
+        write_json(args.out / "provenance.json", provenance("modes", inputs, timings, result=result))
     if not args.json:
         print(f"magnet D = {spec.diameter * 1e3:g} mm, H = {spec.height * 1e3:g} mm, {spec.support}; axisymmetric "
               f"section, order {modes.order}, {modes.mesh.n_elements} quads, {result['ndof']} DOF per harmonic "

@@ -32,6 +32,7 @@ the 3D model (:func:`femgran.fem.magnet.magnet_modes`).
 from __future__ import annotations
 
 import math
+import numbers
 import time
 from dataclasses import dataclass
 
@@ -56,7 +57,7 @@ SECTION_SIZE_FACTOR = 1.5
 #: Geometric refinement toward each singular corner: levels, and the ratio of successive element sizes
 #: (hp-FEM's usual 0.15; 3 levels and 5 agree to 7e-8 at p = 4 on the tall magnet).
 CORNER_LEVELS, CORNER_RATIO = 3, 0.15
-#: The factorisation of a section's K: SciPy's SuperLU factors and solves these 2D systems (2-5k DOF with dense
+#: The factorisation of a section's K: SciPy's SuperLU factors and solves these 2D systems (1-5k DOF with dense
 #: element blocks) 1.5-3x faster than PARDISO (measured on the tall magnet at p = 4).
 SECTION_BACKEND = "superlu"
 #: The highest section order a user may ask for (the error estimate solves one order higher).
@@ -67,6 +68,9 @@ MIN_COMPRESSIBILITY = 1e-7
 #: Bytes per section DOF and stored matrix entry (the CSR data and index of K0, K1, K2, M and one K(n), the LU
 #: factor's fill about twice K's): what the size guard prices.
 BYTES_PER_SECTION_ENTRY = 100
+#: The error estimate's ratio of successive differences beyond which convergence counts as pre-asymptotic,
+#: and its floor (see flexural_error_estimate).
+RHO_PREASYMPTOTIC, ESTIMATE_FLOOR = 0.9, 1e-9
 #: Harmonics tried before giving up finding the lowest modes (they rise about linearly with n).
 MAX_HARMONIC = 200
 
@@ -205,9 +209,10 @@ def _assemble(mesh: SectionMesh, order: int, magnet: Material, glue: Material | 
 
     m = MeshQuad.init_tensor(mesh.r, mesh.z)
     element = {1: ElementQuad1, 2: ElementQuad2}.get(order, lambda: ElementQuadP(order))()  # the same spaces
-    # p + 1 Gauss points per direction integrate every polynomial term exactly (the r-weighted mass has degree
-    # 2p + 1 in r); the 1/r terms of the elements on the axis are not polynomials: p + 2 points change the
-    # frequencies by 3e-10 (measured on the three magnets and the glue layer, harmonics 0-2)
+    # p + 1 Gauss points per direction integrate the polynomial terms exactly (the r-weighted mass has degree
+    # 2p + 1 in r), and on the axis' elements, where the regularity conditions make every strain a polynomial,
+    # the 1/r terms too; off the axis those are rational: p + 2 points change the frequencies by 3e-10
+    # (measured on the three magnets and the glue layer, harmonics 0-2)
     sb = Basis(m, element, intorder=2 * order)
     nb, nel = sb.element_dofs.shape
     phi = np.stack([np.asarray(sb.basis[i][0]) for i in range(nb)])  # (nb, nel, nq)
@@ -312,7 +317,7 @@ def _reduction(sec: _Section, n: int):
 def _solve_harmonic(sec: _Section, n: int, k: int, backend: str = SECTION_BACKEND, above: float = math.inf):
     """The k lowest eigenpairs of harmonic n: (omega^2 ascending, vectors on all DOFs, backward errors, DOF,
     M-orthogonality error). With ``above`` [rad^2/s^2], the lowest pair alone when it lies above that (a
-    cheap first solve: 6-12 inverse iterations against 20-45 for k pairs)."""
+    cheap first solve: 6-12 solves against 20-45 for k pairs)."""
     from scipy.sparse.linalg import eigsh
 
     from .solvers import factorize
@@ -329,7 +334,7 @@ def _solve_harmonic(sec: _Section, n: int, k: int, backend: str = SECTION_BACKEN
     fac = factorize(K, backend)  # clamped: K is positive definite, shift 0
     try:
         op = fac.as_operator()
-        # one pair: a 7-vector Lanczos space (8-12 solves, against 21 for ARPACK's default 20)
+        # one pair: a 7-vector Lanczos space (6-12 solves, against 21-31 for ARPACK's default 20)
         one_pair = {"k": 1, "ncv": min(7, K.shape[0] - 1)}
         lam = None
         if math.isfinite(above) or k == 1:
@@ -389,7 +394,7 @@ def _section_shares(sec: _Section, n: int, X: np.ndarray) -> np.ndarray:
     return out
 
 
-def _kinds(n: int, shares: np.ndarray) -> list[str]:
+def _kinds(shares: np.ndarray) -> list[str]:
     kinds = []
     for s in shares:
         best = max((s[0], "flexural"), (s[1], "torsional"), (s[2], "axial"))
@@ -410,6 +415,8 @@ class AxisymmetricModes:
         [Hz], ascending.
     harmonics : tuple of int
         The circumferential harmonic of each mode.
+    ranks : tuple of int
+        Each mode's place among its harmonic's eigenvalues (0: the harmonic's lowest).
     kinds : tuple of str
         ``flexural`` / ``torsional`` / ``axial`` / ``other`` (the beam classification's labels).
     polarisation : tuple of str or None
@@ -431,6 +438,7 @@ class AxisymmetricModes:
 
     frequencies: np.ndarray
     harmonics: tuple
+    ranks: tuple
     kinds: tuple
     polarisation: tuple
     fractions: np.ndarray
@@ -440,6 +448,13 @@ class AxisymmetricModes:
     mesh: SectionMesh
     orthogonality_error: float
     timings_s: dict
+
+    def first_flexural_rank(self) -> int:
+        """The first flexural mode's place among its harmonic's eigenvalues (0: harmonic 1's lowest)."""
+        for k, r in zip(self.kinds, self.ranks):
+            if k == "flexural":
+                return int(r)
+        raise ComputationError(f"no flexural mode among the {self.frequencies.size} computed")
 
     def first_flexural_Hz(self) -> float:
         """The lowest flexural frequency [Hz] (ComputationError if none was computed)."""
@@ -467,22 +482,26 @@ def _check_spec(spec) -> None:
                              "round-off there; the 3D method's P2-P0 elements solve it (--method 3d)")
 
 
-def section_dofs(spec, order: int | None = None, size: float | None = None) -> int:
-    """The DOF count (all three components, before the supports) of a spec's section, without assembling it."""
-    mesh, p, _ = _section_of(spec, order, size)
+def section_dofs(spec, order: int | None = None, size: float | None = None, *, estimate: bool = False) -> int:
+    """The DOF count (all three components, before the supports) of a spec's section, without assembling it
+    (``estimate``: orders up to the error estimate's MAX_SECTION_ORDER + 1 allowed)."""
+    mesh, p, _ = _section_of(spec, order, size, estimate=estimate)
     return 3 * (p * (mesh.r.size - 1) + 1) * (p * (mesh.z.size - 1) + 1)
 
 
-def estimated_section_bytes(spec, order: int | None = None, size: float | None = None) -> float:
-    """Peak memory [bytes] of :func:`axisymmetric_modes` on a spec, estimated before assembling."""
-    p = _section_of(spec, order, size)[1]
-    return section_dofs(spec, order, size) * 3 * (2 * p + 1) ** 2 * BYTES_PER_SECTION_ENTRY
+def estimated_section_bytes(spec, order: int | None = None, size: float | None = None, *,
+                            estimate: bool = False) -> float:
+    """Peak memory [bytes] of a section solve at ``order`` on a spec, estimated before assembling."""
+    p = _section_of(spec, order, size, estimate=estimate)[1]
+    return section_dofs(spec, p, size, estimate=estimate) * 3 * (2 * p + 1) ** 2 * BYTES_PER_SECTION_ENTRY
 
 
-def _section_of(spec, order: int | None, size: float | None):
+def _section_of(spec, order: int | None, size: float | None, estimate: bool = False):
+    """(section mesh, order, glue material or None) of a spec; ``estimate``: the error estimate's p + 1 allowed."""
     _check_spec(spec)
     p = order if order is not None else (FINE_SECTION_ORDER if spec.resolution == "fine" else DEFAULT_SECTION_ORDER)
-    if not (isinstance(p, int) and 1 <= p <= MAX_SECTION_ORDER + 1):  # + 1: the error estimate's order
+    top = MAX_SECTION_ORDER + (1 if estimate else 0)
+    if isinstance(p, bool) or not (isinstance(p, numbers.Integral) and 1 <= p <= top):
         raise ValueError(f"section element order must be an integer in [1, {MAX_SECTION_ORDER}], got {p!r}")
     tg = spec.glue_thickness if spec.support == "glue" else 0.0
     mesh = section_mesh(spec.diameter, spec.height, tg, size=size)
@@ -490,9 +509,10 @@ def _section_of(spec, order: int | None, size: float | None):
 
 
 def harmonic_frequencies(spec, n: int, k: int, *, order: int | None = None, size: float | None = None,
-                         backend: str = SECTION_BACKEND) -> np.ndarray:
+                         backend: str = SECTION_BACKEND, _estimate: bool = False) -> np.ndarray:
     """The k lowest frequencies [Hz] of harmonic n of a magnet spec (free top; clamped or glue support)."""
-    mesh, p, glue = _section_of(spec, order, size)
+    mesh, p, glue = _section_of(spec, order, size, estimate=_estimate)
+    p = int(p)
     with one_blas_thread():  # see axisymmetric_modes
         sec = _assemble(mesh, p, spec.material, glue, harmonic=n)
         lam = _solve_harmonic(sec, n, k, backend)[0]
@@ -531,7 +551,7 @@ def _harmonic_modes(spec, n_modes, mesh, p, glue, backend) -> AxisymmetricModes:
     t0 = time.perf_counter()
     sec = _assemble(mesh, p, spec.material, glue)
     t1 = time.perf_counter()
-    found = []  # (f, harmonic, kind, polarisation, shares, residual)
+    found = []  # (f, harmonic, kind, polarisation, shares, residual, rank in its harmonic)
     ndof, above, ortho, cutoff = {}, 0, 0.0, math.inf  # cutoff: the n_modes-th lowest frequency found so far
     for n in range(MAX_HARMONIC + 1):
         # every n >= 1 eigenvalue is two 3D modes: half as many pairs close the list
@@ -540,10 +560,10 @@ def _harmonic_modes(spec, n_modes, mesh, p, glue, backend) -> AxisymmetricModes:
         ndof[n], ortho = nd, max(ortho, o)
         f = np.sqrt(lam) / (2 * math.pi)
         shares = _section_shares(sec, n, X)
-        for j, kind in enumerate(_kinds(n, shares)):
+        for j, kind in enumerate(_kinds(shares)):
             pols = (None,) if n == 0 else (("x", "z") if kind == "flexural" else (None, None))
             for pol in pols:
-                found.append((f[j], n, kind, pol, shares[j], eta[j]))
+                found.append((f[j], n, kind, pol, shares[j], eta[j], j))
         found.sort(key=lambda m: m[0])
         cutoff = found[n_modes - 1][0] if len(found) >= n_modes else math.inf
         above = above + 1 if n >= 1 and f[0] > cutoff else 0
@@ -555,35 +575,42 @@ def _harmonic_modes(spec, n_modes, mesh, p, glue, backend) -> AxisymmetricModes:
     keep = found[:n_modes]
     return AxisymmetricModes(
         frequencies=np.array([m[0] for m in keep]), harmonics=tuple(m[1] for m in keep),
+        ranks=tuple(m[6] for m in keep),
         kinds=tuple(m[2] for m in keep), polarisation=tuple(m[3] for m in keep),
         fractions=np.array([m[4] for m in keep]), residuals=np.array([m[5] for m in keep]), ndof=ndof, order=p,
         mesh=mesh, orthogonality_error=ortho, timings_s={"assemble": t1 - t0, "solve": t2 - t1})
 
 
-def flexural_error_estimate(spec, f1_Hz: float, order: int, *, size: float | None = None,
+def flexural_error_estimate(spec, modes: AxisymmetricModes, *, size: float | None = None,
                             backend: str = SECTION_BACKEND) -> float:
-    """Relative error estimate of the first flexural frequency at order p, from orders p - 1 and p + 1.
+    """Relative error estimate of the first flexural frequency of ``modes`` (at its order p), from the same
+    harmonic-1 mode at orders p - 1 and p + 1 (on the same section: ``size`` as the solve's).
 
-    The spaces are nested in p, so f1 falls monotonically toward the limit, the differences
+    The spaces are nested in p, so the frequency falls monotonically toward the limit, the differences
     d_q = f_{q-1} - f_q shrinking about geometrically (by rho = d_{p+1} / d_p per order). The error
-    left at p is then d_{p+1} + d_{p+2} + ... = d_{p+1} / (1 - rho), rho capped at 1/2 (below it the
-    sum is within a factor 1 + rho of d_{p+1}, which is why the higher order is solved: Aitken's
-    extrapolation from p - 2, p - 1, p fell 3-5x below the error on a glue layer, whose first
-    differences are not yet geometric). ``f1_Hz`` is harmonic 1's lowest frequency at ``order``
-    (the first flexural mode of :func:`axisymmetric_modes`); at order 1, which has no lower order, rho is
-    taken at its cap.
+    left at p is then d_{p+1} + d_{p+2} + ... = d_{p+1} / (1 - rho): the higher order is solved
+    because Aitken's extrapolation from p - 2, p - 1, p alone fell 3-5x below the error on a glue
+    layer, whose first differences are not yet geometric. Where they do not shrink (rho >= 0.9, or
+    d_p <= 0: pre-asymptotic) rho is taken as 0.9, a conservative 10 d_{p+1}; at order 1, which has no
+    lower order, as 1/2. The result is at least :data:`ESTIMATE_FLOOR` (the 1/r quadrature makes the
+    spaces nested only to about 3e-10).
 
-    Measured against NGSolve's p7 reference at the default order 4: estimate / error 0.98 (tall),
-    0.86 (4 mm), 0.96 (1 mm disc) (docs/validation.md).
+    Measured against NGSolve's p7 reference at the default order 4: estimate / error 0.99 (tall),
+    0.90 (4 mm), 0.95 (1 mm disc) (docs/validation.md).
     """
-    if not (isinstance(order, int) and 1 <= order <= MAX_SECTION_ORDER):
-        raise ValueError(f"section element order must be an integer in [1, {MAX_SECTION_ORDER}], got {order!r}")
-    higher = harmonic_frequencies(spec, 1, 1, order=order + 1, size=size, backend=backend)[0]
-    # order 1 has no lower order: rho is then taken at its cap
-    lower = harmonic_frequencies(spec, 1, 1, order=order - 1, size=size, backend=backend)[0] if order > 1 else None
-    d_p, d_next = (math.nan if lower is None else lower - f1_Hz), f1_Hz - higher
-    if d_next <= 0:
-        # nested spaces: no fall means round-off dominates the difference, so the error is at that level
-        return abs(d_next) / f1_Hz
-    rho = min(d_next / d_p, 0.5) if d_p > 0 else 0.5  # (nan > 0 is False: order 1)
-    return d_next / (1 - rho) / f1_Hz
+    order = modes.order
+    j = modes.first_flexural_rank()
+    f1_Hz = modes.first_flexural_Hz()
+
+    def at(q):
+        return harmonic_frequencies(spec, 1, j + 1, order=q, size=size, backend=backend, _estimate=True)[j]
+
+    higher = at(order + 1)
+    d_next = f1_Hz - higher
+    if order == 1:
+        rho = 0.5
+    else:
+        d_p = at(order - 1) - f1_Hz
+        rho = d_next / d_p if d_p > 0 else math.inf
+        rho = rho if 0 <= rho < RHO_PREASYMPTOTIC else RHO_PREASYMPTOTIC
+    return max(abs(d_next) / (1 - rho) / f1_Hz, ESTIMATE_FLOOR)
