@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from femgran.cli import main
+from femgran.cli import json_output, main
 from femgran.fem.axisymmetric import (
     DEFAULT_SECTION_ORDER, axisymmetric_modes, flexural_error_estimate, harmonic_frequencies, section_mesh,
 )
@@ -120,6 +120,7 @@ def test_cli_json_keys_and_out(tmp_path, capsys):
     assert main(["modes", "--method", "axisymmetric", "--height-mm", "12", "--n", "6", "--json",
                  "--out", str(out)]) == 0
     r = json.loads(capsys.readouterr().out)
+    json_output.check("modes", r)  # the schema's keys and types
     for key in ("modes", "ndof", "mesh", "timings_s", "backend", "orthogonality_error", "f_flex1_Hz",
                 "f_flex1_error_estimate_rel", "top", "paper_f_flex1_Hz", "method", "section_order"):
         assert key in r
@@ -177,3 +178,15 @@ def test_lowest_modes_match_a_solve_of_every_harmonic_and_the_3d_model():
     _, modes3d, _ = magnet_modes(spec, 10)
     np.testing.assert_allclose(modes3d.frequencies, ax.frequencies, rtol=3e-3)
     assert np.all(modes3d.frequencies >= ax.frequencies * (1 - 1e-6))
+
+
+def test_calibrate_with_the_section_finds_the_tall_preset_height(capsys):
+    # the tall preset's 42.94 mm is the 3D default's calibration to 3.4 kHz, whose f1 is ~1e-4 high (H ~ f^-1/2)
+    assert main(["calibrate", "--method", "axisymmetric", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["method"] == "axisymmetric" and r["f_Hz"] == pytest.approx(3400.0, rel=2e-5)
+    assert r["height_mm"] == pytest.approx(42.94, rel=2e-4)
+    f = axisymmetric_modes(MagnetSpec(diameter=10e-3, height=r["height_mm"] * 1e-3), 2).first_flexural_Hz()
+    assert f == pytest.approx(3400.0, rel=2e-5)
+    assert main(["calibrate", "--method", "axisymmetric", "--top", "bead-mass"]) == 2
+    assert "free top" in capsys.readouterr().err

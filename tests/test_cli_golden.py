@@ -4,8 +4,8 @@ The golden file (``tests/golden/cli_json.json``) was written by this test with
 ``FEMGRAN_REGEN_GOLDEN=1``: the first 15 cases on the code before the layers were moved, the
 cases of the other commands (run, calibrate, convergence, table, force, force-table,
 array-force, array-force-table, the --mesh and --top variants) when they were added; keys the
-commands gained since (``rotation_residual``, the run-dependent keys below) were merged into the
-recorded cases without touching their numbers; ``array-force`` was regenerated when the array mesh's
+commands gained since (``rotation_residual``, the run-dependent keys below, calibrate's ``method``) were
+merged into the recorded cases without touching their numbers; ``array-force`` was regenerated when the array mesh's
 optimiser threshold changed: its level-8 mesh (about 600 unknowns, chosen for speed, far from
 converged: F0's own error estimate was 61 %) moved F from 13.2 to 10.3 N and F0 from 1.37 to 5.89 N, and again when the Hertz flats were rounded to
 3 digits (unrounded, the first solve's last bit reshaped that mesh): F 10.3 -> 11.5 N, F0 5.89 -> 2.70 N,
@@ -72,6 +72,7 @@ CASES = {
     "chain-fem": ["chain", "--substrate", "fem", "--beads", "5", "--f-range-Hz", "300", "3000", "12", *COARSE],
     # the commands the first 15 cases did not cover, and the --mesh / --top variants of modes and compliance
     "modes-top": ["modes", "--n", "6", "--top", "bead-bonded", *COARSE],
+    "modes-axisymmetric": ["modes", "--method", "axisymmetric", "--n", "6", "--height-mm", "4"],
     "modes-mesh": ["modes", "--mesh", "{rod}", "--material", "NdFeB", "--fix", "base:xyz", "--n", "4"],
     "compliance-mesh": ["compliance", "--mesh", "{rod}", "--material", "NdFeB", "--fix", "base:xyz",
                         "--interface", "top", "--f-Hz", "0", "1000"],
@@ -92,7 +93,7 @@ CASES = {
 SLOW_CASES = {
     "compliance-patch": ["compliance", "--definition", "patch", "--patch-radius-mm", "1", *COARSE],
 }
-FEM_CASES = {"modes", "compliance", "substrate", "substrate-rough", "coupled", "complex-bands-fem", "chain-fem",
+FEM_CASES = {"modes", "modes-axisymmetric", "compliance", "substrate", "substrate-rough", "coupled", "complex-bands-fem", "chain-fem",
              "modes-top", "modes-mesh", "compliance-mesh", "convergence", "table", "compliance-patch"}
 RTOL = {"force": FORCE_RTOL, "array-force": FORCE_RTOL, "calibrate": CALIBRATE_RTOL}
 #: run's keys that only a scene with the hypothesis item (or a joint test) emits: no fast case has one. The
@@ -269,7 +270,7 @@ def test_check_keys_detects_a_renamed_dropped_or_unlisted_key():
         json_output.check_keys("coupled", coupled)
     with pytest.raises(json_output.ContractError, match="is not number"):
         json_output.check("fit-shear", {"Kt_S": "2e6", "eta2": 0.27, "gap_edge_Hz": 1870.0})
-    json_output.check_keys("calibrate", {"height_mm": 42.9, "f_Hz": 3400.0})  # "note" is conditional
+    json_output.check_keys("calibrate", {"height_mm": 42.9, "f_Hz": 3400.0, "method": "3d"})  # "note" is conditional
     assert "F_N: number [N]" in json_output.describe("force")
 
 

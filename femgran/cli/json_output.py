@@ -89,9 +89,9 @@ _COMPLIANCE_DIAGONAL = (
     K("twist_rad_per_Nm", "number", "rad/(N m)", "twist compliance theta_y / M_y of the interface"),
 )
 _MESH_SUMMARY = (
-    K("nodes", "integer", "count", "mesh nodes"),
-    K("elements", "integer", "count", "tetrahedra"),
-    K("order", "integer", "1", "geometric order of the tetrahedra (1 straight, 2 curved)"),
+    K("nodes", "integer", "count", "mesh nodes (with --method axisymmetric: the section grid's vertices)"),
+    K("elements", "integer", "count", "tetrahedra (with --method axisymmetric: the section's quads)"),
+    K("order", "integer", "1", "geometric order of the elements (1 straight, 2 curved)"),
 )
 _USER_MESH = (
     K("file", "string", "", "the --mesh file as given", when="--mesh"),
@@ -127,6 +127,8 @@ _MODE = (
     K("residual", "number", "1", "its relative backward error (a round-off diagnostic)"),
     K("rotation_residual", "number|null", "1",
       "the backward error of the rotated vector of a degenerate pair (null where nothing was rotated)"),
+    K("harmonic", "integer", "1", "its circumferential harmonic n (n >= 1: one of a pair, the x or z one)",
+      when="--method axisymmetric"),
 )
 _MODES_COMMON = (
     K("modes", "array<object>", "", "the modes, lowest first", keys=_MODE),
@@ -180,7 +182,9 @@ SCHEMAS: dict[str, tuple] = {
     "modes": (
         *_MODES_COMMON,
         K("mesh", "object", "", "the mesh", keys=(
-            *_MESH_SUMMARY, K("size_mm", "number", "mm", "the element size", when="a magnet preset"), *_USER_MESH)),
+            *_MESH_SUMMARY, K("size_mm", "number", "mm", "the element size", when="a magnet preset"),
+            K("min_size_mm", "number", "mm", "the section's smallest element side (the corner grading)",
+              when="--method axisymmetric"), *_USER_MESH)),
         K("f_flex1_error_estimate_rel", "number", "1",
           "f_flex1's estimated discretisation error (a solve 1.5x coarser)",
           when="a magnet preset with a flexural mode, the estimate on and its coarser mesh possible"),
@@ -203,11 +207,17 @@ SCHEMAS: dict[str, tuple] = {
         K("classification", "string", "", "how the modes were labelled (beam, energy, none)", when="--mesh"),
         K("axis", "string|null", "", "the beam axis or the plate normal (x, y or z); null for neither", when="--mesh"),
         K("sigma_rad2_per_s2", "number", "rad^2/s^2", "the shift of the shift-invert eigensolve", when="--mesh"),
+        K("method", "string", "", "axisymmetric: the modes from the section's circumferential harmonics",
+          when="--method axisymmetric"),
+        K("section_order", "integer", "1", "the section's element order p", when="--method axisymmetric"),
+        K("ndof_by_harmonic", "map<integer>", "count", "free DOF of each harmonic solved (ndof: the largest)",
+          when="--method axisymmetric"),
     ),
     "calibrate": (
         K("height_mm", "number", "mm", "the magnet height giving the target first flexural frequency"),
         K("f_Hz", "number", "Hz", "its first flexural frequency (the target to the calibration's rtol 1e-5)"),
         _NOTE,
+        K("method", "string", "", "how each height was solved (--method: 3d or axisymmetric)"),
     ),
     "convergence": (
         K("levels", "array<object>", "", "one entry per (element order, mesh size), coarse to fine", keys=(
@@ -801,7 +811,8 @@ def modes_axisymmetric(modes, spec, timings, backend: str, *, f_flex1_error_rel=
     The keys of :func:`modes_magnet` (``ndof``: the largest harmonic's free DOF), with ``method``,
     ``section_order`` and ``ndof_by_harmonic``; each mode record carries its ``harmonic``.
     """
-    out = {"modes": modes.records(), "ndof": max(modes.ndof.values()),
+    # nothing is rotated: each harmonic's cos and sin families are the x and z modes already
+    out = {"modes": [dict(r, rotation_residual=None) for r in modes.records()], "ndof": max(modes.ndof.values()),
            "ndof_by_harmonic": {str(n): d for n, d in modes.ndof.items()}, "mesh": modes.mesh.summary(),
            "timings_s": timings, "backend": backend, "orthogonality_error": modes.orthogonality_error,
            "method": "axisymmetric", "section_order": modes.order}

@@ -67,6 +67,13 @@ def register(sub) -> None:
     p.add_argument("--diameter-mm", type=float, default=10.0, help="magnet diameter [mm] (%(default)s)")
     add_magnet_options(p, geometry=False)
     add_top_options(p)
+    p.add_argument("--method", choices=MODE_METHODS, default="3d",
+                   help="how each height's first flexural mode is solved: '3d' (tetrahedra, any top) or "
+                        "'axisymmetric' (the section's harmonic 1, a free top: f1 to about 1e-5, each solve in "
+                        "a fraction of a second) (%(default)s)")
+    p.add_argument("--section-order", type=int, default=None,
+                   help=f"element order p of the axisymmetric section ({DEFAULT_SECTION_ORDER}; "
+                        f"{FINE_SECTION_ORDER} with --resolution fine)")
     add_common(p)
     p.set_defaults(func=cmd_calibrate)
 
@@ -330,13 +337,26 @@ def cmd_calibrate(args) -> dict:
         dof_guard(args, replace(spec, height=max(ASPECT_RANGE[0] * spec.diameter, 2 * spec.mesh_size)))
     fields = {k: getattr(spec, k) for k in ("material", "support", "glue_thickness", "glue", "element_order",
                                             "resolution", "mesh_size", "top", "bond_radius", "bead_diameter")}
+    f_flex1 = None
+    if args.method == "axisymmetric":
+        from ..fem.axisymmetric import MAX_SECTION_ORDER, first_flexural_frequency
+
+        p = args.section_order
+        if p is not None and not 1 <= p <= MAX_SECTION_ORDER:
+            raise ValueError(f"--section-order must be in [1, {MAX_SECTION_ORDER}], got {p}")
+        if spec.top != "free":
+            raise ValueError(f"--method axisymmetric solves a free top; --top {spec.top} needs --method 3d")
+        size = spec.mesh_size
+        f_flex1 = lambda s: first_flexural_frequency(s, order=p, size=size)  # noqa: E731
+    elif args.section_order is not None:
+        raise ValueError("--section-order is the axisymmetric method's: add --method axisymmetric")
     try:
-        H, f = calibrate_height(args.target_f_Hz, spec.diameter, **fields)
+        H, f = calibrate_height(args.target_f_Hz, spec.diameter, f_flex1=f_flex1, **fields)
     except ValueError as exc:  # the library says "target ...": name the option it came from
         if str(exc).startswith("target"):
             raise ValueError(f"--target-f-Hz {args.target_f_Hz:g}: {exc}") from None
         raise
-    result = json_output.calibrate(H, f, assumption_note(spec))
+    result = dict(json_output.calibrate(H, f, assumption_note(spec)), method=args.method)
     if args.out:
         write_json(args.out / "provenance.json",
                    provenance("calibrate", dict(magnet_inputs(args), target_f_Hz=args.target_f_Hz), result=result))

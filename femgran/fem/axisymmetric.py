@@ -44,6 +44,7 @@ from ..materials import Material, lame_parameters
 from .eigencheck import backward_errors
 
 __all__ = ["SectionMesh", "AxisymmetricModes", "section_mesh", "axisymmetric_modes", "harmonic_frequencies",
+           "first_flexural_frequency",
            "flexural_error_estimate", "section_dofs", "estimated_section_bytes", "DEFAULT_SECTION_ORDER",
            "FINE_SECTION_ORDER", "MAX_SECTION_ORDER"]
 
@@ -97,8 +98,9 @@ class SectionMesh:
         return (self.r.size - 1) * (self.z.size - 1)
 
     def summary(self) -> dict:
-        """Element counts, the smallest element side and the largest (``size_mm``), for JSON output."""
-        return {"quads": self.n_elements, "r_lines": int(self.r.size), "z_lines": int(self.z.size),
+        """Vertices, quads, their (straight) geometric order, the smallest element side and the largest
+        (``size_mm``), for JSON output."""
+        return {"nodes": int(self.r.size * self.z.size), "elements": self.n_elements, "order": 1,
                 "min_size_mm": float(min(np.diff(self.r).min(), np.diff(self.z).min()) * 1e3),
                 "size_mm": float(max(np.diff(self.r).max(), np.diff(self.z).max()) * 1e3)}
 
@@ -517,6 +519,23 @@ def harmonic_frequencies(spec, n: int, k: int, *, order: int | None = None, size
         sec = _assemble(mesh, p, spec.material, glue, harmonic=n)
         lam = _solve_harmonic(sec, n, k, backend)[0]
     return np.sqrt(lam) / (2 * math.pi)
+
+
+def first_flexural_frequency(spec, *, order: int | None = None, size: float | None = None,
+                             backend: str = SECTION_BACKEND) -> float:
+    """The lowest flexural frequency [Hz] of a magnet spec: harmonic 1's lowest mode labelled flexural (its
+    three lowest pairs solved; ComputationError if none of them is). What ``calibrate --method axisymmetric``
+    solves at each height."""
+    mesh, p, glue = _section_of(spec, order, size)
+    with one_blas_thread():
+        sec = _assemble(mesh, p, spec.material, glue, harmonic=1)
+        lam, X = _solve_harmonic(sec, 1, 3, backend)[:2]
+        kinds = _kinds(_section_shares(sec, 1, X))
+    for w2, kind in zip(lam, kinds):
+        if kind == "flexural":
+            return float(np.sqrt(w2) / (2 * math.pi))
+    raise ComputationError(f"no flexural mode among harmonic 1's three lowest of the magnet D = "
+                           f"{spec.diameter * 1e3:g} mm, H = {spec.height * 1e3:g} mm")
 
 
 def axisymmetric_modes(spec, n_modes: int = 10, *, order: int | None = None, size: float | None = None,
