@@ -22,7 +22,7 @@ from .magnet import TOP_FIELDS, MagnetSpec, build_magnet
 from .modes import solve_modes, solve_modes_up_to
 from .reduction import ReducedMagnet, reduce_magnet
 
-__all__ = ["MagnetSolution", "solve_magnet", "solve_calibrated", "magnet_inputs", "coarse_spec", "two_level_error"]
+__all__ = ["MagnetSolution", "METHODS", "solve_magnet", "solve_calibrated", "magnet_inputs", "coarse_spec", "two_level_error"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -48,6 +48,9 @@ class MagnetSolution:
     f_cutoff_Hz : float
         Modes were computed at least up to this frequency.
     wall_s : float
+    method : str
+        ``3d`` or ``axisymmetric`` (:mod:`femgran.fem.section_interface`: ``mesh_size`` is then the section's
+        largest element side, ``ndof`` its DOF).
     """
 
     spec: MagnetSpec
@@ -61,6 +64,8 @@ class MagnetSolution:
     reduced: ReducedMagnet | None
     f_cutoff_Hz: float
     wall_s: float
+    #: "3d" (the tetrahedral model) or "axisymmetric" (circumferential harmonics on the section)
+    method: str = "3d"
 
     @property
     def lateral_compliance(self) -> float:
@@ -75,7 +80,7 @@ class MagnetSolution:
         meta = {"spec": asdict(self.spec), "mesh_size": self.mesh_size, "ndof": self.ndof, "kinds": list(self.kinds),
                 "polarisation": list(self.polarisation), "f_flex1_Hz": self.f_flex1_Hz,
                 "definition": ic.definition, "patch_radius": ic.patch_radius, "f_cutoff_Hz": self.f_cutoff_Hz,
-                "wall_s": self.wall_s, "reduced_planes": None if red is None else list(red.planes)}
+                "wall_s": self.wall_s, "method": self.method, "reduced_planes": None if red is None else list(red.planes)}
         if red is not None:
             arrays.update(red_omega=red.omega, red_gains=red.gains, red_residual=red.residual, red_static=red.static)
         return arrays, meta
@@ -132,17 +137,26 @@ class MagnetSolution:
         return cls(spec=MagnetSpec(**spec), mesh_size=meta["mesh_size"], ndof=meta["ndof"],
                    frequencies=arrays["frequencies"], kinds=tuple(meta["kinds"]),
                    polarisation=tuple(meta["polarisation"]), f_flex1_Hz=meta["f_flex1_Hz"], compliance=ic,
-                   reduced=red, f_cutoff_Hz=meta["f_cutoff_Hz"], wall_s=meta["wall_s"])
+                   reduced=red, f_cutoff_Hz=meta["f_cutoff_Hz"], wall_s=meta["wall_s"],
+                   method=meta.get("method", "3d"))
 
 
-def magnet_inputs(spec: MagnetSpec, f_cutoff_Hz: float, min_modes: int, reduce: bool) -> dict:
-    """The inputs that define a solution (its cache key): mesh key, materials, order, cut-off."""
+def magnet_inputs(spec: MagnetSpec, f_cutoff_Hz: float, min_modes: int, reduce: bool, method: str = "3d") -> dict:
+    """The inputs that define a solution (its cache key): mesh key, materials, order, cut-off (and the method
+    when it is not the 3D model's, whose keys are those from before the axisymmetric method existed)."""
     fields = asdict(spec)
     if spec.top == "free":  # the keys of bare magnets are those from before the top variants existed
         for k in TOP_FIELDS:
             fields.pop(k)
-    return {"mesh": spec.cylinder().key(), "spec": fields, "f_cutoff_Hz": float(f_cutoff_Hz),
-            "min_modes": int(min_modes), "reduce": bool(reduce)}
+    out = {"mesh": spec.cylinder().key(), "spec": fields, "f_cutoff_Hz": float(f_cutoff_Hz),
+           "min_modes": int(min_modes), "reduce": bool(reduce)}
+    if method != "3d":
+        from .axisymmetric import DEFAULT_SECTION_ORDER, FINE_SECTION_ORDER, SECTION_SIZE_FACTOR
+
+        # the section's own discretisation (the 3D mesh key's size does not set it)
+        out.update(method=method, section={"order": FINE_SECTION_ORDER if spec.resolution == "fine"
+                                           else DEFAULT_SECTION_ORDER, "size_factor": SECTION_SIZE_FACTOR})
+    return out
 
 
 def coarse_spec(spec: MagnetSpec, factor: float = 1.5) -> MagnetSpec:
@@ -150,9 +164,12 @@ def coarse_spec(spec: MagnetSpec, factor: float = 1.5) -> MagnetSpec:
     return replace(spec, mesh_size=factor * spec.cylinder().mesh_size)
 
 
+METHODS = ("3d", "axisymmetric")
+
+
 def solve_magnet(spec: MagnetSpec, f_cutoff_Hz: float = 0.0, *, min_modes: int = 4, reduce: bool = True,
                  n_modes: int | None = None, reduce_cutoff_Hz: float | None = None,
-                 backend: str = "auto") -> MagnetSolution:
+                 backend: str = "auto", method: str = "3d") -> MagnetSolution:
     """Mesh, assemble and solve a magnet: modes up to ``f_cutoff_Hz`` (at least ``min_modes``).
 
     Modes are classified (degenerate pairs rotated to clean x/z polarisations); the
@@ -162,12 +179,21 @@ def solve_magnet(spec: MagnetSpec, f_cutoff_Hz: float = 0.0, *, min_modes: int =
 
     This is the one path from a magnet spec to its solved modes, compliance and
     reduction (the study, the substrate tables and the CLI's coupled commands use it).
+    ``method="axisymmetric"`` solves a bare magnet (free top, clamped or glue) by circumferential harmonics
+    on its section (:func:`~femgran.fem.section_interface.section_interface`; ``backend`` is then the
+    section's own): the same compliance and reduced magnet, about 7x faster and more accurate.
 
     Raises
     ------
+    ValueError
+        For an unknown method, or a spec the axisymmetric method does not solve.
     ComputationError
         If no flexural mode is among the computed ones.
     """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    if method == "axisymmetric":
+        return _solve_by_harmonics(spec, f_cutoff_Hz, min_modes, reduce, n_modes, reduce_cutoff_Hz)
     t0 = time.perf_counter()
     model, _ = build_magnet(spec)
     if f_cutoff_Hz > 0:
@@ -188,9 +214,36 @@ def solve_magnet(spec: MagnetSpec, f_cutoff_Hz: float = 0.0, *, min_modes: int =
                           wall_s=time.perf_counter() - t0)
 
 
+def _solve_by_harmonics(spec: MagnetSpec, f_cutoff_Hz: float, min_modes: int, reduce: bool,
+                        n_modes: int | None, reduce_cutoff_Hz: float | None) -> MagnetSolution:
+    """:func:`solve_magnet` by the axisymmetric method."""
+    from .axisymmetric import section_mesh
+    from .section_interface import section_interface
+
+    si = section_interface(spec, f_cutoff_Hz, min_modes=min_modes)
+    ic = InterfaceCompliance("face", si.static, si.static2, si.omega, si.gains, None, np.zeros((4, 4)))
+    red = None
+    if reduce:
+        keep = np.arange(si.omega.size)
+        if reduce_cutoff_Hz is not None:
+            keep = keep[si.omega[keep] <= 2 * math.pi * reduce_cutoff_Hz]
+        if n_modes is not None:
+            keep = keep[:n_modes]
+        gains = si.gains[keep]
+        C0 = np.diag(si.static).copy()
+        red = ReducedMagnet(si.omega[keep], gains, tuple(si.planes[i] for i in keep),
+                            C0 - np.einsum("ma,m->a", gains**2, 1.0 / si.omega[keep] ** 2), C0)
+    tg = spec.glue_thickness if spec.support == "glue" else 0.0
+    mesh = section_mesh(spec.diameter, spec.height, tg)
+    size = float(max(np.diff(mesh.r).max(), np.diff(mesh.z).max()))
+    return MagnetSolution(spec=spec, mesh_size=size, ndof=si.ndof, frequencies=si.frequencies, kinds=si.kinds,
+                          polarisation=si.polarisation, f_flex1_Hz=si.f_flex1_Hz, compliance=ic, reduced=red,
+                          f_cutoff_Hz=float(f_cutoff_Hz), wall_s=si.wall_s, method="axisymmetric")
+
+
 def solve_calibrated(spec: MagnetSpec, target_f_Hz: float, f_cutoff_Hz: float = 0.0, *, rtol: float = 2e-4,
                      max_iter: int = 10, slope: float = -2.0, min_modes: int = 4, reduce: bool = True,
-                     backend: str = "auto") -> MagnetSolution:
+                     backend: str = "auto", method: str = "3d") -> MagnetSolution:
     """:func:`solve_magnet` at the height whose first flexural frequency is ``target_f_Hz``.
 
     Secant iterations on log f against log H from ``spec.height`` (the first step
@@ -212,7 +265,8 @@ def solve_calibrated(spec: MagnetSpec, target_f_Hz: float, f_cutoff_Hz: float = 
         raise ValueError(f"target frequency must be > 0 Hz, got {target_f_Hz!r}")
 
     def solve(H):
-        return solve_magnet(spec.with_height(H), f_cutoff_Hz, min_modes=min_modes, reduce=reduce, backend=backend)
+        return solve_magnet(spec.with_height(H), f_cutoff_Hz, min_modes=min_modes, reduce=reduce, backend=backend,
+                            method=method)
 
     H = spec.height
     sol = solve(H)

@@ -63,6 +63,7 @@ class FemJob:
     calibrate_Hz: float = 0.0  # > 0: the height is recalibrated to this f_flex1 (spec.height is the start)
     convention: str = ""  # a paper-convention search (role "convention"): its variant
     magnet: str = ""  # the scene magnet it solves (roles magnet, error, map-check, sweep)
+    method: str = "3d"  # solve_magnet's method ("axisymmetric": by harmonics on the section)
 
     @property
     def kind(self) -> str:
@@ -78,8 +79,9 @@ class FemJob:
                     f"'{self.convention}' gives both paper frequencies, then its bare magnets ({what})")
         height = (f"H calibrated to f_flex1 = {self.calibrate_Hz:g} Hz from {s.height * 1e3:.4g} mm"
                   if self.calibrate_Hz > 0 else f"H {s.height * 1e3:g} mm")
+        mesh = "by harmonics" if self.method == "axisymmetric" else f"h {s.cylinder().mesh_size * 1e3:.3g} mm"
         return (f"{'reuse  ' if self.cached else 'compute'}  {self.role:<9} {self.label:<18} "
-                f"D {s.diameter * 1e3:g} mm, {height}, h {s.cylinder().mesh_size * 1e3:.3g} mm, "
+                f"D {s.diameter * 1e3:g} mm, {height}, {mesh}, "
                 f"{what}{', reduction' if self.reduce else ''}")
 
 
@@ -209,13 +211,13 @@ def plan_scene(scene: Scene, cache=None) -> Plan:
     cutoff = scene.mesh.cutoff_factor * f_need
     jobs = []
 
-    def job(role, label, spec, f_cut, min_modes, reduce, calibrate_Hz=0.0, magnet=""):
-        inputs = magnet_inputs(spec, f_cut, min_modes, reduce)
+    def job(role, label, spec, f_cut, min_modes, reduce, calibrate_Hz=0.0, magnet="", method="3d"):
+        inputs = magnet_inputs(spec, f_cut, min_modes, reduce, method)
         if calibrate_Hz > 0:
             inputs.update(calibrate_Hz=float(calibrate_Hz), calibrate_rtol=CALIBRATION_RTOL)
         key = result_key("magnet-solution", inputs)
         jobs.append(FemJob(role, label, spec, f_cut, min_modes, reduce, key, cache.has("magnet-solution", key),
-                           float(calibrate_Hz), magnet=magnet))
+                           float(calibrate_Hz), magnet=magnet, method=method))
 
     uses_magnets = scene.uses_fem and scene.magnets
     if uses_magnets:
@@ -237,9 +239,10 @@ def plan_scene(scene: Scene, cache=None) -> Plan:
             job("map-check", m.name, _magnet_spec(scene, m, mesh_size=h), 0.0, 4, False, magnet=m.name)
     if "hypothesis" in items and uses_magnets:
         for m, D, support, spec, target in sweep_specs(scene):
-            job("sweep", sweep_label(m.name, D, support), spec, cutoff, 4, True, target, magnet=m.name)
+            job("sweep", sweep_label(m.name, D, support), spec, cutoff, 4, True, target, magnet=m.name,
+                method=scene.mesh.search_method)
         for spec in joint_specs(scene):
-            job("joint", joint_label(spec), spec, cutoff, 4, True)
+            job("joint", joint_label(spec), spec, cutoff, 4, True, method=scene.mesh.search_method)
         for variant in scene.hypotheses.conventions:
             inputs = {"variant": variant, "f_cutoff_Hz": cutoff, "short_mesh_factor": scene.hypotheses.short_mesh_factor,
                       "spec": convention_fields(scene), "version": CONVENTION_VERSION}
@@ -432,4 +435,6 @@ def _cost(job: FemJob) -> float:
     h = s.cylinder().mesh_size
     if job.convention:  # a search of 2-5 solves of a 4 mm disc up to 20 mm wide, then two magnets
         return 4e4
+    if job.method == "axisymmetric":  # a 2D section: a fraction of a second whatever the shape
+        return 10.0 * (3 if job.calibrate_Hz else 1)
     return s.diameter**2 * s.height / h**3 * (3 if job.f_cutoff_Hz > 0 else 1) * (3 if job.calibrate_Hz else 1)

@@ -139,7 +139,7 @@ def _progress(msg: str, enabled: bool) -> None:
 
 
 def _solve_job(spec, f_cutoff_Hz, min_modes, reduce, backend, calibrate_Hz=0.0, convention="",
-               convention_args=None):
+               convention_args=None, method="3d"):
     if convention:
         from .conventions import solve_convention
 
@@ -148,8 +148,8 @@ def _solve_job(spec, f_cutoff_Hz, min_modes, reduce, backend, calibrate_Hz=0.0, 
                                 backend=backend, cache=ResultCache(folder), **fields)
     if calibrate_Hz > 0:
         return solve_calibrated(spec, calibrate_Hz, f_cutoff_Hz, rtol=CALIBRATION_RTOL, min_modes=min_modes,
-                                reduce=reduce, backend=backend)
-    return solve_magnet(spec, f_cutoff_Hz, min_modes=min_modes, reduce=reduce, backend=backend)
+                                reduce=reduce, backend=backend, method=method)
+    return solve_magnet(spec, f_cutoff_Hz, min_modes=min_modes, reduce=reduce, backend=backend, method=method)
 
 
 def _load_solution(cache, key: str, kind: str = "magnet-solution"):
@@ -223,7 +223,7 @@ def _solve_all(jobs: list, plan: Plan, cache, claims: dict, out: dict, workers: 
         conv = ((str(cache.folder.parent), plan.scene.hypotheses.short_mesh_factor, convention_fields(plan.scene))
                 if any(j.convention for j in jobs) else None)
         calls = [(j.spec, j.f_cutoff_Hz, j.min_modes, j.reduce, backend, j.calibrate_Hz, j.convention,
-                  conv if j.convention else None) for j in jobs]
+                  conv if j.convention else None, j.method) for j in jobs]
         if scheduler:
             run_on_dask(_solve_job, calls, scheduler, done, scheduler_timeout_s)
         else:

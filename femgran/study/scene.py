@@ -129,6 +129,10 @@ class MeshSettings:
     cutoff_factor: float = 2.5
     error_factor: float = 1.5
     backend: str = "auto"
+    #: The solves of the searches over geometry (the hypotheses' D sweep and the joint test's (D, H) grid):
+    #: "axisymmetric" (by harmonics on the section: ~7x faster than the 3D model and more accurate) or "3d".
+    #: The scene's own magnets (their modes, shapes and error estimates) and the conventions' bead tops are 3D.
+    search_method: str = "axisymmetric"
 
 
 @dataclass(frozen=True)
@@ -341,7 +345,8 @@ def _mesh(r: _Reader) -> MeshSettings:
                         resolution=r.string("resolution", "default", choices=("default", "fine")),
                         cutoff_factor=r.number("cutoff_factor", 2.5, lo=1, hi=20, hi_open=False),
                         error_factor=r.number("error_factor", 1.5, lo=1),
-                        backend=r.string("backend", "auto", choices=("auto", "pardiso", "cholmod", "superlu")))
+                        backend=r.string("backend", "auto", choices=("auto", "pardiso", "cholmod", "superlu")),
+                        search_method=r.string("search_method", "axisymmetric", choices=("axisymmetric", "3d")))
     r.finish(_known(MeshSettings))
     return mesh
 

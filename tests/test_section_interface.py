@@ -1,0 +1,138 @@
+"""The face compliance and interface modes by harmonics (fem/section_interface.py) against closed forms, a direct
+harmonic solve on the section, and the 3D model; its use by solve_magnet and the study's plan."""
+
+import math
+
+import numpy as np
+import pytest
+
+from femgran.fem.compliance import INTERFACE_DOFS
+from femgran.fem.magnet import MagnetSpec
+from femgran.fem.section_interface import section_interface
+from femgran.fem.solution import MagnetSolution, magnet_inputs, solve_magnet
+from femgran.materials import NDFEB
+
+TORSION = INTERFACE_DOFS.index("theta_y")
+
+
+@pytest.fixture(scope="module")
+def rod():
+    """A slender clamped magnet, both ways (the 3D model on its default mesh)."""
+    spec = MagnetSpec(diameter=6e-3, height=30e-3)
+    return spec, solve_magnet(spec, 30e3, method="axisymmetric"), solve_magnet(spec, 30e3)
+
+
+def test_twist_is_saint_venant_torsion_exactly():
+    """A torque spread as (z, 0, -x) / J on the top of a clamped circular shaft is Saint-Venant torsion:
+    no warping, theta = T H / (G J), which the section's polynomial space holds exactly."""
+    spec = MagnetSpec(diameter=10e-3, height=20e-3)
+    si = section_interface(spec, 20e3)
+    R, G = 5e-3, NDFEB.E / (2 * (1 + NDFEB.nu))
+    assert si.static[TORSION, TORSION] == pytest.approx(spec.height / (G * math.pi * R**4 / 2), rel=1e-7)
+    # the twist's modes: the torsional overtones of a shaft, f_k = (2k - 1) c_T / (4 H), c_T = sqrt(G / rho)
+    twist = [w / (2 * math.pi) for w, p, g in zip(si.omega, si.planes, si.gains) if abs(g[TORSION]) > 0]
+    assert twist[0] == pytest.approx(math.sqrt(G / NDFEB.rho) / (4 * spec.height), rel=1e-6)
+
+
+def test_slender_limits(rod):
+    """A slender rod: axial compliance H / (E A) and the cantilever's H^3 / (3 E I) + H / (k G A) (Timoshenko,
+    k = 6 (1 + nu) / (7 + 6 nu)), the clamped base's Poisson constraint a correction of order D / H."""
+    spec, axi, _ = rod
+    R, E, nu = spec.diameter / 2, NDFEB.E, NDFEB.nu
+    A, I, G = math.pi * R**2, math.pi * R**4 / 4, E / (2 * (1 + nu))
+    C = np.diag(axi.compliance.static)
+    assert C[1] == pytest.approx(spec.height / (E * A), rel=0.02)
+    k = 6 * (1 + nu) / (7 + 6 * nu)
+    assert C[0] == pytest.approx(spec.height**3 / (3 * E * I) + spec.height / (k * G * A), rel=0.03)
+    assert C[0] == C[2]  # the cos and the sin family: one solve
+
+
+def test_matches_the_3d_model(rod):
+    """The same magnet by the 3D model (P2 tetrahedra, f1 error ~1e-4): compliance, its second-order term,
+    f1 and the dynamic and reduced flexibilities below the first mode agree to its discretisation error."""
+    spec, axi, full = rod
+    assert axi.method == "axisymmetric" and full.method == "3d"
+    assert axi.f_flex1_Hz == pytest.approx(full.f_flex1_Hz, rel=1e-3)
+    assert np.diag(axi.compliance.static) == pytest.approx(np.diag(full.compliance.static), rel=2e-3)
+    assert np.diag(axi.compliance.static2) == pytest.approx(np.diag(full.compliance.static2), rel=3e-3)
+    off = np.abs(axi.compliance.static - np.diag(np.diag(axi.compliance.static)))
+    assert off.max() == 0.0  # the four averages do not couple on a body of revolution
+    for f in (0.2 * full.f_flex1_Hz, 0.7 * full.f_flex1_Hz, 1.5 * full.f_flex1_Hz):
+        a, b = np.diag(axi.compliance.dynamic(f)[0]), np.diag(full.compliance.dynamic(f)[0])
+        assert a == pytest.approx(b, rel=1e-2)
+        assert np.diag(axi.reduced.flexibility_matrix(f)) == pytest.approx(
+            np.diag(full.reduced.flexibility_matrix(f)), rel=1e-2)
+    # every gain in its own plane: u_x, u_y sagittal; u_z, theta_y horizontal
+    for g, p in zip(axi.reduced.gains, axi.reduced.planes):
+        assert np.count_nonzero(g) == 1
+        assert (np.flatnonzero(g)[0] in (0, 1)) == (p == "sagittal")
+
+
+def test_mode_acceleration_against_a_direct_section_solve():
+    """C(omega) by the retained modes and the second-order static term against (K_1 - omega^2 M)^-1 b solved
+    directly on the section, below and above the first flexural mode up to the study's range (the cut-off / 2.5):
+    an independent route. The truncation error grows as (omega / omega_m)^4: 2e-6 at cut-off / 2.5 here."""
+    from scipy.sparse.linalg import spsolve
+
+    from femgran.fem.axisymmetric import _assemble, _reduction, _section_of
+    from femgran.fem.section_interface import _face_loads
+
+    spec = MagnetSpec(diameter=8e-3, height=24e-3, support="glue")
+    si = section_interface(spec, 40e3)
+    mesh, p, glue = _section_of(spec, None, None)
+    sec = _assemble(mesh, p, spec.material, glue)
+    wr, _ = _face_loads(mesh, p, sec.n_scalar)
+    R = spec.diameter / 2
+    b = np.zeros(3 * sec.n_scalar)
+    b[0::3], b[1::3] = wr / R**2, -wr / R**2
+    keep, T = _reduction(sec, 1)
+    K, M = (T.T @ sec.stiffness(1) @ T).tocsr(), (T.T @ sec.mass() @ T).tocsr()
+    from femgran.fem.compliance import InterfaceCompliance
+
+    ic = InterfaceCompliance("face", si.static, si.static2, si.omega, si.gains, None, np.zeros((4, 4)))
+    f1 = si.f_flex1_Hz
+    for f in (0.5 * f1, 1.5 * f1, 40e3 / 2.5):
+        w2 = (2 * math.pi * f) ** 2
+        x = spsolve((K - w2 * M).tocsc(), T.T @ b)
+        direct = (T.T @ b) @ x / math.pi
+        assert ic.dynamic(f)[0][0, 0] == pytest.approx(direct, rel=1e-5)
+
+
+def test_the_list_reaches_a_stubby_magnets_first_flexural_mode():
+    """A 10 x 4 mm magnet bends first at ~156 kHz, far above the study's cut-off: the list reaches it, as
+    the 3D model's first solve does, and is complete up to it (each harmonic-1 eigenvalue twice)."""
+    spec = MagnetSpec(diameter=10e-3, height=4e-3)
+    sol = solve_magnet(spec, 37.5e3, method="axisymmetric")
+    assert sol.f_flex1_Hz == pytest.approx(155.9e3, rel=2e-3)
+    assert sol.frequencies[-1] >= sol.f_flex1_Hz and np.all(np.diff(sol.frequencies) >= 0)
+    assert sol.kinds.count("flexural") % 2 == 0 and sol.polarisation.count("x") == sol.polarisation.count("z")
+    assert MagnetSolution.from_record(*sol.to_record()).check().method == "axisymmetric"
+
+
+def test_refusals_and_the_cache_key():
+    with pytest.raises(ValueError, match="3D model"):
+        solve_magnet(MagnetSpec(diameter=10e-3, height=4e-3, top="bead-bonded"), 10e3, method="axisymmetric")
+    with pytest.raises(ValueError, match="method must be one of"):
+        solve_magnet(MagnetSpec(diameter=10e-3, height=4e-3), 10e3, method="2d")
+    spec = MagnetSpec(diameter=10e-3, height=20e-3)
+    # the 3D model's keys are those from before the method existed; the section's name its discretisation
+    assert "method" not in magnet_inputs(spec, 1e4, 4, True)
+    axi = magnet_inputs(spec, 1e4, 4, True, "axisymmetric")
+    assert axi["method"] == "axisymmetric" and axi["section"]["order"] >= 1
+
+
+def test_the_paper_scene_searches_by_harmonics(tmp_path):
+    """The sweep and the joint grid's solves are axisymmetric (the scene's own magnets and the conventions'
+    bead tops 3D); [mesh] search_method = "3d" gives them back to the 3D model."""
+    from femgran._cache import ResultCache
+    from femgran.study import default_scene_path, parse_scene, plan_scene
+
+    text = default_scene_path().read_text()
+    cache = ResultCache(tmp_path)
+    methods = {}
+    for j in plan_scene(parse_scene(text), cache).fem_jobs:
+        methods.setdefault(j.role, set()).add(j.method)
+    assert methods["joint"] == methods["sweep"] == {"axisymmetric"}
+    assert methods["magnet"] == methods["error"] == methods["convention"] == {"3d"}
+    text3 = text.replace("[mesh]\n", '[mesh]\nsearch_method = "3d"\n')
+    assert {j.method for j in plan_scene(parse_scene(text3), cache).fem_jobs} == {"3d"}
