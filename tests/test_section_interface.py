@@ -136,3 +136,30 @@ def test_the_paper_scene_searches_by_harmonics(tmp_path):
     assert methods["magnet"] == methods["error"] == methods["convention"] == {"3d"}
     text3 = text.replace("[mesh]\n", '[mesh]\nsearch_method = "3d"\n')
     assert {j.method for j in plan_scene(parse_scene(text3), cache).fem_jobs} == {"3d"}
+
+
+def test_coupled_bands_on_the_section_magnet_match_the_3d_ones(rod):
+    """The chain's Bloch bands on the magnet reduced by harmonics and by the 3D model: the same bands to the
+    models' discretisation error. The section's gains are exactly plane-pure, so its coupled blocks have a
+    real gauge and larger than a bead's plane go to LAPACK (bands.JACOBI_MAX_SIZE), the 3D ones (gains with
+    1e-5 of mesh asymmetry) through the complex Hermitian solver: both routes are checked against each other."""
+    from femgran.coupling.cells import coupled_cell
+    from femgran.lattice import analyse_dispersion
+    from femgran.lattice.contact import paper_setup
+
+    _, axi, full = rod
+    setup = paper_setup()
+    a = analyse_dispersion(coupled_cell(setup, axi.reduced), nk=41, planes=["sagittal"]).bands.in_plane("sagittal")
+    b = analyse_dispersion(coupled_cell(setup, full.reduced), nk=41, planes=["sagittal"]).bands.in_plane("sagittal")
+    n = min(a.frequencies.shape[1], b.frequencies.shape[1], 4)
+    assert a.frequencies[:, :n] == pytest.approx(b.frequencies[:, :n], rel=2e-3)
+
+
+def test_lapack_and_jacobi_agree_on_a_gauged_block():
+    """A real symmetric batch above JACOBI_MAX_SIZE solved by LAPACK equals the batched Jacobi's eigenvalues."""
+    from femgran._eigen import jacobi_eigh
+
+    rng = np.random.default_rng(7)
+    X = rng.standard_normal((20, 8, 8))
+    A = X @ np.swapaxes(X, 1, 2) + np.diag(np.logspace(-3, 3, 8))
+    assert np.linalg.eigvalsh(A) == pytest.approx(jacobi_eigh(A, vectors=False)[0], rel=1e-9, abs=1e-9)

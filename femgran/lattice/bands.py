@@ -109,10 +109,16 @@ def _block_matrices(b: _Block, ka: np.ndarray, derivative: bool = True):
     return A, (-S * sn + 1j * D * c if derivative else None)
 
 
+#: The largest real-gauged block solved by batched Jacobi (a bead's plane: 3 DOFs, where its relative accuracy
+#: keeps the tiny rotational eigenvalues); larger ones, a bead with its magnet's modes, by LAPACK: Jacobi's
+#: Python rotations grow as n^3 (a 10-DOF coupled block took 3 ms a call, 24 s of a study's joint test).
+JACOBI_MAX_SIZE = 3
+
+
 def _solve_block(b: _Block, k: np.ndarray, vectors: bool = True):
     """Eigenvalues lam (nk, n) of one block (units omega_ref^2), vectors and d lam / d(ka)."""
     A, dA = _block_matrices(b, k, derivative=vectors)
-    if b.parity is not None:
+    if b.parity is not None and b.idx.size <= JACOBI_MAX_SIZE:
         lam, W = jacobi_eigh(A, vectors=vectors)
     elif vectors:
         lam, W = np.linalg.eigh(A)
