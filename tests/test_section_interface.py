@@ -79,7 +79,7 @@ def test_mode_acceleration_against_a_direct_section_solve():
 
     spec = MagnetSpec(diameter=8e-3, height=24e-3, support="glue")
     si = section_interface(spec, 40e3)
-    mesh, p, glue = _section_of(spec, None, None)
+    mesh, p, glue = _section_of(spec, None, None, loaded_top=True)
     sec = _assemble(mesh, p, spec.material, glue)
     wr, _ = _face_loads(mesh, p, sec.n_scalar)
     R = spec.diameter / 2

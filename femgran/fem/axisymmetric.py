@@ -125,12 +125,14 @@ def _graded_lines(breaks, size: float, singular, levels: int, ratio: float) -> n
 
 
 def section_mesh(diameter: float, height: float, glue_thickness: float = 0.0, *, size: float | None = None,
-                 levels: int = CORNER_LEVELS, ratio: float = CORNER_RATIO) -> SectionMesh:
+                 levels: int = CORNER_LEVELS, ratio: float = CORNER_RATIO, loaded_top: bool = False) -> SectionMesh:
     """The section's grid: quads of about ``size`` (default 1.5 min(R, H)), graded toward the singular corners.
 
     The clamped edge (r = R at the bottom) is singular; with a glue layer of ``glue_thickness`` (below
     z = 0, clamped at its bottom) so is the glue's top edge, where two materials meet a free surface.
-    The glue layer is one row of elements, graded toward both its edges.
+    The glue layer is one row of elements, graded toward both its edges. ``loaded_top``: the top face
+    carries a uniform traction (the face compliance's loads), whose edge at r = R is singular too: the rows
+    are graded toward the top as well (the 4 mm magnet's lateral compliance at order 4: 4e-4 -> 3e-5 off).
     """
     R, H, t = diameter / 2, height, glue_thickness
     for name, v in (("diameter", diameter), ("height", height)):
@@ -144,10 +146,11 @@ def section_mesh(diameter: float, height: float, glue_thickness: float = 0.0, *,
     if not (isinstance(levels, int) and levels >= 0 and 0 < ratio < 1):
         raise ValueError(f"corner grading needs levels >= 0 and a ratio in (0, 1), got {levels!r}, {ratio!r}")
     r = _graded_lines([0.0, R], h, [R], levels, ratio)
+    top = [H] if loaded_top else []
     if t > 0:
-        z = _graded_lines([-t, 0.0, H], h, [-t, 0.0], levels, ratio)
+        z = _graded_lines([-t, 0.0, H], h, [-t, 0.0, *top], levels, ratio)
         return SectionMesh(r=r, z=z, glue_below=0.0)
-    return SectionMesh(r=r, z=_graded_lines([0.0, H], h, [0.0], levels, ratio))
+    return SectionMesh(r=r, z=_graded_lines([0.0, H], h, [0.0, *top], levels, ratio))
 
 
 # ----------------------------------------------------------------------------- assembly
@@ -498,15 +501,16 @@ def estimated_section_bytes(spec, order: int | None = None, size: float | None =
     return section_dofs(spec, p, size, estimate=estimate) * 3 * (2 * p + 1) ** 2 * BYTES_PER_SECTION_ENTRY
 
 
-def _section_of(spec, order: int | None, size: float | None, estimate: bool = False):
-    """(section mesh, order, glue material or None) of a spec; ``estimate``: the error estimate's p + 1 allowed."""
+def _section_of(spec, order: int | None, size: float | None, estimate: bool = False, loaded_top: bool = False):
+    """(section mesh, order, glue material or None) of a spec; ``estimate``: the error estimate's p + 1 allowed;
+    ``loaded_top``: see :func:`section_mesh`."""
     _check_spec(spec)
     p = order if order is not None else (FINE_SECTION_ORDER if spec.resolution == "fine" else DEFAULT_SECTION_ORDER)
     top = MAX_SECTION_ORDER + (1 if estimate else 0)
     if isinstance(p, bool) or not (isinstance(p, numbers.Integral) and 1 <= p <= top):
         raise ValueError(f"section element order must be an integer in [1, {MAX_SECTION_ORDER}], got {p!r}")
     tg = spec.glue_thickness if spec.support == "glue" else 0.0
-    mesh = section_mesh(spec.diameter, spec.height, tg, size=size)
+    mesh = section_mesh(spec.diameter, spec.height, tg, size=size, loaded_top=loaded_top)
     return mesh, p, (spec.glue if tg > 0 else None)
 
 

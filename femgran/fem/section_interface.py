@@ -17,7 +17,8 @@ or pi (n >= 1), so with section solves x = K_n^-1 b of the section load b of an 
 for the section's M-normalised eigenvectors X_j: the same C0, C1 = X^T M X and modal gains as the 3D
 model's (:func:`~femgran.fem.compliance.interface_compliance`), which the mode-acceleration C(omega)
 and the reduced magnet are built from. The face loads are integrated exactly on the section's
-p-order edges (its top line is a grid line). Only the bare magnet (free top), clamped or on its
+p-order edges (its top line is a grid line), the rows graded toward the top as toward the clamped base: the
+uniform load's edge is singular. Only the bare magnet (free top), clamped or on its
 glue layer, is a body of revolution solved here.
 """
 
@@ -179,7 +180,7 @@ def section_interface(spec, f_cutoff_Hz: float, *, min_modes: int = 4, order: in
     from .axisymmetric import axisymmetric_modes
 
     t0 = time.perf_counter()
-    mesh, p, glue = _section_of(spec, order, size)
+    mesh, p, glue = _section_of(spec, order, size, loaded_top=True)
     if not (math.isfinite(f_cutoff_Hz) and f_cutoff_Hz > 0):
         f_cutoff_Hz = float(axisymmetric_modes(spec, max(int(min_modes), 1), order=order, size=size,
                                                backend=backend).frequencies[-1])

@@ -155,7 +155,8 @@ def magnet_inputs(spec: MagnetSpec, f_cutoff_Hz: float, min_modes: int, reduce: 
 
         # the section's own discretisation (the 3D mesh key's size does not set it)
         out.update(method=method, section={"order": FINE_SECTION_ORDER if spec.resolution == "fine"
-                                           else DEFAULT_SECTION_ORDER, "size_factor": SECTION_SIZE_FACTOR})
+                                           else DEFAULT_SECTION_ORDER, "size_factor": SECTION_SIZE_FACTOR,
+                                           "loaded_top": True})
     return out
 
 
@@ -234,7 +235,7 @@ def _solve_by_harmonics(spec: MagnetSpec, f_cutoff_Hz: float, min_modes: int, re
         red = ReducedMagnet(si.omega[keep], gains, tuple(si.planes[i] for i in keep),
                             C0 - np.einsum("ma,m->a", gains**2, 1.0 / si.omega[keep] ** 2), C0)
     tg = spec.glue_thickness if spec.support == "glue" else 0.0
-    mesh = section_mesh(spec.diameter, spec.height, tg)
+    mesh = section_mesh(spec.diameter, spec.height, tg, loaded_top=True)
     size = float(max(np.diff(mesh.r).max(), np.diff(mesh.z).max()))
     return MagnetSolution(spec=spec, mesh_size=size, ndof=si.ndof, frequencies=si.frequencies, kinds=si.kinds,
                           polarisation=si.polarisation, f_flex1_Hz=si.f_flex1_Hz, compliance=ic, reduced=red,
