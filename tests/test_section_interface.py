@@ -163,3 +163,12 @@ def test_lapack_and_jacobi_agree_on_a_gauged_block():
     X = rng.standard_normal((20, 8, 8))
     A = X @ np.swapaxes(X, 1, 2) + np.diag(np.logspace(-3, 3, 8))
     assert np.linalg.eigvalsh(A) == pytest.approx(jacobi_eigh(A, vectors=False)[0], rel=1e-9, abs=1e-9)
+
+
+def test_a_nearly_incompressible_scene_magnet_is_refused_with_the_scenes_remedy():
+    from femgran.study import SceneError, default_scene_path, parse_scene
+
+    text = default_scene_path().read_text().replace('name = "tall"\n', 'name = "tall"\nnu = 0.49999999\n', 1)
+    with pytest.raises(SceneError, match='search_method = "3d"'):
+        parse_scene(text)
+    parse_scene(text.replace("[mesh]\n", '[mesh]\nsearch_method = "3d"\n'))  # the 3D model takes it

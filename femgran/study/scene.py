@@ -235,6 +235,7 @@ def parse_scene(text: str, name: str = "scene", source: str = "<scene>", data_di
     mp = _map(table("map"), study, "map" in data)
     tb = _table(table("table"), contacts)
     _check_magnets_given(source, study, magnets, tb)
+    _check_search_method(source, magnets, mesh)
     observed = parse_observed(data.get("observed", []), source, lines, data_dirs=data_dirs)
     hyp = parse_hypotheses(table("hypotheses"))
     joint = parse_joint(table("joint"), "joint" in data)
@@ -419,6 +420,18 @@ def _check_magnets_given(source: str, study: StudySpec, magnets: tuple, tb: Tabl
     if needs_magnets and not magnets:
         raise SceneError(f"{source}: missing table [[magnets]]: {', '.join(needs_magnets)} "
                          "need at least one magnet")
+
+def _check_search_method(source: str, magnets: tuple, mesh: MeshSettings) -> None:
+    """The section solves of ``search_method = "axisymmetric"`` refuse a nearly incompressible magnet: say it here,
+    with the scene's remedy, not from a worker once the run has started."""
+    from ..fem.axisymmetric import MIN_COMPRESSIBILITY
+
+    for m in magnets if mesh.search_method == "axisymmetric" else ():
+        if 1 - 2 * m.material.nu < MIN_COMPRESSIBILITY:
+            raise SceneError(f"{source}: magnet {m.name!r}: Poisson's ratio {m.material.nu!r} is within "
+                             f"{MIN_COMPRESSIBILITY / 2:g} of 0.5, which the axisymmetric section (displacements "
+                             'only) does not solve: set [mesh] search_method = "3d"')
+
 
 def _check_observed(source: str, study: StudySpec, magnets: tuple, observed: tuple) -> None:
     """The hypothesis test needs every observable's magnet among the scene's, and one lower edge to fit."""
