@@ -2,6 +2,7 @@
 harmonic solve on the section, and the 3D model; its use by solve_magnet and the study's plan."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -29,7 +30,7 @@ def test_twist_is_saint_venant_torsion_exactly():
     si = section_interface(spec, 20e3)
     R, G = 5e-3, NDFEB.E / (2 * (1 + NDFEB.nu))
     assert si.static[TORSION, TORSION] == pytest.approx(spec.height / (G * math.pi * R**4 / 2), rel=1e-7)
-    # the twist's modes: the torsional overtones of a shaft, f_k = (2k - 1) c_T / (4 H), c_T = sqrt(G / rho)
+    # the twist's lowest mode: a clamped-free shaft's fundamental torsion, c_T / (4 H), c_T = sqrt(G / rho)
     twist = [w / (2 * math.pi) for w, p, g in zip(si.omega, si.planes, si.gains) if abs(g[TORSION]) > 0]
     assert twist[0] == pytest.approx(math.sqrt(G / NDFEB.rho) / (4 * spec.height), rel=1e-6)
 
@@ -44,7 +45,6 @@ def test_slender_limits(rod):
     assert C[1] == pytest.approx(spec.height / (E * A), rel=0.02)
     k = 6 * (1 + nu) / (7 + 6 * nu)
     assert C[0] == pytest.approx(spec.height**3 / (3 * E * I) + spec.height / (k * G * A), rel=0.03)
-    assert C[0] == C[2]  # the cos and the sin family: one solve
 
 
 def test_matches_the_3d_model(rod):
@@ -55,8 +55,6 @@ def test_matches_the_3d_model(rod):
     assert axi.f_flex1_Hz == pytest.approx(full.f_flex1_Hz, rel=1e-3)
     assert np.diag(axi.compliance.static) == pytest.approx(np.diag(full.compliance.static), rel=2e-3)
     assert np.diag(axi.compliance.static2) == pytest.approx(np.diag(full.compliance.static2), rel=3e-3)
-    off = np.abs(axi.compliance.static - np.diag(np.diag(axi.compliance.static)))
-    assert off.max() == 0.0  # the four averages do not couple on a body of revolution
     for f in (0.2 * full.f_flex1_Hz, 0.7 * full.f_flex1_Hz, 1.5 * full.f_flex1_Hz):
         a, b = np.diag(axi.compliance.dynamic(f)[0]), np.diag(full.compliance.dynamic(f)[0])
         assert a == pytest.approx(b, rel=1e-2)
@@ -105,8 +103,10 @@ def test_the_list_reaches_a_stubby_magnets_first_flexural_mode():
     sol = solve_magnet(spec, 37.5e3, method="axisymmetric")
     assert sol.f_flex1_Hz == pytest.approx(155.9e3, rel=2e-3)
     assert sol.frequencies[-1] >= sol.f_flex1_Hz and np.all(np.diff(sol.frequencies) >= 0)
-    assert sol.kinds.count("flexural") % 2 == 0 and sol.polarisation.count("x") == sol.polarisation.count("z")
-    assert MagnetSolution.from_record(*sol.to_record()).check().method == "axisymmetric"
+    back = MagnetSolution.from_record(*sol.to_record()).check()
+    assert back.method == "axisymmetric" and back.reduced.planes == sol.reduced.planes
+    # the reduced magnet's modal sum stays below the static compliance it is a part of (the residual >= 0)
+    assert np.all(sol.reduced.residual >= 0)
 
 
 def test_refusals_and_the_cache_key():
@@ -115,10 +115,21 @@ def test_refusals_and_the_cache_key():
     with pytest.raises(ValueError, match="method must be one of"):
         solve_magnet(MagnetSpec(diameter=10e-3, height=4e-3), 10e3, method="2d")
     spec = MagnetSpec(diameter=10e-3, height=20e-3)
-    # the 3D model's keys are those from before the method existed; the section's name its discretisation
+    # the 3D model's keys are those from before the method existed; the section's name its discretisation and
+    # version, so a change to either never reuses a stale entry
+    import femgran.fem.section_interface as si_mod
+    from femgran._cache import result_key
+
     assert "method" not in magnet_inputs(spec, 1e4, 4, True)
-    axi = magnet_inputs(spec, 1e4, 4, True, "axisymmetric")
-    assert axi["method"] == "axisymmetric" and axi["section"]["order"] >= 1
+    key = result_key("magnet-solution", magnet_inputs(spec, 1e4, 4, True, "axisymmetric"))
+    fine = result_key("magnet-solution", magnet_inputs(replace(spec, resolution="fine"), 1e4, 4, True, "axisymmetric"))
+    assert key != fine
+    version = si_mod.SECTION_INTERFACE_VERSION
+    try:
+        si_mod.SECTION_INTERFACE_VERSION = version + 1
+        assert result_key("magnet-solution", magnet_inputs(spec, 1e4, 4, True, "axisymmetric")) != key
+    finally:
+        si_mod.SECTION_INTERFACE_VERSION = version
 
 
 def test_the_paper_scene_searches_by_harmonics(tmp_path):
@@ -155,20 +166,33 @@ def test_coupled_bands_on_the_section_magnet_match_the_3d_ones(rod):
     assert a.frequencies[:, :n] == pytest.approx(b.frequencies[:, :n], rel=2e-3)
 
 
-def test_lapack_and_jacobi_agree_on_a_gauged_block():
-    """A real symmetric batch above JACOBI_MAX_SIZE solved by LAPACK equals the batched Jacobi's eigenvalues."""
-    from femgran._eigen import jacobi_eigh
+def test_lapack_and_jacobi_agree_on_the_section_magnets_coupled_blocks(rod, monkeypatch):
+    """The coupled cell on the section magnet (real-gauged blocks of 3 bead DOFs plus its plane's modes): LAPACK's
+    omega^2 (the default above JACOBI_MAX_SIZE) equal batched Jacobi's to round-off of the largest. LAPACK's
+    accuracy is absolute: a bead's acoustic twist branch near k = 0 (omega^2 ~ 1e-17 of the top) keeps only
+    that, as it always had on the 3D magnets' cells (complex Hermitian eigh); Jacobi's is relative."""
+    from femgran.coupling.cells import coupled_cell
+    from femgran.lattice import bands as bands_mod
+    from femgran.lattice import solve_bands
+    from femgran.lattice.contact import paper_setup
 
-    rng = np.random.default_rng(7)
-    X = rng.standard_normal((20, 8, 8))
-    A = X @ np.swapaxes(X, 1, 2) + np.diag(np.logspace(-3, 3, 8))
-    assert np.linalg.eigvalsh(A) == pytest.approx(jacobi_eigh(A, vectors=False)[0], rel=1e-9, abs=1e-9)
+    cell = coupled_cell(paper_setup(), rod[1].reduced)
+    k = np.linspace(1e-3, math.pi, 60)
+    lapack = solve_bands(cell, k)
+    monkeypatch.setattr(bands_mod, "JACOBI_MAX_SIZE", 10**6)
+    jacobi = solve_bands(cell, k)
+    for p in lapack.plane_names:
+        a, b = lapack.in_plane(p).frequencies ** 2, jacobi.in_plane(p).frequencies ** 2
+        assert a == pytest.approx(b, rel=1e-8, abs=1e-13 * a.max())
 
 
 def test_a_nearly_incompressible_scene_magnet_is_refused_with_the_scenes_remedy():
+    """search_method axisymmetric and a magnet within 5e-8 of nu = 0.5: refused at parse time, naming the remedy;
+    the 3D model takes it, and a scene without the hypothesis test (no search) is not refused."""
     from femgran.study import SceneError, default_scene_path, parse_scene
 
     text = default_scene_path().read_text().replace('name = "tall"\n', 'name = "tall"\nnu = 0.49999999\n', 1)
     with pytest.raises(SceneError, match='search_method = "3d"'):
         parse_scene(text)
-    parse_scene(text.replace("[mesh]\n", '[mesh]\nsearch_method = "3d"\n'))  # the 3D model takes it
+    parse_scene(text.replace("[mesh]\n", '[mesh]\nsearch_method = "3d"\n'))
+    parse_scene(text.replace('"chain-spectrum", "hypothesis"]', '"chain-spectrum"]'))

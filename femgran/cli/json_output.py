@@ -589,7 +589,8 @@ SCHEMAS["run --dry-run"] = (
         K("label", "string", "", "its magnet or variant"),
         K("D_mm", "number", "mm", "diameter"),
         K("H_mm", "number", "mm", "height"),
-        K("mesh_size_mm", "number", "mm", "element size"),
+        K("mesh_size_mm", "number", "mm", "element size (the section's largest side when solved by harmonics)"),
+        K("method", "string", "", "3d or axisymmetric (by harmonics on the section)"),
         K("f_cutoff_Hz", "number", "Hz", "its modal cut-off"),
         K("cached", "boolean", "", "found in the result cache"),
         K("key", "string", "", "its cache key"),
@@ -1133,7 +1134,7 @@ def dry_run(plan) -> dict:
     return {"scene": plan.scene.study.name, "items": list(plan.items), "planes": list(plan.planes),
             "f_cutoff_Hz": plan.f_cutoff_Hz,
             "fem_jobs": [{"role": j.role, "label": j.label, "D_mm": j.spec.diameter * 1e3,
-                          "H_mm": j.spec.height * 1e3, "mesh_size_mm": j.spec.cylinder().mesh_size * 1e3,
+                          "H_mm": j.spec.height * 1e3, "mesh_size_mm": j.mesh_size * 1e3, "method": j.method,
                           "f_cutoff_Hz": j.f_cutoff_Hz, "cached": j.cached, "key": j.key}
                          for j in plan.fem_jobs],
             "lattice_steps": list(plan.lattice_steps)}

@@ -32,9 +32,14 @@ import numpy as np
 
 from .._parallel import one_blas_thread
 from ..errors import ComputationError
-from .axisymmetric import MAX_HARMONIC, SECTION_BACKEND, _assemble, _kinds, _reduction, _section_of, _section_shares
+from .axisymmetric import (CORNER_LEVELS, CORNER_RATIO, DEFAULT_SECTION_ORDER, FINE_SECTION_ORDER, MAX_HARMONIC,
+                           SECTION_BACKEND, SECTION_SIZE_FACTOR, _assemble, _harmonic_modes, _kinds, _reduction,
+                           _section_of, _section_shares)
 
-__all__ = ["SectionInterface", "section_interface"]
+__all__ = ["SectionInterface", "section_interface", "section_key", "SECTION_INTERFACE_VERSION"]
+
+#: Bumped with any change to what section_interface returns for the same inputs (the cache keys carry it).
+SECTION_INTERFACE_VERSION = 1
 
 #: Eigenpairs asked of a harmonic at first, doubled until its highest reaches the cut-off.
 _START_PAIRS = 8
@@ -50,8 +55,10 @@ class SectionInterface:
     Attributes
     ----------
     frequencies : ndarray
-        Every 3D mode up to the cut-off [Hz], ascending (each n >= 1 eigenvalue twice).
+        Every 3D mode up to f_top = max(cut-off, the first flexural frequency) [Hz], ascending (each n >= 1
+        eigenvalue twice).
     harmonics : tuple of int
+        Each mode's circumferential harmonic.
     kinds, polarisation : tuple of str
         As the 3D classification's (``flexural`` / ``torsional`` / ``axial`` / ``other``; ``x`` / ``z`` / ``""``).
     f_flex1_Hz : float
@@ -65,10 +72,11 @@ class SectionInterface:
     planes : tuple of str
         Each of those modes' plane (``sagittal``: u_x, u_y; ``horizontal``: u_z, theta_y).
     ndof : int
-        DOF of the section (three components).
+        Free unknowns of harmonic 1, the largest system solved (the 3D model's ``ndof`` counts its free unknowns).
     order : int
         The section's element order p.
     wall_s : float
+        Wall time of the whole solve [s].
     """
 
     frequencies: np.ndarray
@@ -84,6 +92,15 @@ class SectionInterface:
     ndof: int
     order: int
     wall_s: float
+
+
+def section_key(spec) -> dict:
+    """What sets a spec's section solve beyond the spec itself, for its cache key: the version, the order of its
+    resolution, the size factor and the corner grading."""
+    return {"version": SECTION_INTERFACE_VERSION,
+            "order": FINE_SECTION_ORDER if spec.resolution == "fine" else DEFAULT_SECTION_ORDER,
+            "size_factor": SECTION_SIZE_FACTOR, "corner_levels": CORNER_LEVELS, "corner_ratio": CORNER_RATIO,
+            "loaded_top": True, "start_pairs": _START_PAIRS, "max_pairs": _MAX_PAIRS}
 
 
 def _face_loads(mesh, order: int, n_scalar: int) -> tuple[np.ndarray, np.ndarray]:
@@ -110,16 +127,21 @@ def _face_loads(mesh, order: int, n_scalar: int) -> tuple[np.ndarray, np.ndarray
 
 
 def _harmonic_solve(sec, n: int, loads: list, f_cut_Hz: float, backend: str, need_all: bool,
-                    flexural: bool = False):
+                    flexural: bool = False, components: tuple | None = None):
     """Harmonic n on one factorisation: the section solves of ``loads`` (full-DOF vectors) and the eigenpairs
     up to ``f_cut_Hz`` (the last solve's highest at or above it). Returns (omega^2, vectors on all DOFs, the
     solves' x on all DOFs). ``need_all`` False: the lowest pair alone when it already lies above the cut-off;
-    ``flexural``: more pairs until one is a flexural mode, wherever it lies."""
+    ``flexural``: more pairs until one is a flexural mode, wherever it lies; ``components``: only these
+    displacement components (0, 1, 2: U, V, W) are unknowns (harmonic 0's families, which do not couple)."""
     from scipy.sparse.linalg import eigsh
 
     from .solvers import factorize
 
     keep, T = _reduction(sec, n)
+    if components is not None:
+        if T is not None:
+            raise ValueError("a component family is a selection: harmonic 1's axis constraint couples them")
+        keep = keep[np.isin(keep % 3, components)]
     Kf, Mf = sec.stiffness(n), sec.mass()
     if T is None:
         K, M = Kf[keep][:, keep], Mf[keep][:, keep]
@@ -177,18 +199,16 @@ def section_interface(spec, f_cutoff_Hz: float, *, min_modes: int = 4, order: in
     ComputationError
         If no flexural mode is found up to the cut-off, or an eigenvalue is not positive.
     """
-    from .axisymmetric import axisymmetric_modes
-
     t0 = time.perf_counter()
     mesh, p, glue = _section_of(spec, order, size, loaded_top=True)
-    if not (math.isfinite(f_cutoff_Hz) and f_cutoff_Hz > 0):
-        f_cutoff_Hz = float(axisymmetric_modes(spec, max(int(min_modes), 1), order=order, size=size,
-                                               backend=backend).frequencies[-1])
     R = spec.diameter / 2
     with one_blas_thread():  # as axisymmetric_modes: the section's small dense steps only contend with more
+        if not (math.isfinite(f_cutoff_Hz) and f_cutoff_Hz > 0):  # the min_modes-th lowest, on this section
+            f_cutoff_Hz = float(_harmonic_modes(spec, max(int(min_modes), 1), mesh, p, glue, backend).frequencies[-1])
         sec = _assemble(mesh, p, spec.material, glue)
         wr, wr2 = _face_loads(mesh, p, sec.n_scalar)
         N3 = 3 * sec.n_scalar
+        ndof = int(_reduction(sec, 1)[0].size)
         b_axial, b_twist, b_lateral = np.zeros(N3), np.zeros(N3), np.zeros(N3)
         b_axial[2::3] = 2 * wr / R**2  # mean W: (2 pi / pi R^2) int W r dr
         b_twist[1::3] = 4 * wr2 / R**4  # (2 pi / J) int V r^2 dr
@@ -220,20 +240,30 @@ def section_interface(spec, f_cutoff_Hz: float, *, min_modes: int = 4, order: in
         while True:
             if n != 1:
                 c = 2 * math.pi if n == 0 else math.pi
-                loads = [b_axial, b_twist] if n == 0 else []
-                lam, X, xs = _harmonic_solve(sec, n, loads, f_top, backend, need_all=n == 0)
+                if n == 0:
+                    # the (U, W) family (axial, radial) and the V family (torsion) do not couple at n = 0: solved
+                    # apart, a near-degenerate pair of the two cannot come back mixed
+                    parts = []
+                    for a, b, comps, plane in ((1, b_axial, (0, 2), "sagittal"), (3, b_twist, (1,), "horizontal")):
+                        lam_a, X_a, x_a = _harmonic_solve(sec, 0, [b], f_top, backend, need_all=True,
+                                                          components=comps)
+                        x = x_a[:, 0]
+                        static[a], static2[a] = b @ x / c, x @ (M @ x) / c
+                        g_a = (b @ X_a) / math.sqrt(c)
+                        for j, lj in enumerate(lam_a):
+                            g = np.zeros(4)
+                            g[a] = g_a[j]
+                            iface.append((math.sqrt(lj), g, plane))
+                        parts.append((lam_a, X_a))
+                    lam = np.concatenate([q[0] for q in parts])
+                    X = np.hstack([q[1] for q in parts])
+                    order = np.argsort(lam)
+                    lam, X = lam[order], X[:, order]
+                else:
+                    lam, X, _ = _harmonic_solve(sec, n, [], f_top, backend, need_all=False)
                 f = np.sqrt(lam) / (2 * math.pi)
                 kinds = _kinds(_section_shares(sec, n, X))
                 n_results[n] = (f, kinds)
-                if n == 0:
-                    for a, (b, x) in zip((1, 3), zip(loads, xs.T)):
-                        static[a], static2[a] = b @ x / c, x @ (M @ x) / c
-                    g_y, g_t = (b_axial @ X) / math.sqrt(c), (b_twist @ X) / math.sqrt(c)
-                    for j in range(f.size):
-                        g = np.zeros(4)
-                        twist = g_t[j] ** 2 / static[3] > g_y[j] ** 2 / static[1]  # the V family (torsion) or (U, W)
-                        g[3 if twist else 1] = g_t[j] if twist else g_y[j]
-                        iface.append((2 * math.pi * f[j], g, "horizontal" if twist else "sagittal"))
             f, kinds = n_results[n]
             for j in np.flatnonzero(f <= f_top):
                 pols = ("",) if n == 0 else (("x", "z") if kinds[j] == "flexural" else ("", ""))
@@ -263,4 +293,4 @@ def section_interface(spec, f_cutoff_Hz: float, *, min_modes: int = 4, order: in
         kinds=tuple(m[2] for m in found), polarisation=tuple(m[3] for m in found), f_flex1_Hz=float(f1),
         static=np.diag(static), static2=np.diag(static2), omega=np.array([m[0] for m in iface]),
         gains=np.array([m[1] for m in iface]).reshape(-1, 4), planes=tuple(m[2] for m in iface),
-        ndof=int(N3), order=int(p), wall_s=time.perf_counter() - t0)
+        ndof=ndof, order=int(p), wall_s=time.perf_counter() - t0)

@@ -22,7 +22,7 @@ from .magnet import TOP_FIELDS, MagnetSpec, build_magnet
 from .modes import solve_modes, solve_modes_up_to
 from .reduction import ReducedMagnet, reduce_magnet
 
-__all__ = ["MagnetSolution", "METHODS", "solve_magnet", "solve_calibrated", "magnet_inputs", "coarse_spec", "two_level_error"]
+__all__ = ["MagnetSolution", "METHODS", "solve_magnet", "section_size", "solve_calibrated", "magnet_inputs", "coarse_spec", "two_level_error"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -151,12 +151,9 @@ def magnet_inputs(spec: MagnetSpec, f_cutoff_Hz: float, min_modes: int, reduce: 
     out = {"mesh": spec.cylinder().key(), "spec": fields, "f_cutoff_Hz": float(f_cutoff_Hz),
            "min_modes": int(min_modes), "reduce": bool(reduce)}
     if method != "3d":
-        from .axisymmetric import DEFAULT_SECTION_ORDER, FINE_SECTION_ORDER, SECTION_SIZE_FACTOR
+        from .section_interface import section_key
 
-        # the section's own discretisation (the 3D mesh key's size does not set it)
-        out.update(method=method, section={"order": FINE_SECTION_ORDER if spec.resolution == "fine"
-                                           else DEFAULT_SECTION_ORDER, "size_factor": SECTION_SIZE_FACTOR,
-                                           "loaded_top": True})
+        out.update(method=method, section=section_key(spec))
     return out
 
 
@@ -165,6 +162,7 @@ def coarse_spec(spec: MagnetSpec, factor: float = 1.5) -> MagnetSpec:
     return replace(spec, mesh_size=factor * spec.cylinder().mesh_size)
 
 
+#: solve_magnet's methods: the 3D tetrahedral model, or circumferential harmonics on the section (a bare magnet)
 METHODS = ("3d", "axisymmetric")
 
 
@@ -182,7 +180,8 @@ def solve_magnet(spec: MagnetSpec, f_cutoff_Hz: float = 0.0, *, min_modes: int =
     reduction (the study, the substrate tables and the CLI's coupled commands use it).
     ``method="axisymmetric"`` solves a bare magnet (free top, clamped or glue) by circumferential harmonics
     on its section (:func:`~femgran.fem.section_interface.section_interface`; ``backend`` is then the
-    section's own): the same compliance and reduced magnet, about 7x faster and more accurate.
+    section's own, :data:`~femgran.fem.axisymmetric.SECTION_BACKEND`): the same compliance and reduced magnet,
+    1.2-12x faster than the 3D meshes the study used and 7-220x more accurate (docs/validation.md).
 
     Raises
     ------
@@ -218,7 +217,6 @@ def solve_magnet(spec: MagnetSpec, f_cutoff_Hz: float = 0.0, *, min_modes: int =
 def _solve_by_harmonics(spec: MagnetSpec, f_cutoff_Hz: float, min_modes: int, reduce: bool,
                         n_modes: int | None, reduce_cutoff_Hz: float | None) -> MagnetSolution:
     """:func:`solve_magnet` by the axisymmetric method."""
-    from .axisymmetric import section_mesh
     from .section_interface import section_interface
 
     si = section_interface(spec, f_cutoff_Hz, min_modes=min_modes)
@@ -234,12 +232,18 @@ def _solve_by_harmonics(spec: MagnetSpec, f_cutoff_Hz: float, min_modes: int, re
         C0 = np.diag(si.static).copy()
         red = ReducedMagnet(si.omega[keep], gains, tuple(si.planes[i] for i in keep),
                             C0 - np.einsum("ma,m->a", gains**2, 1.0 / si.omega[keep] ** 2), C0)
-    tg = spec.glue_thickness if spec.support == "glue" else 0.0
-    mesh = section_mesh(spec.diameter, spec.height, tg, loaded_top=True)
-    size = float(max(np.diff(mesh.r).max(), np.diff(mesh.z).max()))
-    return MagnetSolution(spec=spec, mesh_size=size, ndof=si.ndof, frequencies=si.frequencies, kinds=si.kinds,
+    return MagnetSolution(spec=spec, mesh_size=section_size(spec), ndof=si.ndof, frequencies=si.frequencies, kinds=si.kinds,
                           polarisation=si.polarisation, f_flex1_Hz=si.f_flex1_Hz, compliance=ic, reduced=red,
                           f_cutoff_Hz=float(f_cutoff_Hz), wall_s=si.wall_s, method="axisymmetric")
+
+
+def section_size(spec: MagnetSpec) -> float:
+    """The largest element side [m] of a spec's section as ``method="axisymmetric"`` solves it."""
+    from .axisymmetric import section_mesh
+
+    tg = spec.glue_thickness if spec.support == "glue" else 0.0
+    mesh = section_mesh(spec.diameter, spec.height, tg, loaded_top=True)
+    return float(max(np.diff(mesh.r).max(), np.diff(mesh.z).max()))
 
 
 def solve_calibrated(spec: MagnetSpec, target_f_Hz: float, f_cutoff_Hz: float = 0.0, *, rtol: float = 2e-4,

@@ -5,8 +5,9 @@ The solver works on the mass-weighted, nondimensional matrix
 connected components of the contact geometry's coupling pattern (for a bead
 chain: the sagittal and horizontal planes). When a block admits a diagonal
 phase gauge that makes A(k) real for all k (true for mirror-symmetric chains),
-it is solved as real symmetric by a batched Jacobi method, else by numpy's
-complex ``eigh``.
+it is solved as real symmetric -- by a batched Jacobi method up to
+:data:`JACOBI_MAX_SIZE` DOFs (a bead's plane), by LAPACK's ``eigh`` above (a
+bead with its magnet's modes) -- else by numpy's complex ``eigh``.
 """
 
 from __future__ import annotations

@@ -66,6 +66,15 @@ class FemJob:
     method: str = "3d"  # solve_magnet's method ("axisymmetric": by harmonics on the section)
 
     @property
+    def mesh_size(self) -> float:
+        """Its element size [m]: the 3D mesh's, or the section's largest side when solved by harmonics."""
+        if self.method == "axisymmetric":
+            from ..fem.solution import section_size
+
+            return section_size(self.spec)
+        return self.spec.cylinder().mesh_size
+
+    @property
     def kind(self) -> str:
         """The cache kind of its result."""
         return "convention-solution" if self.convention else "magnet-solution"
@@ -79,7 +88,8 @@ class FemJob:
                     f"'{self.convention}' gives both paper frequencies, then its bare magnets ({what})")
         height = (f"H calibrated to f_flex1 = {self.calibrate_Hz:g} Hz from {s.height * 1e3:.4g} mm"
                   if self.calibrate_Hz > 0 else f"H {s.height * 1e3:g} mm")
-        mesh = "by harmonics" if self.method == "axisymmetric" else f"h {s.cylinder().mesh_size * 1e3:.3g} mm"
+        mesh = (f"by harmonics, section h {self.mesh_size * 1e3:.3g} mm" if self.method == "axisymmetric"
+                else f"h {s.cylinder().mesh_size * 1e3:.3g} mm")
         return (f"{'reuse  ' if self.cached else 'compute'}  {self.role:<9} {self.label:<18} "
                 f"D {s.diameter * 1e3:g} mm, {height}, {mesh}, "
                 f"{what}{', reduction' if self.reduce else ''}")
@@ -183,7 +193,8 @@ def _top_band_Hz(scene: Scene) -> float:
 def check_plan_budget(plan: Plan, workers: int | None = None, force: bool = False) -> None:
     """A ValueError (before any work) when the plan's FEM solves are estimated beyond this machine.
 
-    Each job still to compute is checked against :data:`femgran.limits.MAX_DOF` (from its mesh size),
+    Each job still to compute is checked against :data:`femgran.limits.MAX_DOF` (from its mesh size; a section
+    solve against the memory budget, :func:`~femgran.fem.axisymmetric.estimated_section_bytes`),
     and all of them together against the time budget at :data:`femgran.limits.SECONDS_PER_FEM_SOLVE`
     per solve on ``workers`` processes (:func:`femgran.limits.check_budget`); ``force`` skips both.
     """
@@ -191,8 +202,14 @@ def check_plan_budget(plan: Plan, workers: int | None = None, force: bool = Fals
 
     todo = [j for j in plan.fem_jobs if not j.cached]
     for j in todo:
-        check_budget(f"the {j.role} magnet {j.label}", dofs=j.spec.estimated_dofs(), force=force,
-                     hint="a coarser [mesh] size_mm")
+        if j.method == "axisymmetric":  # the section's own size (its memory, not the 3D mesh's DOF)
+            from ..fem.axisymmetric import estimated_section_bytes
+
+            check_budget(f"the {j.role} magnet {j.label}", nbytes=estimated_section_bytes(j.spec), force=force,
+                         hint='[mesh] resolution = "default"')
+        else:
+            check_budget(f"the {j.role} magnet {j.label}", dofs=j.spec.estimated_dofs(), force=force,
+                         hint="a coarser [mesh] size_mm")
     n = len({j.key for j in todo})
     cores = max(1, min(workers or os.cpu_count() or 1, n or 1))
     check_budget(f"{plan.scene.source}: {n} FEM solves", seconds=n * SECONDS_PER_FEM_SOLVE / cores, force=force,

@@ -130,7 +130,8 @@ class MeshSettings:
     error_factor: float = 1.5
     backend: str = "auto"
     #: The solves of the searches over geometry (the hypotheses' D sweep and the joint test's (D, H) grid):
-    #: "axisymmetric" (by harmonics on the section: ~7x faster than the 3D model and more accurate) or "3d".
+    #: "axisymmetric" (by harmonics on the section: 1.2-12x faster than the 3D meshes and 7-220x more accurate) or
+    #: "3d".
     #: The scene's own magnets (their modes, shapes and error estimates) and the conventions' bead tops are 3D.
     search_method: str = "axisymmetric"
 
@@ -235,7 +236,7 @@ def parse_scene(text: str, name: str = "scene", source: str = "<scene>", data_di
     mp = _map(table("map"), study, "map" in data)
     tb = _table(table("table"), contacts)
     _check_magnets_given(source, study, magnets, tb)
-    _check_search_method(source, magnets, mesh)
+    _check_search_method(source, study, magnets, mesh)
     observed = parse_observed(data.get("observed", []), source, lines, data_dirs=data_dirs)
     hyp = parse_hypotheses(table("hypotheses"))
     joint = parse_joint(table("joint"), "joint" in data)
@@ -421,12 +422,14 @@ def _check_magnets_given(source: str, study: StudySpec, magnets: tuple, tb: Tabl
         raise SceneError(f"{source}: missing table [[magnets]]: {', '.join(needs_magnets)} "
                          "need at least one magnet")
 
-def _check_search_method(source: str, magnets: tuple, mesh: MeshSettings) -> None:
+def _check_search_method(source: str, study: StudySpec, magnets: tuple, mesh: MeshSettings) -> None:
     """The section solves of ``search_method = "axisymmetric"`` refuse a nearly incompressible magnet: say it here,
     with the scene's remedy, not from a worker once the run has started."""
     from ..fem.axisymmetric import MIN_COMPRESSIBILITY
 
-    for m in magnets if mesh.search_method == "axisymmetric" else ():
+    if mesh.search_method != "axisymmetric" or "hypothesis" not in study.compute:  # no search is solved
+        return
+    for m in magnets:
         if 1 - 2 * m.material.nu < MIN_COMPRESSIBILITY:
             raise SceneError(f"{source}: magnet {m.name!r}: Poisson's ratio {m.material.nu!r} is within "
                              f"{MIN_COMPRESSIBILITY / 2:g} of 0.5, which the axisymmetric section (displacements "
