@@ -9,7 +9,8 @@ graded section), by:
 * the 3D model (``solve_magnet``) on its default mesh and on the joint grid's (1.5x coarser).
 
 Each solve runs in this process, one BLAS thread, timed with its assembly (the 3D mesh is meshed anew:
-the cache is a fresh folder). Prints DOF, wall time and the relative errors.
+the cache is a fresh folder). Prints DOF (the section's: harmonic 1's free unknowns; the 3D model's free
+unknowns), wall time and the relative errors.
 
     python benchmarks/bench_section_interface.py [--magnets tall,short,glue,thin] [--orders 2,3,4,5,6]
 """
