@@ -133,8 +133,8 @@ def test_refusals_and_the_cache_key():
 
 
 def test_the_paper_scene_searches_by_harmonics(tmp_path):
-    """The sweep and the joint grid's solves are axisymmetric (the scene's own magnets and the conventions'
-    bead tops 3D); [mesh] search_method = "3d" gives them back to the 3D model."""
+    """The sweep, the joint grid and the conventions' bare magnets are solved by harmonics (the scene's own magnets
+    and the bead-top searches 3D); [mesh] search_method = "3d" gives them back to the 3D model."""
     from femgran._cache import ResultCache
     from femgran.study import default_scene_path, parse_scene, plan_scene
 
@@ -143,8 +143,8 @@ def test_the_paper_scene_searches_by_harmonics(tmp_path):
     methods = {}
     for j in plan_scene(parse_scene(text), cache).fem_jobs:
         methods.setdefault(j.role, set()).add(j.method)
-    assert methods["joint"] == methods["sweep"] == {"axisymmetric"}
-    assert methods["magnet"] == methods["error"] == methods["convention"] == {"3d"}
+    assert methods["joint"] == methods["sweep"] == methods["convention"] == {"axisymmetric"}
+    assert methods["magnet"] == methods["error"] == {"3d"}
     text3 = text.replace("[mesh]\n", '[mesh]\nsearch_method = "3d"\n')
     assert {j.method for j in plan_scene(parse_scene(text3), cache).fem_jobs} == {"3d"}
 
@@ -196,3 +196,20 @@ def test_a_nearly_incompressible_scene_magnet_is_refused_with_the_scenes_remedy(
         parse_scene(text)
     parse_scene(text.replace("[mesh]\n", '[mesh]\nsearch_method = "3d"\n'))
     parse_scene(text.replace('"chain-spectrum", "hypothesis"]', '"chain-spectrum"]'))
+
+
+def test_the_conventions_bare_searches_by_harmonics(tmp_path):
+    """The paper-convention search's f_flex1 of a bare 4 mm disc by harmonics equals the 3D model's within the
+    search mesh's error (h = 1 mm: ~1e-3), under its own cache key; a bead top is still solved in 3D."""
+    from femgran._cache import ResultCache
+    from femgran.study.conventions import by_harmonics, cached_f_flex1, variant_spec
+
+    cache = ResultCache(tmp_path)
+    spec = variant_spec("glue", 8e-3, 4e-3, mesh_size=1e-3)
+    f_axi, solved = cached_f_flex1(spec, cache, "axisymmetric")
+    f_3d, solved_3d = cached_f_flex1(spec, cache, "3d")
+    assert solved and solved_3d  # two entries: the methods do not share a key
+    assert f_axi == pytest.approx(f_3d, rel=5e-3)
+    assert cached_f_flex1(spec, cache, "axisymmetric") == (f_axi, False)
+    assert not by_harmonics(variant_spec("bead-mass", 8e-3, 4e-3), "axisymmetric")
+    assert by_harmonics(spec, "axisymmetric") and not by_harmonics(spec, "3d")

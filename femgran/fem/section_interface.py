@@ -94,13 +94,14 @@ class SectionInterface:
     wall_s: float
 
 
-def section_key(spec) -> dict:
+def section_key(spec, loaded_top: bool = True) -> dict:
     """What sets a spec's section solve beyond the spec itself, for its cache key: the version, the order of its
-    resolution, the size factor and the corner grading."""
+    resolution, the size factor and the corner grading (``loaded_top``: graded toward the top too, as
+    :func:`section_interface` solves; False: as the modes' f1 alone)."""
     return {"version": SECTION_INTERFACE_VERSION,
             "order": FINE_SECTION_ORDER if spec.resolution == "fine" else DEFAULT_SECTION_ORDER,
             "size_factor": SECTION_SIZE_FACTOR, "corner_levels": CORNER_LEVELS, "corner_ratio": CORNER_RATIO,
-            "loaded_top": True, "start_pairs": _START_PAIRS, "max_pairs": _MAX_PAIRS}
+            "loaded_top": bool(loaded_top), "start_pairs": _START_PAIRS, "max_pairs": _MAX_PAIRS}
 
 
 def _face_loads(mesh, order: int, n_scalar: int) -> tuple[np.ndarray, np.ndarray]:

@@ -30,8 +30,8 @@ from .. import paper
 from .._cache import ResultCache, result_key
 from ..fem.magnet import TOP_FIELDS, MagnetSpec, calibrate_height, first_flexural_frequency
 
-__all__ = ["VARIANTS", "PaperConvention", "paper_convention", "variant_spec", "cached_f_flex1", "ConventionSolution",
-           "solve_convention"]
+__all__ = ["VARIANTS", "PaperConvention", "paper_convention", "variant_spec", "cached_f_flex1", "by_harmonics",
+           "ConventionSolution", "solve_convention"]
 
 #: The short (fixed-height) magnets of the study's sweeps are meshed this much coarser than the default
 #: (their compliance matters little to the chain): 2 mm for the 10 x 4 mm magnet, f_flex1 2.6e-3 / 1.7e-3 /
@@ -91,9 +91,17 @@ def variant_spec(variant: str, diameter: float, height: float, **fields) -> Magn
     return MagnetSpec(diameter=diameter, height=height, **{**VARIANTS[variant], **fields})
 
 
-def cached_f_flex1(spec: MagnetSpec, cache: ResultCache | None = None) -> tuple[float, bool]:
+def by_harmonics(spec: MagnetSpec, method: str) -> bool:
+    """Whether ``method`` solves this spec by harmonics: "axisymmetric" asked and a bare magnet (free top,
+    clamped or glue); a bead on top is no body of revolution's free top, and is solved in 3D."""
+    return method == "axisymmetric" and spec.top == "free" and spec.support in ("clamped", "glue")
+
+
+def cached_f_flex1(spec: MagnetSpec, cache: ResultCache | None = None, method: str = "3d") -> tuple[float, bool]:
     """f_flex1 [Hz] of a spec from the result cache (kind ``flex1``), else solved and stored.
 
+    ``method="axisymmetric"``: a bare magnet's by harmonics on its section
+    (:func:`femgran.fem.axisymmetric.first_flexural_frequency`; others stay 3D, :func:`by_harmonics`).
     Returns (f, solved): ``solved`` is False when it came from the cache.
     """
     cache = cache if cache is not None else ResultCache()
@@ -101,11 +109,22 @@ def cached_f_flex1(spec: MagnetSpec, cache: ResultCache | None = None) -> tuple[
     if spec.top == "free":
         for k in TOP_FIELDS:
             fields.pop(k)
-    key = result_key("flex1", {"mesh": spec.cylinder().key(), "spec": fields})
+    inputs = {"mesh": spec.cylinder().key(), "spec": fields}
+    harmonics = by_harmonics(spec, method)
+    if harmonics:
+        from ..fem.section_interface import section_key
+
+        inputs.update(method="axisymmetric", section=section_key(spec, loaded_top=False))
+    key = result_key("flex1", inputs)
     hit = cache.read("flex1", key, _checked_flex1)
     if hit is not None:
         return hit, False
-    f = first_flexural_frequency(spec)
+    if harmonics:
+        from ..fem.axisymmetric import first_flexural_frequency as section_f_flex1
+
+        f = section_f_flex1(spec)
+    else:
+        f = first_flexural_frequency(spec)
     cache.store("flex1", key, {}, {"f_flex1_Hz": f})
     return f, True
 
@@ -135,7 +154,7 @@ def paper_convention(variant: str, *, f_short_Hz: float = paper.SHORT_FLEX1_HZ,
                      f_tall_Hz: float = paper.TALL_FLEX1_HZ, short_height: float = paper.SHORT_HEIGHT_M,
                      D_range: tuple[float, float] = D_RANGE, rtol: float = 1e-3, max_solves: int = 10,
                      short_mesh_size: float | None = SHORT_MESH_SIZE, tall_rtol: float = 1e-4,
-                     cache: ResultCache | None = None, **spec_fields) -> PaperConvention:
+                     cache: ResultCache | None = None, method: str = "3d", **spec_fields) -> PaperConvention:
     """The (D, H_tall) at which a FEM convention reproduces both paper frequencies, if any.
 
     Parameters
@@ -176,7 +195,7 @@ def paper_convention(variant: str, *, f_short_Hz: float = paper.SHORT_FLEX1_HZ,
             fields = dict(spec_fields)
             if short_mesh_size is not None:
                 fields.setdefault("mesh_size", min(short_mesh_size, D / 5))
-            seen[D], solved = cached_f_flex1(variant_spec(variant, D, short_height, **fields), cache)
+            seen[D], solved = cached_f_flex1(variant_spec(variant, D, short_height, **fields), cache, method)
             solves += solved
         return seen[D]
 
@@ -227,7 +246,7 @@ def paper_convention(variant: str, *, f_short_Hz: float = paper.SHORT_FLEX1_HZ,
 
     def tall_f(spec: MagnetSpec) -> float:
         nonlocal solves
-        f, solved = cached_f_flex1(spec, cache)
+        f, solved = cached_f_flex1(spec, cache, method)
         solves += solved
         return f
 
@@ -280,25 +299,27 @@ class ConventionSolution:
 
 
 def solve_convention(variant: str, f_cutoff_Hz: float, *, short_mesh_factor: float = SHORT_MESH_FACTOR, min_modes: int = 4,
-                     backend: str = "auto", cache: ResultCache | None = None, **spec_fields) -> ConventionSolution:
+                     backend: str = "auto", cache: ResultCache | None = None, method: str = "3d",
+                     **spec_fields) -> ConventionSolution:
     """:func:`paper_convention`, then the bare magnets of the (D, H_tall) it finds, solved and reduced.
 
     ``spec_fields`` (element order, material, ...) apply to the search and to the bare
     magnets; the bare ones keep the variant's support but have a free top. The short
     magnet is meshed ``short_mesh_factor`` times coarser than the default, as in the
-    study's D sweep.
+    study's D sweep. ``method="axisymmetric"``: the bare magnets, and the search of a bare variant (clamped,
+    glue), by harmonics on the section (:func:`by_harmonics`); a bead-top variant's search stays 3D.
     """
     from ..fem.geometry import default_mesh_size
     from ..fem.solution import solve_magnet
 
-    conv = paper_convention(variant, cache=cache, **spec_fields)
+    conv = paper_convention(variant, cache=cache, method=method, **spec_fields)
     if not conv.found or conv.H_tall is None:
         return ConventionSolution(conv)
     bare = {k: v for k, v in VARIANTS[variant].items() if k not in TOP_FIELDS}
     tall = solve_magnet(MagnetSpec(diameter=conv.D, height=conv.H_tall, **{**bare, **spec_fields}), f_cutoff_Hz,
-                        min_modes=min_modes, reduce=True, backend=backend)
+                        min_modes=min_modes, reduce=True, backend=backend, method=method)
     h = short_mesh_factor * default_mesh_size(conv.D, paper.SHORT_HEIGHT_M, spec_fields.get("resolution") == "fine")
     short = solve_magnet(MagnetSpec(diameter=conv.D, height=paper.SHORT_HEIGHT_M, mesh_size=h,
                                     **{**bare, **spec_fields}), f_cutoff_Hz, min_modes=min_modes, reduce=True,
-                         backend=backend)
+                         backend=backend, method=method)
     return ConventionSolution(conv, tall, short)

@@ -263,9 +263,14 @@ def plan_scene(scene: Scene, cache=None) -> Plan:
         for variant in scene.hypotheses.conventions:
             inputs = {"variant": variant, "f_cutoff_Hz": cutoff, "short_mesh_factor": scene.hypotheses.short_mesh_factor,
                       "spec": convention_fields(scene), "version": CONVENTION_VERSION}
+            method = scene.mesh.search_method
+            if method != "3d":  # the keys of 3D conventions are those from before the method existed
+                from ..fem.section_interface import section_key
+
+                inputs.update(method=method, section=section_key(_magnet_spec(scene, scene.magnets[0])))
             key = result_key("convention-solution", inputs)
             jobs.append(FemJob("convention", variant, _magnet_spec(scene, scene.magnets[0]), cutoff, 4, True, key,
-                               cache.has("convention-solution", key), 0.0, variant))
+                               cache.has("convention-solution", key), 0.0, variant, method=method))
     if "substrate-table" in items and scene.table.diameters_mm is not None:
         base = scene.magnets[0] if scene.magnets else None
         for D in scene.table.diameters_mm:

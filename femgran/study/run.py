@@ -145,7 +145,7 @@ def _solve_job(spec, f_cutoff_Hz, min_modes, reduce, backend, calibrate_Hz=0.0, 
 
         folder, short_mesh_factor, fields = convention_args
         return solve_convention(convention, f_cutoff_Hz, short_mesh_factor=short_mesh_factor, min_modes=min_modes,
-                                backend=backend, cache=ResultCache(folder), **fields)
+                                backend=backend, cache=ResultCache(folder), method=method, **fields)
     if calibrate_Hz > 0:
         return solve_calibrated(spec, calibrate_Hz, f_cutoff_Hz, rtol=CALIBRATION_RTOL, min_modes=min_modes,
                                 reduce=reduce, backend=backend, method=method)

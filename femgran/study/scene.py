@@ -129,10 +129,11 @@ class MeshSettings:
     cutoff_factor: float = 2.5
     error_factor: float = 1.5
     backend: str = "auto"
-    #: The solves of the searches over geometry (the hypotheses' D sweep and the joint test's (D, H) grid):
+    #: The solves of the searches over geometry (the hypotheses' D sweep, the joint test's (D, H) grid, the paper
+    #: conventions' bare magnets and their bare variants' searches):
     #: "axisymmetric" (by harmonics on the section: 1.2-12x faster than the 3D meshes and 7-220x more accurate) or
     #: "3d".
-    #: The scene's own magnets (their modes, shapes and error estimates) and the conventions' bead tops are 3D.
+    #: The scene's own magnets (their modes, shapes and error estimates) and the bead-top searches are 3D.
     search_method: str = "axisymmetric"
 
 
