@@ -213,3 +213,19 @@ def test_the_conventions_bare_searches_by_harmonics(tmp_path):
     assert cached_f_flex1(spec, cache, "axisymmetric") == (f_axi, False)
     assert not by_harmonics(variant_spec("bead-mass", 8e-3, 4e-3), "axisymmetric")
     assert by_harmonics(spec, "axisymmetric") and not by_harmonics(spec, "3d")
+
+
+def test_bad_cut_offs_and_an_incomplete_list_fail_loudly(monkeypatch):
+    """A cut-off that is not a finite frequency >= 0 is refused (both methods); a harmonic whose eigenpair cap ends
+    below the cut-off raises instead of returning a list claimed complete."""
+    import femgran.fem.section_interface as si_mod
+    from femgran.errors import ComputationError
+
+    spec = MagnetSpec(diameter=10e-3, height=20e-3)
+    for bad in (float("nan"), float("inf"), -1.0, True):
+        for method in ("3d", "axisymmetric"):
+            with pytest.raises(ValueError, match="cut-off"):
+                solve_magnet(spec, bad, method=method)
+    monkeypatch.setattr(si_mod, "_MAX_PAIRS", 8)
+    with pytest.raises(ComputationError, match="lower the cut-off"):
+        solve_magnet(spec, 1e6, method="axisymmetric")

@@ -173,8 +173,14 @@ def _harmonic_solve(sec, n: int, loads: list, f_cut_Hz: float, backend: str, nee
         while True:
             lam, X = eigsh(K, k=k, M=M, sigma=0.0, which="LM", OPinv=op)
             done = lam.max() >= lam_cut and (not flexural or "flexural" in _kinds(_section_shares(sec, n, full(X))))
-            if done or k >= min(_MAX_PAIRS, N - 2):
+            if done:
                 break
+            if k >= min(_MAX_PAIRS, N - 2):  # the list would end below the cut-off, claimed complete: say so
+                what = (f"{_MAX_PAIRS} eigenpairs" if k >= _MAX_PAIRS else f"its {N} unknowns' eigenpairs")
+                raise ComputationError(
+                    f"harmonic {n}: {what} reach only {math.sqrt(lam.max()) / (2 * math.pi):.6g} Hz, below the "
+                    f"{'first flexural mode' if lam.max() >= lam_cut else f'cut-off {f_cut_Hz:.6g} Hz'}: "
+                    "lower the cut-off (or use the 3D model)")
             k = min(2 * k, _MAX_PAIRS, N - 2)
     finally:
         fac.free()

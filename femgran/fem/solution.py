@@ -10,6 +10,7 @@ kilobytes, as numbers (:meth:`MagnetSolution.to_record`). :func:`solve_magnet` r
 from __future__ import annotations
 
 import math
+import numbers
 import time
 from dataclasses import asdict, dataclass, replace
 
@@ -186,12 +187,17 @@ def solve_magnet(spec: MagnetSpec, f_cutoff_Hz: float = 0.0, *, min_modes: int =
     Raises
     ------
     ValueError
-        For an unknown method, or a spec the axisymmetric method does not solve.
+        For an unknown method, a cut-off that is not a finite frequency >= 0, or a spec the axisymmetric
+        method does not solve.
     ComputationError
         If no flexural mode is among the computed ones.
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    if isinstance(f_cutoff_Hz, bool) or not (isinstance(f_cutoff_Hz, numbers.Real) and math.isfinite(f_cutoff_Hz)
+                                                and f_cutoff_Hz >= 0):
+        raise ValueError(f"modal cut-off must be a finite frequency >= 0 Hz (0: the min_modes lowest), "
+                         f"got {f_cutoff_Hz!r}")
     if method == "axisymmetric":
         return _solve_by_harmonics(spec, f_cutoff_Hz, min_modes, reduce, n_modes, reduce_cutoff_Hz)
     t0 = time.perf_counter()
