@@ -326,6 +326,10 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
         if "hypothesis" in items:
             hyp = hypothesis(scene, magnets, solved, {n: c.lower_edge_Hz for n, c in coupled.items()}, cache)
     expl = joint = None
+    if "hypothesis" in items:
+        # the feature extractor's find_peaks: imported once here, so the forked sweep and joint workers inherit it
+        # (each imported scipy.signal anew, most of it scipy.stats: about 1 s of a warm run on 2 cores)
+        import scipy.signal  # noqa: F401
     if "hypothesis" in items and scene.joint.enabled and scene.magnets:
         # the single-unknown sweep is independent of the joint test: a forked child computes it beside the joint
         # stages (its "explanations" timing is the child's own time)
