@@ -251,6 +251,32 @@ def test_rigid_limit_of_the_fem_hypotheses_is_the_rigid_ones():
     assert claims["tall f_flex1"].predicted == pytest.approx(3.4e6, rel=1e-9) and not claims["tall f_flex1"].consistent
 
 
+def test_a_cached_joint_result_is_the_computed_one(tmp_path):
+    """The joint test through the cache (femgran._codec.memoized): recorded with its own classes, read back equal,
+    computed again when an input changes."""
+    from femgran._cache import ResultCache
+    from femgran._codec import content_digest, memoized
+    from femgran.study.joint import JOINT_RESULT_TYPES
+
+    scene = _paper(polarities=("alternating",), drive_kinds=("force",), fine_points=21)
+    cache, calls = ResultCache(tmp_path), []
+
+    def compute(grid):
+        calls.append(1)
+        return joint_test(scene, grid, None)
+
+    a, cached = memoized(cache, "joint-test", (scene, _grid(), None), JOINT_RESULT_TYPES, lambda: compute(_grid()))
+    assert not cached
+    b, cached = memoized(cache, "joint-test", (scene, _grid(), None), JOINT_RESULT_TYPES, lambda: compute(_grid()))
+    assert cached and len(calls) == 1 and not cache.rejected
+    assert content_digest(a) == content_digest(b) and b.sentence() == a.sentence()
+    assert [r.region.tolist() for r in b.regions] == [r.region.tolist() for r in a.regions]
+    g = _grid()
+    moved = ForceGrid(g.polarities, g.D_mm, g.H_mm, g.F_N * 1.01, g.F0_N, g.F_error_rel, g.F0_error_rel)
+    _, cached = memoized(cache, "joint-test", (scene, moved, None), JOINT_RESULT_TYPES, lambda: compute(moved))
+    assert not cached and len(calls) == 2
+
+
 def test_one_stop_band_rule_for_rigid_and_coupled_cells():
     """A gap counts only if it closes inside the measured range: the region above a rigid chain's top band and
     a coupled cell's gap that closes above 15 kHz are both left out; the gaps that close below are kept."""

@@ -344,13 +344,24 @@ def test_paper_study(tmp_path, cache, capsys):
                      "substrate_table.csv", "dispersion.csv", "coupled_tall.csv", "complex_bands.csv",
                      "chain_spectra.csv", "provenance.json"):
         assert (out / csv_name).exists(), csv_name
-    # warm: the plan reuses every solve and the run is much faster
+    # warm: the plan reuses every solve and the run is much faster; the lattice-stage answers are read, not computed
+    import femgran.study.run as study_run
+
+    def not_again(*args, **kwargs):
+        raise AssertionError("the warm run recomputed a result the cold run recorded")
+
     t = time.perf_counter()
-    assert main(["run", "--out", str(tmp_path / "warm"), "--json"]) == 0
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(study_run, "joint_test", not_again)
+        mp.setattr(study_run, "competing_explanations", not_again)
+        assert main(["run", "--out", str(tmp_path / "warm"), "--json"]) == 0
     warm = time.perf_counter() - t
     assert json.loads(capsys.readouterr()[0]) == res
     prov = json.loads((tmp_path / "warm" / "provenance.json").read_text())
     assert all(j["cached"] for j in prov["plan"]["fem_jobs"]) and prov["reused_fem_solves"] == len({j["key"] for j in prov["plan"]["fem_jobs"]})
+    # the lattice-stage answers were recorded (every class in them rebuildable): the warm JSON above is the cold one's
+    for kind in ("joint-test", "explanations"):
+        assert list((cache / "results" / kind).glob("*.npz")), kind
     if not seed:
         assert warm < cold / 3
 

@@ -40,7 +40,7 @@ from .plan import setup_for
 from .observables import Observable
 from .scene import Scene
 
-__all__ = ["SweepMagnet", "ChainBias", "Showcase", "CompetingExplanations", "competing_explanations",
+__all__ = ["explanation_result_types", "SweepMagnet", "ChainBias", "Showcase", "CompetingExplanations", "competing_explanations",
            "ExplanationModels", "sweep_magnets", "h0_hertz_rigid", "h1_compliance", "h2_rough_rigid", "h3_both",
            "h1_conventions", "chain_bias", "showcases"]
 
@@ -381,3 +381,17 @@ def lattice_gaps(cell, ctx: Context) -> tuple:
 
     lf = lattice_features(cell, "sagittal", ctx.nk, f_max_Hz=ctx.f_range_Hz[1], min_width_rel=2 * ctx.chain_loss)
     return lf.gaps_Hz
+
+
+def explanation_result_types() -> tuple:
+    """The classes a cached :class:`CompetingExplanations` is rebuilt with (:func:`femgran._codec.memoized`: its
+    record may name no other): its own, the verdicts' and the sweep magnets' solutions."""
+    from ..fem.compliance import InterfaceCompliance
+    from ..fem.magnet import MagnetSpec
+    from ..fem.reduction import ReducedMagnet
+    from ..fem.solution import MagnetSolution
+    from ..materials import Material
+    from .explanations import ObservableCheck
+
+    return (CompetingExplanations, ChainBias, Showcase, SweepMagnet, HypothesisVerdict, Variant, VariantFit, ForceChoice,
+            ObservableCheck, Observable, MagnetSolution, MagnetSpec, InterfaceCompliance, ReducedMagnet, Material)

@@ -43,12 +43,12 @@ from .explanations import (
     k0_edge_Hz,
     refine_resonance,
 )
-from .measurements import PAPER_MEASUREMENTS, PAPER_MODEL_CLAIMS, JointSettings, Measurement
+from .measurements import PAPER_MEASUREMENTS, PAPER_MODEL_CLAIMS, JointSettings, Measurement, ModelClaim
 from .observables import Observable
 from .plan import setup_for
 from .scene import Scene, short_height_mm
 
-__all__ = ["JOINT_HYPOTHESES", "FORCE_MODEL_SPREAD", "JUMP_RATIO", "LAMBDA_SCAN_UM", "DIP_WINDOWS", "ForceGrid",
+__all__ = ["JOINT_RESULT_TYPES", "JOINT_HYPOTHESES", "FORCE_MODEL_SPREAD", "JUMP_RATIO", "LAMBDA_SCAN_UM", "DIP_WINDOWS", "ForceGrid",
            "JointMagnets", "JointContext", "ModelFactory", "Tolerance", "JointCheck", "JointPoint", "Region",
            "HypothesisRegion", "ChainDip", "LossPoint", "LOSS_FACTORS_REL", "Discriminator", "JointResult", "frequency_tolerances",
            "closed_stop_bands", "fit_lambda_um", "fine_axis", "joint_test", "short_height_mm"]
@@ -1261,3 +1261,9 @@ def _discriminators(tol, chosen: list, values: list) -> list:
                 ranges[k].append((r.name, lo, hi, int(vals.size), int(on[k].size)))
     return [Discriminator(k, _DISCRIMINATORS[k], tuple(v), tol["edge"].total_rel, tuple(ranges[k]))
             for k, v in rows.items() if v]
+
+
+#: The classes a cached :class:`JointResult` is rebuilt with (:func:`femgran._codec.memoized`: its record may
+#: name no other).
+JOINT_RESULT_TYPES = (JointResult, HypothesisRegion, Region, JointPoint, JointCheck, Discriminator, ChainDip, LossPoint,
+                      Tolerance, ForceGrid, JointSettings, Measurement, ModelClaim)

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._cache import ResultCache
+from .._codec import memoized
 from .._parallel import (one_blas_thread, refuse_in_a_bootstrapping_worker, run_on_dask, run_on_processes,
                          start_forked)
 from ..coupling import coupled_cell, dynamic_substrate, magnet_participation
@@ -32,9 +33,9 @@ from ..lattice import (
 )
 from ..materials import NDFEB
 from .forces import ArrayForces, MagnetForce, array_forces, bead_bead_force_of, force_of, magnet_force
-from .competing import CompetingExplanations, competing_explanations
+from .competing import CompetingExplanations, competing_explanations, explanation_result_types
 from .hypothesis import Hypothesis, hypothesis
-from .joint import ForceGrid, JointMagnets, JointResult, joint_test
+from .joint import JOINT_RESULT_TYPES, ForceGrid, JointMagnets, JointResult, joint_test
 from .plan import CALIBRATION_RTOL, Plan, Solutions, convention_fields, joint_force_heights, setup_for
 from .scene import MagnetEntry, Scene
 
@@ -338,9 +339,7 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
                 forces = joint_forces(scene, cache, workers, progress, scheduler, scheduler_timeout_s)
             sweep.check()  # a failed sweep stops the run here, not after the joint test
             with _timed(timings, "joint", lattice=True):
-                grid = solved.joint()
-                joint = joint_test(scene, forces, JointMagnets(grid) if grid else None,
-                                   lambda m: _progress(m, progress))
+                joint = _joint(scene, forces, solved, cache, progress)
             expl, timings["explanations"] = sweep.result()
     elif "hypothesis" in items:
         with _timed(timings, "explanations"):
@@ -354,9 +353,28 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
 
 
 def _explanations(scene: Scene, magnets: list, solved: Solutions, cache, progress: bool) -> CompetingExplanations:
-    """The single-unknown sweep (:func:`competing_explanations`), on one BLAS thread."""
-    with one_blas_thread():
-        return competing_explanations(scene, magnets, solved, cache, lambda m: _progress(m, progress))
+    """The single-unknown sweep (:func:`competing_explanations`), on one BLAS thread; read from the cache when its
+    inputs (the scene, the magnets' results, every solution) and femgran's source are those of an earlier run."""
+    def compute():
+        with one_blas_thread():
+            return competing_explanations(scene, magnets, solved, cache, lambda m: _progress(m, progress))
+
+    expl, cached = memoized(cache, "explanations", (scene, magnets, solved), explanation_result_types(), compute)
+    if cached:
+        _progress("hypotheses: the single-unknown sweep read from the cache", progress)
+    return expl
+
+
+def _joint(scene: Scene, forces: ForceGrid, solved: Solutions, cache, progress: bool) -> JointResult:
+    """The joint test (:func:`joint_test`), or its earlier result from the cache (same scene, forces, magnets and
+    femgran source: :func:`femgran._codec.memoized`)."""
+    grid = solved.joint()
+    magnets = JointMagnets(grid) if grid else None
+    joint, cached = memoized(cache, "joint-test", (scene, forces, magnets), JOINT_RESULT_TYPES,
+                             lambda: joint_test(scene, forces, magnets, lambda m: _progress(m, progress)))
+    if cached:
+        _progress("joint test: read from the cache", progress)
+    return joint
 
 
 def joint_forces(scene: Scene, cache=None, workers: int | None = None, progress: bool = True,
