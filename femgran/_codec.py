@@ -26,7 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["encode", "decode", "content_digest", "source_digest", "memoized", "RecordError"]
+__all__ = ["encode", "decode", "content_digest", "source_digest", "memo_key", "recall", "remember", "memoized",
+           "RecordError"]
 
 _ARRAY, _TUPLE, _DICT, _CLASS, _FLOAT = "~a", "~t", "~d", "~c", "~f"
 _SPECIAL = {"nan": math.nan, "inf": math.inf, "-inf": -math.inf}
@@ -195,6 +196,37 @@ def source_digest() -> str | None:
     return _SOURCE_DIGEST[0]
 
 
+def memo_key(cache, kind: str, inputs) -> str | None:
+    """The cache key of a ``kind`` result computed from ``inputs`` by this femgran's source, or None when nothing
+    is memoized (no cache, or the source cannot be read)."""
+    from ._cache import result_key
+
+    code = source_digest()
+    if cache is None or not cache.enabled or code is None:
+        return None
+    return result_key(kind, {"inputs": content_digest(inputs), "code": code})
+
+
+def recall(cache, kind: str, key: str | None, types: Iterable[type]):
+    """The result stored under ``key`` (rebuilt with ``types`` only), or None."""
+    if key is None:
+        return None
+    types = tuple(types)
+    return cache.read(kind, key, lambda arrays, meta: decode(arrays, meta, types))
+
+
+def remember(cache, kind: str, key: str | None, types: Iterable[type], result) -> None:
+    """Store ``result`` under ``key``; one that cannot be recorded with ``types`` is said once on stderr, not stored."""
+    if key is None:
+        return
+    try:
+        arrays, meta = encode(result, types)
+    except RecordError as exc:
+        print(f"femgran: the {kind} result is not cached ({exc})", file=sys.stderr, flush=True)
+    else:
+        cache.store(kind, key, arrays, meta)
+
+
 def memoized(cache, kind: str, inputs, types: Iterable[type], compute: Callable[[], object]):
     """``compute()``, or its earlier value from ``cache`` (a :class:`~femgran._cache.ResultCache`) when
     ``inputs`` (anything :func:`encode` records) and femgran's source are unchanged; (result, was_cached).
@@ -202,21 +234,10 @@ def memoized(cache, kind: str, inputs, types: Iterable[type], compute: Callable[
     The entry is the result's :func:`encode` record; it is rebuilt with ``types`` only. A result that
     cannot be recorded is returned uncached, said once on stderr.
     """
-    from ._cache import result_key
-
-    types = tuple(types)
-    code = source_digest()
-    if cache is None or code is None:
-        return compute(), False
-    key = result_key(kind, {"inputs": content_digest(inputs), "code": code})
-    got = cache.read(kind, key, lambda arrays, meta: decode(arrays, meta, types))
+    key = memo_key(cache, kind, inputs)
+    got = recall(cache, kind, key, types)
     if got is not None:
         return got, True
     result = compute()
-    try:
-        arrays, meta = encode(result, types)
-    except RecordError as exc:
-        print(f"femgran: the {kind} result is not cached ({exc})", file=sys.stderr, flush=True)
-    else:
-        cache.store(kind, key, arrays, meta)
+    remember(cache, kind, key, types, result)
     return result, False

@@ -66,6 +66,7 @@ def cmd_run(args) -> dict:
         check_scheduler(args.scheduler, args.scheduler_timeout_s)
     with FigureRenderer(workers=min(2, args.workers or 2)) as renderer:
         cache = ResultCache(enabled=not args.no_cache)
+        renderer.cache = cache  # a figure drawn before from the same inputs is copied, not drawn
         plan = plan_scene(scene, cache)
         check_plan_budget(plan, workers=args.workers, force=args.force)
         progress = not args.json

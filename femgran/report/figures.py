@@ -3,6 +3,10 @@
 Every figure femgran writes is built in this package: the panels in
 :mod:`femgran.report.plots`, the report's composite figures here (registered in
 :data:`BUILDERS` by name, so a helper process can be handed a job by name).
+
+Given a result cache, the renderer keeps each figure's PNG under the digest of its builder, its
+inputs, femgran's source and matplotlib's version (:func:`femgran._codec.content_digest`): a warm
+run writes the same bytes without drawing (matplotlib's PNGs carry no date).
 """
 
 from __future__ import annotations
@@ -13,9 +17,18 @@ import multiprocessing as mp
 import os
 from pathlib import Path
 
+import numpy as np
+
+from .._cache import result_key
+from .._codec import RecordError, content_digest, source_digest
+from .._io import atomic_write_bytes
 from .._parallel import die_with_parent, kill_workers
 from . import plots
-from .plots import save_figure
+from .plots import figure_png
+
+#: The cache kind of rendered figures.
+FIGURE_KIND = "figure"
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 __all__ = ["FigureRenderer", "BUILDERS", "gap_edge_figure", "map_figure", "coupled_figure", "complex_figure",
            "percent", "explanations_figure", "joint_map_figure"]
@@ -177,13 +190,18 @@ class FigureRenderer:
     matplotlib spends most of a figure's time laying out ticks and text in Python,
     so two processes render the report's ~25 panels about twice as fast. Create
     it early (``start()``): the helper imports matplotlib while the study runs.
-    ``workers=1`` renders everything in this process.
+    ``workers=1`` renders everything in this process. ``cache`` (a
+    :class:`~femgran._cache.ResultCache`, settable later): figures drawn before from the same
+    inputs are copied from it, and new ones stored in it.
     """
 
-    def __init__(self, workers: int = 2):
+    def __init__(self, workers: int = 2, cache=None):
         self.workers = max(1, int(workers))
+        self.cache = cache
         self._pool = None
         self._mine, self._futures, self._load = [], [], [0.0, 0.0]  # load: (this process, helper)
+        #: figures copied from the cache, and drawn, since this renderer was made
+        self.n_cached = self.n_drawn = 0
 
     def start(self) -> "FigureRenderer":
         """Start the helper process (``workers`` > 1), which imports matplotlib at once; returns self."""
@@ -199,23 +217,47 @@ class FigureRenderer:
         Jobs go, as they come, to whichever process has the lighter load so far: the
         helper starts drawing while this process still writes the tables.
         """
+        name, builder, args, cost = job
+        key = self._key(builder, args)
+        png = self.cache.read(FIGURE_KIND, key, _png_of) if key is not None else None
+        if png is not None:
+            atomic_write_bytes(out / name, png)
+            self.n_cached += 1
+            return
         self.start()
         if self._pool is not None and self._load[1] <= self._load[0]:
-            name, builder, args, cost = job
-            self._futures.append(self._pool.submit(_render, out / name, builder, args))
+            self._futures.append((key, self._pool.submit(_render, out / name, builder, args)))
             self._load[1] += cost
         else:
-            self._mine.append((out, job))
-            self._load[0] += job[3]
+            self._mine.append((out, job, key))
+            self._load[0] += cost
+
+    def _key(self, builder: str, args) -> str | None:
+        """The cache key of a figure, or None (no cache, no readable source, inputs that cannot be digested)."""
+        if self.cache is None or not self.cache.enabled:
+            return None
+        code = source_digest()
+        if code is None:
+            return None
+        try:
+            inputs = content_digest(args)
+        except RecordError:
+            return None
+        return result_key(FIGURE_KIND, {"builder": builder, "args": inputs, "code": code, "matplotlib": _mpl_version()})
+
+    def _store(self, key: str | None, png: bytes) -> None:
+        self.n_drawn += 1
+        if key is not None:
+            self.cache.store(FIGURE_KIND, key, {"png": np.frombuffer(png, dtype=np.uint8)}, {})
 
     def finish(self) -> None:
         """Render this process's share, then wait for the helper's; a failure raises."""
         mine, futs = self._mine, self._futures
         self._mine, self._futures, self._load = [], [], [0.0, 0.0]
-        for out, (name, builder, args, _) in mine:
-            _render(out / name, builder, args)
-        for f in futs:
-            f.result()
+        for out, (name, builder, args, _), key in mine:
+            self._store(key, _render(out / name, builder, args))
+        for key, f in futs:
+            self._store(key, f.result())
 
     def render(self, jobs, out: Path) -> None:
         """Render ``jobs`` [(file, builder name, args, cost)] into ``out``; a failure raises."""
@@ -245,11 +287,32 @@ def _warm_up() -> None:
     Figure().savefig(io.BytesIO(), format="png")
 
 
-def _render(path: Path, builder: str, args) -> None:
+def _render(path: Path, builder: str, args) -> bytes:
+    """Draw one figure into ``path``; returns the PNG written."""
     fn, margins = BUILDERS[builder]
     fig = fn(*args)
     # fixed margins instead of the constrained-layout engine: it halves the drawing time
     # of these multi-panel figures (the engine lays out every tick label twice)
     fig.set_layout_engine(None)  # None, not "none": the latter keeps refusing subplots_adjust
     fig.subplots_adjust(**margins)
-    save_figure(fig, path, dpi=100)
+    png = figure_png(fig, dpi=100)
+    atomic_write_bytes(path, png)
+    return png
+
+
+def _png_of(arrays: dict, meta: dict) -> bytes:
+    """A cached figure's PNG bytes (a uint8 vector that starts as a PNG does)."""
+    a = arrays["png"]
+    if a.dtype != np.uint8 or a.ndim != 1 or a[:8].tobytes() != _PNG_SIGNATURE:
+        raise ValueError("not a PNG")
+    return a.tobytes()
+
+
+def _mpl_version() -> str:
+    """matplotlib's version, read without importing it (the warm report may draw nothing)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("matplotlib")
+    except PackageNotFoundError:  # pragma: no cover - the report needs matplotlib to draw at all
+        return "unknown"

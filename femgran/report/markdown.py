@@ -136,7 +136,7 @@ def write_report(result, out: Path, *, total_s: float | None = None, renderer=No
     t_fig = time.perf_counter() - t
     r.md += ["## Provenance", "", "femgran, inputs, timings and cache keys: `provenance.json`. "
              "Timings (s): " + ", ".join(f"{k} {v:.2f}" for k, v in result.timings_s.items())
-             + f", figures {t_fig:.2f}.", ""]
+             + f", figures {t_fig:.2f} ({r.renderer.n_cached} of {len(r.figures)} copied from the cache).", ""]
     atomic_write_text(out / "report.md", "\n".join(r.md))
     r.written.append("report.md")
     extra = {k: v for k, v in (("plan", plan_json), ("hypothesis", run_json)) if v is not None}

@@ -464,9 +464,14 @@ def plot_joint_map(D_mm, H_mm, F_N, F0_N, F_ok, F0_ok, bands: dict, polarity: st
     return ax
 
 
-def save_figure(fig, path, dpi: int = 120):
-    """Save a Figure as PNG atomically (temporary file, then rename)."""
+def figure_png(fig, dpi: int = 120) -> bytes:
+    """A Figure's PNG file content."""
     buf = io.BytesIO()
     # zlib level 1: a third of the encoding time of the default 6, for files ~1.3x larger
     fig.savefig(buf, format="png", dpi=dpi, pil_kwargs={"compress_level": 1})
-    return atomic_write_bytes(path, buf.getvalue())
+    return buf.getvalue()
+
+
+def save_figure(fig, path, dpi: int = 120):
+    """Save a Figure as PNG atomically (temporary file, then rename)."""
+    return atomic_write_bytes(path, figure_png(fig, dpi))

@@ -10,13 +10,13 @@ from __future__ import annotations
 import os
 import sys
 import time
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .._cache import ResultCache
-from .._codec import memoized
+from .._codec import memo_key, recall, remember
 from .._parallel import (one_blas_thread, refuse_in_a_bootstrapping_worker, run_on_dask, run_on_processes,
                          start_forked)
 from ..coupling import coupled_cell, dynamic_substrate, magnet_participation
@@ -326,24 +326,34 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
         hyp = None
         if "hypothesis" in items:
             hyp = hypothesis(scene, magnets, solved, {n: c.lower_edge_Hz for n, c in coupled.items()}, cache)
-    expl = joint = None
-    if "hypothesis" in items:
-        # the feature extractor's find_peaks: imported once here, so the forked sweep and joint workers inherit it
-        # (each imported scipy.signal anew, most of it scipy.stats: about 1 s of a warm run on 2 cores)
-        import scipy.signal  # noqa: F401
+    expl = joint = expl_key = None
+    if "hypothesis" in items:  # the sweep of an earlier run with the same inputs and source: read, not computed
+        with _timed(timings, "explanations"):
+            expl_key = memo_key(cache, "explanations", (scene, magnets, solved))
+            expl = recall(cache, "explanations", expl_key, explanation_result_types())
+        if expl is not None:
+            _progress("hypotheses: the single-unknown sweep read from the cache", progress)
     if "hypothesis" in items and scene.joint.enabled and scene.magnets:
-        # the single-unknown sweep is independent of the joint test: a forked child computes it beside the joint
-        # stages (its "explanations" timing is the child's own time)
-        with start_forked(lambda: _explanations(scene, magnets, solved, cache, progress)) as sweep:
+        with ExitStack() as stack:
+            sweep = None
+            if expl is None:
+                # the single-unknown sweep is independent of the joint test: a forked child computes it beside the
+                # joint stages (its "explanations" timing is the child's own time)
+                _import_feature_extractor()
+                sweep = stack.enter_context(start_forked(
+                    lambda: _explanations(scene, magnets, solved, cache, progress, expl_key)))
             with _timed(timings, "joint-forces"):
                 forces = joint_forces(scene, cache, workers, progress, scheduler, scheduler_timeout_s)
-            sweep.check()  # a failed sweep stops the run here, not after the joint test
+            if sweep is not None:
+                sweep.check()  # a failed sweep stops the run here, not after the joint test
             with _timed(timings, "joint", lattice=True):
                 joint = _joint(scene, forces, solved, cache, progress)
-            expl, timings["explanations"] = sweep.result()
-    elif "hypothesis" in items:
+            if sweep is not None:
+                expl, timings["explanations"] = sweep.result()
+    elif "hypothesis" in items and expl is None:
+        _import_feature_extractor()
         with _timed(timings, "explanations"):
-            expl = _explanations(scene, magnets, solved, cache, progress)
+            expl = _explanations(scene, magnets, solved, cache, progress, expl_key)
     cbands, cbands_by_plane, spectra = _waves(scene, items, planes, setup, magnets, timings, progress)
     with _timed(timings, "table", lattice=True):
         table = _table(scene, magnets, solved.table()) if "substrate-table" in items else None
@@ -352,28 +362,36 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
                        joint=joint)
 
 
-def _explanations(scene: Scene, magnets: list, solved: Solutions, cache, progress: bool) -> CompetingExplanations:
-    """The single-unknown sweep (:func:`competing_explanations`), on one BLAS thread; read from the cache when its
-    inputs (the scene, the magnets' results, every solution) and femgran's source are those of an earlier run."""
-    def compute():
-        with one_blas_thread():
-            return competing_explanations(scene, magnets, solved, cache, lambda m: _progress(m, progress))
+def _import_feature_extractor() -> None:
+    """The feature extractor's find_peaks, imported before the sweep and the joint test fork their workers, so
+    they inherit it (each imported scipy.signal anew, most of it scipy.stats: about 1 s of a warm run on 2
+    cores); not imported at all when both answers are read from the cache (0.8 s of a warm run)."""
+    import scipy.signal  # noqa: F401
 
-    expl, cached = memoized(cache, "explanations", (scene, magnets, solved), explanation_result_types(), compute)
-    if cached:
-        _progress("hypotheses: the single-unknown sweep read from the cache", progress)
+
+def _explanations(scene: Scene, magnets: list, solved: Solutions, cache, progress: bool,
+                  key: str | None = None) -> CompetingExplanations:
+    """The single-unknown sweep (:func:`competing_explanations`), on one BLAS thread; stored in the cache under
+    ``key`` (:func:`femgran._codec.memo_key` of the scene, the magnets' results and every solution)."""
+    with one_blas_thread():
+        expl = competing_explanations(scene, magnets, solved, cache, lambda m: _progress(m, progress))
+    remember(cache, "explanations", key, explanation_result_types(), expl)
     return expl
 
 
 def _joint(scene: Scene, forces: ForceGrid, solved: Solutions, cache, progress: bool) -> JointResult:
     """The joint test (:func:`joint_test`), or its earlier result from the cache (same scene, forces, magnets and
-    femgran source: :func:`femgran._codec.memoized`)."""
+    femgran source: :func:`femgran._codec.memo_key`)."""
     grid = solved.joint()
     magnets = JointMagnets(grid) if grid else None
-    joint, cached = memoized(cache, "joint-test", (scene, forces, magnets), JOINT_RESULT_TYPES,
-                             lambda: joint_test(scene, forces, magnets, lambda m: _progress(m, progress)))
-    if cached:
+    key = memo_key(cache, "joint-test", (scene, forces, magnets))
+    joint = recall(cache, "joint-test", key, JOINT_RESULT_TYPES)
+    if joint is not None:
         _progress("joint test: read from the cache", progress)
+        return joint
+    _import_feature_extractor()
+    joint = joint_test(scene, forces, magnets, lambda m: _progress(m, progress))
+    remember(cache, "joint-test", key, JOINT_RESULT_TYPES, joint)
     return joint
 
 
