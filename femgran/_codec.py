@@ -42,14 +42,23 @@ def _type_name(cls: type) -> str:
 
 
 class _Encoder:
-    def __init__(self, types: Iterable[type] | None = None):
+    """``canonical``: the form :func:`content_digest` hashes — a dict's entries in the order of their keys, an
+    array named by its content — so equal content digests alike whatever order a dict was filled in (a cold
+    run's solutions arrive as the workers finish them, a warm run's in the plan's order)."""
+
+    def __init__(self, types: Iterable[type] | None = None, canonical: bool = False):
         self.arrays: dict = {}
         self.types = None if types is None else {_type_name(t) for t in types}
+        self.canonical = canonical
 
     def array(self, a: np.ndarray) -> dict:
         if a.dtype.kind not in "biufc":
             raise RecordError(f"an array of dtype {a.dtype} cannot be recorded (numbers only)")
-        name = f"a{len(self.arrays)}"
+        if self.canonical:
+            c = np.ascontiguousarray(a)
+            name = "h" + hashlib.sha256(f"{c.dtype.str}|{c.shape}|".encode() + c.tobytes()).hexdigest()[:40]
+        else:
+            name = f"a{len(self.arrays)}"
         node = {_ARRAY: name}
         if a.dtype.kind in "fc" and not np.all(np.isfinite(a)):
             masks = {"nan": np.isnan(a), "inf": np.isposinf(a.real) if a.dtype.kind == "f" else None,
@@ -90,7 +99,10 @@ class _Encoder:
         if isinstance(obj, list):
             return [self(v) for v in obj]
         if isinstance(obj, dict):
-            return {_DICT: [[self(k), self(v)] for k, v in obj.items()]}
+            items = [[self(k), self(v)] for k, v in obj.items()]
+            if self.canonical:
+                items.sort(key=lambda kv: json.dumps(kv[0], sort_keys=True))
+            return {_DICT: items}
         raise RecordError(f"a {type(obj).__module__}.{type(obj).__qualname__} cannot be recorded")
 
 
@@ -166,8 +178,11 @@ def _hashable(key):
 
 
 def content_digest(obj) -> str:
-    """SHA-256 of ``obj``'s encoding (its classes, values and array bytes): equal for equal content."""
-    arrays, meta = encode(obj)
+    """SHA-256 of ``obj``'s encoding (its classes, values and array bytes): equal for equal content, whatever the
+    order a dict was filled in."""
+    enc = _Encoder(canonical=True)
+    meta = {"v": enc(obj)}
+    arrays = enc.arrays
     h = hashlib.sha256(json.dumps(meta, sort_keys=True).encode())
     for name in sorted(arrays):
         a = arrays[name]

@@ -115,6 +115,12 @@ def test_digest_tells_apart_what_differs():
     assert a != content_digest(Tree(_tree().leaves, _tree().table, _tree().grid + 1e-15))
     assert content_digest((1, 2)) != content_digest([1, 2])  # a tuple is not a list
     assert content_digest(np.zeros(3)) != content_digest(np.zeros(3, dtype=np.float32))
+    # a dict's order is not content (a cold run's solutions arrive as they finish, a warm run's in plan order)
+    d = {("a", 1): np.arange(3.0), "b": np.ones(2), 3: [np.zeros(1)]}
+    assert content_digest(d) == content_digest(dict(reversed(list(d.items()))))
+    assert content_digest(d) != content_digest({**d, "b": np.ones(2) * 2})
+    # NaN's position is content
+    assert content_digest(np.array([np.nan, 1.0])) != content_digest(np.array([1.0, np.nan]))
 
 
 def test_memoized_computes_once_and_recomputes_on_changed_inputs(tmp_path):

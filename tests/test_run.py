@@ -487,3 +487,20 @@ def test_two_concurrent_runs_solve_each_job_once(tmp_path):
     r1, r2 = ((tmp_path / f"o{i}" / "report.md").read_text() for i in (1, 2))
     strip = lambda t: [ln for ln in t.splitlines() if "Timings" not in ln and "reused" not in ln]  # noqa: E731
     assert strip(r1) == strip(r2)
+
+
+def test_memo_inputs_of_the_solutions_are_what_they_are_not_whether_they_were_cached():
+    """A cold run's plan finds its jobs missing and the warm run's finds them cached: the sweep's memo key
+    (``Solutions.content``) must be the same for both, or the first warm run recomputes it."""
+    from dataclasses import replace
+
+    from femgran._codec import content_digest
+    from femgran.fem.magnet import MagnetSpec
+    from femgran.study.plan import FemJob, Solutions
+
+    job = FemJob("magnet", "tall", MagnetSpec(diameter=10e-3, height=42.94e-3), 2e4, 4, True, "k1", cached=False)
+    sol = {"f1": np.array([3.5e3, 2.2e4])}
+    cold, warm = Solutions(((job, sol),)), Solutions(((replace(job, cached=True), sol),))
+    assert content_digest(cold.content()) == content_digest(warm.content())
+    other = Solutions(((replace(job, key="k2"), sol),))
+    assert content_digest(other.content()) != content_digest(cold.content())

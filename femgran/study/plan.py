@@ -340,6 +340,11 @@ class Solutions:
         """The plan's jobs paired with ``by_key[job.key]``."""
         return cls(tuple((j, by_key[j.key]) for j in plan.fem_jobs))
 
+    def content(self) -> tuple:
+        """What the solutions are, for a memo key (:func:`femgran._codec.memo_key`): each job's cache key and its
+        solution — not whether the plan found it cached, which a cold run and the warm one after it differ in."""
+        return tuple((j.key, sol) for j, sol in self.jobs)
+
     def _find(self, role: str, match) -> object:
         return next((sol for j, sol in self.jobs if j.role == role and match(j)), None)
 

@@ -329,7 +329,7 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
     expl = joint = expl_key = None
     if "hypothesis" in items:  # the sweep of an earlier run with the same inputs and source: read, not computed
         with _timed(timings, "explanations"):
-            expl_key = memo_key(cache, "explanations", (scene, magnets, solved))
+            expl_key = memo_key(cache, "explanations", (scene, magnets, solved.content()))
             expl = recall(cache, "explanations", expl_key, explanation_result_types())
         if expl is not None:
             _progress("hypotheses: the single-unknown sweep read from the cache", progress)
