@@ -1,7 +1,10 @@
 """Typed results as cache records (femgran._codec): exact round trips, only the listed classes rebuilt, and the
 memo that lets a warm study read its lattice-stage answers."""
 
+import collections
+import enum
 import math
+import pathlib
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -52,8 +55,8 @@ def _same(a, b):
         assert list(a) == list(b)
         for k in a:
             _same(a[k], b[k])
-    elif isinstance(a, float):
-        assert (math.isnan(a) and math.isnan(b)) or a == b
+    elif isinstance(a, (float, np.inexact)):
+        assert (np.isnan(a) and np.isnan(b)) or (a == b and np.signbit(np.real(a)) == np.signbit(np.real(b)))
     elif hasattr(a, "__dataclass_fields__"):
         for k in a.__dataclass_fields__:
             _same(getattr(a, k), getattr(b, k))
@@ -66,11 +69,29 @@ def test_round_trip_keeps_values_types_and_non_finite_numbers():
     arrays, meta = encode(t, TYPES)
     # every array the cache holds is finite: NaN and inf travel as masks
     assert all(np.all(np.isfinite(a)) for a in arrays.values() if a.dtype.kind in "fc")
-    back = decode(arrays, meta, TYPES)
-    # numpy scalars come back as the Python numbers they equal
-    expected = Tree(t.leaves, t.table, t.grid, [0.1, 7, True, -math.inf, None])
-    _same(back, expected)
+    back = decode(arrays, meta, TYPES, expect=Tree)
+    _same(back, t)  # numpy scalars come back as numpy scalars of their dtype
     assert content_digest(back) == content_digest(t)
+
+
+@pytest.mark.parametrize("value", [np.array(5.0), np.array(np.nan), np.array([1 + 2j, complex(np.inf, 1), complex(1, np.nan)]),
+                                   np.array([np.nan, 1.0], dtype=np.float32), np.array([[True, False]]),
+                                   np.zeros((0, 3)), np.float32(np.nan), np.complex128(complex(-np.inf, 0)),
+                                   np.uint8(7), np.arange(6.0).reshape(2, 3)[:, ::2], -0.0])
+def test_arrays_and_scalars_keep_shape_dtype_and_non_finite_values(value):
+    arrays, meta = encode(value)
+    back = decode(arrays, meta, ())
+    _same(back, value)
+    if isinstance(value, np.ndarray) and value.dtype.kind == "c":
+        np.testing.assert_array_equal(np.isinf(back.real), np.isinf(value.real))
+    assert content_digest(back) == content_digest(value)
+
+
+def test_digest_tells_shapes_and_dtypes_apart():
+    assert content_digest(np.array(5.0)) != content_digest(np.array([5.0]))
+    assert content_digest(np.float32(0.5)) != content_digest(0.5)
+    # a solve's float64 and int scalars digest as the JSON record's Python numbers do
+    assert content_digest((np.float64(0.5), np.int64(3))) == content_digest((0.5, 3))
 
 
 def test_round_trip_through_the_result_cache(tmp_path):
@@ -98,10 +119,72 @@ def test_a_bad_record_is_a_record_error(meta):
         decode({}, meta, TYPES)
 
 
-@pytest.mark.parametrize("obj", [{1, 2}, np.array(["a"]), np.array([object()]), object(), b"bytes"])
+@dataclass(frozen=True)
+class WithHidden:
+    x: float
+    y: float = field(default=0.0, init=False)
+
+
+class Colour(enum.IntEnum):
+    RED = 1
+
+
+Pair = collections.namedtuple("Pair", "a b")
+
+
+@pytest.mark.parametrize("obj", [{1, 2}, np.array(["a"]), np.array([object()]), object(), b"bytes", 1j,
+                                 np.ma.masked_array([1.0, 2.0], [True, False]), Colour.RED, Pair(1, 2),
+                                 pathlib.Path("x"), WithHidden(1.0), "deep"])
 def test_what_cannot_be_recorded_is_refused(obj):
+    if isinstance(obj, str):  # a list nested deeper than any result
+        obj = _deep(100)
     with pytest.raises(RecordError):
         encode(obj)
+
+
+def _forged(tree, arrays=None):
+    return decode(arrays or {}, {"v": tree}, explanation_types())
+
+
+def explanation_types():
+    from femgran.study.competing import explanation_result_types
+
+    return explanation_result_types()
+
+
+def test_a_crafted_record_is_refused_not_followed():
+    """Classes that refuse their fields, nesting, repeated arrays, the wrong result type: each a RecordError
+    (which the cache's reader rejects and recomputes), never another exception."""
+    from femgran.fem.magnet import MagnetSpec
+
+    spec = {"~c": f"{MagnetSpec.__module__}.MagnetSpec", "f": {"diameter": 0.01, "height": 0.02, "material": "x"}}
+    with pytest.raises(RecordError, match="MagnetSpec"):
+        _forged(spec)
+    with pytest.raises(RecordError, match="deeper"):
+        _forged(_deep_record(900))
+    big = {"a0": np.zeros(1000)}
+    with pytest.raises(RecordError, match="twice"):
+        _forged([{"~a": "a0"}] * 50, big)
+    with pytest.raises(RecordError):
+        _forged({"~x": "not a dtype", "re": {"~a": "a0"}, "im": {"~a": "a0"}}, big)
+    with pytest.raises(RecordError, match="not a"):
+        decode({}, {"v": {"~t": [5]}}, TYPES, expect=Tree)
+    with pytest.raises(RecordError, match="mask"):
+        decode({"a0": np.zeros(3), "a1": np.zeros(2, dtype=bool)}, {"v": {"~a": "a0", "masks": {"nan": "a1"}}}, ())
+
+
+def _deep(n):
+    v = []
+    for _ in range(n):
+        v = [v]
+    return v
+
+
+def _deep_record(n):
+    v = {"~t": []}
+    for _ in range(n):
+        v = {"~t": [v]}
+    return v
 
 
 def test_encode_refuses_a_class_decode_would_not_build():
@@ -161,6 +244,16 @@ def test_an_unrecordable_result_is_returned_and_said(tmp_path, capsys):
     assert "not cached" in capsys.readouterr().err
 
 
+def test_no_source_files_no_memo(tmp_path, monkeypatch):
+    """A .pyc-only install: no source to hash, so every version would key alike: nothing is memoized."""
+    fake = tmp_path / "pkg" / "_codec.pyc"
+    fake.parent.mkdir()
+    monkeypatch.setattr(_codec, "__file__", str(fake))
+    monkeypatch.setattr(_codec, "_SOURCE_DIGEST", [])
+    assert _codec.source_digest() is None
+    assert _codec.memo_key(ResultCache(tmp_path), "codec-test", 1) is None
+
+
 def test_source_digest_changes_with_the_source(tmp_path, monkeypatch):
     digest = _codec.source_digest()
     assert digest is not None and len(digest) == 64
@@ -175,3 +268,13 @@ def test_source_digest_changes_with_the_source(tmp_path, monkeypatch):
     (pkg / "a.py").write_text("x = 2\n")
     monkeypatch.setattr(_codec, "_SOURCE_DIGEST", [])
     assert _codec.source_digest() != one
+
+
+def test_memo_key_follows_numpy_and_scipy(tmp_path, monkeypatch):
+    cache = ResultCache(tmp_path)
+    a = _codec.memo_key(cache, "codec-test", (1, 2))
+    assert a == _codec.memo_key(cache, "codec-test", (1, 2)) and a != _codec.memo_key(cache, "codec-test", (1, 3))
+    monkeypatch.setattr(_codec, "_numerics_versions", lambda: {"numpy": "0.0", "scipy": "0.0"})
+    assert _codec.memo_key(cache, "codec-test", (1, 2)) != a
+    assert _codec.memo_key(None, "codec-test", (1, 2)) is None
+    assert _codec.memo_key(ResultCache(enabled=False), "codec-test", (1, 2)) is None

@@ -60,3 +60,18 @@ def test_without_a_cache_every_figure_is_drawn(tmp_path, cache):
     for _ in range(2):
         r, _ = _draw(tmp_path, cache, _job())
         assert r.n_drawn == 1 and r.n_cached == 0
+
+
+def test_a_user_style_draws_anew(tmp_path, monkeypatch):
+    """A matplotlibrc of the user's changes the figures: it is part of their key."""
+    cache = ResultCache(tmp_path / "cache")
+    out = tmp_path / "out"
+    out.mkdir()
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("MPLCONFIGDIR", str(tmp_path / "mplconfig"))
+    _draw(out, cache, _job())
+    r, _ = _draw(out, cache, _job())
+    assert r.n_cached == 1
+    (tmp_path / "matplotlibrc").write_text("lines.linewidth: 3\n")
+    r, _ = _draw(out, cache, _job())
+    assert r.n_drawn == 1 and r.n_cached == 0

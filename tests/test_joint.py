@@ -255,8 +255,8 @@ def test_a_cached_joint_result_is_the_computed_one(tmp_path):
     """The joint test through the cache (femgran._codec.memoized): recorded with its own classes, read back equal,
     computed again when an input changes."""
     from femgran._cache import ResultCache
-    from femgran._codec import content_digest, memoized
-    from femgran.study.joint import JOINT_RESULT_TYPES
+    from femgran._codec import content_digest, encode, memoized
+    from femgran.study.joint import JOINT_RESULT_TYPES, JointResult
 
     scene = _paper(polarities=("alternating",), drive_kinds=("force",), fine_points=21)
     cache, calls = ResultCache(tmp_path), []
@@ -265,11 +265,18 @@ def test_a_cached_joint_result_is_the_computed_one(tmp_path):
         calls.append(1)
         return joint_test(scene, grid, None)
 
-    a, cached = memoized(cache, "joint-test", (scene, _grid(), None), JOINT_RESULT_TYPES, lambda: compute(_grid()))
+    a, cached = memoized(cache, "joint-test", (scene, _grid(), None), JOINT_RESULT_TYPES, lambda: compute(_grid()),
+                         JointResult)
     assert not cached
-    b, cached = memoized(cache, "joint-test", (scene, _grid(), None), JOINT_RESULT_TYPES, lambda: compute(_grid()))
+    b, cached = memoized(cache, "joint-test", (scene, _grid(), None), JOINT_RESULT_TYPES, lambda: compute(_grid()),
+                         JointResult)
     assert cached and len(calls) == 1 and not cache.rejected
     assert content_digest(a) == content_digest(b) and b.sentence() == a.sentence()
+    # record for record (types, dtypes and shapes, not only values)
+    (ra, ma), (rb, mb) = encode(a, JOINT_RESULT_TYPES), encode(b, JOINT_RESULT_TYPES)
+    assert ma == mb and ra.keys() == rb.keys()
+    for k in ra:
+        assert ra[k].dtype == rb[k].dtype and ra[k].shape == rb[k].shape and ra[k].tobytes() == rb[k].tobytes(), k
     assert [r.region.tolist() for r in b.regions] == [r.region.tolist() for r in a.regions]
     g = _grid()
     moved = ForceGrid(g.polarities, g.D_mm, g.H_mm, g.F_N * 1.01, g.F0_N, g.F_error_rel, g.F0_error_rel)

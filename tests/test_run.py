@@ -219,6 +219,9 @@ def test_paper_study(tmp_path, cache, capsys):
     seed = os.environ.get("FEMGRAN_TEST_SEED_CACHE")
     if seed:
         shutil.copytree(seed, cache)
+        # the answers above the solves are computed here, so the warm run below reads what this run recorded
+        for kind in ("joint-test", "explanations", "figure"):
+            shutil.rmtree(cache / "results" / kind, ignore_errors=True)
     out = tmp_path / "report"
     t = time.perf_counter()
     code = main(["run", "--out", str(out), "--json"])
@@ -362,6 +365,13 @@ def test_paper_study(tmp_path, cache, capsys):
     # the lattice-stage answers were recorded (every class in them rebuildable): the warm JSON above is the cold one's
     for kind in ("joint-test", "explanations"):
         assert list((cache / "results" / kind).glob("*.npz")), kind
+    # every figure copied from the cache, byte for byte the cold run's
+    import re
+
+    copied = re.search(r"figures [0-9.]+ \((\d+) of (\d+) copied from the cache\)", (tmp_path / "warm" / "report.md").read_text())
+    assert copied and copied.group(1) == copied.group(2) and int(copied.group(1)) >= 5
+    for png in out.glob("*.png"):
+        assert (tmp_path / "warm" / png.name).read_bytes() == png.read_bytes(), png.name
     if not seed:
         assert warm < cold / 3
 

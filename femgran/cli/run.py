@@ -61,7 +61,7 @@ def cmd_run(args) -> dict:
         if args.json:
             json_output.check_keys("run --dry-run", out)
         return out
-    # the figure helper process starts first: it imports matplotlib while the study runs
+    # the figure helper process starts with the first figure the cache lacks (a warm run draws none)
     if args.scheduler is not None:  # an unreachable cluster is said before any work
         check_scheduler(args.scheduler, args.scheduler_timeout_s)
     with FigureRenderer(workers=min(2, args.workers or 2)) as renderer:

@@ -188,9 +188,9 @@ class FigureRenderer:
     """Renders the report's figures, part of them in a helper process.
 
     matplotlib spends most of a figure's time laying out ticks and text in Python,
-    so two processes render the report's ~25 panels about twice as fast. Create
-    it early (``start()``): the helper imports matplotlib while the study runs.
-    ``workers=1`` renders everything in this process. ``cache`` (a
+    so two processes render the report's ~25 panels about twice as fast. The helper
+    starts with the first figure the cache does not hold (or at ``start()``) and imports
+    matplotlib then. ``workers=1`` renders everything in this process. ``cache`` (a
     :class:`~femgran._cache.ResultCache`, settable later): figures drawn before from the same
     inputs are copied from it, and new ones stored in it.
     """
@@ -243,7 +243,8 @@ class FigureRenderer:
             inputs = content_digest(args)
         except RecordError:
             return None
-        return result_key(FIGURE_KIND, {"builder": builder, "args": inputs, "code": code, "matplotlib": _mpl_version()})
+        return result_key(FIGURE_KIND, {"builder": builder, "args": inputs, "code": code, "matplotlib": _mpl_version(),
+                                        "matplotlibrc": _user_matplotlibrc()})
 
     def _store(self, key: str | None, png: bytes) -> None:
         self.n_drawn += 1
@@ -274,7 +275,9 @@ class FigureRenderer:
             self._pool = None
 
     def __enter__(self):
-        return self.start()
+        # the helper starts with the first figure that must be drawn (:meth:`add`): a warm run copies every
+        # figure from the cache and needs none
+        return self
 
     def __exit__(self, *exc):
         self.close()
@@ -306,6 +309,29 @@ def _png_of(arrays: dict, meta: dict) -> bytes:
     if a.dtype != np.uint8 or a.ndim != 1 or a[:8].tobytes() != _PNG_SIGNATURE:
         raise ValueError("not a PNG")
     return a.tobytes()
+
+
+def _user_matplotlibrc() -> str:
+    """SHA-256 of the matplotlibrc a user's matplotlib would read before its own default (its search order: the
+    working folder, ``$MATPLOTLIBRC``, ``$MPLCONFIGDIR`` or ``~/.config/matplotlib``), or "" for none: a style
+    of theirs draws other figures. Read without importing matplotlib."""
+    import hashlib
+
+    env = os.environ
+    candidates = [Path.cwd() / "matplotlibrc"]
+    if env.get("MATPLOTLIBRC"):
+        rc = Path(env["MATPLOTLIBRC"])
+        candidates += [rc, rc / "matplotlibrc"]
+    config = Path(env["MPLCONFIGDIR"]) if env.get("MPLCONFIGDIR") else \
+        Path(env.get("XDG_CONFIG_HOME") or Path.home() / ".config") / "matplotlib"
+    candidates.append(config / "matplotlibrc")
+    for c in candidates:
+        try:
+            if c.is_file():
+                return hashlib.sha256(c.read_bytes()).hexdigest()
+        except OSError:
+            continue
+    return ""
 
 
 def _mpl_version() -> str:

@@ -330,7 +330,7 @@ def run_study(plan: Plan, *, cache=None, workers: int | None = None, progress: b
     if "hypothesis" in items:  # the sweep of an earlier run with the same inputs and source: read, not computed
         with _timed(timings, "explanations"):
             expl_key = memo_key(cache, "explanations", (scene, magnets, solved.content()))
-            expl = recall(cache, "explanations", expl_key, explanation_result_types())
+            expl = recall(cache, "explanations", expl_key, explanation_result_types(), CompetingExplanations)
         if expl is not None:
             _progress("hypotheses: the single-unknown sweep read from the cache", progress)
     if "hypothesis" in items and scene.joint.enabled and scene.magnets:
@@ -385,7 +385,7 @@ def _joint(scene: Scene, forces: ForceGrid, solved: Solutions, cache, progress: 
     grid = solved.joint()
     magnets = JointMagnets(grid) if grid else None
     key = memo_key(cache, "joint-test", (scene, forces, magnets))
-    joint = recall(cache, "joint-test", key, JOINT_RESULT_TYPES)
+    joint = recall(cache, "joint-test", key, JOINT_RESULT_TYPES, JointResult)
     if joint is not None:
         _progress("joint test: read from the cache", progress)
         return joint
