@@ -3,7 +3,8 @@
 Cold: an empty result and mesh cache (a fresh FEMGRAN_CACHE_DIR); warm: the same cache
 again. Each run is a separate `python -m femgran run` process, so imports count.
 Targets on a 2-core machine (issue 21, the joint test over its (D, H) grid): cold <= 300 s,
-warm <= 5 s. Prints the study's own timings (provenance.json) of each run, and the load average
+warm <= 5 s (issue 22: warm <= 3 s, cold <= 90 s). Prints the study's own timings (provenance.json) of
+each run, and the load average
 (the figures are only as good as the machine was quiet).
 
     python benchmarks/bench_run.py [SCENE]                 # cold, then warm twice
