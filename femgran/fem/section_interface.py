@@ -264,8 +264,8 @@ def section_interface(spec, f_cutoff_Hz: float, *, min_modes: int = 4, order: in
                         parts.append((lam_a, X_a))
                     lam = np.concatenate([q[0] for q in parts])
                     X = np.hstack([q[1] for q in parts])
-                    order = np.argsort(lam)
-                    lam, X = lam[order], X[:, order]
+                    rank = np.argsort(lam)  # not ``order``: that is the element order's parameter
+                    lam, X = lam[rank], X[:, rank]
                 else:
                     lam, X, _ = _harmonic_solve(sec, n, [], f_top, backend, need_all=False)
                 f = np.sqrt(lam) / (2 * math.pi)

@@ -5,7 +5,7 @@ Every figure femgran writes is built in this package: the panels in
 :data:`BUILDERS` by name, so a helper process can be handed a job by name).
 
 Given a result cache, the renderer keeps each figure's PNG under the digest of its builder, its
-inputs, femgran's source and matplotlib's version (:func:`femgran._codec.content_digest`): a warm
+inputs, femgran's source and matplotlib's version (:func:`femgran._codec.memo_key`): a warm
 run writes the same bytes without drawing (matplotlib's PNGs carry no date).
 """
 
@@ -19,8 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._cache import result_key
-from .._codec import RecordError, content_digest, source_digest
+from .._codec import memo_key
 from .._io import atomic_write_bytes
 from .._parallel import die_with_parent, kill_workers
 from . import plots
@@ -233,18 +232,11 @@ class FigureRenderer:
             self._load[0] += cost
 
     def _key(self, builder: str, args) -> str | None:
-        """The cache key of a figure, or None (no cache, no readable source, inputs that cannot be digested)."""
-        if self.cache is None or not self.cache.enabled:
+        """The cache key of a figure (:func:`femgran._codec.memo_key` of its builder, inputs, matplotlib's version
+        and the user's matplotlibrc), or None (no cache, no readable source, inputs that cannot be digested)."""
+        if self.cache is None:
             return None
-        code = source_digest()
-        if code is None:
-            return None
-        try:
-            inputs = content_digest(args)
-        except RecordError:
-            return None
-        return result_key(FIGURE_KIND, {"builder": builder, "args": inputs, "code": code, "matplotlib": _mpl_version(),
-                                        "matplotlibrc": _user_matplotlibrc()})
+        return memo_key(self.cache, FIGURE_KIND, (builder, args, _mpl_version(), _user_matplotlibrc()))
 
     def _store(self, key: str | None, png: bytes) -> None:
         self.n_drawn += 1

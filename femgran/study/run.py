@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._cache import ResultCache
-from .._codec import memo_key, recall, remember
+from .._codec import memo_key, memoized, recall, remember
 from .._parallel import (one_blas_thread, refuse_in_a_bootstrapping_worker, run_on_dask, run_on_processes,
                          start_forked)
 from ..coupling import coupled_cell, dynamic_substrate, magnet_participation
@@ -384,14 +384,14 @@ def _joint(scene: Scene, forces: ForceGrid, solved: Solutions, cache, progress: 
     femgran source: :func:`femgran._codec.memo_key`)."""
     grid = solved.joint()
     magnets = JointMagnets(grid) if grid else None
-    key = memo_key(cache, "joint-test", (scene, forces, magnets))
-    joint = recall(cache, "joint-test", key, JOINT_RESULT_TYPES, JointResult)
-    if joint is not None:
+
+    def compute() -> JointResult:
+        _import_feature_extractor()
+        return joint_test(scene, forces, magnets, lambda m: _progress(m, progress))
+
+    joint, cached = memoized(cache, "joint-test", (scene, forces, magnets), JOINT_RESULT_TYPES, compute, JointResult)
+    if cached:
         _progress("joint test: read from the cache", progress)
-        return joint
-    _import_feature_extractor()
-    joint = joint_test(scene, forces, magnets, lambda m: _progress(m, progress))
-    remember(cache, "joint-test", key, JOINT_RESULT_TYPES, joint)
     return joint
 
 

@@ -423,6 +423,7 @@ def _check_magnets_given(source: str, study: StudySpec, magnets: tuple, tb: Tabl
         raise SceneError(f"{source}: missing table [[magnets]]: {', '.join(needs_magnets)} "
                          "need at least one magnet")
 
+
 def _check_search_method(source: str, study: StudySpec, magnets: tuple, mesh: MeshSettings) -> None:
     """The section solves of ``search_method = "axisymmetric"`` refuse a nearly incompressible magnet: say it here,
     with the scene's remedy, not from a worker once the run has started."""
